@@ -1,0 +1,103 @@
+"""Input checks shared by the public functions (internal)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import ParameterError, TimeGridError
+
+__all__ = ["as_finite_array", "check_time_grid", "check_choice"]
+
+
+def as_finite_array(
+    value: object,
+    name: str,
+    *,
+    ndim: int | None = None,
+    shape: tuple[int | None, ...] | None = None,
+    allow_nan: bool = False,
+) -> np.ndarray:
+    """Convert ``value`` to a float array and check it.
+
+    Parameters
+    ----------
+    value : array_like
+        The value to convert.
+    name : str
+        Parameter name used in error messages.
+    ndim : int, optional
+        Required number of dimensions.
+    shape : tuple, optional
+        Required shape; ``None`` entries match any length.
+    allow_nan : bool
+        Accept NaN (missing samples) but still refuse infinities.
+
+    Returns
+    -------
+    numpy.ndarray
+        A float64 array.
+    """
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name} must be numeric array-like, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be numeric array-like: {exc}") from None
+    if ndim is not None and arr.ndim != ndim:
+        raise ParameterError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
+    if shape is not None:
+        if arr.ndim != len(shape) or any(
+            s is not None and s != a for s, a in zip(shape, arr.shape, strict=False)
+        ):
+            want = tuple("any" if s is None else s for s in shape)
+            raise ParameterError(f"{name} must have shape {want}, got {arr.shape}")
+    bad = np.isinf(arr) if allow_nan else ~np.isfinite(arr)
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        what = "infinite" if allow_nan else "non-finite"
+        raise ParameterError(
+            f"{name} must be finite; found {what} value {arr[idx]!r} at index {idx}"
+        )
+    return arr
+
+
+def check_time_grid(
+    t: object, name: str = "t", *, min_samples: int = 2
+) -> tuple[np.ndarray, float]:
+    """Check that ``t`` is a uniformly sampled, increasing time vector in s.
+
+    Returns
+    -------
+    t : numpy.ndarray
+        The time vector as floats.
+    dt : float
+        The sampling interval in s.
+    """
+    t = as_finite_array(t, name, ndim=1)
+    if t.size < min_samples:
+        raise TimeGridError(f"{name} must have at least {min_samples} samples, got {t.size}")
+    d = np.diff(t)
+    if np.any(d <= 0):
+        k = int(np.argmax(d <= 0))
+        raise TimeGridError(
+            f"{name} must be strictly increasing; {name}[{k + 1}] = {t[k + 1]!r} "
+            f"follows {name}[{k}] = {t[k]!r}"
+        )
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    tol = 1e-6 * dt + 4 * np.finfo(float).eps * max(abs(t[0]), abs(t[-1]))
+    dev = np.abs(d - dt)
+    if np.any(dev > tol):
+        k = int(np.argmax(dev))
+        raise TimeGridError(
+            f"{name} must be uniformly sampled (interval {dt!r} s); step {k} is {d[k]!r} s"
+        )
+    return t, float(dt)
+
+
+def check_choice(value: object, name: str, choices: Sequence[str]) -> str:
+    """Check that ``value`` is one of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(f"{name} must be one of {list(choices)}, got {value!r}")
+    return value

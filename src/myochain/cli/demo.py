@@ -1,0 +1,45 @@
+"""``myochain demo``: the whole pipeline on the paper's model, with a report."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..demo import STEPS, run_demo
+from ._common import add_params_option, load_params
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="run the main job on the paper's model and write a report",
+        description="Run every capability on the built-in paper model (figure C, analysis, "
+        "identification, kinematics, internal forces, verification); print a summary and "
+        "write report.html with its figures.",
+    )
+    p.add_argument(
+        "--out",
+        default="myochain-demo",
+        metavar="DIR",
+        help="output directory (default ./myochain-demo)",
+    )
+    p.add_argument(
+        "--steps",
+        default=None,
+        metavar="A,B",
+        help="comma-separated subset of steps: " + ", ".join(n for n, _ in STEPS),
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
+    add_params_option(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    steps = None if args.steps is None else [s.strip() for s in args.steps.split(",") if s.strip()]
+    report = run_demo(
+        args.out, params=load_params(args.params), steps=steps, verbose=not args.quiet
+    )
+    print(report)
+    print(f"\nreport: {report.html_path}")
+    return 0

@@ -1,0 +1,35 @@
+"""Write files completely or not at all."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from typing import IO
+
+__all__ = ["atomic_write_text", "atomic_write"]
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[str]], None]) -> None:
+    """Call ``write(fh)`` on a temporary file beside ``path`` and rename it into place.
+
+    A failure part-way leaves no file at ``path`` (and any earlier file untouched).
+    """
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    atomic_write(path, lambda fh: fh.write(text))

@@ -1,0 +1,57 @@
+"""Signal names of the muscle model, as in the paper (DESIGN.md section 7)."""
+
+from __future__ import annotations
+
+__all__ = [
+    "INPUTS",
+    "BALANCED_INPUTS",
+    "UNBALANCED_INPUTS",
+    "NODAL_INPUTS",
+    "STATES",
+    "POSITIONS",
+    "VELOCITIES",
+    "ACCELERATIONS",
+    "FORCE_OUTPUTS",
+    "OUTPUTS",
+    "ELEMENT_FORCES",
+    "NODAL_FORCES",
+    "UNITS",
+    "unit_of",
+]
+
+#: Inputs of the full model (eq. 6): external force and the six element forces, N.
+INPUTS = ("P_ext", "P11", "P12", "P21", "P22", "P31", "P32")
+#: The six internal element forces of eq. 6.
+ELEMENT_FORCES = INPUTS[1:]
+#: Inputs of the balanced model (eq. 5): P_j1 = P_j2 = P_j.
+BALANCED_INPUTS = ("P_ext", "P1", "P2", "P3")
+#: Inputs of the unbalanced model (eq. 7): P21 = P22 = P2.
+UNBALANCED_INPUTS = ("P_ext", "P11", "P12", "P2", "P31", "P32")
+#: Net internal forces on masses 1..4 (DESIGN.md section 5).
+NODAL_FORCES = ("f1", "f2", "f3", "f4")
+#: Inputs of the nodal-force model: external force and the four nodal forces.
+NODAL_INPUTS = ("P_ext", *NODAL_FORCES)
+
+POSITIONS = tuple(f"x{k}" for k in range(5))
+VELOCITIES = tuple(f"v{k}" for k in range(5))
+ACCELERATIONS = tuple(f"a{k}" for k in range(5))
+#: States of the model: displacements (m) and velocities (m/s) of the five masses.
+STATES = POSITIONS + VELOCITIES
+#: Force outputs: eqs. 1, 2, 10 and 11.
+FORCE_OUTPUTS = ("F_ins", "F_or", "P_ten_in", "P_ten_or")
+#: All outputs of the full model.
+OUTPUTS = POSITIONS + VELOCITIES + ACCELERATIONS + FORCE_OUTPUTS
+
+UNITS: dict[str, str] = {"t": "s"}
+UNITS.update({n: "m" for n in POSITIONS})
+UNITS.update({n: "m/s" for n in VELOCITIES})
+UNITS.update({n: "m/s^2" for n in ACCELERATIONS})
+UNITS.update(
+    {n: "N" for n in FORCE_OUTPUTS + INPUTS + BALANCED_INPUTS + UNBALANCED_INPUTS + NODAL_FORCES}
+)
+
+
+def unit_of(name: str) -> str:
+    """SI unit of a named signal (``""`` when unknown, e.g. EMG)."""
+    base = name[3:] if name.startswith("sd_") else name
+    return UNITS.get(base, "")
