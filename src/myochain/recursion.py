@@ -26,10 +26,23 @@ zero-order form by the change of variable ``xi[k] = x[k] - Bd1 u[k]``:
 from __future__ import annotations
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from .discretize import Discretization
 
 __all__ = ["BlockPropagator", "propagate_loop"]
+
+_controller: ThreadpoolController | None = None
+
+
+def _single_threaded_blas():  # noqa: ANN202
+    """Context limiting BLAS to one thread: the products here are small (10 x 10 against
+    a few thousand columns), and a threaded BLAS only adds synchronisation, which costs a
+    factor of 2-5 on a busy machine."""
+    global _controller
+    if _controller is None:
+        _controller = ThreadpoolController()
+    return _controller.limit(limits=1, user_api="blas")
 
 
 class _Level:
@@ -142,8 +155,17 @@ class BlockPropagator:
         foh = disc.hold == "foh"
         Dx = D + C @ disc.Bd1 if foh else D
         CDT = np.ascontiguousarray(np.hstack([C, Dx]).T)  # (n + m, p)
-        BfT = np.ascontiguousarray(self._Bf.T)
         out = np.empty((N, p))  # time-major
+        with _single_threaded_blas():
+            self._run(x0, U, CDT, out)
+        return out.T
+
+    def _run(self, x0: np.ndarray, U: np.ndarray, CDT: np.ndarray, out: np.ndarray) -> None:
+        disc = self.disc
+        n = disc.Ad.shape[0]
+        m, N = U.shape
+        foh = disc.hold == "foh"
+        BfT = np.ascontiguousarray(self._Bf.T)
         xi = np.asarray(x0, dtype=float) - (disc.Bd1 @ U[:, 0] if foh else 0.0)
         XU = np.empty((min(self.chunk, N - 1) + 1, n + m))
         k0 = 0
@@ -151,7 +173,7 @@ class BlockPropagator:
             steps = min(self.chunk, N - 1 - k0)  # transitions in this chunk
             if steps <= 0:
                 out[k0] = np.concatenate([xi, U[:, k0]]) @ CDT
-                return out.T
+                return
             Uc = U[:, k0 : k0 + steps].T
             X = self._chain(0, xi, Uc @ BfT)  # rows k0 .. k0+steps
             XU[:steps, :n] = X[:steps]

@@ -1,0 +1,69 @@
+"""MuscleParameters: validation and JSON in the schema of DESIGN.md section 7."""
+
+import json
+
+import numpy as np
+import pytest
+
+from myochain import MuscleParameters, ParameterError
+
+
+def test_paper_values():
+    # Values printed in the paper's figure C caption.
+    p = MuscleParameters.paper()
+    np.testing.assert_array_equal(p.K, [31000, 5000, 1500, 5000, 31000])
+    np.testing.assert_array_equal(p.L, [3100, 500, 150, 500, 3100])
+    np.testing.assert_array_equal(p.m, [0.00005, 0.01187, 0.076, 0.01187, 0.00011])
+    np.testing.assert_allclose(p.time_constants, 0.1)
+
+
+@pytest.mark.parametrize(
+    ("field", "values", "match"),
+    [
+        ("K", [1, 2, 3, 4, -5], r"K\[4\].*-5"),
+        ("L", [1, 0, 3, 4, 5], r"L\[1\].*0"),
+        ("m", [1, 2, float("nan"), 4, 5], r"m\[2\].*nan"),
+        ("K", [1, 2, 3, 4], "5 values"),
+        ("L", [1, 2, 3, float("inf"), 5], r"L\[3\].*inf"),
+    ],
+)
+def test_invalid_values_name_parameter_index_and_value(field, values, match):
+    kw = {"K": [1.0] * 5, "L": [1.0] * 5, "m": [1.0] * 5}
+    kw[field] = values
+    with pytest.raises(ParameterError, match=match):
+        MuscleParameters(**kw)
+
+
+def test_wrong_type():
+    with pytest.raises(TypeError, match="K"):
+        MuscleParameters(K="abc", L=[1] * 5, m=[1] * 5)
+
+
+def test_json_round_trip_keeps_extra_fields(tmp_path):
+    p = MuscleParameters.paper().replace(extra={"lengthening": {"K": [1, 2, 3, 4, 5]}, "note": "x"})
+    path = tmp_path / "p.json"
+    p.save(path)
+    data = json.loads(path.read_text())
+    assert set(data) == {"K", "L", "m", "lengthening", "note"}
+    q = MuscleParameters.load(path)
+    assert q == p
+    assert q.extra["lengthening"] == {"K": [1, 2, 3, 4, 5]}
+
+
+def test_json_errors(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"K": [1, 2, 3, 4, 5], "L": [1, 2, 3, 4, 5]}')
+    with pytest.raises(ParameterError, match="missing key.*m"):
+        MuscleParameters.load(bad)
+    bad.write_text('{"K": [1, 2, 3')
+    with pytest.raises(ParameterError, match="not valid JSON"):
+        MuscleParameters.load(bad)
+    bad.write_text("[1, 2]")
+    with pytest.raises(ParameterError, match="JSON object"):
+        MuscleParameters.load(bad)
+
+
+def test_parameters_are_immutable():
+    p = MuscleParameters.paper()
+    with pytest.raises(ValueError):
+        p.K[0] = 1.0
