@@ -64,3 +64,17 @@ def test_writer_is_atomic(tmp_path):
     with pytest.raises(RecordingError, match="equal length"):
         write_csv(path, {"t": np.arange(3.0), "x0": np.arange(2.0)})
     assert path.read_text() == "old"
+
+
+def test_written_files_have_the_usual_permissions(tmp_path):
+    # Same mode as a file made by open(): 0o666 less the umask (not mkstemp's private 0600).
+    import os
+
+    umask = os.umask(0)
+    os.umask(umask)
+    write_csv(tmp_path / "a.csv", {"t": np.arange(3.0)})
+    with open(tmp_path / "b.csv", "w") as fh:
+        fh.write("t\n")
+    assert (
+        os.stat(tmp_path / "a.csv").st_mode & 0o777 == os.stat(tmp_path / "b.csv").st_mode & 0o777
+    )

@@ -41,6 +41,8 @@ def as_finite_array(
     """
     if isinstance(value, (str, bytes)):
         raise TypeError(f"{name} must be numeric array-like, got {type(value).__name__}")
+    if getattr(getattr(value, "dtype", None), "kind", None) == "c":
+        raise TypeError(f"{name} must be real, got complex values")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -58,7 +60,7 @@ def as_finite_array(
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
         what = "infinite" if allow_nan else "non-finite"
         raise ParameterError(
-            f"{name} must be finite; found {what} value {arr[idx]!r} at index {idx}"
+            f"{name} must be finite; found {what} value {float(arr[idx])!r} at index {idx}"
         )
     return arr
 
@@ -82,8 +84,8 @@ def check_time_grid(
     if np.any(d <= 0):
         k = int(np.argmax(d <= 0))
         raise TimeGridError(
-            f"{name} must be strictly increasing; {name}[{k + 1}] = {t[k + 1]!r} "
-            f"follows {name}[{k}] = {t[k]!r}"
+            f"{name} must be strictly increasing; {name}[{k + 1}] = {float(t[k + 1])!r} "
+            f"follows {name}[{k}] = {float(t[k])!r}"
         )
     dt = (t[-1] - t[0]) / (t.size - 1)
     tol = 1e-6 * dt + 4 * np.finfo(float).eps * max(abs(t[0]), abs(t[-1]))
@@ -91,7 +93,7 @@ def check_time_grid(
     if np.any(dev > tol):
         k = int(np.argmax(dev))
         raise TimeGridError(
-            f"{name} must be uniformly sampled (interval {dt!r} s); step {k} is {d[k]!r} s"
+            f"{name} must be uniformly sampled (interval {dt!r} s); step {k} is {float(d[k])!r} s"
         )
     return t, float(dt)
 

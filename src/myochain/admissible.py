@@ -126,9 +126,20 @@ def check_admissible(
         raise TypeError(
             f"bounds must be a mapping of signal name to (lower, upper), got {type(bounds).__name__}"
         )
+    if isinstance(atol, bool) or not isinstance(atol, (int, float, np.integer, np.floating)):
+        raise TypeError(f"atol must be a number, got {type(atol).__name__}")
     if not (np.isfinite(atol) and atol >= 0):
         raise ParameterError(f"atol must be finite and non-negative, got {atol!r}")
-    t = np.asarray(result["t"] if not hasattr(result, "t") else result.t, dtype=float)
+    if hasattr(result, "t"):
+        t = np.asarray(result.t, dtype=float)
+    else:
+        try:
+            t = np.asarray(result["t"], dtype=float)
+        except (KeyError, IndexError, TypeError, SignalNameError):
+            raise TypeError(
+                "result must have a time vector t (s), as a simulation result or a "
+                f"recording does; got {type(result).__name__}"
+            ) from None
     checked: dict[str, tuple[float, float]] = {}
     violations: list[Violation] = []
     for name, pair in bounds.items():

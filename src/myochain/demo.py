@@ -8,7 +8,6 @@ a self-contained HTML report with their figures.
 
 from __future__ import annotations
 
-import html
 import importlib
 import os
 import sys
@@ -132,6 +131,10 @@ def figure_c_section(ctx: DemoContext) -> DemoSection:
 #: The demo steps, in order: (name, "module:function").
 STEPS: list[tuple[str, str]] = [
     ("figure-c", "myochain.demo:figure_c_section"),
+    ("kinematics", "myochain.kinematics.demo_section:kinematics_section"),
+    ("analysis", "myochain.analysis.demo_section:analysis_section"),
+    ("identification", "myochain.identification.demo_section:identification_section"),
+    ("forces", "myochain.forces.demo_section:forces_section"),
 ]
 
 
@@ -140,38 +143,22 @@ def _resolve(spec: str) -> Callable[[DemoContext], DemoSection]:
     return getattr(importlib.import_module(module), func)
 
 
-def _html(sections: list[DemoSection]) -> str:
-    out = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8"><title>myochain demo report</title>',
-        "<style>body{font-family:sans-serif;max-width:960px;margin:2em auto;padding:0 1em}"
-        "pre{background:#f4f4f4;padding:.8em;overflow-x:auto}"
-        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:.25em .6em;"
-        "text-align:right}img{max-width:100%}</style></head><body>",
-        "<h1>myochain demo report</h1>",
-        "<p>Wojnicz &amp; Wittbrodt's five-part muscle, paper parameters, SI units.</p>",
-    ]
-    for s in sections:
-        out.append(f"<h2>{html.escape(s.title)}</h2>")
-        out.append(f"<pre>{html.escape(s.text)}</pre>")
-        if s.table:
-            keys = list(s.table[0])
-            out.append(
-                "<table><tr>" + "".join(f"<th>{html.escape(k)}</th>" for k in keys) + "</tr>"
-            )
-            for row in s.table:
-                cells = []
-                for k in keys:
-                    v = row.get(k, "")
-                    cells.append(
-                        f"<td>{html.escape(f'{v:.6g}' if isinstance(v, float) else str(v))}</td>"
-                    )
-                out.append("<tr>" + "".join(cells) + "</tr>")
-            out.append("</table>")
-        for f in s.figures:
-            out.append(f'<p><img src="{html.escape(f)}" alt="{html.escape(f)}"></p>')
-    out.append("</body></html>")
-    return "\n".join(out) + "\n"
+def _html(
+    sections: list[DemoSection], out_dir: str = ".", seconds: list[float] | None = None
+) -> str:
+    from . import __version__
+    from .report import render_html
+
+    return render_html(
+        sections,
+        out_dir,
+        title="myochain demo report",
+        intro="Wojnicz & Wittbrodt's five-part muscle with the paper's parameters, run "
+        "end to end. SI units throughout unless a label says otherwise (mm in tables).",
+        seconds=seconds,
+        footer=f"myochain {__version__}. Figures are embedded and also written as PNG "
+        "files beside this report.",
+    )
 
 
 def run_demo(
@@ -199,19 +186,21 @@ def run_demo(
     matplotlib.use("Agg")
     from .io.atomic import atomic_write_text
 
-    os.makedirs(out_dir, exist_ok=True)
     known = dict(STEPS)
     chosen = [n for n, _ in STEPS] if steps is None else list(steps)
     for name in chosen:
         if name not in known:
             raise ValueError(f"unknown demo step {name!r}; expected some of {list(known)}")
+    os.makedirs(out_dir, exist_ok=True)
     ctx = DemoContext(out_dir, params or MuscleParameters.paper(), verbose=verbose)
     sections = []
+    seconds = []
     for name in chosen:
         t0 = time.perf_counter()
         ctx.log(f"[demo] {name} ...")
         sections.append(_resolve(known[name])(ctx))
-        ctx.log(f"[demo] {name} done in {time.perf_counter() - t0:.1f} s")
+        seconds.append(time.perf_counter() - t0)
+        ctx.log(f"[demo] {name} done in {seconds[-1]:.1f} s")
     path = os.path.join(out_dir, "report.html")
-    atomic_write_text(path, _html(sections))
+    atomic_write_text(path, _html(sections, out_dir, seconds))
     return DemoReport(out_dir, sections, path)

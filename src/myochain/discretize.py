@@ -76,9 +76,18 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float, hold: Hold = "zoh") -> D
     Discretization
     """
     check_choice(hold, "hold", ("zoh", "foh"))
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(
+        dt, (int, float, np.integer, np.floating)
+    ):
+        raise TypeError(f"dt must be a number (s), got {type(dt).__name__}")
     if not (np.isfinite(dt) and dt > 0):
         raise ParameterError(f"dt must be finite and positive (s), got {dt!r}")
     n, m = B.shape
+    scale = max(float(np.abs(A).max(initial=0.0)), float(np.abs(B).max(initial=0.0))) * float(dt)
+    if not np.isfinite(scale):
+        raise ParameterError(
+            f"dt = {dt!r} s is too large for this system: its exact discretisation overflows"
+        )
     if hold == "zoh":
         M = np.zeros((n + m, n + m))
         M[:n, :n] = A * dt
@@ -94,4 +103,8 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float, hold: Hold = "zoh") -> D
         Ad = E[:n, :n]
         Bd1 = E[:n, n + m :]
         Bd0 = E[:n, n : n + m] - Bd1
+    if not (np.isfinite(Ad).all() and np.isfinite(Bd0).all() and np.isfinite(Bd1).all()):
+        raise ParameterError(
+            f"dt = {dt!r} s is too large for this system: its exact discretisation overflows"
+        )
     return Discretization(float(dt), hold, Ad.copy(), Bd0.copy(), Bd1.copy())

@@ -36,7 +36,12 @@ class StepSignal:
     """
 
     def __init__(self, steps: Iterable[tuple[float, float]]) -> None:
-        pairs = [tuple(p) for p in steps]
+        try:
+            pairs = [tuple(p) for p in steps]
+        except TypeError:
+            raise TypeError(
+                f"steps must be an iterable of pairs (time in s, height), got {steps!r}"
+            ) from None
         if any(len(p) != 2 for p in pairs):
             raise ParameterError("steps must be pairs (time in s, height)")
         arr = as_finite_array(pairs, "steps", shape=(None, 2)) if pairs else np.zeros((0, 2))
@@ -53,6 +58,7 @@ class StepSignal:
     @classmethod
     def pulse(cls, amplitude: float, t_on: float, t_off: float) -> StepSignal:
         """``amplitude * (sigma(t - t_on) - sigma(t - t_off))``."""
+        amplitude = float(as_finite_array(amplitude, "amplitude", ndim=0))
         return cls([(t_on, amplitude), (t_off, -amplitude)])
 
     def __repr__(self) -> str:

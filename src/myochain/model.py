@@ -187,7 +187,7 @@ class Muscle:
             return self.nodal_input_matrix
         try:
             return INPUT_MAPS[kind]
-        except KeyError:
+        except (KeyError, TypeError):
             raise SignalNameError(
                 f"kind must be one of {list(_INPUT_NAMES)}, got {kind!r}"
             ) from None
@@ -217,7 +217,7 @@ class Muscle:
             Which inputs: the seven of eq. 6, the balanced set of eq. 5, the unbalanced set
             of eq. 7, or ``P_ext`` with the four nodal forces ``f1..f4``.
         """
-        if kind not in _INPUT_NAMES:
+        if not isinstance(kind, str) or kind not in _INPUT_NAMES:
             raise SignalNameError(f"kind must be one of {list(_INPUT_NAMES)}, got {kind!r}")
         if kind == "nodal":
             n = N_PARTS
@@ -247,7 +247,7 @@ class Muscle:
     # -- convenience ------------------------------------------------------------------
     def input_names(self, kind: InputSet = "full") -> tuple[str, ...]:
         """Names of the inputs of an input set."""
-        if kind not in _INPUT_NAMES:
+        if not isinstance(kind, str) or kind not in _INPUT_NAMES:
             raise SignalNameError(f"kind must be one of {list(_INPUT_NAMES)}, got {kind!r}")
         return _INPUT_NAMES[kind]
 

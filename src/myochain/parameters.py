@@ -29,7 +29,10 @@ def _coefficients(value: object, name: str) -> np.ndarray:
     if isinstance(value, (str, bytes)) or value is None:
         raise TypeError(f"{name} must be a sequence of {N_PARTS} numbers, got {value!r}")
     try:
-        arr = np.array(value, dtype=float)
+        raw = np.asarray(value)
+        if raw.dtype.kind not in "iuf":  # refuse strings, booleans, complex, None
+            raise TypeError
+        arr = np.array(raw, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be a sequence of {N_PARTS} numbers, got {value!r}") from None
     if arr.shape != (N_PARTS,):
@@ -39,10 +42,20 @@ def _coefficients(value: object, name: str) -> np.ndarray:
     for i, v in enumerate(arr):
         if not np.isfinite(v) or v <= 0:
             raise ParameterError(
-                f"{name}[{i}] must be finite and positive ({_UNITS[name]}), got {v!r}"
+                f"{name}[{i}] must be finite and positive ({_UNITS[name]}), got {float(v)!r}"
             )
     arr.setflags(write=False)
     return arr
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """JSON object hook that refuses a key given twice (the last would win silently)."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ParameterError(f"duplicated key {key!r} in a JSON object")
+        out[key] = value
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,19 +149,32 @@ class MuscleParameters:
         if missing:
             raise ParameterError(f"{source}: missing key(s) {missing}; expected K, L and m (SI)")
         extra = {k: v for k, v in data.items() if k not in ("K", "L", "m")}
-        return cls(K=data["K"], L=data["L"], m=data["m"], extra=extra)
+        try:
+            return cls(K=data["K"], L=data["L"], m=data["m"], extra=extra)
+        except ParameterError as exc:
+            raise ParameterError(f"{source}: {exc}") from None
+        except TypeError as exc:
+            raise TypeError(f"{source}: {exc}") from None
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> MuscleParameters:
         """Read parameters from a JSON file."""
         try:
             with open(path, encoding="utf-8") as fh:
-                data = json.load(fh)
+                data = json.load(fh, object_pairs_hook=_unique_keys)
         except json.JSONDecodeError as exc:
             raise ParameterError(
                 f"{os.fspath(path)}: not valid JSON (line {exc.lineno}, column {exc.colno}): "
                 f"{exc.msg}"
             ) from None
+        except UnicodeDecodeError as exc:
+            raise ParameterError(
+                f"{os.fspath(path)}: not UTF-8 text (byte {exc.start}): not a JSON parameter file"
+            ) from None
+        except RecursionError:
+            raise ParameterError(f"{os.fspath(path)}: JSON nested too deeply") from None
+        except ParameterError as exc:
+            raise ParameterError(f"{os.fspath(path)}: {exc}") from None
         return cls.from_dict(data, source=os.fspath(path))
 
     def save(self, path: str | os.PathLike[str]) -> None:

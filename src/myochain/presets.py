@@ -37,6 +37,15 @@ def figure_c(
     hold : {"zoh", "foh"}
         Input hold.
     """
+    from ._validation import as_finite_array
+    from .errors import ParameterError
+
+    dt = float(as_finite_array(dt, "dt", ndim=0))
+    t_end = float(as_finite_array(t_end, "t_end", ndim=0))
+    if dt <= 0:
+        raise ParameterError(f"dt must be positive (s), got {dt!r}")
+    if t_end < dt:
+        raise ParameterError(f"t_end ({t_end!r} s) must be at least dt ({dt!r} s)")
     muscle = Muscle(params)
     n = int(round(t_end / dt))
     t = np.arange(n + 1) * dt

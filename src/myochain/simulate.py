@@ -251,12 +251,14 @@ def simulate(
 
     Raises
     ------
+    TypeError
+        If ``muscle`` is not a :class:`Muscle` or an input is not numeric.
     TimeGridError
         If ``t`` is not uniformly sampled and increasing.
     SignalNameError
         If an input name is unknown.
     ParameterError
-        If an input is not finite or has the wrong length.
+        If an input is not finite or has the wrong length, or the response overflows.
     """
     if not isinstance(muscle, Muscle):
         raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
@@ -266,11 +268,18 @@ def simulate(
     U = collect_inputs(t, inputs)
     x0 = _initial_state(muscle, initial_state, U[:, 0])
     nx = len(STATES)
-    if method == "fast":
-        Y = propagator(muscle, dt, hold).run(x0, U, C=muscle.C, D=muscle.D)
-    else:
-        X = propagate_loop(discretization(muscle, dt, hold), x0, U)
-        Y = muscle.C @ X + muscle.D @ U
+    with np.errstate(over="ignore", invalid="ignore"):
+        if method == "fast":
+            Y = propagator(muscle, dt, hold).run(x0, U, C=muscle.C, D=muscle.D)
+        else:
+            X = propagate_loop(discretization(muscle, dt, hold), x0, U)
+            Y = muscle.C @ X + muscle.D @ U
+        finite = np.isfinite(Y.sum()) or np.isfinite(Y).all()
+    if not finite:
+        raise ParameterError(
+            "the response overflows the floating-point range; inputs or initial_state "
+            f"are too large (largest input {np.abs(U).max():.3g} N)"
+        )
     X = Y[:nx]  # the first ten outputs are the states
     return SimulationResult(t, U, X, Y, muscle=muscle, hold=hold)
 

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 #: Sub-command modules, in the order ``--help`` lists them.
-COMMANDS = ("demo", "simulate")
+COMMANDS = ("demo", "simulate", "smooth", "analyze", "batch", "identify", "invert", "verify")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,6 +48,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, TypeError, OSError, KeyError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"myochain {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"myochain {args.command}: error: not enough memory for this input", file=sys.stderr)
         return 2
     return int(status or 0)
 

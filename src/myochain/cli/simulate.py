@@ -15,7 +15,11 @@ from ..signals import INPUTS
 from ..simulate import INPUT_ALIASES, simulate
 from ._common import add_params_option, ensure_parent, load_params, positive_float
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "MAX_SAMPLES"]
+
+#: Longest record the command simulates (samples): beyond it the CSV alone would need
+#: tens of GB, so the command refuses before allocating anything.
+MAX_SAMPLES = 50_000_000
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,6 +57,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.preset is None and args.inputs is None:
         raise ParameterError("give --preset or --inputs (or both)")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from matplotlib.figure import Figure
+
+        ext = args.plot.rpartition(".")[2].lower() if "." in args.plot else ""
+        formats = Figure().canvas.get_supported_filetypes()
+        if ext not in formats:
+            raise ParameterError(
+                f"--plot {args.plot!r}: unknown figure format {ext!r}; use one of {sorted(formats)}"
+            )
     inputs: dict[str, object] = dict(figure_c_inputs()) if args.preset == "figure-c" else {}
     t_end = args.t_end
     if args.inputs is not None:
@@ -61,6 +77,12 @@ def run(args: argparse.Namespace) -> int:
         if not names:
             raise ParameterError(
                 f"{args.inputs}: no input columns; expected some of {list(INPUTS)} or {list(INPUT_ALIASES)}"
+            )
+        if rec.t.size >= 2 and np.any(np.diff(rec.t) <= 0):
+            k = int(np.argmax(np.diff(rec.t) <= 0)) + 1
+            raise ParameterError(
+                f"{args.inputs}: column 't' must be strictly increasing; data row {k + 1} "
+                f"(t = {float(rec.t[k])!r} s) follows t = {float(rec.t[k - 1])!r} s"
             )
         for name in names:
             values = rec[name]
@@ -78,9 +100,14 @@ def run(args: argparse.Namespace) -> int:
             t_end = float(rec.t[-1])
     if t_end is None:
         t_end = FIGURE_C_T_END
-    n = int(round(t_end / args.dt))
+    n = round(t_end / args.dt)
     if n < 1:
         raise ParameterError(f"--t-end ({t_end} s) must exceed --dt ({args.dt} s)")
+    if n + 1 > MAX_SAMPLES:
+        raise ParameterError(
+            f"--t-end / --dt asks for {n + 1:.3g} samples, more than the {MAX_SAMPLES:.3g} "
+            "this command writes; use a larger --dt or a shorter --t-end"
+        )
     t = np.arange(n + 1) * args.dt
     result = simulate(Muscle(load_params(args.params)), t, inputs, hold=args.hold)
     ensure_parent(args.out)

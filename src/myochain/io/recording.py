@@ -180,8 +180,16 @@ def read_recording(
     """
     where = os.fspath(path)
     metadata: dict[str, Any] = {}
-    with open(path, encoding="utf-8", newline="") as fh:
-        lines = fh.read().splitlines()
+    try:
+        # utf-8-sig: spreadsheet programs start their UTF-8 CSV files with a byte-order mark.
+        # readlines() with newline="" splits at \n, \r and \r\n only (str.splitlines would
+        # also split inside cells at \x85, \u2028, ...) and keeps the endings for csv.
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            lines = fh.readlines()
+    except UnicodeDecodeError as exc:
+        raise RecordingError(
+            f"{where}: not UTF-8 text (byte {exc.start}); expected a CSV recording"
+        ) from None
     n0 = 0
     while n0 < len(lines) and (lines[n0].startswith("#") or not lines[n0].strip()):
         text = lines[n0].lstrip("#").strip()
@@ -191,7 +199,15 @@ def read_recording(
         n0 += 1
     if n0 >= len(lines):
         raise RecordingError(f"{where}: no header row found")
-    reader = csv.reader(lines[n0:])
+    try:
+        return _read_rows(csv.reader(lines[n0:]), where, n0, metadata, require)
+    except csv.Error as exc:  # e.g. a field beyond csv.field_size_limit (unclosed quote)
+        raise RecordingError(f"{where}: malformed CSV: {exc}") from None
+
+
+def _read_rows(
+    reader: Any, where: str, n0: int, metadata: dict[str, Any], require: Iterable[str]
+) -> Recording:
     header = [h.strip() for h in next(reader)]
     if any(not h for h in header):
         raise RecordingError(f"{where}, line {n0 + 1}: empty column name in header {header}")

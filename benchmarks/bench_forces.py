@@ -1,0 +1,153 @@
+"""Benchmark: internal forces from a noisy figure-C recording, and the joint estimator's speed.
+
+Run: ``python benchmarks/bench_forces.py [--seeds 5] [--samples 1000000]``
+
+Part 1, accuracy. Figure C simulated at dt = 1e-5 s, markers sampled at 1 kHz with white
+noise of sd 0.02 mm (seeded). NRMSE = RMSE / (max - min) of the true force, per nodal
+force, for each method:
+
+* joint (default): element basis (P1, P2, P3, imbalance), ML intensities, step detection;
+* joint, nodal basis, with step detection;
+* joint without step detection (ML random walk per component), both bases;
+* plain random walk: nodal basis, one hand-picked intensity (100 N^2/s), no steps;
+* balanced / unbalanced algebra (eqs. 5, 7) on the kinematics estimator's derivatives.
+
+Part 2, speed. The joint estimator on a 1e6-sample record (figure C repeated), with
+maximum likelihood on the first 5000 samples, and with given intensities; filterpy's
+KalmanFilter loop and rts_smoother timed on 2000 samples and scaled to the same length.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from myochain import Muscle, figure_c, simulate
+from myochain.forces import invert, joint_estimate
+from myochain.forces.demo_section import figure_c_recording
+from myochain.forces.joint import augmented_model
+from myochain.inputs import figure_c_inputs
+from myochain.signals import NODAL_FORCES
+
+
+def nrmse(truth: np.ndarray, est: np.ndarray) -> float:
+    """RMSE / (max - min) of the true force."""
+    return float(np.sqrt(np.mean((est - truth) ** 2)) / (truth.max() - truth.min()))
+
+
+def accuracy(seeds: int) -> None:
+    muscle = Muscle()
+    fine = figure_c()
+    methods = {
+        "joint (element, steps)": ("joint", {}),
+        "joint (nodal, steps)": ("joint", {"basis": "nodal"}),
+        "joint (element, no steps)": ("joint", {"jumps": False}),
+        "joint (nodal, no steps)": ("joint", {"basis": "nodal", "jumps": False}),
+        "plain RW q=100 N^2/s": (
+            "joint",
+            {"basis": "nodal", "jumps": False, "intensities": [100.0] * 4},
+        ),
+        "balanced (eq. 5)": ("balanced", {}),
+        "unbalanced (eq. 7)": ("unbalanced", {}),
+    }
+    table = {m: [] for m in methods}
+    times = {m: [] for m in methods}
+    from myochain.kinematics import estimate_kinematics
+
+    for seed in range(seeds):
+        rec, truth = figure_c_recording(fine, np.random.default_rng(1000 + seed))
+        kin = estimate_kinematics(rec.t, rec.markers)
+        for name, (model, opts) in methods.items():
+            t0 = time.perf_counter()
+            res = invert(
+                muscle, rec, model, joint_options=opts, kinematics=kin, kernel_residual=False
+            )
+            times[name].append(time.perf_counter() - t0)
+            table[name].append([nrmse(truth[n], res[n]) for n in NODAL_FORCES])
+    print(f"Figure C, 1 kHz, marker noise 0.02 mm, {seeds} seeds: NRMSE [%] mean (max)")
+    print(f"{'method':28s}" + "".join(f"{n:>15s}" for n in NODAL_FORCES) + "   time [s]")
+    for name in methods:
+        a = 100 * np.array(table[name])
+        cells = "".join(f"{m:8.2f} ({x:5.2f})" for m, x in zip(a.mean(0), a.max(0), strict=True))
+        print(f"{name:28s}{cells}   {np.mean(times[name]):.2f}")
+
+
+def speed(n_samples: int) -> None:
+    muscle = Muscle()
+    dt = 1e-3
+    t = np.arange(n_samples) * dt
+    period = 0.5
+    base = figure_c_inputs()
+    inputs = {k: (lambda tt, f=f: f(np.mod(tt, period))) for k, f in base.items()}
+    sim = simulate(muscle, t, inputs)
+    rng = np.random.default_rng(7)
+    Y = sim.y[:5] + 2e-5 * rng.standard_normal((5, n_samples))
+    P = sim["P_ext"]
+    f_true = muscle.nodal_force_matrix @ sim.u
+    print(f"\nJoint estimator on {n_samples} samples (figure C repeated, 1 kHz):")
+    t0 = time.perf_counter()
+    est = joint_estimate(muscle, t, Y, P)
+    t_ml = time.perf_counter() - t0
+    err = [nrmse(f_true[i], est.forces[i]) for i in range(4)]
+    print(
+        f"  ML (first 5000 samples) + step detection + smoother: {t_ml:.2f} s, "
+        f"{len(est.jumps)} steps, NRMSE [%] " + " ".join(f"{100 * e:.2f}" for e in err)
+    )
+    t0 = time.perf_counter()
+    est2 = joint_estimate(
+        muscle, t, Y, P, intensities=est.intensities, noise_sd=est.noise_sd, jumps=False
+    )
+    t_fix = time.perf_counter() - t0
+    print(f"  given intensities, no step detection (filter + smoother): {t_fix:.2f} s")
+    del est2
+    # filterpy reference loop on a short piece, scaled
+    from filterpy.kalman import KalmanFilter
+
+    model = augmented_model(muscle, dt, "element")
+    from myochain.forces.kalman import steady_state
+
+    Q = model.Q(est.intensities)
+    R = est.noise_sd**2 * np.eye(5)
+    ss = steady_state(model.F, model.H, Q, R)
+    n_ref = 2000
+    kf = KalmanFilter(dim_x=14, dim_z=5, dim_u=5)
+    kf.F, kf.H, kf.Q, kf.R, kf.B = model.F, model.H, Q, R, model.Gu
+    kf.x, kf.P = np.zeros(14), ss.P.copy()
+    U = model.inputs(P[:n_ref], [])
+    t0 = time.perf_counter()
+    xs, Ps = [], []
+    for k in range(n_ref):
+        kf.predict(u=U[:, k])
+        kf.update(Y[:, k])
+        xs.append(kf.x.copy())
+        Ps.append(kf.P.copy())
+    t_filter = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    # filterpy's smoother inverts the predicted covariance, singular along the flushed fast
+    # modes: it overflows here (timed anyway); the steady-state route uses a pseudo-inverse
+    with np.errstate(all="ignore"):
+        kf.rts_smoother(np.array(xs), np.array(Ps))
+    t_rts = time.perf_counter() - t0
+    scale = n_samples / n_ref
+    t_loop = (t_filter + t_rts) * scale
+    print(
+        f"  filterpy KalmanFilter loop + rts_smoother: {1e6 * t_filter / n_ref:.1f} + "
+        f"{1e6 * t_rts / n_ref:.1f} us/sample -> {t_loop:.1f} s for {n_samples} samples "
+        f"(x{t_loop / t_fix:.0f} slower than the steady-state route, "
+        f"x{t_loop / t_ml:.0f} slower than the full default estimate)"
+    )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--samples", type=int, default=1_000_000)
+    args = p.parse_args()
+    accuracy(args.seeds)
+    speed(args.samples)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,67 @@
+"""The ``analysis`` step of ``myochain demo``: modes, Bode plot, step responses, kernels."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..simulate import simulate
+from .components import active_component, passive_component
+from .frequency import dc_gain, frequency_response
+from .kernels import ConvolutionKernels
+from .modes import modes
+from .protocols import smooth_protocol
+from .step import step_analysis
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..demo import DemoContext, DemoSection
+
+__all__ = ["analysis_section"]
+
+_PAIRS = "x0:P_ext,x2:P_ext,x4:P_ext,x0:P2,P_ten_or:P_ext"
+
+
+def analysis_section(ctx: DemoContext) -> DemoSection:
+    """Modes and Bode plot of the muscle; kernels of eqs. 8-9 and a check of eq. 7, line 1."""
+    from ..demo import DemoSection
+
+    muscle = ctx.muscle
+    ma = modes(muscle)
+    figs = [ctx.savefig(ma.plot(title="Poles of the muscle"), "analysis_poles.png")]
+    fr = frequency_response(muscle, _PAIRS)
+    figs.append(ctx.savefig(fr.plot(title="Bode plot of the muscle"), "analysis_bode.png"))
+    st = step_analysis(muscle, "x0:P_ext,x4:P_ext,F_ins:P_ext,P_ten_or:P_ext")
+    figs.append(ctx.savefig(st.plot(), "analysis_steps.png"))
+    kern = ConvolutionKernels.from_muscle(muscle)
+    gains = dc_gain(muscle, _PAIRS)
+    lines = [
+        "Modes (poles of eq. 6):",
+        str(ma),
+        f"Static compliance x0/P_ext = {gains['x0/P_ext']:.6g} m/N "
+        f"(-sum 1/K_i = {-muscle.params.compliance:.6g} m/N)",
+        "",
+        kern.table(),
+    ]
+    # eq. 7, line 1: P_a = P_p - P_ext on a smooth protocol (steps rise within 1e-8 s,
+    # beyond any sampled motion), simulated with a first-order hold at 1 MHz.
+    t = np.arange(100_001) * 1e-6
+    inputs = smooth_protocol(t)
+    rec = simulate(muscle, t, inputs, hold="foh")
+    Pp = passive_component(kern, t, rec["x0"], rec["v0"], rec["a0"])
+    Pa = active_component(kern, t, {k: v for k, v in inputs.items() if k != "P_ext"}, hold="foh")
+    resid = np.max(np.abs(Pa - (Pp - rec["P_ext"]))) / np.max(np.abs(Pa))
+    lines.append(
+        f"\nSmooth protocol (0.1 s at dt = 1e-6 s): max |P_a| = {np.max(np.abs(Pa)):.4g} N; "
+        f"eq. 7 line 1, max |P_a - (P_p - P_ext)| / max |P_a| = {resid:.2g}"
+    )
+    rows = [
+        {
+            "pole [1/s]": f"{s.real:.6g}{s.imag:+.3g}j" if s.imag else f"{s.real:.6g}",
+            "wn [rad/s]": float(w),
+            "zeta": float(z),
+            "tau [s]": float(-1 / s.real),
+        }
+        for s, w, z in zip(ma.poles, ma.wn, ma.zeta, strict=True)
+    ]
+    return DemoSection("Analysis: modes, Bode plot and kernels", "\n".join(lines), figs, rows)

@@ -1,0 +1,65 @@
+"""``myochain analyze``: poles, modes, static gains, Bode plot and the kernels of eqs. 8-9."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ..analysis import ConvolutionKernels, dc_gain, frequency_response, modes, parse_pairs
+from ..analysis.summary import analysis_summary
+from ..io.atomic import atomic_write_text
+from ..model import Muscle
+from ._common import add_params_option, ensure_parent, load_params
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "analyze",
+        help="modes, static gains, Bode plot and convolution kernels of the muscle",
+        description="Analyse the muscle as a linear system: poles, natural frequencies and "
+        "damping ratios, DC gains of output:input pairs, a Bode plot, and the kernels "
+        "A0, A1, A2, s_i, B_i, D_ij of eqs. 8-9. SI units.",
+    )
+    add_params_option(p)
+    p.add_argument(
+        "--pairs",
+        metavar="OUT:IN,...",
+        default=None,
+        help="output:input pairs, e.g. x0:P_ext,x4:P11 (default: a set of five)",
+    )
+    p.add_argument("--json", metavar="OUT.JSON", help="write poles, modes, dc_gain and kernels")
+    p.add_argument("--bode", metavar="FIG.PNG", help="save a Bode plot of the pairs")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    muscle = Muscle(load_params(args.params))
+    pairs = parse_pairs(args.pairs)
+    kernels = ConvolutionKernels.from_muscle(muscle)
+    print("Modes")
+    print(modes(muscle))
+    print("\nDC gains")
+    for label, g in dc_gain(muscle, pairs).as_dict().items():
+        unit = next(p.unit for p in pairs if p.label == label)
+        print(f"  {label:>16} = {g:+.6g} {unit}")
+    print()
+    print(kernels.table())
+    if args.json:
+        ensure_parent(args.json)
+        summary = analysis_summary(muscle, pairs, kernels)
+        atomic_write_text(args.json, json.dumps(summary, indent=2) + "\n")
+        print(f"\nwrote {args.json}")
+    if args.bode:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ensure_parent(args.bode)
+        fig = frequency_response(muscle, pairs).plot()
+        fig.savefig(args.bode, dpi=120)
+        plt.close(fig)
+        print(f"wrote {args.bode}")
+    return 0

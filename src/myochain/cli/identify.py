@@ -1,0 +1,113 @@
+"""``myochain identify``: stiffness and damping from a stepwise-protocol recording."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..io import read_recording
+from ..io.atomic import atomic_write_text
+from ..parameters import MuscleParameters
+from ..signals import POSITIONS
+from ._common import ensure_parent
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "identify",
+        help="identify K and L from a stepwise lengthening/shortening recording",
+        description="Identify the stiffness K (N/m) and damping L (N s/m) of the five parts "
+        "from a recording CSV (t, x0..x4 in m, P_ext in N) of stepwise lengthening and "
+        "shortening, by the paper's eqs. 3-4 or by a grey-box maximum-likelihood fit to the "
+        "raw markers. Writes a parameter JSON (pooled K, L, m; K_se, L_se for the grey-box "
+        "method; per-step and per-work tables).",
+    )
+    p.add_argument("recording", metavar="RECORDING.CSV", help="recording in the CSV schema")
+    p.add_argument("--out", required=True, metavar="PARAMS.JSON", help="output parameter JSON")
+    p.add_argument(
+        "--method",
+        choices=("paper", "greybox"),
+        default="greybox",
+        help="paper: eq. 3 at the steady states, eq. 4 in the transients; greybox: "
+        "output-error fit started from the paper's estimates (default)",
+    )
+    group = p.add_mutually_exclusive_group(required=True)
+    group.add_argument(
+        "--masses", metavar="M0,M1,M2,M3,M4", help="the five masses in kg (from imaging)"
+    )
+    group.add_argument(
+        "--params",
+        metavar="BASE.JSON",
+        help="parameter JSON giving the masses (and the grey-box starting values)",
+    )
+    p.add_argument(
+        "--stiffness",
+        choices=("secant", "incremental"),
+        default="secant",
+        help="form of eq. 3 for the paper method (default: secant, as written)",
+    )
+    p.add_argument(
+        "--per",
+        default="work,step",
+        metavar="WHAT",
+        help="grey-box: also fit per kind of work and/or per step, comma-separated from "
+        "'work', 'step'; 'none' for the pooled fit only (default work,step)",
+    )
+    p.add_argument("--report", metavar="FIG.PNG", help="save a figure of the estimates")
+    p.set_defaults(func=run)
+
+
+def _masses(text: str) -> np.ndarray:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ParameterError(
+            f"--masses must be 5 numbers in kg separated by commas, got {text!r}"
+        ) from None
+    if len(values) != 5:
+        raise ParameterError(f"--masses needs 5 values m0..m4 in kg, got {len(values)}")
+    return np.array(values)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..identification import greybox_identify, paper_identify
+
+    rec = read_recording(args.recording, require=("P_ext", *POSITIONS))
+    base = MuscleParameters.load(args.params) if args.params else None
+    masses = base.m if base is not None else _masses(args.masses)
+    if args.method == "paper":
+        result = paper_identify(rec, masses, stiffness=args.stiffness)
+    else:
+        per = (
+            []
+            if args.per.strip() == "none"
+            else [s.strip() for s in args.per.split(",") if s.strip()]
+        )
+        result = greybox_identify(rec, masses, start=base or "paper", per=per)
+    data = result.to_dict()
+    data["recording"] = args.recording
+    ensure_parent(args.out)
+    atomic_write_text(args.out, json.dumps(data, indent=2, allow_nan=False) + "\n")
+    MuscleParameters.load(args.out)  # the file must load as parameters
+    print(f"method: {args.method}; {len(result.segmentation.steps)} steps")
+    se = data.get("K_se"), data.get("L_se")
+    for k in range(5):
+        line = f"  part {k}: K = {result.params.K[k]:.6g} N/m, L = {result.params.L[k]:.6g} N s/m"
+        if se[0] is not None:
+            line += f"  (se {se[0][k]:.3g}, {se[1][k]:.3g})"
+        print(line)
+    print(f"wrote {args.out}")
+    if args.report:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        ensure_parent(args.report)
+        fig = result.plot()
+        fig.savefig(args.report, dpi=110)
+        print(f"wrote {args.report}")
+    return 0

@@ -1,0 +1,101 @@
+"""``myochain invert``: internal forces from a recording (eqs. 5, 7, joint estimation)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..io import read_recording, write_csv
+from ..model import Muscle
+from ..parameters import MuscleParameters
+from ._common import add_params_option, ensure_parent, load_params, positive_float
+
+__all__ = ["register", "run", "muscle_for", "save_plot"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "invert",
+        help="recover the internal forces of the parts from a recording",
+        description="Recover the nodal forces f1..f4 and the element forces of the balanced "
+        "(eq. 5), unbalanced (eq. 7) or joint Kalman-smoother model from a recording CSV "
+        "(t, x0..x4 in m, P_ext in N; optional v0..v4, a0..a4, emg1..emg3). Writes t, f1..f4, "
+        "the element forces and sd_ columns where known (N).",
+    )
+    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (SI units)")
+    add_params_option(p)
+    p.add_argument("--out", required=True, metavar="FORCES.CSV", help="output CSV")
+    p.add_argument(
+        "--model",
+        choices=("balanced", "unbalanced", "joint"),
+        default="balanced",
+        help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother); default balanced",
+    )
+    p.add_argument(
+        "--closure",
+        choices=("least-imbalance", "emg"),
+        default=None,
+        help="how P2 is fixed (unbalanced, joint); default emg if an emg2 column exists",
+    )
+    p.add_argument(
+        "--noise-sd",
+        type=positive_float,
+        default=None,
+        metavar="M",
+        help="marker noise sd in m (default: estimated)",
+    )
+    p.add_argument(
+        "--span", type=positive_float, default=0.1, help="balance-test span in s (default 0.1)"
+    )
+    p.add_argument(
+        "--alpha", type=positive_float, default=0.01, help="significance level (default 0.01)"
+    )
+    p.add_argument("--plot", metavar="FIG.PNG", help="also save a plot of the forces")
+    p.set_defaults(func=run)
+
+
+def muscle_for(params: MuscleParameters, model: str) -> object:
+    """The model for a parameter file: a work-dependent piecewise muscle when the file has
+    per-step or per-work tables (algebraic models only), else the single set."""
+    if model != "joint" and (params.extra.get("per_step") or params.extra.get("per_work")):
+        from ..identification.piecewise import PiecewiseMuscle
+
+        return PiecewiseMuscle.from_parameters(params)
+    return Muscle(params)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..forces import invert
+
+    params = load_params(args.params)
+    rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
+    result = invert(
+        muscle_for(params, args.model),
+        rec,
+        args.model,
+        closure=args.closure,
+        noise_sd=args.noise_sd,
+        span=args.span,
+        alpha=args.alpha,
+    )
+    meta = {"myochain": "invert", "units": "SI (s, N)", "model": args.model}
+    if result.closure:
+        meta["closure"] = result.closure
+    if result.balance is not None:
+        meta["balanced test p"] = f"{result.balance.p_value:.6g}"
+    ensure_parent(args.out)
+    write_csv(args.out, result.to_pandas(), metadata=meta)
+    print(result.summary())
+    print(f"wrote {args.out}: {result.t.size} samples")
+    if args.plot:
+        save_plot(result, args.plot)
+    return 0
+
+
+def save_plot(result: object, path: str) -> None:
+    """Save ``result.plot()`` as a PNG (non-interactive backend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ensure_parent(path)
+    result.plot().savefig(path, dpi=120)
+    print(f"wrote {path}")

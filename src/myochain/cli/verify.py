@@ -1,0 +1,58 @@
+"""``myochain verify``: the model with estimated forces against the recording (section 5)."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ..errors import RecordingError
+from ..io import read_recording
+from ..model import Muscle
+from ._common import add_params_option, ensure_parent, load_params, positive_float
+from .invert import save_plot
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "verify",
+        help="simulate with estimated forces and compare with the recording and EMG",
+        description="Simulate the muscle with the recorded P_ext and the forces of FORCES.CSV "
+        "(columns t, f1..f4 in N, e.g. from 'myochain invert') and compare markers, "
+        "velocities, accelerations and the tendon forces of eqs. 10-11 with the recording "
+        "(RMSE, NRMSE = RMSE / range of the reference, R^2); compare each part's force with "
+        "its EMG envelope (correlation and lag) where emg1..emg3 exist.",
+    )
+    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (SI units)")
+    add_params_option(p)
+    p.add_argument("--forces", required=True, metavar="FORCES.CSV", help="estimated forces")
+    p.add_argument("--json", metavar="OUT.JSON", help="also write the figures as JSON")
+    p.add_argument(
+        "--max-lag", type=positive_float, default=0.2, help="largest EMG lag in s (default 0.2)"
+    )
+    p.add_argument("--plot", metavar="FIG.PNG", help="also save simulated vs recorded signals")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..forces import verify
+
+    muscle = Muscle(load_params(args.params))
+    rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
+    forces = read_recording(args.forces, require=("f1", "f2", "f3", "f4"))
+    if forces.t.shape != rec.t.shape or not np.allclose(forces.t, rec.t, rtol=0, atol=1e-9):
+        raise RecordingError(
+            f"{args.forces}: time column does not match {args.recording} "
+            f"({forces.t.size} vs {rec.t.size} samples)"
+        )
+    result = verify(muscle, rec, forces, max_lag=args.max_lag)
+    print(result)
+    if args.json:
+        ensure_parent(args.json)
+        result.to_json(args.json)
+        print(f"wrote {args.json}")
+    if args.plot:
+        save_plot(result, args.plot)
+    return 0

@@ -1,0 +1,241 @@
+"""Consistency test of the balanced model (eq. 5; DESIGN.md section 5).
+
+Eq. 5 has a solution iff the imbalance ``r = f1 + f2 + f3 + f4`` vanishes. Summing the five
+equations of eq. 6, the inner springs cancel and
+
+    r(t) = sum_k m_k a_k + L4 v4 + K4 x4 + P_ext,
+
+the tendon forces balanced once inertia is counted. The test averages ``r`` over spans of
+the record with a Hann window ``w`` (which vanishes with its slope at both ends of a
+span), and integrates by parts so that only the markers enter (weak form):
+
+    int w r dt = sum_k m_k int w'' x_k dt - L4 int w' x4 dt + K4 int w x4 dt + int w P_ext dt.
+
+The span statistic ``r_bar = int w r / int w`` (N) is then linear in the raw markers, so
+its standard error follows exactly from the marker noise ``sigma`` (white, known or
+estimated from the data): ``z = r_bar / se`` is standard normal for balanced forces.
+Each span gets a verdict at level ``alpha`` (two-sided); the record as a whole is judged
+by ``sum z^2 ~ chi^2(n_spans)``. ``P_ext`` is taken as exact and held over each interval.
+
+With exact derivatives (noise-free data) ``r`` is evaluated sample by sample instead and
+the spread floor is ``rtol`` times the force scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.stats
+
+from ..errors import ParameterError
+from ..model import Muscle
+
+__all__ = ["BalanceSpan", "BalanceTest", "balance_test", "imbalance"]
+
+
+def imbalance(
+    muscle: Muscle, x: np.ndarray, v: np.ndarray, a: np.ndarray, P_ext: np.ndarray
+) -> np.ndarray:
+    """Pointwise imbalance ``f1 + f2 + f3 + f4`` from kinematics.
+
+    Parameters
+    ----------
+    muscle : Muscle
+        The model.
+    x, v, a : numpy.ndarray, shape (5, N)
+        Displacements (m), velocities (m/s) and accelerations (m/s^2).
+    P_ext : numpy.ndarray, shape (N,)
+        External force in N.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        ``sum_k m_k a_k + L4 v4 + K4 x4 + P_ext`` in N (zero for balanced forces).
+    """
+    m = muscle.params.m
+    K4, L4 = muscle.params.K[4], muscle.params.L[4]
+    return m @ a + L4 * v[4] + K4 * x[4] + P_ext
+
+
+@dataclass(frozen=True)
+class BalanceSpan:
+    """Verdict on one span: ``t_start``, ``t_end`` (s), ``statistic`` (N), ``se`` (N), ``z``,
+    ``p_value`` and ``balanced`` (True when ``|z|`` is below the threshold)."""
+
+    t_start: float
+    t_end: float
+    statistic: float
+    se: float
+    z: float
+    p_value: float
+    balanced: bool
+
+
+@dataclass(frozen=True)
+class BalanceTest:
+    """Result of :func:`balance_test`.
+
+    Attributes
+    ----------
+    spans : list of BalanceSpan
+        Per-span verdicts.
+    alpha : float
+        Significance level.
+    threshold : float
+        ``|z|`` threshold per span (two-sided normal quantile at ``alpha``).
+    chi2 : float
+        ``sum z^2`` over the spans.
+    p_value : float
+        Of ``chi2`` under balance (chi^2 with one degree of freedom per span).
+    noise_sd : float
+        Marker noise sd used (m); 0 for the pointwise route.
+    method : str
+        ``"weak form"`` (markers only) or ``"pointwise"`` (exact derivatives).
+    """
+
+    spans: list[BalanceSpan]
+    alpha: float
+    threshold: float
+    chi2: float
+    p_value: float
+    noise_sd: float
+    method: str
+
+    @property
+    def balanced(self) -> bool:
+        """Whether the record is consistent with balanced forces at level ``alpha``."""
+        return bool(self.p_value >= self.alpha)
+
+    def __str__(self) -> str:
+        verdict = "consistent with" if self.balanced else "rejects"
+        lines = [
+            f"Balanced-model test ({self.method}, marker noise {self.noise_sd:.3g} m): "
+            f"chi2 = {self.chi2:.3g} on {len(self.spans)} spans, p = {self.p_value:.3g}: "
+            f"{verdict} balanced forces at alpha = {self.alpha:g}"
+        ]
+        for s in self.spans:
+            lines.append(
+                f"  {s.t_start:8.4f}-{s.t_end:8.4f} s: r = {s.statistic:+.4g} N "
+                f"(se {s.se:.3g}), z = {s.z:+.2f} -> {'balanced' if s.balanced else 'UNBALANCED'}"
+            )
+        return "\n".join(lines)
+
+    def to_pandas(self):  # noqa: ANN201
+        """One row per span."""
+        import pandas as pd
+
+        return pd.DataFrame([s.__dict__ for s in self.spans])
+
+
+def _span_edges(t: np.ndarray, span: float) -> list[tuple[int, int]]:
+    """Sample ranges of ``round(duration / span)`` equal spans covering the record."""
+    n = max(1, int(round((t[-1] - t[0]) / span)))
+    edges = np.searchsorted(t, np.linspace(t[0], t[-1], n + 1), side="left")
+    edges[-1] = t.size - 1
+    out = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    if min(b - a for a, b in out) < 8:
+        raise ParameterError(
+            f"span must hold at least 9 samples; {span} s is too short at this sampling rate"
+        )
+    return out
+
+
+def balance_test(
+    muscle: Muscle,
+    t: np.ndarray,
+    markers: np.ndarray,
+    P_ext: np.ndarray,
+    *,
+    noise_sd: float | None = None,
+    span: float = 0.1,
+    alpha: float = 0.01,
+    derivatives: tuple[np.ndarray, np.ndarray] | None = None,
+    rtol: float = 1e-6,
+) -> BalanceTest:
+    """Test whether the recording is consistent with balanced internal forces (eq. 5).
+
+    Parameters
+    ----------
+    muscle : Muscle
+        The model.
+    t : numpy.ndarray, shape (N,)
+        Uniform sample times in s.
+    markers : numpy.ndarray, shape (5, N)
+        Marker displacements ``x0..x4`` in m (no NaN).
+    P_ext : numpy.ndarray, shape (N,)
+        External force in N.
+    noise_sd : float, optional
+        Marker noise sd in m; estimated from the second differences of the markers (median
+        absolute deviation) when omitted.
+    span : float
+        Span length in s (the record is cut into spans of about this length).
+    alpha : float
+        Significance level, in (0, 1).
+    derivatives : (v, a), optional
+        Exact velocities (m/s) and accelerations (m/s^2), 5 x N: then the pointwise route.
+    rtol : float
+        Pointwise route: spread floor relative to the force scale.
+
+    Returns
+    -------
+    BalanceTest
+    """
+    if not (0 < alpha < 1):
+        raise ParameterError(f"alpha must lie in (0, 1), got {alpha!r}")
+    if not (np.isfinite(span) and span > 0):
+        raise ParameterError(f"span must be finite and positive (s), got {span!r}")
+    if np.isnan(markers).any():
+        raise ParameterError(
+            "markers have missing samples (NaN); the balance test needs complete markers"
+        )
+    dt = float((t[-1] - t[0]) / (t.size - 1))
+    m = muscle.params.m
+    K4, L4 = muscle.params.K[4], muscle.params.L[4]
+    threshold = float(scipy.stats.norm.isf(alpha / 2))
+    spans = []
+    if derivatives is not None:
+        method = "pointwise"
+        v, a = derivatives
+        r = imbalance(muscle, markers, v, a, P_ext)
+        scale = max(np.abs(P_ext).max(), np.abs(muscle.stiffness_matrix @ markers).max(), 1e-300)
+        sigma = 0.0
+    else:
+        method = "weak form"
+        if noise_sd is None:
+            from .joint import _noise_guess
+
+            sigma = _noise_guess(markers)
+        else:
+            if not (np.isfinite(noise_sd) and noise_sd >= 0):
+                raise ParameterError(f"noise_sd must be finite and >= 0 (m), got {noise_sd!r}")
+            sigma = float(noise_sd)
+        scale = max(np.abs(P_ext).max(), 1e-300)
+    for i, j in _span_edges(t, span):
+        tt = t[i : j + 1]
+        T = tt[-1] - tt[0]
+        u = (tt - tt[0]) / T
+        w = np.sin(np.pi * u) ** 2
+        trap = np.full(tt.size, dt)
+        trap[[0, -1]] = dt / 2
+        norm = T / 2  # int w dt
+        if method == "pointwise":
+            stat = float(np.sum(trap * w * r[i : j + 1]) / norm)
+            se = rtol * scale
+        else:
+            w1 = np.pi / T * np.sin(2 * np.pi * u)
+            w2 = 2 * np.pi**2 / T**2 * np.cos(2 * np.pi * u)
+            coef = np.outer(m, w2 * trap)  # weights of x0..x4
+            coef[4] += (K4 * w - L4 * w1) * trap
+            # int w P_ext under a zero-order hold: exact integrals of w over each interval.
+            Wint = T * (u / 2 - np.sin(2 * np.pi * u) / (4 * np.pi))
+            stat = float(
+                (np.sum(coef * markers[:, i : j + 1]) + np.sum(P_ext[i:j] * np.diff(Wint))) / norm
+            )
+            se = max(sigma * float(np.sqrt(np.sum(coef**2))) / norm, rtol * scale)
+        z = stat / se
+        p = float(2 * scipy.stats.norm.sf(abs(z)))
+        spans.append(BalanceSpan(float(tt[0]), float(tt[-1]), stat, se, z, p, abs(z) <= threshold))
+    chi2 = float(sum(s.z**2 for s in spans))
+    p_all = float(scipy.stats.chi2.sf(chi2, df=len(spans)))
+    return BalanceTest(spans, alpha, threshold, chi2, p_all, sigma, method)

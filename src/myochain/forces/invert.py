@@ -1,0 +1,401 @@
+"""Internal forces from a recording: eqs. 5 and 7, and joint input-state estimation.
+
+:func:`invert` always returns the four nodal forces ``f1..f4`` (they are all the motion
+determines, DESIGN.md section 5) and the element forces of the chosen model:
+
+* ``"balanced"`` (eq. 5): ``P1, P2, P3`` by least squares, with the consistency test of
+  :mod:`.balance`;
+* ``"unbalanced"`` (eq. 7 with P21 = P22 = P2): ``P11, P12, P2, P31, P32``, the rank
+  diagnosis of the five equations, line 1 evaluated with the kernels of eqs. 8-9 as a
+  consistency residual, and P2 from an explicit closure (:mod:`.closures`);
+* ``"joint"``: nodal forces and state by Kalman filter and RTS smoother of the muscle
+  augmented with the forces (:mod:`.joint`), element forces by the same closures.
+
+The algebraic models need velocities and accelerations: from ``kinematics`` if given,
+else from the recording's ``v0..v4`` and ``a0..a4`` columns (exact derivatives, e.g. of a
+simulation), else from :func:`myochain.kinematics.estimate_kinematics`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, Literal
+
+import numpy as np
+
+from .._validation import check_choice, check_time_grid
+from ..errors import ParameterError, RecordingError
+from ..io import Recording
+from ..model import Muscle
+from ..parameters import MuscleParameters
+from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
+from .balance import balance_test
+from .closures import element_map, emg_closure, emg_envelope, least_imbalance
+from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
+from .result import InternalForces
+from .work import is_piecewise, piecewise_nodal_forces
+
+__all__ = ["Model", "MODELS", "invert", "as_recording", "recording_kinematics"]
+
+Model = Literal["balanced", "unbalanced", "joint"]
+#: The models :func:`invert` knows.
+MODELS = ("balanced", "unbalanced", "joint")
+
+
+def as_recording(recording: object) -> Recording:
+    """Accept a recording in any of the forms :func:`invert` takes.
+
+    Parameters
+    ----------
+    recording : Recording, mapping or DataFrame
+        With a ``t`` column (s).
+
+    Returns
+    -------
+    Recording
+    """
+    if isinstance(recording, Recording):
+        return recording
+    if hasattr(recording, "keys"):
+        return Recording.from_mapping(recording)
+    raise TypeError(
+        f"recording must be a Recording or a mapping of columns, got {type(recording).__name__}"
+    )
+
+
+def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    rec.require([*POSITIONS, "P_ext"])
+    t, dt = check_time_grid(rec.t, f"{rec._where}: t", min_samples=10)
+    P_ext = rec.P_ext
+    if np.isnan(P_ext).any():
+        k = int(np.argmax(np.isnan(P_ext)))
+        raise RecordingError(
+            f"{rec._where}: P_ext is missing at t = {t[k]!r} s (sample {k}); the external force "
+            "must be complete (interpolate it or cut the record)"
+        )
+    markers = rec.markers
+    for i, row in enumerate(markers):
+        if not np.isfinite(row).any():
+            raise RecordingError(f"{rec._where}: marker x{i} has no finite sample")
+    return t, dt, markers, P_ext
+
+
+def recording_kinematics(rec: Recording) -> tuple[np.ndarray, np.ndarray] | None:
+    """Exact derivatives from the recording's ``v0..v4`` and ``a0..a4`` columns.
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording.
+
+    Returns
+    -------
+    tuple of numpy.ndarray or None
+        ``(v, a)``, 5 x N each (m/s, m/s^2), or None when a column is missing.
+    """
+    names = [*VELOCITIES, *ACCELERATIONS]
+    if not all(n in rec for n in names):
+        return None
+    v = np.vstack([rec[n] for n in VELOCITIES])
+    a = np.vstack([rec[n] for n in ACCELERATIONS])
+    return v, a
+
+
+def _kinematics(
+    rec: Recording, t: np.ndarray, markers: np.ndarray, kinematics: object
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple | None, str, bool]:
+    """(x, v, a, sd or None, description, exact)."""
+    if kinematics is None:
+        exact = recording_kinematics(rec)
+        if exact is not None:
+            x = markers
+            v, a = exact
+            for name, arr in (("x", x), ("v", v), ("a", a)):
+                if np.isnan(arr).any():
+                    k, n = (int(i) for i in np.argwhere(np.isnan(arr))[0])
+                    raise RecordingError(
+                        f"{rec._where}: {name}{k} is missing at sample {n}; the algebraic models "
+                        "need complete kinematics (drop the v/a columns to use the kinematics "
+                        "estimator, or use model='joint')"
+                    )
+            return x, v, a, None, "exact derivatives from the recording", True
+        try:
+            from ..kinematics import estimate_kinematics
+        except ImportError:
+            raise RecordingError(
+                f"{rec._where} has no v0..v4, a0..a4 columns and the kinematics estimator is "
+                "not available: give kinematics=, add the derivative columns, or use "
+                "model='joint'"
+            ) from None
+        kinematics = estimate_kinematics(t, markers)
+        desc = "kinematics estimator (Kalman smoother of the markers)"
+    else:
+        desc = "kinematics given by the caller"
+    try:
+        x = np.asarray(kinematics.position, dtype=float)
+        v = np.asarray(kinematics.velocity, dtype=float)
+        a = np.asarray(kinematics.acceleration, dtype=float)
+    except AttributeError:
+        raise TypeError(
+            "kinematics must have position, velocity and acceleration arrays (5 x N)"
+        ) from None
+    for name, arr in (("position", x), ("velocity", v), ("acceleration", a)):
+        if arr.shape != markers.shape:
+            raise ParameterError(
+                f"kinematics.{name} must have shape {markers.shape}, got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(f"kinematics.{name} has non-finite values")
+    sd = None
+    names = ("sd_position", "sd_velocity", "sd_acceleration")
+    if all(getattr(kinematics, n, None) is not None for n in names):
+        sd = tuple(
+            np.broadcast_to(np.asarray(getattr(kinematics, n), float), x.shape) for n in names
+        )
+    return x, v, a, sd, desc, False
+
+
+def _elements(
+    f: np.ndarray,
+    rec: Recording,
+    dt: float,
+    closure: str | None,
+    emg_cutoff: float,
+) -> tuple[dict[str, np.ndarray], str, str]:
+    """Element forces of eq. 7 by a closure: (forces, closure used, note)."""
+    emg = rec.emg
+    if closure is None:
+        closure = "emg" if "emg2" in emg else "least-imbalance"
+    check_choice(closure, "closure", ("least-imbalance", "emg"))
+    if closure == "least-imbalance":
+        return least_imbalance(f), closure, "P2 = (f1 + f2 - f3 - f4)/2 (least imbalance)"
+    if "emg2" not in emg:
+        raise RecordingError(
+            f"{rec._where}: closure 'emg' needs the part-III EMG column 'emg2'; it has "
+            f"{sorted(emg) or 'no EMG columns'}"
+        )
+    env = emg_envelope(emg["emg2"], dt, cutoff=emg_cutoff, name="emg2")
+    forces, s = emg_closure(f, env)
+    return forces, closure, f"P2 = {s:.4g} N x envelope(emg2) (EMG-informed closure)"
+
+
+def _line1_residual(
+    muscle: Muscle,
+    t: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    P_ext: np.ndarray,
+    f: np.ndarray,
+) -> np.ndarray | None:
+    """``P_p - P_ext - P_a`` of eq. 7, line 1 (kernels of eqs. 8-9), or None if unavailable."""
+    try:
+        from ..analysis.components import active_component, passive_component
+    except ImportError:
+        return None
+    P_p = passive_component(muscle, t, x[0], v[0], a[0])  # eq. 8
+    P_a = active_component(muscle, t, {n: f[i] for i, n in enumerate(NODAL_FORCES)})  # eq. 9
+    return P_p - P_ext - P_a
+
+
+def _closure_sd(
+    closure: str, sd: dict[str, np.ndarray], cov: np.ndarray | None
+) -> dict[str, np.ndarray]:
+    """Standard deviations of the element forces of a closure, from those of f1..f4.
+
+    Least imbalance is linear in f: with the covariance ``cov`` (joint) the correlations
+    are used, else the nodal sds are taken as independent. With the EMG closure only P11
+    and P32 (which do not depend on P2) get one.
+    """
+    if closure != "least-imbalance":
+        return {"P11": sd["f1"], "P32": sd["f4"]}
+    Lm = element_map()
+    sdf = np.vstack([sd[n] for n in NODAL_FORCES])
+    if cov is not None:
+        var = np.einsum("ij,jk,ik->i", Lm, cov, Lm)[:, None] * np.ones(sdf.shape[1])
+    else:
+        var = Lm**2 @ sdf**2
+    names = ("P11", "P12", "P2", "P31", "P32")
+    return {n: np.sqrt(np.clip(v, 0.0, None)) for n, v in zip(names, var, strict=True)}
+
+
+def _muscle(muscle: object) -> object:
+    if isinstance(muscle, MuscleParameters):
+        return Muscle(muscle)
+    if isinstance(muscle, Muscle) or is_piecewise(muscle):
+        return muscle
+    raise TypeError(
+        f"muscle must be a Muscle, MuscleParameters or PiecewiseMuscle, got {type(muscle).__name__}"
+    )
+
+
+def invert(
+    muscle: Muscle | MuscleParameters | Any,
+    recording: Recording | Mapping[str, Any],
+    model: Model = "balanced",
+    *,
+    closure: str | None = None,
+    kinematics: object = None,
+    noise_sd: float | None = None,
+    span: float = 0.1,
+    alpha: float = 0.01,
+    emg_cutoff: float = 6.0,
+    kernel_residual: bool = True,
+    joint_options: Mapping[str, Any] | None = None,
+) -> InternalForces:
+    """Recover the internal forces of the muscle from a recording.
+
+    Parameters
+    ----------
+    muscle : Muscle, MuscleParameters or PiecewiseMuscle
+        The model. A :class:`~myochain.identification.piecewise.PiecewiseMuscle`
+        (work-dependent tables) is used sample by sample by the algebraic models (each
+        part's coefficients follow the sign of its length rate); the joint model needs a
+        single parameter set.
+    recording : Recording or mapping
+        Columns ``t`` (s), ``x0..x4`` (m), ``P_ext`` (N); optional ``v0..v4``, ``a0..a4``
+        (exact derivatives) and ``emg1..emg3`` (EMG of parts II, III, IV). NaN marks a
+        missing marker sample (``P_ext`` must be complete).
+    model : {"balanced", "unbalanced", "joint"}
+        Which model (see the module notes).
+    closure : {"least-imbalance", "emg"}, optional
+        How P2 is fixed (unbalanced, joint); ``"emg"`` when an ``emg2`` column exists,
+        else ``"least-imbalance"``.
+    kinematics : object, optional
+        Position, velocity and acceleration (5 x N, SI) with optional ``sd_position``,
+        ``sd_velocity``, ``sd_acceleration``, e.g. the result of
+        :func:`myochain.kinematics.estimate_kinematics`.
+    noise_sd : float, optional
+        Marker noise sd in m (balance test and joint model); estimated when omitted.
+    span : float
+        Span length of the balance test in s.
+    alpha : float
+        Significance level of the balance test (and of the joint model's step detector).
+    emg_cutoff : float
+        Low-pass cut-off of the EMG envelope in Hz.
+    kernel_residual : bool
+        Evaluate line 1 of eq. 7 with the kernels (unbalanced, joint).
+    joint_options : mapping, optional
+        Keyword arguments of :func:`myochain.forces.joint.joint_estimate` (``basis``,
+        ``intensities``, ``jumps``, ``ml_max_samples``).
+
+    Returns
+    -------
+    InternalForces
+
+    Raises
+    ------
+    RecordingError
+        If a required column is missing, ``P_ext`` has gaps, or kinematics cannot be had.
+    ParameterError
+        On bad options.
+    """
+    check_choice(model, "model", MODELS)
+    muscle = _muscle(muscle)
+    rec = as_recording(recording)
+    t, dt, markers, P_ext = _check(rec)
+    notes: list[str] = []
+    sd: dict[str, np.ndarray] = {}
+    piecewise = is_piecewise(muscle)
+    work = (
+        "work-dependent (per part, by the sign of its length rate)"
+        if piecewise
+        else ("single parameter set")
+    )
+    linear = muscle if not piecewise else None
+    if model == "joint":
+        if piecewise:
+            raise ParameterError(
+                "model='joint' needs a single parameter set (a Muscle); the algebraic models "
+                "accept work-dependent tables"
+            )
+        from .joint import joint_estimate
+
+        est = joint_estimate(
+            muscle, t, markers, P_ext, alpha=alpha, noise_sd=noise_sd, **dict(joint_options or {})
+        )
+        f = est.forces
+        x, v = est.states[:5], est.states[5:]
+        u = np.zeros((7, t.size))
+        u[0], u[1], u[3], u[5], u[6] = P_ext, f[0], f[1], f[2], -f[3]
+        a = (muscle.A[5:] @ est.states) + muscle.B[5:] @ u
+        for i, n in enumerate(NODAL_FORCES):
+            sd[n] = np.full(t.size, est.sd[i])
+        desc = f"joint Kalman smoother ({est.route}, basis {est.basis!r})"
+        notes.append(
+            f"random-walk intensities {np.array2string(est.intensities, precision=3)} N^2/s, "
+            f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} steps "
+            "detected"
+        )
+        exact_kin = False
+        from .joint import _noise_guess
+
+        sigma_md = _noise_guess(markers)
+        if sigma_md > 0 and est.noise_sd > 1.5 * sigma_md:
+            notes.append(
+                f"model/data mismatch suspected: the innovations ({est.noise_sd:.3g} m) exceed "
+                f"the marker noise ({sigma_md:.3g} m, second differences); check the parameters"
+            )
+    else:
+        est = None
+        x, v, a, sd_kin, desc, exact_kin = _kinematics(rec, t, markers, kinematics)
+        if piecewise:
+            f, _ = piecewise_nodal_forces(muscle, x, v, a)
+            sdf = None
+        else:
+            f, sdf = nodal_forces_from_kinematics(muscle, x, v, a, sd=sd_kin)
+        if sdf is not None:
+            sd.update({n: sdf[i] for i, n in enumerate(NODAL_FORCES)})
+    signals = {n: f[i] for i, n in enumerate(NODAL_FORCES)}
+    balance = None
+    if not np.isnan(markers).any() and linear is not None:
+        balance = balance_test(
+            linear,
+            t,
+            markers,
+            P_ext,
+            noise_sd=noise_sd,
+            span=span,
+            alpha=alpha,
+            derivatives=(v, a) if exact_kin else None,
+        )
+    elif np.isnan(markers).any():
+        notes.append("balance test skipped: markers have gaps")
+    rank = line1 = None
+    used = None
+    if model == "balanced":
+        p, _, sdp = balanced_least_squares(
+            f, None if not sd else np.vstack([sd[n] for n in NODAL_FORCES])
+        )
+        signals.update({"P1": p[0], "P2": p[1], "P3": p[2]})
+        if sdp is not None:
+            sd.update({"P1": sdp[0], "P2": sdp[1], "P3": sdp[2]})
+        notes.append("P1, P2, P3 by least squares of eq. 5")
+    else:
+        elements, used, note = _elements(f, rec, dt, closure, emg_cutoff)
+        signals.update(elements)
+        notes.append(note)
+        if linear is not None:
+            rank = unbalanced_rank(linear)
+            if kernel_residual and not np.isnan(x).any():
+                line1 = _line1_residual(linear, t, x, v, a, P_ext, f)
+                if line1 is None:
+                    notes.append("line 1 of eq. 7 not evaluated: kernels unavailable")
+        if sd:
+            sd.update(_closure_sd(used, sd, None if est is None else est.cov))
+    initial = None if est is None else est.states[:, 0].copy()
+    return InternalForces(
+        t=t,
+        model=model,
+        signals=signals,
+        sd=sd,
+        closure=used,
+        kinematics=desc,
+        balance=balance,
+        rank=rank,
+        line1_residual=line1,
+        joint=est,
+        work=work,
+        notes=notes,
+        initial_state=initial,
+    )

@@ -1,0 +1,337 @@
+"""Verification of the model with estimated forces (paper, section 5).
+
+Quantitative: the muscle is simulated with the recorded ``P_ext`` and the estimated nodal
+forces (zero-order hold; P11 = f1, P21 = f2, P31 = f3, P32 = -f4 give the same motion as
+any element forces with those nodal forces), and the markers, velocities, accelerations
+and the tendon forces of eqs. 10-11 are compared with the recording: RMSE, NRMSE
+(:mod:`.metrics`) and R^2 per signal. The references are the recorded markers, the
+recording's ``v``/``a`` columns (else the kinematics estimator's, else left out),
+``P_ten_in`` = the recorded ``P_ext`` (eq. 10, the dynamometer) unless a ``P_ten_in``
+column exists, and ``P_ten_or`` = ``-L4 v4 - K4 x4`` (eq. 11) from the reference
+kinematics unless a ``P_ten_or`` column exists.
+
+Qualitative: each part's force (part II: (P11 + P12)/2 or P1, part III: P2, part IV:
+(P31 + P32)/2 or P3) against the EMG envelope of that part (``emg1``, ``emg2``, ``emg3``):
+the correlation at zero lag and the lag (s) of the best correlation within ``max_lag``
+(positive: the force follows the EMG, as with an electromechanical delay).
+
+The simulation starts from the estimated state when the forces carry one (the joint
+model), else at rest at the first recorded marker positions.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import RecordingError
+from ..model import Muscle
+from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
+from ..simulate import SimulationResult, simulate
+from .closures import emg_envelope
+from .invert import _check, as_recording, recording_kinematics
+from .metrics import nrmse, r_squared, rmse
+from .result import InternalForces
+
+__all__ = ["SignalFit", "EMGComparison", "Verification", "verify", "part_forces"]
+
+
+@dataclass(frozen=True)
+class SignalFit:
+    """Fit of one simulated signal to its reference: ``rmse`` (signal unit), ``nrmse``
+    (RMSE / range of the reference), ``r2`` and the reference's origin."""
+
+    name: str
+    unit: str
+    rmse: float
+    nrmse: float | None
+    r2: float | None
+    reference: str
+
+
+@dataclass(frozen=True)
+class EMGComparison:
+    """A part's force against its EMG envelope: zero-lag correlation, best correlation and
+    its lag in s (positive: force after EMG)."""
+
+    part: str
+    emg: str
+    force: str
+    correlation: float
+    best_correlation: float
+    lag: float
+
+
+@dataclass
+class Verification:
+    """Result of :func:`verify`.
+
+    Attributes
+    ----------
+    fits : list of SignalFit
+        Quantitative comparison per signal.
+    emg : list of EMGComparison
+        Qualitative comparison per part with EMG.
+    simulated : SimulationResult
+        The simulation with the estimated forces.
+    references : dict of str to numpy.ndarray
+        The reference signals.
+    notes : list of str
+        What was left out and why.
+    """
+
+    fits: list[SignalFit]
+    emg: list[EMGComparison]
+    simulated: SimulationResult
+    references: dict[str, np.ndarray]
+    notes: list[str] = field(default_factory=list)
+
+    def fit(self, name: str) -> SignalFit:
+        """The fit of one signal."""
+        for f in self.fits:
+            if f.name == name:
+                return f
+        raise KeyError(f"no fit for {name!r}; have {[f.name for f in self.fits]}")
+
+    def to_pandas(self):  # noqa: ANN201
+        """One row per compared signal."""
+        import pandas as pd
+
+        return pd.DataFrame([asdict(f) for f in self.fits])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (SI units)."""
+        return {
+            "quantitative": [asdict(f) for f in self.fits],
+            "qualitative": [asdict(e) for e in self.emg],
+            "notes": list(self.notes),
+        }
+
+    def to_json(self, path: str | None = None) -> str:
+        """The summary as JSON text, also written to ``path`` (atomically) if given."""
+        text = json.dumps(self.to_dict(), indent=2) + "\n"
+        if path is not None:
+            from ..io.atomic import atomic_write_text
+
+            atomic_write_text(path, text)
+        return text
+
+    def __str__(self) -> str:
+        lines = ["Verification (simulation with the estimated forces vs recording)"]
+        for f in self.fits:
+            nr = "n/a" if f.nrmse is None else f"{100 * f.nrmse:.2f} %"
+            r2 = "n/a" if f.r2 is None else f"{f.r2:.4f}"
+            lines.append(
+                f"  {f.name:9s} RMSE {f.rmse:.4g} {f.unit:6s} NRMSE {nr:>9s}  R^2 {r2}  ({f.reference})"
+            )
+        for e in self.emg:
+            lines.append(
+                f"  {e.part}: {e.force} vs envelope({e.emg}): r = {e.correlation:+.3f}, "
+                f"best {e.best_correlation:+.3f} at lag {1e3 * e.lag:+.1f} ms"
+            )
+        lines.extend(f"  note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+    def plot(self, names: list[str] | None = None):  # noqa: ANN201
+        """Simulated (solid) against reference (dashed) signals, one panel each.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        names = names or [f.name for f in self.fits if f.name in (*POSITIONS, "P_ten_or")]
+        fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 1.8 * len(names)))
+        axes = np.atleast_1d(axes)
+        t = self.simulated.t
+        for ax, n in zip(axes, names, strict=True):
+            ax.plot(t, self.simulated[n], label=f"{n} simulated")
+            ax.plot(t, self.references[n], "k--", linewidth=0.8, label="reference")
+            ax.set_ylabel(f"{n} [{unit_of(n)}]")
+            ax.grid(True)
+            ax.legend(loc="upper right", fontsize="small")
+        axes[-1].set_xlabel("Time [s]")
+        fig.suptitle("Verification: model with estimated forces")
+        fig.tight_layout()
+        return fig
+
+
+def part_forces(forces: Mapping[str, np.ndarray]) -> dict[str, tuple[str, np.ndarray]]:
+    """Force of each active part (II, III, IV) from element forces.
+
+    Parameters
+    ----------
+    forces : mapping of str to numpy.ndarray
+        Element forces (N) of any model.
+
+    Returns
+    -------
+    dict of str to (str, numpy.ndarray)
+        Part name to the formula used and its samples (N).
+    """
+    out: dict[str, tuple[str, np.ndarray]] = {}
+    if all(n in forces for n in ("P11", "P12")):
+        out["II"] = ("(P11+P12)/2", 0.5 * (forces["P11"] + forces["P12"]))
+    elif "P1" in forces:
+        out["II"] = ("P1", forces["P1"])
+    if "P2" in forces:
+        out["III"] = ("P2", forces["P2"])
+    elif all(n in forces for n in ("P21", "P22")):
+        out["III"] = ("(P21+P22)/2", 0.5 * (forces["P21"] + forces["P22"]))
+    if all(n in forces for n in ("P31", "P32")):
+        out["IV"] = ("(P31+P32)/2", 0.5 * (forces["P31"] + forces["P32"]))
+    elif "P3" in forces:
+        out["IV"] = ("P3", forces["P3"])
+    return out
+
+
+def _lagged_correlation(
+    force: np.ndarray, env: np.ndarray, dt: float, max_lag: float
+) -> tuple[float, float, float]:
+    def corr(a: np.ndarray, b: np.ndarray) -> float:
+        a = a - a.mean()
+        b = b - b.mean()
+        den = float(np.sqrt((a @ a) * (b @ b)))
+        return float(a @ b / den) if den > 0 else 0.0
+
+    n = force.size
+    kmax = min(int(round(max_lag / dt)), n // 2)
+    best, best_lag = -np.inf, 0
+    for k in range(-kmax, kmax + 1):
+        c = corr(force[k:], env[: n - k]) if k >= 0 else corr(force[: n + k], env[-k:])
+        if c > best:
+            best, best_lag = c, k
+    return corr(force, env), float(best), best_lag * dt
+
+
+def _forces_table(forces: object, n: int) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    if isinstance(forces, InternalForces):
+        return dict(forces.signals), forces.initial_state
+    if hasattr(forces, "keys"):
+        table = {k: np.asarray(forces[k], dtype=float) for k in forces.keys() if k != "t"}
+        return table, None
+    raise TypeError(
+        f"forces must be InternalForces or a mapping with f1..f4, got {type(forces).__name__}"
+    )
+
+
+def verify(
+    muscle: Muscle,
+    recording: object,
+    forces: object,
+    *,
+    kinematics: object = None,
+    max_lag: float = 0.2,
+    emg_cutoff: float = 6.0,
+) -> Verification:
+    """Verify the model: simulate with the estimated forces and compare with the recording.
+
+    Parameters
+    ----------
+    muscle : Muscle
+        The model (single parameter set).
+    recording : Recording or mapping
+        As for :func:`invert`.
+    forces : InternalForces or mapping
+        Estimated forces with ``f1..f4`` (N), N samples each on the recording's grid; a
+        mapping (e.g. a forces CSV read with :func:`myochain.read_recording`) may also hold
+        element forces for the EMG comparison.
+    kinematics : object, optional
+        Reference velocities and accelerations (``velocity``, ``acceleration``, 5 x N)
+        when the recording has no ``v``/``a`` columns; estimated if the kinematics
+        estimator is available.
+    max_lag : float
+        Largest EMG lag searched, s.
+    emg_cutoff : float
+        Low-pass cut-off of the EMG envelopes in Hz.
+
+    Returns
+    -------
+    Verification
+    """
+    if not isinstance(muscle, Muscle):
+        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+    rec = as_recording(recording)
+    t, dt, markers, P_ext = _check(rec)
+    table, z0 = _forces_table(forces, t.size)
+    missing = [n for n in NODAL_FORCES if n not in table]
+    if missing:
+        raise RecordingError(f"forces lack column(s) {missing}; expected {list(NODAL_FORCES)}")
+    for n, arr in table.items():
+        if arr.shape != t.shape:
+            raise RecordingError(
+                f"forces column {n!r} has {arr.shape[0] if arr.ndim else 0} samples, the "
+                f"recording {t.size}"
+            )
+    f = np.vstack([table[n] for n in NODAL_FORCES])
+    if not np.all(np.isfinite(f)):
+        raise RecordingError("forces f1..f4 must be finite (no missing samples)")
+    inputs = {"P_ext": P_ext, "P11": f[0], "P21": f[1], "P31": f[2], "P32": -f[3]}
+    if z0 is None:  # at rest at the first recorded marker positions
+        z0 = np.zeros(10)
+        for i, row in enumerate(markers):
+            z0[i] = row[np.flatnonzero(np.isfinite(row))[0]]
+    sim = simulate(muscle, t, inputs, initial_state=z0)
+    notes: list[str] = []
+    refs: dict[str, tuple[np.ndarray, str]] = {}
+    for i, n in enumerate(POSITIONS):
+        refs[n] = (markers[i], "recorded marker")
+    exact = recording_kinematics(rec)
+    if exact is not None:
+        v, a = exact
+        src = "recorded derivative"
+    else:
+        v = a = None
+        if kinematics is None:
+            try:
+                from ..kinematics import estimate_kinematics
+
+                kinematics = estimate_kinematics(t, markers)
+            except ImportError:
+                notes.append("velocities and accelerations not compared: no reference")
+        if kinematics is not None:
+            v = np.asarray(kinematics.velocity, dtype=float)
+            a = np.asarray(kinematics.acceleration, dtype=float)
+        src = "kinematics estimator"
+    if v is not None:
+        for i, n in enumerate(VELOCITIES):
+            refs[n] = (v[i], src)
+        for i, n in enumerate(ACCELERATIONS):
+            refs[n] = (a[i], src)
+    refs["P_ten_in"] = (
+        (rec["P_ten_in"], "recorded P_ten_in")
+        if "P_ten_in" in rec
+        else (P_ext, "recorded P_ext (eq. 10)")
+    )
+    if "P_ten_or" in rec:
+        refs["P_ten_or"] = (rec["P_ten_or"], "recorded P_ten_or")
+    elif v is not None:
+        K4, L4 = muscle.params.K[4], muscle.params.L[4]
+        refs["P_ten_or"] = (-L4 * v[4] - K4 * markers[4], "eq. 11 from reference kinematics")
+    else:
+        notes.append("P_ten_or not compared: no reference velocity v4")
+    fits = []
+    for n, (ref, origin) in refs.items():
+        est = sim[n]
+        fits.append(
+            SignalFit(n, unit_of(n), rmse(ref, est), nrmse(ref, est), r_squared(ref, est), origin)
+        )
+    comparisons = []
+    emg = rec.emg
+    parts = part_forces(table)
+    for part, col in (("II", "emg1"), ("III", "emg2"), ("IV", "emg3")):
+        if col not in emg:
+            continue
+        if part not in parts:
+            notes.append(f"{col} given but no element force of part {part} to compare")
+            continue
+        name, pf = parts[part]
+        env = emg_envelope(emg[col], dt, cutoff=emg_cutoff, name=col)
+        c0, cb, lag = _lagged_correlation(pf, env, dt, max_lag)
+        comparisons.append(EMGComparison(part, col, name, c0, cb, lag))
+    return Verification(fits, comparisons, sim, {n: r for n, (r, _) in refs.items()}, notes)

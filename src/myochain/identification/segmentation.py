@@ -1,0 +1,315 @@
+"""Segmentation of a recording into load steps and their steady-state windows.
+
+A step begins where ``P_ext`` changes; it ends where the next one begins. Its steady-state
+window is the final part of the step (``steady_fraction`` of it by default). The step has
+*settled* when the marker velocity over that window is negligible: for every marker, the
+drift over the window (fitted slope times window length) is below ``settle_tol`` of the
+marker's displacement change in the step, or not distinguishable from noise (below three
+standard errors of the slope). The reference window (the rest before the first step) gives
+the unloaded marker positions from which eq. 3 measures displacements.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from .._validation import check_time_grid
+from ..errors import IdentificationError, ParameterError
+from ..io.recording import Recording
+from ..signals import POSITIONS
+
+__all__ = ["Step", "Segmentation", "segment_recording", "Work"]
+
+#: Kind of work of a step: lengthening (the paper's p = w) or shortening (p = s).
+Work = Literal["lengthening", "shortening"]
+
+
+@dataclass(frozen=True)
+class Step:
+    """One load step of a recording.
+
+    Attributes
+    ----------
+    number : int
+        1-based step number (used in messages).
+    start, stop : int
+        Sample indices: the first sample at the new load and one past the last.
+    steady_start, steady_stop : int
+        Sample indices of the steady-state window at the end of the step.
+    load_before, load_after : float
+        Held loads before and after the step in N (medians over the steady windows).
+    work : {"lengthening", "shortening"}
+        Kind of work: lengthening (p = w) if the load rises, shortening (p = s) if it falls.
+    settled : bool
+        Whether the markers are steady in the window (see the module docstring).
+    drift : float
+        Largest relative marker drift over the window (drift / displacement change) among
+        the markers whose slope is significant; 0 if none is.
+    """
+
+    number: int
+    start: int
+    stop: int
+    steady_start: int
+    steady_stop: int
+    load_before: float
+    load_after: float
+    work: str
+    settled: bool
+    drift: float
+
+    @property
+    def steady(self) -> slice:
+        """Slice of the steady-state window."""
+        return slice(self.steady_start, self.steady_stop)
+
+
+@dataclass
+class Segmentation:
+    """The load steps of a recording.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times of the recording in s.
+    steps : list of Step
+        The steps, in time order.
+    reference : slice or None
+        Steady window before the first step (the unloaded state), if the load there is
+        zero; ``None`` when the markers are taken as displacements already.
+    reference_load : float
+        Load held before the first step, N.
+    force_tol : float
+        Threshold on sample-to-sample changes of ``P_ext`` used to find the steps, N.
+    """
+
+    t: np.ndarray
+    steps: list[Step]
+    reference: slice | None
+    reference_load: float
+    force_tol: float
+    reference_window: tuple[int, int] = field(default=(0, 0))
+
+    @property
+    def unsettled(self) -> list[Step]:
+        """Steps whose markers had not settled by the end of the step."""
+        return [s for s in self.steps if not s.settled]
+
+    def previous_window(self, step: Step) -> slice:
+        """Steady window before ``step`` (the previous step's, or the reference window)."""
+        i = self.steps.index(step)
+        if i == 0:
+            a, b = self.reference_window
+            return slice(a, b)
+        return self.steps[i - 1].steady
+
+    def to_pandas(self):  # noqa: ANN201
+        """One row per step: times in s, loads in N, kind of work, settling."""
+        import pandas as pd
+
+        t = self.t
+        rows = [
+            {
+                "step": s.number,
+                "work": s.work,
+                "t_start": t[s.start],
+                "t_stop": t[s.stop - 1],
+                "t_steady": t[s.steady_start],
+                "load_before": s.load_before,
+                "load_after": s.load_after,
+                "settled": s.settled,
+                "drift": s.drift,
+            }
+            for s in self.steps
+        ]
+        return pd.DataFrame(rows)
+
+    def plot(self, recording: Recording | None = None):  # noqa: ANN201
+        """Plot ``P_ext`` (and ``x0`` if a recording is given) with the steady windows shaded."""
+        import matplotlib.pyplot as plt
+
+        nrow = 2 if recording is not None else 1
+        fig, axes = plt.subplots(nrow, 1, sharex=True, figsize=(8, 2.6 * nrow), squeeze=False)
+        axes = axes[:, 0]
+        if recording is not None:
+            axes[0].plot(recording.t, recording["P_ext"], lw=1)
+            axes[1].plot(recording.t, 1e3 * recording["x0"], lw=0.8)
+            axes[1].set_ylabel("x0 [mm]")
+        axes[0].set_ylabel("P_ext [N]")
+        for s in self.steps:
+            color = "tab:green" if s.settled else "tab:red"
+            for ax in axes:
+                ax.axvspan(
+                    self.t[s.steady_start], self.t[s.steady_stop - 1], color=color, alpha=0.2
+                )
+        axes[-1].set_xlabel("Time [s]")
+        axes[0].set_title("Load steps and steady-state windows (red: not settled)")
+        for ax in axes:
+            ax.grid(True)
+        fig.tight_layout()
+        return fig
+
+
+def _find_onsets(P: np.ndarray, force_tol: float | None) -> tuple[np.ndarray, float]:
+    d = np.diff(P)
+    if force_tol is None:
+        noise = 1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0)
+        force_tol = max(1e-3 * float(np.ptp(P)), 10.0 * noise)
+    elif not (np.isfinite(force_tol) and force_tol > 0):
+        raise ParameterError(f"force_tol must be finite and positive (N), got {force_tol!r}")
+    idx = np.flatnonzero(np.abs(d) > force_tol) + 1
+    if idx.size == 0:
+        return idx, float(force_tol)
+    # Changes on consecutive samples form one (ramped) step: keep the first of each run.
+    keep = np.concatenate([[True], np.diff(idx) > 1])
+    return idx[keep], float(force_tol)
+
+
+def _drift(X: np.ndarray, t: np.ndarray, window: slice, change: np.ndarray) -> float:
+    """Largest significant relative drift of the markers over a window."""
+    tw = t[window] - t[window].mean()
+    worst = 0.0
+    for j in range(X.shape[0]):
+        y = X[j, window]
+        ok = np.isfinite(y)
+        if ok.sum() < 3:
+            return np.inf
+        tt, yy = tw[ok], y[ok]
+        tt = tt - tt.mean()
+        sxx = float(tt @ tt)
+        slope = float(tt @ (yy - yy.mean())) / sxx
+        resid = yy - yy.mean() - slope * tt
+        se = np.sqrt(float(resid @ resid) / max(yy.size - 2, 1) / sxx)
+        if abs(slope) <= 3.0 * se:
+            continue
+        span = tt.max() - tt.min()
+        scale = abs(change[j]) if change[j] != 0 else np.inf
+        worst = max(worst, abs(slope) * span / scale if np.isfinite(scale) else np.inf)
+    return worst
+
+
+def segment_recording(
+    recording: Recording,
+    *,
+    steps: Sequence[float] | None = None,
+    steady: Sequence[tuple[float, float]] | None = None,
+    steady_fraction: float = 0.2,
+    settle_tol: float = 1e-3,
+    force_tol: float | None = None,
+) -> Segmentation:
+    """Find the load steps of a recording and the steady-state window of each.
+
+    Parameters
+    ----------
+    recording : Recording
+        With columns ``t`` (s), ``x0..x4`` (m) and ``P_ext`` (N).
+    steps : sequence of float, optional
+        Onset times of the steps in s, given by hand (each is rounded to the first sample
+        at or after it); by default found from the changes of ``P_ext``.
+    steady : sequence of (float, float), optional
+        Steady-state windows ``(t_begin, t_end)`` in s, one per step, given by hand; by
+        default the last ``steady_fraction`` of each step.
+    steady_fraction : float
+        Fraction of each step used as its steady-state window, in (0, 1).
+    settle_tol : float
+        Largest admissible marker drift over the window, relative to the marker's
+        displacement change in the step.
+    force_tol : float, optional
+        Threshold on sample-to-sample changes of ``P_ext`` in N; default: 1e-3 of its range
+        or ten times its noise level, whichever is larger.
+
+    Returns
+    -------
+    Segmentation
+
+    Raises
+    ------
+    IdentificationError
+        If no step is found, a step is too short for a steady window, a hand-given window
+        lies outside its step, or ``P_ext`` has missing samples.
+    """
+    if not isinstance(recording, Recording):
+        raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
+    recording.require(("P_ext", *POSITIONS))
+    t, _ = check_time_grid(recording.t, "recording.t")
+    P = recording["P_ext"]
+    if np.isnan(P).any():
+        k = int(np.argmax(np.isnan(P)))
+        raise IdentificationError(
+            f"P_ext has a missing sample at t = {t[k]:.6g} s; the load must be known throughout"
+        )
+    X = recording.markers
+    if not (0 < steady_fraction < 1):
+        raise ParameterError(f"steady_fraction must lie in (0, 1), got {steady_fraction!r}")
+    if not (np.isfinite(settle_tol) and settle_tol > 0):
+        raise ParameterError(f"settle_tol must be finite and positive, got {settle_tol!r}")
+    onsets, tol = _find_onsets(P, force_tol)
+    if steps is not None:
+        times = np.asarray(steps, dtype=float)
+        if times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times)):
+            raise IdentificationError(
+                f"steps must be a non-empty list of onset times in s, got {steps!r}"
+            )
+        if np.any(np.diff(times) <= 0) or times[0] <= t[0] or times[-1] >= t[-1]:
+            raise IdentificationError(
+                f"steps must be increasing onset times inside ({t[0]:.6g}, {t[-1]:.6g}) s, "
+                f"got {times.tolist()}"
+            )
+        onsets = np.searchsorted(t, times - 1e-9 * (t[1] - t[0]))
+    if onsets.size == 0:
+        raise IdentificationError(
+            f"no load steps found in P_ext (range {float(np.ptp(P))!r} N, threshold "
+            f"{tol!r} N); the identification protocol needs stepwise loading"
+        )
+    if steady is not None and len(steady) != onsets.size:
+        raise IdentificationError(
+            f"steady must give one window per step: {onsets.size} steps, {len(steady)} windows"
+        )
+    bounds = np.concatenate([onsets, [t.size]])
+
+    def window(k: int, a: int, b: int) -> tuple[int, int]:
+        if steady is not None and k >= 0:
+            lo, hi = steady[k]
+            i0, i1 = int(np.searchsorted(t, lo)), int(np.searchsorted(t, hi, side="right"))
+            if not (a <= i0 < i1 <= b) or i1 - i0 < 3:
+                raise IdentificationError(
+                    f"step {k + 1}: steady window ({lo:.6g}, {hi:.6g}) s must lie inside the step "
+                    f"[{t[a]:.6g}, {t[b - 1]:.6g}] s and hold at least 3 samples"
+                )
+            return i0, i1
+        n = b - a
+        w = int(round(steady_fraction * n))
+        if w < 3:
+            what = "the rest before step 1" if k < 0 else f"step {k + 1}"
+            raise IdentificationError(
+                f"{what} has only {n} samples: too short for a steady-state window "
+                f"(steady_fraction {steady_fraction})"
+            )
+        return b - w, b
+
+    ref0, ref1 = window(-1, 0, int(onsets[0]))
+    ref_load = float(np.median(P[ref0:ref1]))
+    prev_mean = np.nanmean(X[:, ref0:ref1], axis=1)
+    prev_load = ref_load
+    out: list[Step] = []
+    for k in range(onsets.size):
+        a, b = int(bounds[k]), int(bounds[k + 1])
+        s0, s1 = window(k, a, b)
+        load = float(np.median(P[s0:s1]))
+        mean = np.nanmean(X[:, s0:s1], axis=1)
+        drift = _drift(X, t, slice(s0, s1), mean - prev_mean)
+        work = "lengthening" if load > prev_load else "shortening"
+        if load == prev_load:
+            raise IdentificationError(
+                f"step {k + 1} at t = {t[a]:.6g} s does not change the held load ({load:.6g} N)"
+            )
+        out.append(
+            Step(k + 1, a, b, s0, s1, prev_load, load, work, bool(drift <= settle_tol), drift)
+        )
+        prev_mean, prev_load = mean, load
+    reference = slice(ref0, ref1) if abs(ref_load) <= tol else None
+    return Segmentation(t, out, reference, ref_load, tol, (ref0, ref1))

@@ -1,0 +1,250 @@
+"""C3D motion-capture files, read through ezc3d (optional extra ``myochain[c3d]``).
+
+Markers (``POINT`` data, usually in mm) are converted to m and, given a
+:class:`~myochain.io.projection.MarkerMap`, projected onto the muscle's line of action.
+Analog channels (``ANALOG`` data, sampled at a multiple of the marker rate) carry the
+dynamometer force ``P_ext`` and the EMG; channels are named by their ``ANALOG:LABELS``.
+ezc3d returns analog values already scaled (``ANALOG:SCALE``, ``GEN_SCALE``, ``OFFSET``),
+in the units of ``ANALOG:UNITS``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from typing import Any, Literal
+
+import numpy as np
+
+from .._validation import check_choice
+from ..errors import ParameterError, RecordingError
+from ..signals import POSITIONS
+from .projection import MarkerMap, length_scale, marker_columns
+from .recording import Recording
+
+__all__ = ["read_c3d", "FORCE_UNITS", "VOLTAGE_UNITS"]
+
+#: Force units of analog channels, with their factor to N.
+FORCE_UNITS: dict[str, float] = {"N": 1.0, "kN": 1e3, "mN": 1e-3}
+#: Voltage units (EMG), with their factor to V.
+VOLTAGE_UNITS: dict[str, float] = {"V": 1.0, "mV": 1e-3, "uV": 1e-6, "µV": 1e-6}
+
+#: A C3D file's second byte (the parameter-section key of its header).
+_C3D_KEY = 0x50
+
+
+def _import_ezc3d() -> Any:
+    try:
+        import ezc3d
+    except ImportError:
+        raise ImportError(
+            "reading C3D files needs ezc3d: pip install 'myochain[c3d]' (or pip install ezc3d)"
+        ) from None
+    return ezc3d
+
+
+def _values(params: Mapping[str, Any], group: str, name: str) -> list[Any]:
+    try:
+        value = params[group][name]["value"]
+    except KeyError:
+        return []
+    return list(np.asarray(value).ravel()) if not isinstance(value, list) else list(value)
+
+
+def _flatten_parameters(params: Mapping[str, Any]) -> dict[str, str]:
+    """Every C3D parameter as ``"c3d.GROUP.NAME"`` -> JSON text of its value."""
+    out: dict[str, str] = {}
+    for group, entries in params.items():
+        if not isinstance(entries, Mapping):
+            continue
+        for name, entry in entries.items():
+            if name == "__METADATA__" or not isinstance(entry, Mapping) or "value" not in entry:
+                continue
+            value = entry["value"]
+            value = np.asarray(value).tolist() if isinstance(value, np.ndarray) else list(value)
+            out[f"c3d.{group}.{name}"] = json.dumps(value)
+    return out
+
+
+def _channel_scale(column: str, unit: str, where: str, label: str) -> float:
+    if column == "P_ext":
+        if unit in FORCE_UNITS:
+            return FORCE_UNITS[unit]
+        raise RecordingError(
+            f"{where}, ANALOG:UNITS of channel {label!r}: P_ext needs a force in "
+            f"{list(FORCE_UNITS)}, got {unit!r}; pass analog_scale={{'P_ext': N_per_unit}}"
+        )
+    return VOLTAGE_UNITS.get(unit, 1.0)
+
+
+def read_c3d(
+    path: str | os.PathLike[str],
+    markers: MarkerMap | None = None,
+    analog: Mapping[str, str] | None = None,
+    *,
+    rate: Literal["points", "analog"] = "points",
+    point_units: str | None = None,
+    analog_scale: Mapping[str, float] | None = None,
+    require: tuple[str, ...] = (),
+) -> Recording:
+    """Read a C3D file into a :class:`~myochain.io.Recording`.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.c3d`` file.
+    markers : MarkerMap, optional
+        Which markers are ``x0..x4`` (and the origin): the recording then has the model's
+        displacements ``x0..x4`` in m, positive towards the origin.
+    analog : mapping of str to str, optional
+        Recording column to analog channel label, e.g. ``{"P_ext": "Force", "emg1":
+        "EMG.BF"}``. ``P_ext`` must be a force channel (N, kN or mN, converted to N) unless
+        ``analog_scale`` gives its factor; EMG in V, mV or uV is converted to V.
+    rate : {"points", "analog"}
+        Time base: the marker frame rate (each analog channel averaged over the samples of
+        a frame) or the analog rate (markers interpolated linearly between frames).
+    point_units : str, optional
+        Marker unit if the file's ``POINT:UNITS`` is missing or wrong; the file's unit by
+        default, and mm (the rule in motion capture) if it has none.
+    analog_scale : mapping of str to float, optional
+        Factor to SI for a mapped column, overriding the unit (e.g. N per V of a
+        dynamometer's amplifier).
+    require : tuple of str
+        Columns that must be present.
+
+    Returns
+    -------
+    Recording
+        ``t`` in s from 0; ``x0..x4`` (if mapped), the mapped analog columns (SI),
+        ``<label>_X/_Y/_Z`` (m) and ``<label>_residual`` for every marker (NaN where the
+        marker is invalid), and every unmapped analog channel as ``analog.<label>`` (its
+        own unit). Metadata: every C3D parameter as ``c3d.GROUP.NAME`` (JSON text), the
+        rates, the first frame, the units used.
+
+    Raises
+    ------
+    RecordingError
+        If the file is not C3D or ezc3d cannot read it, a mapped channel or marker is
+        absent, or a unit cannot be converted; the message names the file and the field.
+    ImportError
+        If ezc3d is not installed.
+    """
+    check_choice(rate, "rate", ("points", "analog"))
+    where = os.fspath(path)
+    with open(path, "rb") as fh:
+        head = fh.read(2)
+    if len(head) < 2 or head[1] != _C3D_KEY:
+        raise RecordingError(f"{where}, byte 2: not a C3D file (header key is not 0x50)")
+    ezc3d = _import_ezc3d()
+    try:
+        c3d = ezc3d.c3d(where, extract_forceplat_data=False)
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise RecordingError(f"{where}: ezc3d cannot read the file: {exc}") from None
+    params = c3d["parameters"]
+    metadata: dict[str, Any] = {"format": "C3D"}
+    metadata.update(_flatten_parameters(params))
+
+    # -- markers --------------------------------------------------------------------
+    labels = [str(v).strip() for v in _values(params, "POINT", "LABELS")]
+    points = np.asarray(c3d["data"]["points"], dtype=float)
+    n_frames = points.shape[2] if points.ndim == 3 else 0
+    if points.ndim != 3 or points.shape[1] != len(labels):
+        raise RecordingError(
+            f"{where}, POINT:LABELS: {len(labels)} label(s) for data of shape {points.shape}"
+        )
+    file_units = [str(v).strip() for v in _values(params, "POINT", "UNITS")]
+    unit = point_units or (file_units[0] if file_units and file_units[0] else "mm")
+    metadata["point_units"] = unit
+    if point_units is None and not (file_units and file_units[0]):
+        metadata["point_units_assumed"] = True
+    scale = length_scale(unit, f"{where}, POINT:UNITS")
+    point_rate = float(c3d["header"]["points"]["frame_rate"])
+    residuals = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=float)
+    residuals = residuals.reshape(len(labels), n_frames) if residuals.size else None
+    positions: dict[str, np.ndarray] = {}
+    for j, lab in enumerate(labels):
+        xyz = scale * points[:3, j, :].T
+        if residuals is not None:
+            xyz[residuals[j] < 0] = np.nan
+        if lab in positions:
+            raise RecordingError(f"{where}, POINT:LABELS: duplicated marker label {lab!r}")
+        positions[lab] = xyz
+
+    # -- analog -----------------------------------------------------------------------
+    alabels = [str(v).strip() for v in _values(params, "ANALOG", "LABELS")]
+    aunits = [str(v).strip() for v in _values(params, "ANALOG", "UNITS")]
+    aunits += [""] * (len(alabels) - len(aunits))
+    analogs = np.asarray(c3d["data"]["analogs"], dtype=float)
+    analogs = analogs.reshape(analogs.shape[-2], analogs.shape[-1]) if analogs.size else None
+    analog_rate = float(c3d["header"]["analogs"]["frame_rate"]) if alabels else point_rate
+    ratio = int(round(analog_rate / point_rate)) if alabels else 1
+    if alabels and (analogs is None or analogs.shape != (len(alabels), ratio * n_frames)):
+        raise RecordingError(
+            f"{where}, ANALOG: {len(alabels)} channel(s) at {ratio} sample(s) per frame "
+            f"for data of shape {None if analogs is None else analogs.shape}"
+        )
+    mapping = dict(analog or {})
+    for col, lab in mapping.items():
+        if not isinstance(col, str) or not isinstance(lab, str) or col in ("t", *POSITIONS):
+            raise ParameterError(
+                f"analog must map column names (not t or x0..x4) to channel labels, "
+                f"got {col!r}: {lab!r}"
+            )
+    scales = dict(analog_scale or {})
+    for col in scales:
+        if col not in mapping:
+            raise ParameterError(f"analog_scale names {col!r}, which analog does not map")
+    missing = [lab for lab in mapping.values() if lab not in alabels]
+    if missing:
+        raise RecordingError(
+            f"{where}, ANALOG:LABELS: channel(s) {missing} not in the file; it has {alabels}"
+        )
+    by_label = {lab: j for j, lab in enumerate(alabels)}
+    mapped_labels = set(mapping.values())
+    analog_cols: dict[str, np.ndarray] = {}
+    for col, lab in mapping.items():
+        j = by_label[lab]
+        factor = scales.get(col)
+        if factor is None:
+            factor = _channel_scale(col, aunits[j], where, lab)
+        analog_cols[col] = float(factor) * analogs[j]
+        metadata[f"analog_channel.{col}"] = lab
+    for lab, j in by_label.items():
+        if lab not in mapped_labels:
+            analog_cols[f"analog.{lab}"] = analogs[j]
+
+    # -- common time base ------------------------------------------------------------
+    frame_t = np.arange(n_frames) / point_rate
+    if rate == "points":
+        t = frame_t
+        analog_cols = {k: v.reshape(n_frames, ratio).mean(axis=1) for k, v in analog_cols.items()}
+    else:
+        t = np.arange(ratio * n_frames) / analog_rate
+        positions = {
+            lab: np.column_stack([np.interp(t, frame_t, xyz[:, a]) for a in range(3)])
+            for lab, xyz in positions.items()
+        }
+        if residuals is not None:
+            residuals = np.repeat(residuals, ratio, axis=1)
+    columns, coords, meta = marker_columns(positions, markers, source=where)
+    metadata.update(meta)
+    columns.update(analog_cols)
+    columns.update(coords)
+    if residuals is not None:
+        for j, lab in enumerate(labels):
+            columns[f"{lab}_residual"] = residuals[j]
+    metadata.update(
+        {
+            "markers": json.dumps(labels),
+            "analog_channels": json.dumps(alabels),
+            "rate_hz": 1.0 / (t[1] - t[0]) if t.size > 1 else point_rate,
+            "point_rate_hz": point_rate,
+            "analog_rate_hz": analog_rate,
+            "first_frame": int(c3d["header"]["points"]["first_frame"]),
+            "length_unit": "m",
+        }
+    )
+    rec = Recording(t, columns, metadata=metadata, source=where)
+    rec.require(require)
+    return rec

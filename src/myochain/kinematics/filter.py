@@ -1,0 +1,67 @@
+"""Reference Kalman filter and Rauch-Tung-Striebel smoother through filterpy.
+
+A time-varying filter (:class:`filterpy.kalman.KalmanFilter`, ``batch_filter`` with the
+update first, so that the prior ``x0, P0`` is that of the first sample) and
+``rts_smoother``. A missing sample (NaN) is passed to filterpy as ``None``: the update is
+skipped and the prediction carries the estimate across the gap. filterpy loops in Python
+(tens of microseconds per sample); :mod:`myochain.kinematics.steady_state` gives the same
+estimates hundreds of times faster.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .models import ProcessModel, SmootherOutput, diffuse_prior
+
+__all__ = ["filterpy_smoother"]
+
+
+def filterpy_smoother(
+    z: np.ndarray,
+    model: ProcessModel,
+    r: float,
+    q: float,
+    *,
+    x0: np.ndarray | None = None,
+    P0: np.ndarray | None = None,
+) -> SmootherOutput:
+    """Filter and smooth one marker with filterpy's ``KalmanFilter`` and ``rts_smoother``.
+
+    Parameters
+    ----------
+    z : numpy.ndarray, shape (N,)
+        Marker samples in m; NaN marks a missing sample.
+    model : ProcessModel
+        Process model for the sampling interval.
+    r : float
+        Measurement variance in m^2.
+    q : float
+        Process intensity (unit ``model.intensity_unit``).
+    x0, P0 : numpy.ndarray, optional
+        Prior mean (n,) and covariance (n, n) of the state at the first sample; by default
+        :func:`myochain.kinematics.models.diffuse_prior`.
+
+    Returns
+    -------
+    SmootherOutput
+    """
+    from filterpy.kalman import KalmanFilter
+
+    z = np.asarray(z, dtype=float)
+    n = model.n_states
+    if x0 is None or P0 is None:
+        dx0, dP0 = diffuse_prior(model, z, r)
+        x0 = dx0 if x0 is None else x0
+        P0 = dP0 if P0 is None else P0
+    kf = KalmanFilter(dim_x=n, dim_z=1)
+    kf.x = np.array(x0, dtype=float).reshape(n, 1)
+    kf.P = np.array(P0, dtype=float)
+    kf.F = model.F.copy()
+    kf.Q = model.Q(q)
+    kf.H = model.H
+    kf.R = np.array([[float(r)]])
+    zs = [None if np.isnan(v) else np.array([[v]]) for v in z]
+    xf, Pf, _, _ = kf.batch_filter(zs, update_first=True)
+    xs, Ps, _, _ = kf.rts_smoother(xf, Pf)
+    return SmootherOutput(xs[:, :, 0], Ps, xf[:, :, 0], Pf)

@@ -1,0 +1,220 @@
+"""The result of :func:`myochain.kinematics.estimate_kinematics`."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SignalNameError
+
+__all__ = ["KinematicsResult", "derivative_names"]
+
+_INDEXED = re.compile(r"x(\d+)")
+
+
+def derivative_names(name: str) -> tuple[str, str]:
+    """Velocity and acceleration names of a marker: ``x<k>`` gives ``v<k>``, ``a<k>``.
+
+    Parameters
+    ----------
+    name : str
+        Marker (position) name; any name ``m`` other than ``x<k>`` gives ``v_m``, ``a_m``.
+
+    Returns
+    -------
+    tuple of str
+        The velocity and the acceleration names.
+    """
+    match = _INDEXED.fullmatch(name)
+    if match:
+        return f"v{match.group(1)}", f"a{match.group(1)}"
+    return f"v_{name}", f"a_{name}"
+
+
+@dataclass
+class KinematicsResult:
+    """Smoothed positions, velocities and accelerations of markers, with uncertainties.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times in s.
+    names : tuple of str
+        Marker names (e.g. ``("x0", ..., "x4")``).
+    position, velocity, acceleration : numpy.ndarray, shape (n, N)
+        RTS-smoothed estimates in m, m/s and m/s^2 (every sample, also in gaps).
+    sd_position, sd_velocity, sd_acceleration : numpy.ndarray, shape (n, N)
+        Their posterior standard deviations (same units).
+    measurement_sd : numpy.ndarray, shape (n,)
+        Measurement-noise standard deviation used per marker, m (given or estimated).
+    intensity : numpy.ndarray, shape (n,)
+        Process intensity used per marker (unit :attr:`intensity_unit`).
+    model : str
+        Process model used, or ``"auto"`` for the average over the models weighted by
+        :attr:`model_weights`.
+    markers : numpy.ndarray, shape (n, N)
+        The measured samples (NaN = missing), m.
+    log_likelihood : numpy.ndarray, shape (n,)
+        Log-likelihood of each marker's innovations at the noise levels used.
+    estimated : dict of str to bool
+        Which of ``"measurement_sd"`` and ``"intensity"`` were estimated.
+    model_log_likelihood : dict of str to float
+        Total log-likelihood of every model tried (one entry unless ``model="auto"``).
+    model_weights : dict of str to float
+        Weight of every model tried in the estimates (posterior model probabilities).
+    best_model : str
+        The most likely model; :attr:`measurement_sd`, :attr:`intensity` and
+        :attr:`log_likelihood` are its values.
+    intensity_unit : str
+        Unit of :attr:`intensity`.
+    """
+
+    t: np.ndarray
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    sd_position: np.ndarray
+    sd_velocity: np.ndarray
+    sd_acceleration: np.ndarray
+    measurement_sd: np.ndarray
+    intensity: np.ndarray
+    model: str
+    markers: np.ndarray
+    log_likelihood: np.ndarray
+    estimated: dict[str, bool] = field(default_factory=dict)
+    model_log_likelihood: dict[str, float] = field(default_factory=dict)
+    model_weights: dict[str, float] = field(default_factory=dict)
+    best_model: str = ""
+    intensity_unit: str = "m^2/s^5"
+
+    def _index(self) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        for i, name in enumerate(self.names):
+            v, a = derivative_names(name)
+            for key, arr, sd in (
+                (name, self.position, self.sd_position),
+                (v, self.velocity, self.sd_velocity),
+                (a, self.acceleration, self.sd_acceleration),
+            ):
+                out[key] = arr[i]
+                out[f"sd_{key}"] = sd[i]
+        return out
+
+    def keys(self) -> list[str]:
+        """Column names of :meth:`to_pandas`, ``t`` first."""
+        return list(self.to_pandas().columns)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        """One signal by name: ``"x0"``, ``"v0"``, ``"a0"``, ``"sd_v0"``, ... or ``"t"``."""
+        if key == "t":
+            return self.t
+        index = self._index()
+        try:
+            return index[key]
+        except (KeyError, TypeError):
+            raise SignalNameError(
+                f"unknown signal {key!r}; expected 't' or one of {sorted(index)}"
+            ) from None
+
+    def to_pandas(self):  # noqa: ANN201 - pandas is imported lazily
+        """Table with ``t`` (s), positions, velocities, accelerations and their ``sd_`` columns.
+
+        Columns: ``t, x0.., v0.., a0.., sd_x0.., sd_v0.., sd_a0..`` (SI units).
+        """
+        import pandas as pd
+
+        vs, as_ = zip(*(derivative_names(n) for n in self.names), strict=True)
+        data: dict[str, np.ndarray] = {"t": self.t}
+        groups = (
+            (self.names, self.position, self.sd_position),
+            (vs, self.velocity, self.sd_velocity),
+            (as_, self.acceleration, self.sd_acceleration),
+        )
+        for keys, arr, _ in groups:
+            data.update({k: arr[i] for i, k in enumerate(keys)})
+        for keys, _, sd in groups:
+            data.update({f"sd_{k}": sd[i] for i, k in enumerate(keys)})
+        df = pd.DataFrame(data)
+        df.attrs.update(self.metadata())
+        return df
+
+    def metadata(self) -> dict[str, str]:
+        """The model and noise levels used, as text (written into CSV headers)."""
+        out = {"model": self.model}
+        if len(self.model_weights) > 1:
+            out["model weights"] = ", ".join(f"{k} {v:.4g}" for k, v in self.model_weights.items())
+            out["best model"] = self.best_model
+        return out | {
+            "measurement_sd [m]": " ".join(f"{v:.6g}" for v in self.measurement_sd),
+            f"intensity [{self.intensity_unit}]": " ".join(f"{v:.6g}" for v in self.intensity),
+            "estimated": ", ".join(k for k, v in self.estimated.items() if v) or "none",
+        }
+
+    def summary(self) -> str:
+        """A few lines: model, and per marker the noise levels and log-likelihood."""
+        lines = [f"process model: {self.model}"]
+        if len(self.model_log_likelihood) > 1:
+            lines.append(
+                "log-likelihood (weight) by model: "
+                + ", ".join(
+                    f"{k} {v:.3f} ({self.model_weights.get(k, float('nan')):.3g})"
+                    for k, v in self.model_log_likelihood.items()
+                )
+            )
+            lines.append(f"noise levels below: the best model, {self.best_model}")
+        for i, name in enumerate(self.names):
+            lines.append(
+                f"{name}: measurement sd {self.measurement_sd[i]:.4g} m, intensity "
+                f"{self.intensity[i]:.4g} {self.intensity_unit}, "
+                f"log-likelihood {self.log_likelihood[i]:.3f}"
+            )
+        return "\n".join(lines)
+
+    def plot(self, *, band: float = 2.0, title: str | None = None):  # noqa: ANN201
+        """Position (with the measured samples), velocity and acceleration against time.
+
+        Parameters
+        ----------
+        band : float
+            Half-width of the shaded uncertainty band in standard deviations.
+        title : str, optional
+            Figure title.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7.5))
+        panels = (
+            ("Position [m]", self.position, self.sd_position),
+            ("Velocity [m/s]", self.velocity, self.sd_velocity),
+            ("Acceleration [m/s^2]", self.acceleration, self.sd_acceleration),
+        )
+        for j, (ax, (label, arr, sd)) in enumerate(zip(axes, panels, strict=True)):
+            for i, name in enumerate(self.names):
+                key = name if j == 0 else derivative_names(name)[j - 1]
+                (line,) = ax.plot(self.t, arr[i], lw=1.0, label=key)
+                ax.fill_between(
+                    self.t,
+                    arr[i] - band * sd[i],
+                    arr[i] + band * sd[i],
+                    color=line.get_color(),
+                    alpha=0.25,
+                    lw=0,
+                )
+                if j == 0:
+                    ax.plot(self.t, self.markers[i], ".", ms=1.5, color=line.get_color())
+            ax.set_ylabel(label)
+            ax.grid(True)
+            ax.legend(loc="upper right", fontsize="small", ncol=min(len(self.names), 5))
+        axes[-1].set_xlabel("Time [s]")
+        fig.suptitle(
+            title or f"Kalman-RTS kinematics ({self.model}); bands +/- {band:g} sd, dots: measured"
+        )
+        fig.tight_layout()
+        return fig

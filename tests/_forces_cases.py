@@ -1,0 +1,61 @@
+"""Recordings for the internal-force tests: figure C simulated, with true forces (the
+independent reference: the forces the simulation was driven with)."""
+
+import functools
+
+import numpy as np
+
+from myochain import Muscle, Recording, figure_c, figure_c_inputs, simulate
+from myochain.signals import NODAL_FORCES
+
+NOISE_SD = 2e-5  # 0.02 mm marker noise
+
+
+@functools.lru_cache(maxsize=4)
+def figure_c_fine():
+    """Figure C at dt = 1e-5 s (exact ZOH; the steps lie on the grid)."""
+    return figure_c()
+
+
+def nrmse(truth, est):
+    """RMSE / (max - min) of the true signal, written out here on purpose."""
+    truth = np.asarray(truth, float)
+    return float(np.sqrt(np.mean((np.asarray(est) - truth) ** 2)) / (truth.max() - truth.min()))
+
+
+def true_forces(result, step=1):
+    """Nodal and element forces the simulation was driven with, on its grid (N)."""
+    U = result.u[:, ::step]
+    f = result.muscle.nodal_force_matrix @ U
+    out = {n: f[i] for i, n in enumerate(NODAL_FORCES)}
+    for i, n in enumerate(("P11", "P12", "P21", "P22", "P31", "P32")):
+        out[n] = U[1 + i]
+    return out
+
+
+def exact_recording(result, step=1, *, derivatives=True):
+    """Noise-free recording with exact derivatives (v, a) from the simulation."""
+    t = result.t[::step]
+    names = ["x0", "x1", "x2", "x3", "x4", "P_ext"]
+    if derivatives:
+        names += [f"v{k}" for k in range(5)] + [f"a{k}" for k in range(5)]
+    return Recording(t, {n: result[n][::step] for n in names})
+
+
+def noisy_recording(result, seed, step=100, noise_sd=NOISE_SD):
+    """Markers with seeded white noise, P_ext exact, decimated by `step`."""
+    rng = np.random.default_rng(seed)
+    t = result.t[::step]
+    cols = {
+        f"x{k}": result[f"x{k}"][::step] + noise_sd * rng.standard_normal(t.size) for k in range(5)
+    }
+    cols["P_ext"] = result["P_ext"][::step]
+    return Recording(t, cols)
+
+
+def unbalanced_simulation(ratio, t):
+    """Figure-C inputs with P11 = ratio * P12, simulated on t (ZOH)."""
+    inputs = dict(figure_c_inputs())
+    p12 = inputs["P12"]
+    inputs["P11"] = lambda tt: ratio * p12(tt)
+    return simulate(Muscle(), t, inputs)

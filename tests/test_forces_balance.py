@@ -1,0 +1,86 @@
+"""Consistency test of the balanced model (eq. 5; DESIGN.md section 5) on seeded noise."""
+
+import numpy as np
+import pytest
+from _forces_cases import NOISE_SD, unbalanced_simulation
+
+from myochain import Muscle, ParameterError
+from myochain.forces import balance_test
+
+T = np.arange(501) * 1e-3  # figure C at 1 kHz
+ALPHA = 0.01
+
+
+@pytest.fixture(scope="module")
+def balanced():
+    return unbalanced_simulation(1.0, T)
+
+
+@pytest.fixture(scope="module")
+def unbalanced():
+    return unbalanced_simulation(1.2, T)
+
+
+def noisy(res, seed):
+    rng = np.random.default_rng(seed)
+    return res.y[:5] + NOISE_SD * rng.standard_normal((5, T.size))
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_accepts_balanced_data(balanced, seed):
+    bt = balance_test(Muscle(), T, noisy(balanced, seed), balanced["P_ext"], alpha=ALPHA)
+    assert bt.balanced, str(bt)
+    assert bt.method == "weak form"
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_rejects_p11_equal_1p2_p12(unbalanced, seed):
+    bt = balance_test(Muscle(), T, noisy(unbalanced, seed), unbalanced["P_ext"], alpha=ALPHA)
+    assert not bt.balanced, str(bt)
+    assert bt.p_value < ALPHA
+    # the imbalance is P11 - P12 = 1 N while active; the spans inside (0, 0.4) s see it
+    active = [s for s in bt.spans if s.t_end <= 0.4]
+    se_mean = np.sqrt(sum(s.se**2 for s in active)) / len(active)
+    mean = np.mean([s.statistic for s in active])
+    assert mean == pytest.approx(1.0, abs=3.5 * se_mean)  # 3.5 standard errors
+
+
+def test_standard_error_matches_monte_carlo(balanced):
+    # independent check of the exact se formula: z over 300 seeded noise draws ~ N(0, 1)
+    z = []
+    for seed in range(300):
+        bt = balance_test(
+            Muscle(), T, noisy(balanced, 1000 + seed), balanced["P_ext"], noise_sd=NOISE_SD
+        )
+        z.extend(s.z for s in bt.spans)
+    z = np.asarray(z)
+    assert abs(z.mean()) < 0.1  # 1500 values: sd of the mean 0.026
+    assert 0.9 < z.std() < 1.1
+
+
+def test_pointwise_route_on_exact_derivatives(balanced, unbalanced):
+    for res, expect in ((balanced, True), (unbalanced, False)):
+        bt = balance_test(
+            Muscle(), T, res.y[:5], res["P_ext"], derivatives=(res.y[5:10], res.y[10:15])
+        )
+        assert bt.balanced is expect
+        assert bt.method == "pointwise"
+
+
+def test_wrong_parameters_are_rejected(balanced):
+    # data from the paper's muscle judged with a stiffer origin tendon: inconsistent
+    wrong = Muscle(Muscle().params.replace(K=[31000, 5000, 1500, 5000, 45000]))
+    bt = balance_test(wrong, T, noisy(balanced, 5), balanced["P_ext"])
+    assert not bt.balanced
+
+
+def test_bad_options(balanced):
+    x = balanced.y[:5]
+    with pytest.raises(ParameterError, match="alpha"):
+        balance_test(Muscle(), T, x, balanced["P_ext"], alpha=1.5)
+    with pytest.raises(ParameterError, match="span"):
+        balance_test(Muscle(), T, x, balanced["P_ext"], span=0.002)
+    gap = x.copy()
+    gap[2, 40] = np.nan
+    with pytest.raises(ParameterError, match="NaN"):
+        balance_test(Muscle(), T, gap, balanced["P_ext"])

@@ -1,0 +1,66 @@
+"""``myochain smooth`` on a recording CSV."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from myochain.cli import main
+from myochain.io import read_recording, write_csv
+
+
+@pytest.fixture
+def recording(tmp_path):  # noqa: ANN001, ANN201
+    rng = np.random.default_rng(5)
+    N = 400
+    t = np.arange(N) * 1e-3
+    # Smooth markers with known derivatives: x_k = c_k sin(2 pi 3 t), plus 0.02 mm noise.
+    table = {"t": t}
+    for k in range(5):
+        x = (k + 1) * 1e-3 * np.sin(2 * np.pi * 3 * t)
+        table[f"x{k}"] = x + rng.normal(scale=2e-5, size=N)
+    table["x1"][100:120] = np.nan
+    table["P_ext"] = np.zeros(N)
+    path = tmp_path / "rec.csv"
+    write_csv(path, table)
+    return path, t
+
+
+def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> None:  # noqa: ANN001
+    path, t = recording
+    out = tmp_path / "out" / "kin.csv"
+    fig = tmp_path / "kin.png"
+    status = main(["smooth", str(path), "--out", str(out), "--plot", str(fig)])
+    assert status == 0
+    assert fig.stat().st_size > 0
+    assert "process model: white-jerk" in capsys.readouterr().out
+    rec = read_recording(out)
+    names = [f"{p}{k}" for p in "xva" for k in range(5)]
+    assert rec.keys() == ["t", *names, *(f"sd_{n}" for n in names)]
+    assert rec.metadata["model"] == "white-jerk"
+    # Reference: the closed-form derivative of the sine, 2 pi 3 c cos(2 pi 3 t); the
+    # smoothed velocity is within 5 % of its amplitude away from the ends.
+    v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)
+    inner = slice(50, -50)
+    assert np.max(np.abs(rec["v0"][inner] - v_true[inner])) < 0.05 * np.max(np.abs(v_true))
+    assert np.all(np.isfinite(rec["x1"]))  # the 20-sample gap is bridged
+    assert rec["sd_x1"][110] > 1.5 * rec["sd_x1"][300]  # and its sd grows there
+
+
+def test_smooth_with_given_noise_and_model(recording, tmp_path) -> None:  # noqa: ANN001
+    path, _ = recording
+    out = tmp_path / "kin.csv"
+    args = ["smooth", str(path), "--out", str(out), "--model", "constant-acceleration"]
+    assert main([*args, "--measurement-sd", "2e-5", "--intensity", "10"]) == 0
+    meta = read_recording(out).metadata
+    assert meta["model"] == "constant-acceleration"
+    assert meta["measurement_sd [m]"].split() == ["2e-05"] * 5
+    assert meta["estimated"] == "none"
+
+
+def test_smooth_reports_missing_markers(tmp_path, capsys) -> None:  # noqa: ANN001
+    path = tmp_path / "bad.csv"
+    write_csv(path, {"t": np.arange(20) * 1e-3, "x0": np.zeros(20)})
+    assert main(["smooth", str(path), "--out", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "myochain smooth: error:" in err and "x1" in err

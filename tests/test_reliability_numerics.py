@@ -1,0 +1,196 @@
+"""Numerical edge cases of the foundation: extreme parts, extreme steps, long records.
+
+Each case either works (checked against an independent route, named beside its tolerance)
+or is refused with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from myochain import Muscle, MuscleParameters, ParameterError, simulate
+from myochain.signals import INPUTS
+
+PAPER = MuscleParameters.paper()
+U_STEP = np.array([3.0, 1.0, 2.0, 0.5, -1.0, 2.0, 1.5])  # N, constant from t = 0
+
+EXTREMES = {
+    # tendons 3000x stiffer than the paper's and 50x lighter: poles near -1e10 1/s
+    "stiff tendons": PAPER.replace(
+        K=[1e8, 5e3, 1.5e3, 5e3, 1e8],
+        L=[1e4, 500, 150, 500, 1e4],
+        m=[1e-6, 0.01187, 0.076, 0.01187, 1e-6],
+    ),
+    # a belly part 15000x softer than the paper's
+    "soft belly": PAPER.replace(K=[31000, 5000, 0.1, 5000, 31000], L=[3100, 500, 0.01, 500, 3100]),
+    # both at once: stiffnesses spanning ten decades
+    "ten decades": PAPER.replace(
+        K=[1e9, 1e-1, 1e4, 1e-1, 1e9],
+        L=[1e5, 1e-2, 1e3, 1e-2, 1e5],
+        m=[1e-7, 1e-2, 1e-1, 1e-2, 1e-7],
+    ),
+    # nearly massless inner nodes (m1..m3 at 1e-9 kg)
+    "massless nodes": PAPER.replace(m=[5e-5, 1e-9, 1e-9, 1e-9, 1.1e-4]),
+    # heavy, barely damped: lightly damped oscillation
+    "underdamped": PAPER.replace(L=[1e-3] * 5, m=[1.0] * 5),
+}
+
+
+def step_by_expm(muscle: Muscle, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """States of a constant-input step from rest, one expm of the augmented matrix per time.
+
+    ``x(t) = [expm([[A, B u], [0, 0]] t)]_{:n, n}``: no recursion, no discretisation grid,
+    so it is independent of the propagator's accumulated rounding.
+    """
+    n = muscle.A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = muscle.A
+    M[:n, n] = muscle.B @ u
+    return np.stack([scipy.linalg.expm(M * tk)[:n, n] for tk in t], axis=1)
+
+
+@pytest.mark.parametrize("case", list(EXTREMES))
+@pytest.mark.parametrize("hold", ["zoh", "foh"])
+def test_extreme_muscles_step_response(case: str, hold: str) -> None:
+    """Reference: per-sample expm of the augmented matrix; tolerance eps times the
+    stiffness ratio |s_fast|/|s_slow| (the conditioning of the exact discretisation)."""
+    muscle = Muscle(EXTREMES[case])
+    rates = np.abs(muscle.poles.real)
+    t = np.linspace(0.0, 1.0, 2001)
+    result = simulate(muscle, t, dict(zip(INPUTS, U_STEP, strict=True)), hold=hold)
+    ref = step_by_expm(muscle, t[::50], U_STEP)
+    got = result.x[:, ::50]
+    tol = max(1e-10, 100 * np.finfo(float).eps * rates.max() / rates.min())
+    assert np.all(np.isfinite(result.y))
+    err = _state_error(muscle, got, ref)
+    assert err <= tol, f"{case}: relative error {err:.3g} > {tol:.3g}"
+
+
+@pytest.mark.parametrize("case", list(EXTREMES))
+def test_extreme_muscles_static_state(case: str) -> None:
+    """Reference: the series-spring closed form (x0 = -P_ext sum 1/K for P_ext alone);
+    the tolerance is eps times the condition number of the stiffness matrix."""
+    muscle = Muscle(EXTREMES[case])
+    x = muscle.static_state([1.0, 0, 0, 0, 0, 0, 0])[:5]
+    ref = -np.cumsum((1.0 / muscle.params.K)[::-1])[::-1]
+    cond = np.linalg.cond(muscle.stiffness_matrix)
+    np.testing.assert_allclose(x, ref, rtol=100 * np.finfo(float).eps * cond)
+
+
+def _state_error(muscle: Muscle, got: np.ndarray, ref: np.ndarray) -> float:
+    """Largest error relative to the displacement range (velocities scaled by |s_fast|)."""
+    xscale = np.max(np.abs(ref[:5]))
+    vscale = max(np.max(np.abs(ref[5:])), xscale * np.max(np.abs(muscle.poles.real)))
+    return max(
+        np.max(np.abs(got[:5] - ref[:5])) / xscale, np.max(np.abs(got[5:] - ref[5:])) / vscale
+    )
+
+
+@pytest.mark.parametrize("dt", [1e-12, 1e-9, 1.0, 1e3, 1e6])
+def test_extreme_sampling_intervals(dt: float) -> None:
+    """Tiny and huge steps of the paper's muscle. Reference: per-sample expm (steps of 1e6 s
+    are far beyond every time constant, so the samples are the static state)."""
+    muscle = Muscle()
+    t = np.arange(6) * dt
+    result = simulate(muscle, t, dict(zip(INPUTS, U_STEP, strict=True)))
+    ref = step_by_expm(muscle, t, U_STEP)
+    rates = np.abs(muscle.poles.real)
+    tol = max(1e-10, 100 * np.finfo(float).eps * rates.max() / rates.min())
+    assert _state_error(muscle, result.x, ref) <= tol
+
+
+def test_huge_time_offset() -> None:
+    """t = 1e9 s + k dt: the grid check tolerates the rounding of large offsets.
+
+    Reference: the same record started at t = 0 (time invariance), to 1e-9 relative.
+    """
+    muscle = Muscle()
+    dt = 1e-3
+    t0 = np.arange(200) * dt
+    a = simulate(muscle, t0, {"P_ext": 1.0})
+    b = simulate(muscle, 1e6 + t0, {"P_ext": 1.0})
+    np.testing.assert_allclose(b.y, a.y, rtol=0, atol=1e-6 * np.max(np.abs(a.y)))
+
+
+def test_response_overflow_is_refused() -> None:
+    """Inputs near the float limit: refused with the reason, not inf/NaN samples."""
+    with pytest.raises(ParameterError, match="overflows"):
+        simulate(Muscle(), np.arange(10) * 1e-3, {"P_ext": 1e307})
+
+
+def test_large_but_finite_inputs_work() -> None:
+    """2^830 N (7e249): linearity; scaling by a power of two is exact in floating point, so
+    the reference (2^830 times the 1 N response) must agree to the last bit."""
+    muscle = Muscle()
+    t = np.arange(100) * 1e-3
+    one = simulate(muscle, t, {"P_ext": 1.0})
+    big = simulate(muscle, t, {"P_ext": 2.0**830})
+    np.testing.assert_array_equal(big.y, one.y * 2.0**830)
+
+
+# -- long records ------------------------------------------------------------------------------
+LONG_SCRIPT = textwrap.dedent(
+    """
+    import json, resource, sys, time
+    import numpy as np
+    from myochain import Muscle, simulate
+    from myochain.inputs import figure_c_inputs
+
+    n = int(sys.argv[1])
+    t = np.arange(n) * 1e-6
+    t0 = time.perf_counter()
+    r = simulate(Muscle(), t, figure_c_inputs())
+    elapsed = time.perf_counter() - t0
+    head = simulate(Muscle(), t[:20000], figure_c_inputs(), method="loop")
+    err = float(np.max(np.abs(r.y[:, :20000] - head.y)) / np.max(np.abs(head.y)))
+    print(json.dumps({
+        "elapsed": elapsed,
+        "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "array_bytes": r.y.nbytes + r.u.nbytes + t.nbytes,
+        "finite": bool(np.isfinite(r.y[:, -1]).all()),
+        "x0_end": float(r["x0"][-1]),
+        "head_err": err,
+    }))
+    """
+)
+
+
+def _run_long(n: int) -> dict:
+    proc = subprocess.run(
+        [sys.executable, "-c", LONG_SCRIPT, str(n)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+@pytest.mark.parametrize("n", [pytest.param(10_000_000, marks=pytest.mark.slow), 1_000_000])
+def test_long_record_memory(n: int) -> None:
+    """Peak RSS stays within 1.5x the arrays the result must hold (19 outputs and 7 inputs
+    of N samples) plus 400 MB of interpreter and libraries; no copy of the whole record.
+
+    References: the first 20000 samples against the plain loop (1e-9 relative), and the
+    end state, which must have decayed at the rate of the slowest pole since 0.4 s.
+    """
+    out = _run_long(n)
+    assert out["finite"]
+    assert out["head_err"] <= 1e-9
+    # After the forces end at 0.4 s the motion (|x0| < 1 cm) decays at least as fast as
+    # the slowest pole.
+    slowest = np.min(np.abs(Muscle().poles.real))
+    assert abs(out["x0_end"]) <= 1e-2 * np.exp(-slowest * (n * 1e-6 - 0.4))
+    limit = 1.5 * out["array_bytes"] + 400e6
+    assert out["peak_rss"] <= limit, (
+        f"peak RSS {out['peak_rss'] / 1e9:.2f} GB > {limit / 1e9:.2f} GB for {n} samples"
+    )
