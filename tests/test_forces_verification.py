@@ -99,3 +99,19 @@ def test_cli_errors(tmp_path, capsys):
     ).write_csv(forces)
     assert main(["verify", str(good), "--forces", str(forces)]) == 2
     assert "time column" in capsys.readouterr().err
+
+
+def test_smoothed_derivatives_are_compared_like_with_like():
+    # Noisy 1 kHz markers carry no derivatives, so the velocities and accelerations of the
+    # recording come from the smoother. With the true forces (the simulation's own inputs,
+    # the independent reference) the simulated markers, passed through the same smoother,
+    # must match them closely; a smoother cannot follow the sub-millisecond transients of
+    # the load steps, so a comparison with the raw simulated accelerations would not.
+    fine = figure_c_fine()
+    noisy = noisy_recording(fine, seed=5)
+    truth = true_forces(fine, step=100)
+    ver = verify(Muscle(), noisy, {n: truth[n] for n in ("f1", "f2", "f3", "f4")})
+    for k in range(4):  # x4 barely moves (NRMSE is relative to its tiny range)
+        assert ver.fit(f"v{k}").nrmse < 0.05
+        assert ver.fit(f"a{k}").nrmse < 0.10
+        assert "alike" in ver.fit(f"a{k}").reference

@@ -240,6 +240,13 @@ def test_check_admissible_bad_input(kwargs: dict, name: str) -> None:
     expect_clear_error(lambda: check_admissible(RESULT, **kwargs), name)
 
 
+@pytest.mark.parametrize("name", ["x9", "P4", "", 5, None])
+def test_unknown_signal_names_are_refused(name) -> None:
+    expect_clear_error(
+        lambda: RESULT[name] if isinstance(name, str) else RESULT.signal(name), repr(name)
+    )
+
+
 def test_check_admissible_without_time_is_refused() -> None:
     expect_clear_error(lambda: check_admissible({"F_ins": [1.0]}), "result")
 
@@ -307,6 +314,9 @@ def test_recording_unsorted_time_refused_by_dt(tmp_path, t, needle: str) -> None
     ("call", "name"),
     [
         (lambda: Recording([0.0, 1.0], {"x0": [1.0]}), "x0"),
+        (lambda: Recording([0.0, 1.0], {"x0": ["a", "b"]}), "x0"),
+        (lambda: Recording(["a", "b"], {}), "t"),
+        (lambda: write_csv("never-written.csv", {"a": [1.0], "b": ["x"]}), "'b'"),
         (lambda: Recording([[0.0, 1.0]], {}), "t"),
         (lambda: Recording.from_mapping({"x0": [1.0]}), "t"),
         (lambda: Recording([0.0], {"x0": [1.0]})["x9"], "x9"),

@@ -5,7 +5,7 @@ nasty tokens in place of fields, dropped or repeated lines). A reader must retur
 well-formed :class:`~myochain.io.Recording` (or parameters) or raise an exception that
 subclasses ValueError or TypeError; OSError only for a missing file. The C3D reader runs
 its native library (ezc3d), so it is fuzzed in a separate worker process with a timeout:
-a crash or a hang fails the example instead of the test session.
+a crash or a hang fails the example instead of the whole test run.
 """
 
 from __future__ import annotations
@@ -153,6 +153,13 @@ def test_fuzz_csv_recording(tmp_path, blob: bytes) -> None:
         _read_or_refuse(lambda p: rec.dt, path)  # the grid check refuses cleanly too
 
 
+def test_write_csv_refuses_line_breaks_in_names(tmp_path) -> None:
+    """A name with a line break would split the header row (found by the round trip)."""
+    with pytest.raises(ValueError, match="line breaks"):
+        write_csv(tmp_path / "r.csv", {"t": [0.0], "a\rb": [1.0]})
+    assert not (tmp_path / "r.csv").exists()
+
+
 def test_csv_fuzz_seed_is_valid(tmp_path) -> None:
     """The uncorrupted seed file reads (so the fuzzing starts from a valid file)."""
     path = tmp_path / "r.csv"
@@ -164,19 +171,26 @@ def test_csv_fuzz_seed_is_valid(tmp_path) -> None:
 @settings(max_examples=60)
 @given(
     cols=st.dictionaries(
+        # the reader strips blanks around header names; write_csv refuses line breaks
         st.text(st.characters(blacklist_categories=["Cs"]), min_size=1, max_size=5).filter(
-            lambda s: s.strip() == s and s != "t" and not s.startswith("#")
+            lambda s: s.strip() == s and s != "t" and "\n" not in s and "\r" not in s
         ),
         st.lists(st.floats(allow_infinity=False, width=64), min_size=3, max_size=3),
         max_size=4,
-    )
+    ),
+    metadata=st.dictionaries(
+        st.text(st.characters(blacklist_categories=["Cs"]), max_size=4),
+        st.text(st.characters(blacklist_categories=["Cs"]), max_size=8),
+        max_size=3,
+    ),
 )
-def test_csv_write_read_round_trip(tmp_path_factory, cols) -> None:
+def test_csv_write_read_round_trip(tmp_path_factory, cols, metadata) -> None:
     """Reference: the values written; any column name that survives the CSV dialect and any
-    finite float (full precision) or NaN must come back unchanged."""
+    finite float (full precision) or NaN must come back unchanged, whatever the metadata
+    (line breaks in a value once ended the comment and broke the file)."""
     path = tmp_path_factory.mktemp("rt") / "r.csv"
     table = {"t": [0.0, 0.1, 0.2], **cols}
-    write_csv(path, table)
+    write_csv(path, table, metadata=metadata)
     rec = read_recording(path)
     assert rec.keys() == list(table)
     for name, values in cols.items():
@@ -217,31 +231,16 @@ def test_fuzz_read_parameters(tmp_path, blob: bytes) -> None:
             read_parameters,
             "[" * 100_000 + "]" * 100_000,
             id="read_parameters-deep",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="io/jsonio.py read_json: RecursionError (not a ValueError) escapes on "
-                "deeply nested JSON; catch it (and UnicodeDecodeError) as RecordingError",
-            ),
         ),
         pytest.param(
             read_json,
             b"\xff\xfe{}",
             id="read_json-binary",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="io/jsonio.py read_json: UnicodeDecodeError escapes without the file "
-                "name; raise RecordingError naming the file",
-            ),
         ),
         pytest.param(
             read_json,
             '{"real": "a", "imag": "b"}',
             id="read_json-complex-strings",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="io/jsonio.py _decode: a {'real','imag'} object with non-numeric "
-                "values raises a bare ValueError from numpy without the file name",
-            ),
         ),
     ],
 )
@@ -325,6 +324,8 @@ class C3DWorker:
         if self.proc is not None:
             self.proc.kill()
             self.proc.wait()
+            self.proc.stdin.close()
+            self.proc.stdout.close()
             self.proc = None
 
     def read(self, path: Path, mapped: bool) -> dict:
@@ -334,7 +335,10 @@ class C3DWorker:
         self.proc.stdin.flush()
         line = self._readline(self.timeout)
         if line is None:
-            code = self.proc.poll()
+            try:
+                code = self.proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                code = None
             self.stop()
             what = "hang" if code is None else f"died with status {code}"
             return {"outcome": what}
@@ -384,14 +388,6 @@ def test_c3d_seed_is_valid(c3d_worker, c3d_bytes, tmp_path) -> None:
     assert out == {"outcome": "ok", "frames": 8, "bad_columns": [], "t_finite": True}
 
 
-C3D_READER_BUG = (
-    "io/c3d.py read_c3d: a truncated or corrupted C3D file reaches ezc3d unchecked; ezc3d "
-    "then segfaults, loops forever, or returns fewer frames than the header declares "
-    "without an error. Check the file size against the header (parameter blocks, data "
-    "start, frames x points x analog samples) before calling ezc3d."
-)
-
-
 @pytest.mark.parametrize(
     ("where", "offset"),
     [
@@ -401,10 +397,12 @@ C3D_READER_BUG = (
         pytest.param("data", 1000, id="data+1000-short"),
     ],
 )
-@pytest.mark.xfail(strict=True, reason=C3D_READER_BUG)
 def test_truncated_c3d_is_refused(c3d_worker, c3d_bytes, tmp_path, where, offset) -> None:
     """A C3D file cut inside its parameter or data section must be refused (RecordingError),
-    not crash the process, hang, or lose frames silently (the header says 8 frames)."""
+    not crash the process, hang, or lose frames silently (the header says 8 frames).
+
+    Found by this suite: before the header check in read_c3d, ezc3d segfaulted (param+8),
+    looped forever (param+223) or returned 2 or 5 of the 8 frames without an error."""
     param_start, data_start = _c3d_layout(c3d_bytes)
     cut = (param_start if where == "param" else data_start) + offset
     assert cut < len(c3d_bytes)
@@ -414,7 +412,6 @@ def test_truncated_c3d_is_refused(c3d_worker, c3d_bytes, tmp_path, where, offset
     assert out["outcome"] == "refused" and out["type"] == "RecordingError", out
 
 
-@pytest.mark.xfail(strict=True, reason=C3D_READER_BUG)
 @FUZZ_NOSHRINK
 @given(data=st.data(), mapped=st.booleans())
 def test_fuzz_c3d(c3d_worker, c3d_bytes, tmp_path, data, mapped: bool) -> None:
@@ -425,3 +422,70 @@ def test_fuzz_c3d(c3d_worker, c3d_bytes, tmp_path, data, mapped: bool) -> None:
     assert out["outcome"] in ("ok", "refused"), out
     if out["outcome"] == "ok":
         assert out["bad_columns"] == [] and out["t_finite"], out
+
+
+# -- arguments of the Python API ------------------------------------------------------------
+junk = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**70), 2**70)
+    | st.floats()
+    | st.complex_numbers()
+    | st.text(max_size=5)
+    | st.binary(max_size=5),
+    lambda children: (
+        st.lists(children, max_size=6)
+        | st.dictionaries(st.text(max_size=4), children, max_size=3)
+        | st.tuples(children, children)
+    ),
+    max_leaves=12,
+)
+arrays = st.sampled_from(
+    [
+        np.arange(5.0),
+        np.ones((2, 3)),
+        np.array([np.nan, 1.0]),
+        np.array([], dtype=float),
+        np.array([1 + 1j, 2.0]),
+        np.array(["a", "b"]),
+        np.array([0.0, 1.0, 1.0]),
+        np.zeros(10),
+    ]
+)
+
+
+@settings(max_examples=300)
+@given(
+    t=junk | arrays,
+    inputs=junk
+    | st.dictionaries(st.sampled_from(["P_ext", "P1", "P11", "x0", "P4"]), junk | arrays),
+    initial_state=junk | arrays,
+)
+def test_fuzz_simulate_arguments(t, inputs, initial_state) -> None:
+    """Any argument: a result or a ValueError/TypeError with a message."""
+    from myochain import simulate
+
+    try:
+        simulate(FUZZ_MUSCLE, t, inputs, initial_state=initial_state)
+    except (ValueError, TypeError) as exc:
+        assert str(exc)
+
+
+@settings(max_examples=300)
+@given(K=junk | arrays, L=junk | arrays, m=junk | arrays)
+def test_fuzz_parameter_arguments(K, L, m) -> None:
+    try:
+        p = MuscleParameters(K=K, L=L, m=m)
+    except (ValueError, TypeError) as exc:
+        assert str(exc)
+    else:
+        assert all(np.all(np.isfinite(a)) and np.all(a > 0) for a in (p.K, p.L, p.m))
+
+
+def _fuzz_muscle():
+    from myochain import Muscle
+
+    return Muscle()
+
+
+FUZZ_MUSCLE = _fuzz_muscle()

@@ -119,8 +119,11 @@ def test_kernels_near_repeated_poles(eps: float) -> None:
     for name, r in ref.items():
         err = np.max(np.abs(ks(name, t) - r)) / np.max(np.abs(r))
         assert err <= KERNEL_TOL, f"{name} ({ks.methods[name]}): {err:.3g}"
+    assert bool(warned) == ("state-space" in ks.methods.values())
     if ks.eigenvector_condition > ks.cond_limit:
         assert warned and set(ks.methods.values()) == {"state-space"}
+    if eps <= 1e-9:  # the modal forms lose digits here: some kernels must fall back
+        assert "state-space" in ks.methods.values()
 
 
 @settings(max_examples=10)
@@ -180,13 +183,6 @@ def test_greybox_recovers_parameters_noise_free(muscle: Muscle) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="identification/greybox.py: with start='quick' the fit can stop in a wrong "
-    "local minimum (L4 750x too large, K 12 % off, on noise-free data) and return it "
-    "without an IdentificationWarning or error; it should flag a fit whose residual is "
-    "far above the noise level, or refuse",
-)
 def test_greybox_quick_start_never_returns_a_wrong_fit_silently() -> None:
     """Reference: the true parameters (noise-free data). Either the fit recovers them to
     1e-3, or it says that it failed (IdentificationWarning or IdentificationError)."""
@@ -258,3 +254,93 @@ def test_invert_recovers_nodal_forces_noise_free(muscle: Muscle, seed: int, mode
         # through eq. 5: f1 = P1, f2 = P2 - P1, f3 = P3 - P2, f4 = -P3.
         P1, P2, P3 = (result.signals[n] for n in ("P1", "P2", "P3"))
         assert P1.shape == P2.shape == P3.shape == t.shape
+
+
+def _smooth_forces(seed: int, t: np.ndarray) -> dict[str, np.ndarray]:
+    """Random forces low-passed over 50 samples (what a smoother of markers can follow)."""
+    rng = np.random.default_rng(seed)
+    n = t.size
+    kernel = np.ones(50) / 50
+    return {
+        name: 5.0 * rng.random()
+        + np.convolve(np.cumsum(rng.standard_normal(n)) / np.sqrt(n), kernel, mode="same")
+        for name in INPUTS
+    }
+
+
+@settings(max_examples=4)
+@given(seed=seeds)
+def test_invert_from_noise_free_markers_only(seed: int) -> None:
+    """The whole chain: markers x0..x4 and P_ext only (no derivatives), so the velocities
+    and accelerations come from the Kalman smoother. Reference: the nodal forces used to
+    simulate; tolerance 2e-3 of each force's range (RMS; 1e-4 is typical)."""
+    muscle = Muscle()
+    t = np.arange(2000) * 1e-3
+    sim = simulate(muscle, t, _smooth_forces(seed, t), hold="foh", initial_state="static")
+    rec = Recording(t, {n: sim[n] for n in ["x0", "x1", "x2", "x3", "x4", "P_ext"]})
+    result = invert(muscle, rec, "balanced")
+    f_true = muscle.nodal_force_matrix @ sim.u
+    for k in range(4):
+        err = np.sqrt(np.mean((result.signals[f"f{k + 1}"] - f_true[k]) ** 2))
+        assert err <= 2e-3 * np.ptp(f_true[k]), f"f{k + 1}: RMS error {err:.3g} N"
+
+
+# -- frequency domain ----------------------------------------------------------------------
+def _series_compliance(K: np.ndarray, force: str) -> np.ndarray:
+    """Static x0..x4 per unit force, from the series-spring chain (DESIGN.md section 5):
+    spring k carries T_k = P_ext - (f1 + ... + f_k); x4 = -T4/K4, x_k = x_(k+1) - T_k/K_k."""
+    T = np.ones(5) if force == "P_ext" else np.where(np.arange(5) >= int(force[1]), -1.0, 0.0)
+    x = np.empty(5)
+    x[4] = -T[4] / K[4]
+    for k in range(3, -1, -1):
+        x[k] = x[k + 1] - T[k] / K[k]
+    return x
+
+
+@settings(max_examples=40)
+@given(muscle=muscles, force=st.sampled_from(["P_ext", "f1", "f2", "f3", "f4"]))
+def test_dc_gain_matches_series_springs(muscle: Muscle, force: str) -> None:
+    """Reference: the series-spring closed form; tolerance eps times cond(Kmat)."""
+    from myochain.analysis import dc_gain
+
+    spec = ",".join(f"x{k}:{force}" for k in range(5))
+    table = dc_gain(muscle, spec)
+    got = np.array([table[f"x{k}/{force}"] for k in range(5)])
+    ref = _series_compliance(muscle.params.K, force)
+    cond = np.linalg.cond(muscle.stiffness_matrix)
+    np.testing.assert_allclose(
+        got, ref, rtol=0, atol=100 * np.finfo(float).eps * cond * np.abs(ref).max()
+    )
+
+
+@settings(max_examples=25)
+@given(muscle=muscles)
+def test_frequency_response_matches_control(muscle: Muscle) -> None:
+    """Reference: python-control's own evaluation of the named StateSpace at s = j w."""
+    from myochain.analysis import frequency_response
+
+    omega = np.logspace(-2, 9, 23)
+    resp = frequency_response(muscle, "x0:P_ext,x4:P11,F_or:P32,a2:P21", omega)
+    sys_full = muscle.ss
+    for i, pair in enumerate(resp.pairs):
+        o, j = muscle.output_index(pair.output), muscle.input_index(pair.input)
+        ref = np.array([sys_full(1j * w)[o, j] for w in omega])
+        # relative, floored at 1e-3 of the peak: near an anti-resonance |G| -> 0 and the
+        # relative error of either evaluation is meaningless
+        scale = np.maximum(np.abs(ref), 1e-3 * np.abs(ref).max())
+        err = np.max(np.abs(resp.response[i] - ref) / scale)
+        assert err <= 1e-6, f"{pair.label}: relative error {err:.3g}"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="analysis/frequency.py GainTable.__getitem__: an unknown pair raises KeyError, "
+    "which is neither ValueError nor TypeError; SimulationResult and Recording raise "
+    "SignalNameError for unknown names",
+)
+def test_gain_table_unknown_pair_is_a_signal_name_error() -> None:
+    from myochain import SignalNameError
+    from myochain.analysis import dc_gain
+
+    with pytest.raises(SignalNameError, match="x9"):
+        dc_gain(Muscle(), "x0:P_ext")["x9/P_ext"]

@@ -144,6 +144,18 @@ LONG_SCRIPT = textwrap.dedent(
     from myochain import Muscle, simulate
     from myochain.inputs import figure_c_inputs
 
+    def peak_rss():
+        # Linux keeps ru_maxrss across fork + exec, so getrusage in a child of a large
+        # pytest process reports the parent's size; VmHWM is this process's own peak.
+        try:
+            with open("/proc/self/status") as fh:
+                for line in fh:
+                    if line.startswith("VmHWM:"):
+                        return int(line.split()[1]) * 1024
+        except OSError:
+            pass
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
     n = int(sys.argv[1])
     t = np.arange(n) * 1e-6
     t0 = time.perf_counter()
@@ -153,7 +165,7 @@ LONG_SCRIPT = textwrap.dedent(
     err = float(np.max(np.abs(r.y[:, :20000] - head.y)) / np.max(np.abs(head.y)))
     print(json.dumps({
         "elapsed": elapsed,
-        "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "peak_rss": peak_rss(),
         "array_bytes": r.y.nbytes + r.u.nbytes + t.nbytes,
         "finite": bool(np.isfinite(r.y[:, -1]).all()),
         "x0_end": float(r["x0"][-1]),
@@ -194,3 +206,36 @@ def test_long_record_memory(n: int) -> None:
     assert out["peak_rss"] <= limit, (
         f"peak RSS {out['peak_rss'] / 1e9:.2f} GB > {limit / 1e9:.2f} GB for {n} samples"
     )
+
+
+def ramp_by_expm(muscle: Muscle, t: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
+    """States under inputs ``u0 + u1 t`` from rest: expm of ``[[A, B u1, B u0], [0, 0, 1],
+    [0, 0, 0]]`` on the augmented state ``[x, t, 1]``, one per time (no grid, no hold)."""
+    n = muscle.A.shape[0]
+    M = np.zeros((n + 2, n + 2))
+    M[:n, :n] = muscle.A
+    M[:n, n] = muscle.B @ u1
+    M[:n, n + 1] = muscle.B @ u0
+    M[n, n + 1] = 1.0
+    return np.stack([scipy.linalg.expm(M * tk)[:n, n + 1] for tk in t], axis=1)
+
+
+@pytest.mark.parametrize("case", ["paper", *EXTREMES])
+def test_first_order_hold_is_exact_for_ramps(case: str) -> None:
+    """foh is exact for piecewise-linear inputs, zoh is not: a ramp checked against the
+    augmented-matrix closed form; zoh must differ by about half a step of the ramp."""
+    muscle = Muscle(PAPER if case == "paper" else EXTREMES[case])
+    rates = np.abs(muscle.poles.real)
+    tol = max(1e-10, 100 * np.finfo(float).eps * rates.max() / rates.min())
+    u0 = np.array([1.0, 0.5, -0.5, 2.0, 1.0, 0.0, 1.5])
+    u1 = np.array([20.0, -5.0, 3.0, 0.0, 10.0, 4.0, -2.0])  # N/s
+    t = np.linspace(0.0, 0.5, 501)
+    inputs = {name: u0[j] + u1[j] * t for j, name in enumerate(INPUTS)}
+    ref = ramp_by_expm(muscle, t[::25], u0, u1)
+    foh = simulate(muscle, t, inputs, hold="foh").x[:, ::25]
+    foh_err = _state_error(muscle, foh, ref)
+    assert foh_err <= tol
+    zoh = simulate(muscle, t, inputs, hold="zoh").x[:, ::25]
+    zoh_err = _state_error(muscle, zoh, ref)
+    # the holds differ, deliberately: zoh lags the ramp by half a step (1e-3 of the range)
+    assert zoh_err > 1e-4 and zoh_err > 100 * foh_err, (foh_err, zoh_err)

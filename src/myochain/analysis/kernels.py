@@ -182,6 +182,11 @@ class ConvolutionKernels:
         rtol: float = 1e-9,
         cond_limit: float = 1e10,
     ) -> None:
+        for name, value in (("rtol", rtol), ("cond_limit", cond_limit)):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                value, (int, float, np.integer, np.floating)
+            ):
+                raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
         if not (np.isfinite(rtol) and rtol > 0):
             raise ParameterError(f"rtol must be finite and positive, got {rtol!r}")
         if not (np.isfinite(cond_limit) and cond_limit >= 1):

@@ -93,13 +93,23 @@ def parse_pairs(spec: object = None) -> list[Pair]:
 
     Raises
     ------
+    TypeError
+        If ``spec`` is neither a string nor an iterable of pairs.
     SignalNameError
         If an output or input name is unknown, or an entry is not ``output:input``.
     """
     if spec is None:
         return [Pair(*p) for p in DEFAULT_PAIRS]
     items: Iterable[object]
-    items = [s for s in spec.split(",") if s.strip()] if isinstance(spec, str) else spec
+    if isinstance(spec, str):
+        items = [s for s in spec.split(",") if s.strip()]
+    elif isinstance(spec, Iterable) and not isinstance(spec, (bytes, dict)):
+        items = spec
+    else:
+        raise TypeError(
+            "pairs must be a string 'output:input,...' or an iterable of 'output:input' "
+            f"strings or (output, input) tuples, got {type(spec).__name__}"
+        )
     pairs = []
     for item in items:
         if isinstance(item, str):

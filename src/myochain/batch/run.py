@@ -181,6 +181,11 @@ def process_many(
     """
     if isinstance(recordings, (str, os.PathLike, Recording)):
         raise TypeError("recordings must be an iterable of recordings or paths, not a single one")
+    if not isinstance(recordings, Iterable) or isinstance(recordings, bytes):
+        raise TypeError(
+            "recordings must be an iterable of recordings or paths, got "
+            f"{type(recordings).__name__}"
+        )
     items: list[Recording | str] = []
     for i, r in enumerate(recordings):
         if isinstance(r, Recording):

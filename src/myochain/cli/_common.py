@@ -7,7 +7,13 @@ import os
 
 from ..parameters import MuscleParameters
 
-__all__ = ["add_params_option", "load_params", "positive_float", "ensure_parent"]
+__all__ = [
+    "add_params_option",
+    "load_params",
+    "positive_float",
+    "ensure_parent",
+    "save_plot",
+]
 
 
 def positive_float(text: str) -> float:
@@ -40,3 +46,17 @@ def ensure_parent(path: str) -> None:
     """Create the directory that will hold ``path``."""
     parent = os.path.dirname(os.path.abspath(path))
     os.makedirs(parent, exist_ok=True)
+
+
+def save_plot(result: object, path: str, *, dpi: int = 120) -> None:
+    """Save ``result.plot()`` (or a Figure) to ``path`` with a non-interactive backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ensure_parent(path)
+    fig = result if hasattr(result, "savefig") else result.plot()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    print(f"wrote {path}")

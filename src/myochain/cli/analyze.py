@@ -9,7 +9,7 @@ from ..analysis import ConvolutionKernels, dc_gain, frequency_response, modes, p
 from ..analysis.summary import analysis_summary
 from ..io.atomic import atomic_write_text
 from ..model import Muscle
-from ._common import add_params_option, ensure_parent, load_params
+from ._common import add_params_option, ensure_parent, load_params, save_plot
 
 __all__ = ["register", "run"]
 
@@ -52,14 +52,5 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, json.dumps(summary, indent=2) + "\n")
         print(f"\nwrote {args.json}")
     if args.bode:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        ensure_parent(args.bode)
-        fig = frequency_response(muscle, pairs).plot()
-        fig.savefig(args.bode, dpi=120)
-        plt.close(fig)
-        print(f"wrote {args.bode}")
+        save_plot(frequency_response(muscle, pairs), args.bode)
     return 0

@@ -12,7 +12,7 @@ from ..io import read_recording
 from ..io.atomic import atomic_write_text
 from ..parameters import MuscleParameters
 from ..signals import POSITIONS
-from ._common import ensure_parent
+from ._common import ensure_parent, save_plot
 
 __all__ = ["register", "run"]
 
@@ -103,11 +103,5 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     print(f"wrote {args.out}")
     if args.report:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        ensure_parent(args.report)
-        fig = result.plot()
-        fig.savefig(args.report, dpi=110)
-        print(f"wrote {args.report}")
+        save_plot(result, args.report, dpi=110)
     return 0

@@ -7,9 +7,9 @@ import argparse
 from ..io import read_recording, write_csv
 from ..model import Muscle
 from ..parameters import MuscleParameters
-from ._common import add_params_option, ensure_parent, load_params, positive_float
+from ._common import add_params_option, ensure_parent, load_params, positive_float, save_plot
 
-__all__ = ["register", "run", "muscle_for", "save_plot"]
+__all__ = ["register", "run", "muscle_for"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--model",
         choices=("balanced", "unbalanced", "joint"),
         default="balanced",
-        help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother); default balanced",
+        help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother of the "
+        "force-augmented muscle); default balanced. The algebraic models are exact with "
+        "recorded derivatives (v0..v4, a0..a4 columns) but need them: on noisy markers alone "
+        "use joint",
     )
     p.add_argument(
         "--closure",
@@ -89,13 +92,3 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         save_plot(result, args.plot)
     return 0
-
-
-def save_plot(result: object, path: str) -> None:
-    """Save ``result.plot()`` as a PNG (non-interactive backend)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    ensure_parent(path)
-    result.plot().savefig(path, dpi=120)
-    print(f"wrote {path}")

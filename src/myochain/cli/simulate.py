@@ -13,7 +13,7 @@ from ..model import Muscle
 from ..presets import PRESETS
 from ..signals import INPUTS
 from ..simulate import INPUT_ALIASES, simulate
-from ._common import add_params_option, ensure_parent, load_params, positive_float
+from ._common import add_params_option, ensure_parent, load_params, positive_float, save_plot
 
 __all__ = ["register", "run", "MAX_SAMPLES"]
 
@@ -114,11 +114,5 @@ def run(args: argparse.Namespace) -> int:
     write_csv(args.out, result.to_pandas(), metadata={"myochain": "simulate", "units": "SI"})
     print(f"wrote {args.out}: {t.size} samples x {len(result.names) + 1} columns")
     if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        ensure_parent(args.plot)
-        fig = result.plot()
-        fig.savefig(args.plot, dpi=120)
-        print(f"wrote {args.plot}")
+        save_plot(result, args.plot)
     return 0

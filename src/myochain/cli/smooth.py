@@ -7,7 +7,7 @@ import argparse
 from ..io import read_recording, write_csv
 from ..kinematics import MODELS, estimate_kinematics
 from ..signals import POSITIONS
-from ._common import ensure_parent, positive_float
+from ._common import ensure_parent, positive_float, save_plot
 
 __all__ = ["register", "run"]
 
@@ -61,11 +61,5 @@ def run(args: argparse.Namespace) -> int:
     print(res.summary())
     print(f"wrote {args.out}: {res.t.size} samples x {len(res.to_pandas().columns)} columns")
     if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        ensure_parent(args.plot)
-        fig = res.plot()
-        fig.savefig(args.plot, dpi=120)
-        print(f"wrote {args.plot}")
+        save_plot(res, args.plot)
     return 0

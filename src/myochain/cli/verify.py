@@ -9,8 +9,7 @@ import numpy as np
 from ..errors import RecordingError
 from ..io import read_recording
 from ..model import Muscle
-from ._common import add_params_option, ensure_parent, load_params, positive_float
-from .invert import save_plot
+from ._common import add_params_option, ensure_parent, load_params, positive_float, save_plot
 
 __all__ = ["register", "run"]
 

@@ -134,7 +134,9 @@ class RankDiagnosis:
 
     def __str__(self) -> str:
         nd = ", ".join(
-            f"{n}: {v:+.3f}" for n, v in zip(self.names, self.null_direction, strict=True)
+            # round first so that rounding noise of an exact zero does not print as -0.000
+            f"{n}: {round(float(v), 3) + 0.0:+.3f}"
+            for n, v in zip(self.names, self.null_direction, strict=True)
         )
         return (
             f"eq. 7 has rank {self.rank} in ({', '.join(self.names)}); "

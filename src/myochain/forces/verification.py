@@ -31,6 +31,9 @@ import numpy as np
 from ..errors import RecordingError
 from ..model import Muscle
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
+
+# Process models that can be re-run with given noise levels (``"auto"`` is an average).
+_FIXED_MODELS = ("white-jerk", "constant-acceleration", "white-snap")
 from ..simulate import SimulationResult, simulate
 from .closures import emg_envelope
 from .invert import _check, as_recording, recording_kinematics
@@ -298,6 +301,30 @@ def verify(
             v = np.asarray(kinematics.velocity, dtype=float)
             a = np.asarray(kinematics.acceleration, dtype=float)
         src = "kinematics estimator"
+    # A smoother cannot follow the sub-millisecond transients of a load step, so smoothed
+    # recorded derivatives are compared with the simulated markers passed through the same
+    # smoother (same model and noise levels): like with like. Exact derivatives in the
+    # recording are compared with the simulated ones directly.
+    simulated_derivatives: dict[str, np.ndarray] = {}
+    if v is not None and exact is None and hasattr(kinematics, "measurement_sd"):
+        from ..kinematics import estimate_kinematics
+
+        sim_markers = np.vstack([sim[n] for n in POSITIONS])
+        sim_markers[~np.isfinite(markers)] = np.nan
+        smoothed = estimate_kinematics(
+            t,
+            sim_markers,
+            model=kinematics.model if kinematics.model in _FIXED_MODELS else "white-jerk",
+            measurement_sd=kinematics.measurement_sd,
+            intensity=kinematics.intensity,
+        )
+        for i in range(len(POSITIONS)):
+            simulated_derivatives[VELOCITIES[i]] = smoothed.velocity[i]
+            simulated_derivatives[ACCELERATIONS[i]] = smoothed.acceleration[i]
+        if "P_ten_or" not in rec:  # eq. 11 from smoothed v4 on both sides too
+            K4, L4 = muscle.params.K[4], muscle.params.L[4]
+            simulated_derivatives["P_ten_or"] = -L4 * smoothed.velocity[4] - K4 * sim["x4"]
+        src = "kinematics estimator, applied to recording and simulation alike"
     if v is not None:
         for i, n in enumerate(VELOCITIES):
             refs[n] = (v[i], src)
@@ -317,7 +344,9 @@ def verify(
         notes.append("P_ten_or not compared: no reference velocity v4")
     fits = []
     for n, (ref, origin) in refs.items():
-        est = sim[n]
+        est = simulated_derivatives.get(n)
+        if est is None:
+            est = sim[n]
         fits.append(
             SignalFit(n, unit_of(n), rmse(ref, est), nrmse(ref, est), r_squared(ref, est), origin)
         )

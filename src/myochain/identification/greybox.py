@@ -21,7 +21,12 @@ estimates (:func:`paper_identify`, with the recording's derivative columns or
 :func:`myochain.kinematics.estimate_kinematics`) or, when that cannot run or
 ``start="quick"``, from eq. 3 with ``L = K tau``, ``tau`` the 63 % rise time of ``x0`` in
 the first step. Each coefficient is searched within a factor 100 of its start; stopping at
-that bound is warned about. The recording must begin at rest (the model starts at the
+that bound is warned about. So is a fit whose residuals are far above the noise level of
+the markers (more than three times the robust scale of their sample-to-sample
+differences, and above 1e-6 of their range): a wrong local minimum, a model that does not
+describe the data, or strongly correlated noise. The pooled fit of a work-dependent muscle
+misses the data by design when the fits per kind of work or per step describe them; then
+only its row's note says so. The recording must begin at rest (the model starts at the
 equilibrium of the first load sample).
 """
 
@@ -52,6 +57,13 @@ __all__ = ["GreyboxResult", "greybox_identify", "marker_model"]
 Noise = Literal["per-marker", "common"]
 #: Search range of each fitted coefficient: a factor e^_SPAN (100) either side of its start.
 _SPAN = float(np.log(100.0))
+#: A fit is flagged as inadequate when a marker's residual standard deviation exceeds
+#: this factor times its noise level seen in the sample-to-sample differences (a reduced
+#: chi-square of about the square of it) ...
+_ADEQUACY_FACTOR = 3.0
+#: ... and this fraction of the marker's range (the accuracy a fit of noise-free data
+#: reaches is far below it).
+_ADEQUACY_FLOOR = 1e-6
 
 
 def marker_model(
@@ -114,6 +126,51 @@ def _residual(sims: list, segs: list[_Segment], sigma: np.ndarray) -> np.ndarray
     return out
 
 
+def _inadequacy(segs: list[_Segment], residual_sd: np.ndarray, noise_sd: np.ndarray) -> str | None:
+    """Why the residuals are far above the noise level of the markers, or None.
+
+    ``noise_sd`` is the robust scale of the sample-to-sample differences of each marker
+    (white noise of sd ``sigma`` gives ``sigma``; the motion only adds to it). A fit that
+    describes the data leaves residuals at that level; residuals many times larger mean a
+    wrong local minimum, a model that does not describe the data, or strongly correlated
+    noise. In each case the estimates and their standard errors cannot be trusted.
+    """
+    span = np.array(
+        [
+            max(float(np.ptp(s.Y[j][s.mask[j]])) if s.mask[j].any() else 0.0 for s in segs)
+            for j in range(N_PARTS)
+        ]
+    )
+    level = np.maximum(noise_sd, _ADEQUACY_FLOOR * span)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(level > 0, residual_sd / level, np.inf)
+    bad = np.flatnonzero(~(ratio <= _ADEQUACY_FACTOR))
+    if not bad.size:
+        return None
+    j = int(bad[np.argmax(np.nan_to_num(ratio[bad], nan=np.inf))])
+    return (
+        f"the residuals are far above the noise level of the markers (x{j}: residual sd "
+        f"{residual_sd[j]:.3g} m, {ratio[j]:.3g} times the noise level {level[j]:.3g} m seen "
+        "in the sample-to-sample differences)"
+    )
+
+
+def _warn_inadequate(what: str, why: str, pooled: bool = False) -> None:
+    extra = (
+        ", the coefficients differ between lengthening and shortening (fit per=('work',))"
+        if pooled
+        else ""
+    )
+    warnings.warn(
+        f"{what}: {why}; the fit stopped in a wrong local minimum or the model does not "
+        f"describe the data{extra} (or the noise is strongly correlated), so K, L and their "
+        "standard errors are not reliable; try other starting values (start='paper' or "
+        "MuscleParameters)",
+        IdentificationWarning,
+        stacklevel=4,
+    )
+
+
 def _jacobian(fun, theta: np.ndarray, h: float = 1e-5) -> np.ndarray:
     cols = []
     for i in range(theta.size):
@@ -133,6 +190,7 @@ class _Fit:
     nfev: int
     success: bool
     message: str
+    inadequate: str | None = None  # why the residuals are far above the noise, if they are
 
 
 def _fit(
@@ -190,6 +248,7 @@ def _fit(
             sigma = np.maximum(np.sqrt(rss / dof_j), floor)
         else:
             sigma = np.full(N_PARTS, max(np.sqrt(rss.sum() / dof_j.sum()), floor))
+    inadequate = _inadequacy(segs, np.sqrt(rss / dof_j), scale)
     if not res.success:
         warnings.warn(
             f"{what}: least_squares did not converge ({res.message})",
@@ -226,7 +285,17 @@ def _fit(
         R = S - s.Y
         off = np.nanmean(R, axis=1, keepdims=True)
         residuals.append(np.where(s.mask, R - off, np.nan))
-    return _Fit(theta, cov, sigma, residuals, sims, nfev + 2 * theta.size, res.success, res.message)
+    return _Fit(
+        theta,
+        cov,
+        sigma,
+        residuals,
+        sims,
+        nfev + 2 * theta.size,
+        res.success,
+        res.message,
+        inadequate,
+    )
 
 
 def _fallback_start(rec: Recording, seg: Segmentation, m: np.ndarray) -> MuscleParameters:
@@ -339,6 +408,8 @@ class GreyboxResult:
 def _estimate(label: str, work: str, steps: tuple, el: tuple, fit: _Fit, note: str) -> Estimate:
     K, L = np.exp(fit.theta[:N_PARTS]), np.exp(fit.theta[N_PARTS:])
     se = np.sqrt(np.diag(fit.cov))
+    if fit.inadequate:
+        note = f"{note}; {fit.inadequate}" if note else fit.inadequate
     return Estimate(
         label,
         work,
@@ -390,6 +461,12 @@ def greybox_identify(
     Returns
     -------
     GreyboxResult
+
+    Warns
+    -----
+    IdentificationWarning
+        If a fit did not converge, stopped at its search bound, or left residuals far
+        above the noise level of the markers (see the module docstring).
 
     Raises
     ------
@@ -472,6 +549,7 @@ def _greybox(
         before = np.nanmean(X[0, seg.previous_window(s)])
         return (float(-before), float(-np.nanmean(X[0, s.steady])))
 
+    per_fits: list[tuple[str, _Fit]] = []
     works: list[Estimate] = []
     if "work" in per:
         for work in ("lengthening", "shortening"):
@@ -481,6 +559,7 @@ def _greybox(
             st = by_work.get(work)
             st = start if st is None else MuscleParameters(st.K, st.L, m)
             f = _fit([step_segment(s) for s in group], m, dt, st, noise, max_nfev, f"{work} fit")
+            per_fits.append((f"{work} fit", f))
             ranges = [v for s in group for v in elong(s)]
             el = (min(ranges), max(ranges)) if work == "lengthening" else (max(ranges), min(ranges))
             works.append(
@@ -496,7 +575,15 @@ def _greybox(
                 else start
             )
             f = _fit([step_segment(s)], m, dt, st, noise, max_nfev, f"step {s.number} fit")
+            per_fits.append((f"step {s.number} fit", f))
             steps.append(_estimate(f"step {s.number}", s.work, (s.number,), elong(s), f, ""))
+    for what, f in per_fits:
+        if f.inadequate:
+            _warn_inadequate(what, f.inadequate)
+    # A pooled fit that misses the data while the separate fits per kind of work or per
+    # step describe them is the expected compromise (its row says so), not a failure.
+    if fit.inadequate and not (per_fits and not any(f.inadequate for _, f in per_fits)):
+        _warn_inadequate("pooled fit", fit.inadequate, pooled="work" not in per)
     return GreyboxResult(
         params,
         pooled.K_se,

@@ -37,12 +37,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validation import check_choice
-from ..errors import IdentificationError
+from .._validation import as_finite_array, check_choice
+from ..errors import IdentificationError, ParameterError
 from ..io.recording import Recording
 from ..parameters import N_PARTS, MuscleParameters
 from ..signals import ACCELERATIONS, VELOCITIES
-from .segmentation import Segmentation, Step, segment_recording
+from .segmentation import Segmentation, Step, segment_recording, window_mean
 from .tables import Estimate, estimates_frame, estimates_to_json, plot_estimates, pool_parameters
 
 __all__ = [
@@ -59,6 +59,13 @@ __all__ = [
 
 class IdentificationWarning(UserWarning):
     """A step could not be used (not settled, zero denominator); the message names it."""
+
+
+#: Relative size below which a denominator of eq. 3 (against the largest displacement of
+#: the recording) or of eq. 4 (against its largest magnitude over the step's transient)
+#: counts as zero in :func:`paper_identify`.
+_EQ3_RTOL = 1e-9
+_EQ4_RTOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -116,7 +123,7 @@ def reference_markers(recording: Recording, seg: Segmentation) -> np.ndarray:
     """
     X = recording.markers
     if seg.reference is not None:
-        X = X - np.nanmean(X[:, seg.reference], axis=1, keepdims=True)
+        X = X - window_mean(X, seg.reference)[:, None]
     return X
 
 
@@ -151,7 +158,7 @@ def _kinematics(recording: Recording, X: np.ndarray, kinematics: Any) -> Kinemat
         if arr.shape != shape:
             raise IdentificationError(f"kinematics.{name} must have shape {shape}, got {arr.shape}")
     # Same reference as the markers: shift the estimated positions by the same offsets.
-    offset = np.nanmean(recording.markers - X, axis=1, keepdims=True)
+    offset = window_mean(recording.markers - X, slice(None))[:, None]
     return Kinematics(P - offset, V, A, source)
 
 
@@ -160,12 +167,63 @@ def _differences(x: np.ndarray) -> np.ndarray:
     return np.append(x[:-1] - x[1:], x[-1])
 
 
-def eq3_stiffness(load: float, x: np.ndarray) -> np.ndarray:
+def _zero_denominator(
+    diff: np.ndarray, scale: object, rtol: float, equation: int, symbol: str, what: str
+) -> str | None:
+    """Why a chain of eq. 3 (``symbol`` "x") or eq. 4 ("v") cannot be solved, or None.
+
+    ``diff`` are the five denominators ``symbol_k - symbol_{k+1}``; one is taken as zero
+    when it is not finite or its magnitude is at most ``rtol`` times ``scale`` (a scalar
+    or one reference magnitude per part).
+    """
+    scale = np.broadcast_to(np.asarray(scale, dtype=float), diff.shape)
+    ref = np.where(scale > 0, scale, 1.0)
+    coef = "K" if equation == 3 else "L"
+    unknown = np.flatnonzero(~np.isfinite(diff))
+    if unknown.size:
+        k = int(unknown[0])
+        names = f"{symbol}{k} or {symbol}{k + 1}" if k < N_PARTS - 1 else f"{symbol}4"
+        return f"unknown denominator in eq. {equation} for {coef}{k} ({names} not observed)"
+    zero = np.flatnonzero(np.abs(diff) <= rtol * ref)
+    if not zero.size:
+        return None
+    k = int(zero[0])
+    pair = f"{symbol}{k} = {symbol}{k + 1}" if k < N_PARTS - 1 else f"{symbol}4 = 0"
+    return f"zero denominator in eq. {equation} for {coef}{k} (equal {what}, {pair})"
+
+
+def _tolerance(scale: object, rtol: object) -> tuple[np.ndarray | None, float]:
+    if isinstance(rtol, (bool, np.bool_)) or not isinstance(
+        rtol, (int, float, np.integer, np.floating)
+    ):
+        raise TypeError(f"rtol must be a real number, got {type(rtol).__name__}")
+    if not (np.isfinite(rtol) and rtol >= 0):
+        raise ParameterError(f"rtol must be finite and non-negative, got {rtol!r}")
+    if scale is None:
+        return None, float(rtol)
+    arr = as_finite_array(scale, "scale")
+    if arr.shape not in ((), (N_PARTS,)) or np.any(arr < 0):
+        raise ParameterError(
+            f"scale must be one non-negative value or 5 of them, got {arr.tolist()!r}"
+        )
+    return arr, float(rtol)
+
+
+def _chain_inputs(load: object, **arrays: object) -> tuple[float, dict[str, np.ndarray]]:
+    if isinstance(load, (bool, np.bool_)):
+        raise TypeError("load must be a real number (N), got bool")
+    return float(as_finite_array(load, "load", ndim=0)), {
+        name: as_finite_array(value, name, shape=(N_PARTS,)) for name, value in arrays.items()
+    }
+
+
+def eq3_stiffness(
+    load: float, x: np.ndarray, *, scale: float | None = None, rtol: float = 1e-9
+) -> np.ndarray:
     """Eq. 3: the stiffness chain K0..K4 from a steady state.
 
     ``K0 = -P / (x0 - x1)`` and ``K_k = K_{k-1} (x_{k-1} - x_k) / (x_k - x_{k+1})``, with
-    ``x5 = 0``. Pass changes of load and displacement for the incremental form. The caller
-    checks the denominators.
+    ``x5 = 0``. Pass changes of load and displacement for the incremental form.
 
     Parameters
     ----------
@@ -173,13 +231,34 @@ def eq3_stiffness(load: float, x: np.ndarray) -> np.ndarray:
         Steady ``P_ext`` in N (or its change over the step).
     x : array_like, shape (5,)
         Steady displacements ``x0..x4`` in m from the unloaded state (or their changes).
+    scale : float, optional
+        Magnitude (m) the denominators are compared with; default ``max |x|``.
+    rtol : float
+        A denominator ``x_k - x_{k+1}`` of magnitude at most ``rtol * scale`` counts as zero.
 
     Returns
     -------
     numpy.ndarray, shape (5,)
         Stiffness coefficients K0..K4 in N/m.
+
+    Raises
+    ------
+    ParameterError
+        If ``x`` is not 5 finite values, ``load`` is not finite, or ``scale`` or ``rtol``
+        is negative.
+    IdentificationError
+        If a denominator is zero (two equal displacements, or ``x4 = 0``); the message
+        names the part.
     """
-    d = _differences(np.asarray(x, dtype=float))
+    load, arrays = _chain_inputs(load, x=x)
+    scale, rtol = _tolerance(scale, rtol)
+    x = arrays["x"]
+    d = _differences(x)
+    why = _zero_denominator(
+        d, np.max(np.abs(x)) if scale is None else scale, rtol, 3, "x", "displacements"
+    )
+    if why is not None:
+        raise IdentificationError(why)
     K = np.empty(N_PARTS)
     K[0] = -load / d[0]
     for k in range(1, N_PARTS):
@@ -188,7 +267,15 @@ def eq3_stiffness(load: float, x: np.ndarray) -> np.ndarray:
 
 
 def eq4_damping(
-    load: float, x: np.ndarray, v: np.ndarray, a: np.ndarray, K: np.ndarray, m: np.ndarray
+    load: float,
+    x: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    K: np.ndarray,
+    m: np.ndarray,
+    *,
+    scale: object = None,
+    rtol: float = 1e-9,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 4: the damping chain L0..L4 (N s/m) at one instant.
 
@@ -196,12 +283,17 @@ def eq4_damping(
     ----------
     load : float
         ``P_ext(t_m)`` in N (or its change from the previous steady state).
-    x, v, a : numpy.ndarray, shape (5,)
+    x, v, a : array_like, shape (5,)
         Displacements (m; or changes), velocities (m/s), accelerations (m/s^2) at ``t_m``.
-    K : numpy.ndarray, shape (5,)
+    K : array_like, shape (5,)
         Stiffness from eq. 3, N/m.
-    m : numpy.ndarray, shape (5,)
+    m : array_like, shape (5,)
         Masses in kg.
+    scale : float or array_like of 5, optional
+        Magnitude (m/s) each denominator ``v_k - v_{k+1}`` is compared with, e.g. its
+        largest magnitude over the transient; default ``max |v_k - v_{k+1}|`` at ``t_m``.
+    rtol : float
+        A denominator of magnitude at most ``rtol * scale`` counts as zero.
 
     Returns
     -------
@@ -210,9 +302,26 @@ def eq4_damping(
     cancellation : numpy.ndarray
         For each part, the sum of the magnitudes of the numerator's terms over the
         magnitude of the numerator (1 = no cancellation).
+
+    Raises
+    ------
+    ParameterError
+        If an array is not 5 finite values, ``load`` is not finite, or ``scale`` or
+        ``rtol`` is negative.
+    IdentificationError
+        If a denominator is zero (two equal velocities, or ``v4 = 0``); the message names
+        the part.
     """
-    d = _differences(np.asarray(x, dtype=float))
-    dv = _differences(np.asarray(v, dtype=float))
+    load, arrays = _chain_inputs(load, x=x, v=v, a=a, K=K, m=m)
+    scale, rtol = _tolerance(scale, rtol)
+    x, v, a, K, m = (arrays[n] for n in ("x", "v", "a", "K", "m"))
+    d = _differences(x)
+    dv = _differences(v)
+    why = _zero_denominator(
+        dv, np.max(np.abs(dv)) if scale is None else scale, rtol, 4, "v", "velocities"
+    )
+    if why is not None:
+        raise IdentificationError(why)
     L = np.empty(N_PARTS)
     canc = np.empty(N_PARTS)
     terms = [-load, -K[0] * d[0], -m[0] * a[0]]
@@ -361,9 +470,9 @@ def paper_identify(
     DV = np.vstack([V[:-1] - V[1:], V[-1:]])
     scale_x = float(np.nanmax(np.abs(X)))
     rows: list[Estimate] = []
-    prev_mean = np.nanmean(X[:, slice(*seg.reference_window)], axis=1)
+    prev_mean = window_mean(X, seg.reference_window)
     for step in seg.steps:
-        mean = np.nanmean(X[:, step.steady], axis=1)
+        mean = window_mean(X, step.steady)
         before = prev_mean
         prev_mean = mean
         el = (float(-before[0]), float(-mean[0]))
@@ -387,13 +496,11 @@ def paper_identify(
         K = np.full(N_PARTS, np.nan)
         L = np.full(N_PARTS, np.nan)
         info: dict[str, Any] = {"stiffness_form": form}
-        zero = np.flatnonzero(np.abs(d) <= 1e-9 * scale_x)
-        if zero.size:
-            k = int(zero[0])
-            pair = f"x{k} = x{k + 1}" if k < N_PARTS - 1 else "x4 = 0"
-            problems.append(f"zero denominator in eq. 3 for K{k} (equal displacements, {pair})")
+        why = _zero_denominator(d, scale_x, _EQ3_RTOL, 3, "x", "displacements")
+        if why is not None:
+            problems.append(why)
         elif not problems:
-            K = eq3_stiffness(load3, x3)
+            K = eq3_stiffness(load3, x3, scale=scale_x, rtol=_EQ3_RTOL)
             # eq. 4 at t_m
             if t_m is None:
                 im = _choose_tm(step, DV, tm_skip, tm_search)
@@ -415,16 +522,21 @@ def paper_identify(
             step_dv = np.nanmax(np.abs(DV[:, step.start : step.steady_start]), axis=1)
             rel = np.abs(DV[:, im]) / np.where(step_dv > 0, step_dv, 1.0)
             info.update(t_m=float(t[im]), min_rel_denominator=float(rel.min()))
-            zero = np.flatnonzero(~np.isfinite(rel) | (rel <= 1e-6))
-            if zero.size:
-                k = int(zero[0])
-                pair = f"v{k} = v{k + 1}" if k < N_PARTS - 1 else "v4 = 0"
+            why = _zero_denominator(DV[:, im], step_dv, _EQ4_RTOL, 4, "v", "velocities")
+            gaps = [
+                f"{name}{k}"
+                for name, arr in (("x", x4), ("v", vm), ("a", am))
+                for k in np.flatnonzero(~np.isfinite(arr))
+            ] + ([] if np.isfinite(load4) else ["P_ext"])
+            if gaps:
                 problems.append(
-                    f"zero denominator in eq. 4 for L{k} at t_m = {t[im]:.6g} s (equal "
-                    f"velocities, {pair}); choose t_m inside the transient"
+                    f"eq. 4 at t_m = {t[im]:.6g} s: {', '.join(gaps)} not observed there; "
+                    "choose another t_m"
                 )
+            elif why is not None:
+                problems.append(f"{why} at t_m = {t[im]:.6g} s; choose t_m inside the transient")
             else:
-                L, canc = eq4_damping(load4, x4, vm, am, K, m)
+                L, canc = eq4_damping(load4, x4, vm, am, K, m, scale=step_dv, rtol=_EQ4_RTOL)
                 info["eq4_cancellation"] = float(np.max(canc))
         valid = not problems
         if problems:

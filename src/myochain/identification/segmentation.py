@@ -18,11 +18,11 @@ from typing import Literal
 import numpy as np
 
 from .._validation import check_time_grid
-from ..errors import IdentificationError, ParameterError
+from ..errors import IdentificationError, ParameterError, RecordingError
 from ..io.recording import Recording
 from ..signals import POSITIONS
 
-__all__ = ["Step", "Segmentation", "segment_recording", "Work"]
+__all__ = ["Step", "Segmentation", "segment_recording", "window_mean", "Work"]
 
 #: Kind of work of a step: lengthening (the paper's p = w) or shortening (p = s).
 Work = Literal["lengthening", "shortening"]
@@ -154,6 +154,30 @@ class Segmentation:
         return fig
 
 
+def window_mean(X: np.ndarray, window: slice | tuple[int, int]) -> np.ndarray:
+    """Mean of each row of ``X`` over a window of columns, ignoring NaN (missing samples).
+
+    Parameters
+    ----------
+    X : numpy.ndarray, shape (n, N)
+        Samples (e.g. markers in m); NaN marks a missing one.
+    window : slice or (int, int)
+        The columns, as a slice or ``(start, stop)`` sample indices.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The means; NaN (without a warning) for a row with no observed sample there.
+    """
+    if isinstance(window, tuple):
+        window = slice(*window)
+    W = X[:, window]
+    ok = ~np.isnan(W)
+    n = ok.sum(axis=1)
+    total = np.where(ok, W, 0.0).sum(axis=1)
+    return np.where(n > 0, total / np.maximum(n, 1), np.nan)
+
+
 def _find_onsets(P: np.ndarray, force_tol: float | None) -> tuple[np.ndarray, float]:
     d = np.diff(P)
     if force_tol is None:
@@ -231,6 +255,8 @@ def segment_recording(
     IdentificationError
         If no step is found, a step is too short for a steady window, a hand-given window
         lies outside its step, or ``P_ext`` has missing samples.
+    RecordingError
+        If a marker column has no observed sample (all NaN).
     """
     if not isinstance(recording, Recording):
         raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
@@ -243,6 +269,13 @@ def segment_recording(
             f"P_ext has a missing sample at t = {t[k]:.6g} s; the load must be known throughout"
         )
     X = recording.markers
+    observed = np.sum(~np.isnan(X), axis=1)
+    for name, n in zip(POSITIONS, observed, strict=True):
+        if n == 0:
+            raise RecordingError(
+                f"marker {name} has 0 observed samples (all NaN); every marker x0..x4 is "
+                "needed for the identification"
+            )
     if not (0 < steady_fraction < 1):
         raise ParameterError(f"steady_fraction must lie in (0, 1), got {steady_fraction!r}")
     if not (np.isfinite(settle_tol) and settle_tol > 0):
@@ -293,14 +326,14 @@ def segment_recording(
 
     ref0, ref1 = window(-1, 0, int(onsets[0]))
     ref_load = float(np.median(P[ref0:ref1]))
-    prev_mean = np.nanmean(X[:, ref0:ref1], axis=1)
+    prev_mean = window_mean(X, slice(ref0, ref1))
     prev_load = ref_load
     out: list[Step] = []
     for k in range(onsets.size):
         a, b = int(bounds[k]), int(bounds[k + 1])
         s0, s1 = window(k, a, b)
         load = float(np.median(P[s0:s1]))
-        mean = np.nanmean(X[:, s0:s1], axis=1)
+        mean = window_mean(X, slice(s0, s1))
         drift = _drift(X, t, slice(s0, s1), mean - prev_mean)
         work = "lengthening" if load > prev_load else "shortening"
         if load == prev_load:

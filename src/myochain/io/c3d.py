@@ -20,6 +20,7 @@ import numpy as np
 from .._validation import check_choice
 from ..errors import ParameterError, RecordingError
 from ..signals import POSITIONS
+from ._c3d_layout import check_c3d_layout
 from .projection import MarkerMap, length_scale, marker_columns
 from .recording import Recording
 
@@ -29,9 +30,6 @@ __all__ = ["read_c3d", "FORCE_UNITS", "VOLTAGE_UNITS"]
 FORCE_UNITS: dict[str, float] = {"N": 1.0, "kN": 1e3, "mN": 1e-3}
 #: Voltage units (EMG), with their factor to V.
 VOLTAGE_UNITS: dict[str, float] = {"V": 1.0, "mV": 1e-3, "uV": 1e-6, "µV": 1e-6}
-
-#: A C3D file's second byte (the parameter-section key of its header).
-_C3D_KEY = 0x50
 
 
 def _import_ezc3d() -> Any:
@@ -132,14 +130,13 @@ def read_c3d(
     """
     check_choice(rate, "rate", ("points", "analog"))
     where = os.fspath(path)
-    with open(path, "rb") as fh:
-        head = fh.read(2)
-    if len(head) < 2 or head[1] != _C3D_KEY:
-        raise RecordingError(f"{where}, byte 2: not a C3D file (header key is not 0x50)")
+    # The native reader may crash or hang on a file whose declared layout does not fit
+    # in its bytes: check the header and the parameter section first.
+    layout = check_c3d_layout(where)
     ezc3d = _import_ezc3d()
     try:
         c3d = ezc3d.c3d(where, extract_forceplat_data=False)
-    except (OSError, RuntimeError, ValueError) as exc:
+    except Exception as exc:  # any failure of the native reader means an unreadable file
         raise RecordingError(f"{where}: ezc3d cannot read the file: {exc}") from None
     params = c3d["parameters"]
     metadata: dict[str, Any] = {"format": "C3D"}
@@ -153,6 +150,13 @@ def read_c3d(
         raise RecordingError(
             f"{where}, POINT:LABELS: {len(labels)} label(s) for data of shape {points.shape}"
         )
+    if n_frames != layout.n_frames:
+        raise RecordingError(
+            f"{where}: the header declares {layout.n_frames} frame(s), ezc3d read {n_frames}"
+        )
+    if np.isinf(points[:3]).any():
+        j, k = np.argwhere(np.isinf(points[:3]).any(axis=0))[0]
+        raise RecordingError(f"{where}, POINT data, frame {k + 1}, marker {labels[j]!r}: infinite")
     file_units = [str(v).strip() for v in _values(params, "POINT", "UNITS")]
     unit = point_units or (file_units[0] if file_units and file_units[0] else "mm")
     metadata["point_units"] = unit
@@ -160,6 +164,8 @@ def read_c3d(
         metadata["point_units_assumed"] = True
     scale = length_scale(unit, f"{where}, POINT:UNITS")
     point_rate = float(c3d["header"]["points"]["frame_rate"])
+    if n_frames and not (np.isfinite(point_rate) and point_rate > 0):
+        raise RecordingError(f"{where}, header: point frame rate {point_rate} Hz is not positive")
     residuals = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=float)
     residuals = residuals.reshape(len(labels), n_frames) if residuals.size else None
     positions: dict[str, np.ndarray] = {}
@@ -178,11 +184,18 @@ def read_c3d(
     analogs = np.asarray(c3d["data"]["analogs"], dtype=float)
     analogs = analogs.reshape(analogs.shape[-2], analogs.shape[-1]) if analogs.size else None
     analog_rate = float(c3d["header"]["analogs"]["frame_rate"]) if alabels else point_rate
+    if alabels and not (np.isfinite(analog_rate) and analog_rate > 0):
+        raise RecordingError(f"{where}, ANALOG:RATE: {analog_rate} Hz is not positive")
     ratio = int(round(analog_rate / point_rate)) if alabels else 1
     if alabels and (analogs is None or analogs.shape != (len(alabels), ratio * n_frames)):
         raise RecordingError(
             f"{where}, ANALOG: {len(alabels)} channel(s) at {ratio} sample(s) per frame "
             f"for data of shape {None if analogs is None else analogs.shape}"
+        )
+    if alabels and np.isinf(analogs).any():
+        j, k = np.argwhere(np.isinf(analogs))[0]
+        raise RecordingError(
+            f"{where}, ANALOG data, sample {k + 1}, channel {alabels[j]!r}: infinite"
         )
     mapping = dict(analog or {})
     for col, lab in mapping.items():

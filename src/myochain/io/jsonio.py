@@ -110,16 +110,43 @@ def write_json(path: str | os.PathLike[str], obj: Any, *, indent: int = 2) -> No
     atomic_write_text(path, text + "\n")
 
 
-def _decode(obj: Any) -> Any:
+def _is_number(value: Any) -> bool:
+    """True for a JSON number or a (nested) list of JSON numbers."""
+    if isinstance(value, list):
+        return all(_is_number(v) for v in value)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _decode(obj: Any, where: str = "JSON", field: str = "") -> Any:
     if isinstance(obj, dict):
         if set(obj) == _COMPLEX_KEYS:
-            re, im = np.asarray(obj["real"], dtype=float), np.asarray(obj["imag"], dtype=float)
+            for part in ("real", "imag"):
+                if not _is_number(obj[part]):
+                    raise RecordingError(
+                        f"{where}, field {field}[{part!r}]: a complex value needs numbers (or "
+                        f"lists of "
+                        f"numbers), got {json.dumps(obj[part])[:60]}"
+                    )
+            try:
+                re, im = np.asarray(obj["real"], dtype=float), np.asarray(obj["imag"], dtype=float)
+            except (ValueError, OverflowError):
+                raise RecordingError(
+                    f"{where}, field {field or '(top level)'}: the real and imag parts of a "
+                    "complex value are ragged lists or out of the float range"
+                ) from None
             if re.shape == im.shape:
                 value = re + 1j * im
                 return complex(value) if value.ndim == 0 else value
-        return {k: _decode(v) for k, v in obj.items()}
+        # Plain loops, not comprehensions: one stack frame per nesting level.
+        out: dict[str, Any] = {}
+        for k, v in obj.items():
+            out[k] = _decode(v, where, f"{field}[{k!r}]") if isinstance(v, (dict, list)) else v
+        return out
     if isinstance(obj, list):
-        return [_decode(v) for v in obj]
+        items = []
+        for i, v in enumerate(obj):
+            items.append(_decode(v, where, f"{field}[{i}]") if isinstance(v, (dict, list)) else v)
+        return items
     return obj
 
 
@@ -140,18 +167,28 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     Raises
     ------
     RecordingError
-        If the file is not valid JSON; the message gives line and column.
+        If the file is not UTF-8 text (the message gives the byte), not valid JSON (line
+        and column), nested too deeply to read, or has a ``{"real", "imag"}`` object whose
+        parts are not numbers (the field); the message names the file.
     """
     where = os.fspath(path)
-    with open(path, encoding="utf-8") as fh:
-        text = fh.read()
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RecordingError(
+            f"{where}, byte {exc.start + 1}: not UTF-8 text ({exc.reason})"
+        ) from None
     try:
         data = json.loads(text)
+        return _decode(data, where)
     except json.JSONDecodeError as exc:
         raise RecordingError(
             f"{where}, line {exc.lineno}, column {exc.colno}: not valid JSON: {exc.msg}"
         ) from None
-    return _decode(data)
+    except RecursionError:
+        raise RecordingError(f"{where}: JSON nested too deeply to read") from None
 
 
 def read_parameters(path: str | os.PathLike[str]) -> MuscleParameters:

@@ -23,6 +23,14 @@ from .atomic import atomic_write
 __all__ = ["Recording", "read_recording", "write_csv"]
 
 
+def _float_column(values: Any, what: str) -> np.ndarray:
+    """``values`` as floats, or a RecordingError naming the column."""
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise RecordingError(f"{what} must be numeric: {exc}") from None
+
+
 @dataclass
 class Recording:
     """A sampled recording: time, markers, external force, EMG and any other column.
@@ -45,14 +53,14 @@ class Recording:
     source: str | None = None
 
     def __post_init__(self) -> None:
-        self.t = np.asarray(self.t, dtype=float)
+        self.t = _float_column(self.t, f"{self._where}: t")
         if self.t.ndim != 1:
             raise RecordingError(f"{self._where}: t must be 1-D, got shape {self.t.shape}")
         cols: dict[str, np.ndarray] = {}
         for name, values in dict(self.columns).items():
             if name == "t":
                 continue
-            arr = np.asarray(values, dtype=float)
+            arr = _float_column(values, f"{self._where}: column {name!r}")
             if arr.shape != self.t.shape:
                 raise RecordingError(
                     f"{self._where}: column {name!r} has shape {arr.shape}, expected {self.t.shape}"
@@ -260,14 +268,20 @@ def write_csv(
         Written as ``# key: value`` lines before the header.
     """
     names = [str(k) for k in table.keys()]
-    cols = [np.asarray(table[k], dtype=float).ravel() for k in table.keys()]
+    broken = [n for n in names if "\n" in n or "\r" in n]
+    if broken:
+        raise RecordingError(f"column names must not contain line breaks, got {broken}")
+    cols = [_float_column(table[k], f"column {str(k)!r}").ravel() for k in table.keys()]
     if cols and any(c.size != cols[0].size for c in cols):
         sizes = {n: c.size for n, c in zip(names, cols, strict=True)}
         raise RecordingError(f"columns must have equal length, got {sizes}")
 
     def write(fh: IO[str]) -> None:
         for key, value in (metadata or {}).items():
-            fh.write(f"# {key}: {value}\n")
+            # One comment line per item: a line break inside would end the comment and
+            # make the rest of the value the header row.
+            text = f"{key}: {value}".replace("\r\n", "\n").replace("\r", "\n")
+            fh.write("# " + text.replace("\n", "\\n") + "\n")
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(names)
         if cols:

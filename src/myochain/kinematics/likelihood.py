@@ -7,7 +7,8 @@ so the log-likelihood of the observed samples is
 (:func:`myochain.kinematics.models.diffuse_prior`) the gains depend only on the ratio
 ``lambda = q / r``, and ``S_k = r s_k(lambda)``. Hence
 
-* both unknown: ``r`` is profiled out in closed form, ``r = mean(e_k^2 / s_k)``, and the
+* both unknown: ``r`` is profiled out in closed form, ``r = mean(e_k^2 / s_k)`` (not
+  below the rounding variance of the samples, :func:`rounding_variance`), and the
   concentrated likelihood is maximised over ``log lambda``;
 * ``r`` given (or ``q`` given): the likelihood is maximised over ``lambda`` with the other
   one fixed.
@@ -30,7 +31,14 @@ import scipy.optimize
 from .models import ProcessModel, diffuse_prior
 from .steady_state import SteadyStateSmoother
 
-__all__ = ["NoiseFit", "fit_noise", "log_likelihood", "DIFFUSE_SAMPLES", "THETA_RANGE"]
+__all__ = [
+    "NoiseFit",
+    "fit_noise",
+    "log_likelihood",
+    "rounding_variance",
+    "DIFFUSE_SAMPLES",
+    "THETA_RANGE",
+]
 
 #: Observed samples at the start left out of the likelihood (the states of the largest
 #: model, white-snap).
@@ -75,15 +83,36 @@ def _unit_innovations(
     return fwd.innovation[used], fwd.innovation_var[used]
 
 
-def _nll(e: np.ndarray, s: np.ndarray, r: float | None) -> tuple[float, float]:
-    """Negative log-likelihood and the ``r`` used (profiled when ``r`` is None)."""
+def rounding_variance(z: np.ndarray) -> float:
+    """Variance (m^2) of the rounding of the samples: ``(eps max |z|)^2``.
+
+    No measurement is known better than to its last digit, so this is the smallest
+    measurement variance the likelihood may profile. It keeps the estimate finite for a
+    marker whose samples are exactly constant (or exactly polynomial), where the
+    innovations vanish and the maximum-likelihood variance would be zero.
+
+    Parameters
+    ----------
+    z : numpy.ndarray, shape (N,)
+        Marker samples in m; NaN marks a missing sample.
+
+    Returns
+    -------
+    float
+        ``(eps max |z|)^2`` in m^2 (``eps^2`` m^2 for samples that are all zero).
+    """
+    obs = z[~np.isnan(z)]
+    top = float(np.max(np.abs(obs))) if obs.size else 0.0
+    return (np.finfo(float).eps * (top if top > 0 else 1.0)) ** 2
+
+
+def _nll(e: np.ndarray, s: np.ndarray, r: float | None, r_min: float = 0.0) -> tuple[float, float]:
+    """Negative log-likelihood and the ``r`` used (profiled, not below ``r_min``, when
+    ``r`` is None)."""
     w = e * e / s
     if r is None:
-        r = float(np.mean(w))
-        if r <= 0:
-            r = np.finfo(float).tiny
-        return 0.5 * float(np.sum(np.log(2 * np.pi * r * s)) + e.size), r
-    return 0.5 * float(np.sum(np.log(2 * np.pi * r * s) + w / r)), r
+        r = max(float(np.mean(w)), r_min, np.finfo(float).tiny)
+    return 0.5 * float(np.sum(np.log(2 * np.pi * r * s)) + np.sum(w) / r), r
 
 
 def log_likelihood(z: np.ndarray, model: ProcessModel, r: float, q: float) -> float:
@@ -141,11 +170,13 @@ def fit_noise(
             float(r), float(q), log_likelihood(z, model, r, q), np.log10(q / r * scale), False
         )
 
+    r_min = rounding_variance(z)
+
     def objective(theta: float) -> tuple[float, float, float]:
         ratio = 10.0**theta / scale
         e, s = _unit_innovations(z, model, ratio)
         if q is None:
-            nll, rr = _nll(e, s, r)
+            nll, rr = _nll(e, s, r, r_min)
             return nll, rr, ratio * rr
         rr = q / ratio
         return _nll(e, s, rr)[0], rr, float(q)
