@@ -120,14 +120,22 @@ class Muscle:
         F[2, 3], F[2, 2] = 1.0, -1.0  # P21 - P12
         F[3, 5], F[3, 4] = 1.0, -1.0  # P31 - P22
         F[4, 6] = -1.0  # -P32
-        Minv = np.diag(1.0 / m)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            Minv = np.diag(1.0 / m)
+            A = np.zeros((2 * n, 2 * n))
+            A[:n, n:] = np.eye(n)
+            A[n:, :n] = -Minv @ Kmat
+            A[n:, n:] = -Minv @ Lmat
+            B = np.zeros((2 * n, len(INPUTS)))
+            B[n:, :] = Minv @ F
+        if not (np.isfinite(A).all() and np.isfinite(B).all()):
+            from .errors import ParameterError
 
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -Minv @ Kmat
-        A[n:, n:] = -Minv @ Lmat
-        B = np.zeros((2 * n, len(INPUTS)))
-        B[n:, :] = Minv @ F
+            raise ParameterError(
+                "params: K/m, L/m or 1/m overflow the floating-point range (largest K "
+                f"{np.max(K):.3g} N/m, largest L {np.max(L):.3g} N s/m, smallest m "
+                f"{np.min(m):.3g} kg)"
+            )
 
         nout = len(OUTPUTS)
         C = np.zeros((nout, 2 * n))

@@ -31,9 +31,6 @@ import numpy as np
 from ..errors import RecordingError
 from ..model import Muscle
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
-
-# Process models that can be re-run with given noise levels (``"auto"`` is an average).
-_FIXED_MODELS = ("white-jerk", "constant-acceleration", "white-snap")
 from ..simulate import SimulationResult, simulate
 from .closures import emg_envelope
 from .invert import _check, as_recording, recording_kinematics
@@ -41,6 +38,9 @@ from .metrics import nrmse, r_squared, rmse
 from .result import InternalForces
 
 __all__ = ["SignalFit", "EMGComparison", "Verification", "verify", "part_forces"]
+
+# Process models that can be re-run with given noise levels (``"auto"`` is an average).
+_FIXED_MODELS = ("white-jerk", "constant-acceleration", "white-snap")
 
 
 @dataclass(frozen=True)
