@@ -167,7 +167,7 @@ class BlockPropagator:
         foh = disc.hold == "foh"
         BfT = np.ascontiguousarray(self._Bf.T)
         xi = np.asarray(x0, dtype=float) - (disc.Bd1 @ U[:, 0] if foh else 0.0)
-        XU = np.empty((min(self.chunk, N - 1) + 1, n + m))
+        CT, DT = CDT[:n], CDT[n:]
         k0 = 0
         while True:
             steps = min(self.chunk, N - 1 - k0)  # transitions in this chunk
@@ -176,9 +176,9 @@ class BlockPropagator:
                 return
             Uc = U[:, k0 : k0 + steps].T
             X = self._chain(0, xi, Uc @ BfT)  # rows k0 .. k0+steps
-            XU[:steps, :n] = X[:steps]
-            XU[:steps, n:] = Uc
-            np.matmul(XU[:steps], CDT, out=out[k0 : k0 + steps])
+            oc = out[k0 : k0 + steps]
+            np.matmul(X[:steps], CT, out=oc)
+            oc += Uc @ DT
             xi = X[steps].copy()
             k0 += steps
 
