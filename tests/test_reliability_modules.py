@@ -332,12 +332,6 @@ def test_frequency_response_matches_control(muscle: Muscle) -> None:
         assert err <= 1e-6, f"{pair.label}: relative error {err:.3g}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="analysis/frequency.py GainTable.__getitem__: an unknown pair raises KeyError, "
-    "which is neither ValueError nor TypeError; SimulationResult and Recording raise "
-    "SignalNameError for unknown names",
-)
 def test_gain_table_unknown_pair_is_a_signal_name_error() -> None:
     from myochain import SignalNameError
     from myochain.analysis import dc_gain

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import as_finite_array
-from ..errors import ParameterError
+from ..errors import ParameterError, SignalNameError
 from ..model import Muscle
 from .pairs import Pair, check_muscle, input_columns, parse_pairs
 
@@ -45,6 +45,15 @@ def _selection(muscle: Muscle, pairs: list[Pair]) -> tuple[np.ndarray, np.ndarra
     return C, B, d
 
 
+def _pair_index(pairs: list[Pair], label: str) -> int:
+    """Index of the pair ``"x0/P_ext"`` (or ``"x0:P_ext"``) in ``pairs``."""
+    key = str(label).replace(":", "/")
+    for i, p in enumerate(pairs):
+        if p.label == key:
+            return i
+    raise SignalNameError(f"no pair {label!r}; have {[p.label for p in pairs]}")
+
+
 @dataclass(frozen=True)
 class FrequencyResponse:
     """Complex frequency response of named pairs.
@@ -75,11 +84,7 @@ class FrequencyResponse:
 
     def __getitem__(self, label: str) -> np.ndarray:
         """Response of the pair ``"x0/P_ext"`` (or ``"x0:P_ext"``)."""
-        key = label.replace(":", "/")
-        for p, r in zip(self.pairs, self.response, strict=True):
-            if p.label == key:
-                return r
-        raise KeyError(f"no pair {label!r}; have {[p.label for p in self.pairs]}")
+        return self.response[_pair_index(self.pairs, label)]
 
     def to_pandas(self):  # noqa: ANN201 - pandas is imported lazily
         """Table with ``omega`` (rad/s) and magnitude and phase (deg) columns per pair."""
@@ -151,11 +156,7 @@ class GainTable:
 
     def __getitem__(self, label: str) -> float:
         """Gain of the pair ``"x0/P_ext"`` (or ``"x0:P_ext"``)."""
-        key = label.replace(":", "/")
-        for p, g in zip(self.pairs, self.gains, strict=True):
-            if p.label == key:
-                return float(g)
-        raise KeyError(f"no pair {label!r}; have {[p.label for p in self.pairs]}")
+        return float(self.gains[_pair_index(self.pairs, label)])
 
     def as_dict(self) -> dict[str, float]:
         """``{"x0/P_ext": gain, ...}``."""
