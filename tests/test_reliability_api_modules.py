@@ -315,3 +315,17 @@ def test_invert_of_static_record_recovers_constant_forces() -> None:
     f_true = MUSCLE.nodal_force_matrix @ u
     for k in range(4):
         np.testing.assert_allclose(result.signals[f"f{k + 1}"], f_true[k], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"max_lag": -1.0}, "max_lag"),
+        ({"max_lag": np.nan}, "max_lag"),
+        ({"emg_cutoff": -1.0}, "cutoff"),
+    ],
+)
+def test_verify_checks_its_options(kwargs: dict, name: str) -> None:
+    cols = {n: SIM[n] for n in ["x0", "x1", "x2", "x3", "x4", "P_ext"]}
+    cols.update({f"emg{k}": np.abs(np.sin(T * k)) for k in (1, 2, 3)})
+    expect_clear_error(lambda: verify(MUSCLE, Recording(T, cols), ZERO_F, **kwargs), name)

@@ -120,6 +120,23 @@ def test_huge_time_offset() -> None:
     np.testing.assert_allclose(b.y, a.y, rtol=0, atol=1e-6 * np.max(np.abs(a.y)))
 
 
+@pytest.mark.parametrize(("K", "m"), [(1e300, 1e-10), (1e200, 1e-200), (1.0, 1e-320)])
+def test_parameters_beyond_float_range_are_refused(K: float, m: float) -> None:
+    """Finite, positive coefficients whose ratios K/m overflow: refused when the model is
+    built, with the reason (they used to give inf in A with an overflow RuntimeWarning)."""
+    params = MuscleParameters(K=[K] * 5, L=[1.0] * 5, m=[m] * 5)
+    with pytest.raises(ParameterError, match="overflow"):
+        Muscle(params)
+
+
+def test_tiny_stiffness_works() -> None:
+    """K = 1e-300 N/m (a part that barely resists): the model builds and a step of
+    P_ext = 1 N accelerates the chain; reference: a0(0) = -P_ext/m0 (Newton)."""
+    muscle = Muscle(MuscleParameters(K=[1e-300] * 5, L=[1.0] * 5, m=[1.0] * 5))
+    result = simulate(muscle, [0.0, 1e-3], {"P_ext": 1.0})
+    assert result["a0"][0] == pytest.approx(-1.0, rel=1e-12)
+
+
 def test_response_overflow_is_refused() -> None:
     """Inputs near the float limit: refused with the reason, not inf/NaN samples."""
     with pytest.raises(ParameterError, match="overflows"):

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import RecordingError
+from ..errors import ParameterError, RecordingError
 from ..model import Muscle
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
 from ..simulate import SimulationResult, simulate
@@ -259,6 +259,14 @@ def verify(
     """
     if not isinstance(muscle, Muscle):
         raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+    for name, value, lowest in (
+        ("max_lag", max_lag, "non-negative"),
+        ("emg_cutoff", emg_cutoff, "positive"),
+    ):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise TypeError(f"{name} must be a number (s or Hz), got {type(value).__name__}")
+        if not np.isfinite(value) or value < 0 or (lowest == "positive" and value == 0):
+            raise ParameterError(f"{name} must be finite and {lowest}, got {value!r}")
     rec = as_recording(recording)
     t, dt, markers, P_ext = _check(rec)
     table, z0 = _forces_table(forces, t.size)
