@@ -180,6 +180,11 @@ def run_demo(
         Names of the steps to run (default: all of :data:`STEPS`).
     verbose : bool
         Print progress to standard error.
+
+    Returns
+    -------
+    DemoReport
+        The sections and the path of the report.
     """
     import matplotlib
 

@@ -16,7 +16,18 @@ FIGURE_C_T_END = 0.5
 
 
 def sigma(t: object) -> np.ndarray:
-    """The paper's unit step: ``sigma(t) = 1`` for ``t >= 0``, else 0."""
+    """The paper's unit step: ``sigma(t) = 1`` for ``t >= 0``, else 0.
+
+    Parameters
+    ----------
+    t : array_like
+        Times in s.
+
+    Returns
+    -------
+    numpy.ndarray
+        0.0 or 1.0 at each time.
+    """
     return (np.asarray(t, dtype=float) >= 0.0).astype(float)
 
 
@@ -73,6 +84,11 @@ def figure_c_inputs() -> Mapping[str, Callable[[object], np.ndarray]]:
 
     ``P_ext = 30 s(t-0.1) - 30 s(t-0.25)``; ``P11 = P12 = P31 = P32 = 5 s(t-1e-5) -
     5 s(t-0.4)``; ``P21 = P22 = 10 s(t-1e-5) - 10 s(t-0.4)``.
+
+    Returns
+    -------
+    mapping of str to StepSignal
+        Input name to a callable of t (s) giving the force in N.
     """
     p_outer = StepSignal.pulse(5.0, 1e-5, 0.4)
     p_mid = StepSignal.pulse(10.0, 1e-5, 0.4)

@@ -36,6 +36,11 @@ def figure_c(
         The paper's coefficients by default.
     hold : {"zoh", "foh"}
         Input hold.
+
+    Returns
+    -------
+    SimulationResult
+        Every input, state and output on the grid ``0, dt, ..., t_end``.
     """
     from ._validation import as_finite_array
     from .errors import ParameterError

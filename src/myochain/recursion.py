@@ -184,7 +184,22 @@ class BlockPropagator:
 
 
 def propagate_loop(disc: Discretization, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """Reference propagation by a plain loop over samples (slow; for checks)."""
+    """Reference propagation by a plain loop over samples (slow; for checks).
+
+    Parameters
+    ----------
+    disc : Discretization
+        Exact discrete-time matrices.
+    x0 : numpy.ndarray, shape (n,)
+        Initial state.
+    U : numpy.ndarray, shape (m, N)
+        Input samples.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, N)
+        The states.
+    """
     n = disc.Ad.shape[0]
     N = U.shape[1]
     W = disc.forcing(U)

@@ -52,6 +52,17 @@ UNITS.update(
 
 
 def unit_of(name: str) -> str:
-    """SI unit of a named signal (``""`` when unknown, e.g. EMG)."""
+    """SI unit of a named signal (``""`` when unknown, e.g. EMG).
+
+    Parameters
+    ----------
+    name : str
+        Signal name; an ``sd_`` prefix (standard deviation) has the unit of the signal.
+
+    Returns
+    -------
+    str
+        The unit, e.g. ``"m/s"``.
+    """
     base = name[3:] if name.startswith("sd_") else name
     return UNITS.get(base, "")

@@ -150,6 +150,18 @@ def collect_inputs(t: np.ndarray, inputs: Mapping[str, InputValue] | None) -> np
 
     Names are those of eq. 6 (``P_ext, P11..P32``) or the reduced aliases ``P1, P2, P3``
     (which set both forces of a part). Missing inputs are zero.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times in s.
+    inputs : mapping of str to array, scalar or callable, or None
+        Named inputs (see :func:`simulate`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (7, N)
+        The inputs ``P_ext, P11..P32`` in N.
     """
     N = t.size
     U = np.zeros((len(INPUTS), N))

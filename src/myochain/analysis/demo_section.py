@@ -23,7 +23,18 @@ _PAIRS = "x0:P_ext,x2:P_ext,x4:P_ext,x0:P2,P_ten_or:P_ext"
 
 
 def analysis_section(ctx: DemoContext) -> DemoSection:
-    """Modes and Bode plot of the muscle; kernels of eqs. 8-9 and a check of eq. 7, line 1."""
+    """Modes and Bode plot of the muscle; kernels of eqs. 8-9 and a check of eq. 7, line 1.
+
+    Parameters
+    ----------
+    ctx : DemoContext
+        The demo's shared context (output directory, model, results).
+
+    Returns
+    -------
+    DemoSection
+        Text, figures and table of the step.
+    """
     from ..demo import DemoSection
 
     muscle = ctx.muscle

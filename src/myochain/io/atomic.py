@@ -14,6 +14,13 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[str]], None])
     """Call ``write(fh)`` on a temporary file beside ``path`` and rename it into place.
 
     A failure part-way leaves no file at ``path`` (and any earlier file untouched).
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    write : callable
+        Called with the open text file (UTF-8); writes the content.
     """
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
@@ -35,5 +42,13 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[str]], None])
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    """Write ``text`` to ``path`` atomically (UTF-8).
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    text : str
+        Its whole content.
+    """
     atomic_write(path, lambda fh: fh.write(text))
