@@ -26,6 +26,7 @@ import numpy as np
 from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, RecordingError
 from ..io import Recording
+from ..kinematics.result import kinematics_arrays
 from ..model import Muscle
 from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
@@ -131,19 +132,8 @@ def _kinematics(
         desc = "kinematics estimator (Kalman smoother of the markers)"
     else:
         desc = "kinematics given by the caller"
-    try:
-        x = np.asarray(kinematics.position, dtype=float)
-        v = np.asarray(kinematics.velocity, dtype=float)
-        a = np.asarray(kinematics.acceleration, dtype=float)
-    except AttributeError:
-        raise TypeError(
-            "kinematics must have position, velocity and acceleration arrays (5 x N)"
-        ) from None
+    x, v, a = kinematics_arrays(kinematics, markers.shape)
     for name, arr in (("position", x), ("velocity", v), ("acceleration", a)):
-        if arr.shape != markers.shape:
-            raise ParameterError(
-                f"kinematics.{name} must have shape {markers.shape}, got {arr.shape}"
-            )
         if not np.all(np.isfinite(arr)):
             raise ParameterError(f"kinematics.{name} has non-finite values")
     sd = None

@@ -57,7 +57,7 @@ def nrmse(reference: object, estimate: object) -> float | None:
     span = float(r.max() - r.min())
     if span == 0:
         return None
-    return float(np.sqrt(np.mean((e - r) ** 2)) / span)
+    return rmse(r, e) / span
 
 
 def r_squared(reference: object, estimate: object) -> float | None:

@@ -40,6 +40,7 @@ import numpy as np
 from .._validation import as_finite_array, check_choice
 from ..errors import IdentificationError, ParameterError
 from ..io.recording import Recording
+from ..kinematics.result import kinematics_arrays
 from ..parameters import N_PARTS, MuscleParameters
 from ..signals import ACCELERATIONS, VELOCITIES
 from .segmentation import Segmentation, Step, segment_recording, window_mean
@@ -145,18 +146,8 @@ def _kinematics(recording: Recording, X: np.ndarray, kinematics: Any) -> Kinemat
         source = "myochain.kinematics.estimate_kinematics"
     else:
         source = type(kinematics).__name__
-    try:
-        P = np.asarray(kinematics.position, dtype=float)
-        V = np.asarray(kinematics.velocity, dtype=float)
-        A = np.asarray(kinematics.acceleration, dtype=float)
-    except AttributeError:
-        raise TypeError(
-            "kinematics must have .position, .velocity and .acceleration arrays (5, N)"
-        ) from None
     shape = (N_PARTS, recording.t.size)
-    for name, arr in (("position", P), ("velocity", V), ("acceleration", A)):
-        if arr.shape != shape:
-            raise IdentificationError(f"kinematics.{name} must have shape {shape}, got {arr.shape}")
+    P, V, A = kinematics_arrays(kinematics, shape)
     # Same reference as the markers: shift the estimated positions by the same offsets.
     offset = window_mean(recording.markers - X, slice(None))[:, None]
     return Kinematics(P - offset, V, A, source)

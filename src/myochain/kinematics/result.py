@@ -7,11 +7,50 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SignalNameError
+from ..errors import ParameterError, SignalNameError
 
-__all__ = ["KinematicsResult", "derivative_names"]
+__all__ = ["KinematicsResult", "derivative_names", "kinematics_arrays"]
 
 _INDEXED = re.compile(r"x(\d+)")
+
+
+def kinematics_arrays(
+    kinematics: object, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration arrays of a kinematics estimate, checked.
+
+    Parameters
+    ----------
+    kinematics : KinematicsResult or object
+        Anything with ``position``, ``velocity`` and ``acceleration`` arrays.
+    shape : tuple of int
+        The expected shape ``(markers, samples)``.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(x, v, a)`` in m, m/s and m/s^2.
+
+    Raises
+    ------
+    TypeError
+        If an attribute is missing.
+    ParameterError
+        If an array has the wrong shape.
+    """
+    try:
+        arrays = tuple(
+            np.asarray(getattr(kinematics, n), dtype=float)
+            for n in ("position", "velocity", "acceleration")
+        )
+    except AttributeError:
+        raise TypeError(
+            f"kinematics must have position, velocity and acceleration arrays {shape}"
+        ) from None
+    for name, arr in zip(("position", "velocity", "acceleration"), arrays, strict=True):
+        if arr.shape != tuple(shape):
+            raise ParameterError(f"kinematics.{name} must have shape {shape}, got {arr.shape}")
+    return arrays
 
 
 def derivative_names(name: str) -> tuple[str, str]:
