@@ -26,7 +26,7 @@ from myochain import check_admissible, figure_c  # noqa: E402
 result = figure_c()
 i = int(np.argmin(np.abs(result.t - 0.099)))
 for k in range(5):
-    print(f"x{k}(0.099 s) = {1e3 * result[f'x{k}'][i]:+.3f} mm")
+    print(f"x{k}(0.099 s) = {round(1e3 * result[f'x{k}'][i], 3) + 0.0:+.3f} mm")
 
 # %%
 # The displacements, velocities, internal forces and tendon forces, as in the paper.

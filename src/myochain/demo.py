@@ -121,7 +121,7 @@ def figure_c_section(ctx: DemoContext) -> DemoSection:
         f"Simulated {result.t.size} samples (dt = {result.t[1] - result.t[0]:g} s, exact "
         f"{result.hold}).\n"
         "Displacements at t = 0.099 s [mm]: "
-        + ", ".join(f"x{k} = {1e3 * v:+.3f}" for k, v in enumerate(x))
+        + ", ".join(f"x{k} = {round(1e3 * v, 3) + 0.0:+.3f}" for k, v in enumerate(x))
         + f"\nPoles span {poles.real.min():.3g} to {poles.real.max():.3g} 1/s (stiff).\n"
         + str(report)
     )
