@@ -102,23 +102,24 @@ class BlockPropagator:
                 X[k + 1] += W[k]
             return X
         nb = -(-K // L)
-        Wt = np.zeros((L, nb, n))  # Wt[j, b] = W[b L + j]
-        full, rest = divmod(K, L)
-        Wt[:, :full] = W[: full * L].reshape(full, L, n).transpose(1, 0, 2)
-        if rest:
-            Wt[:rest, full] = W[full * L :]
+        if K == nb * L and W.flags.c_contiguous:
+            W3 = W.reshape(nb, L, n)  # W3[b, j] = W[b L + j], a view
+        else:
+            W3 = np.zeros((nb * L, n))
+            W3[:K] = W
+            W3 = W3.reshape(nb, L, n)
         P = np.empty((L + 1, nb, n))
         P[0] = 0.0
         for j in range(L):
             np.matmul(P[j], lv.AT, out=P[j + 1])
-            P[j + 1] += Wt[j]
+            P[j + 1] += W3[:, j]
         S = self._chain(level + 1, x0, P[L])  # block-start states, (nb + 1, n)
-        Xb = (S[:nb] @ lv.PhiT_stack).reshape(nb, L, n)
+        X = np.empty((nb * L + 1, n))
+        Xb = X[: nb * L].reshape(nb, L, n)  # a view: rows b L + j
+        np.matmul(S[:nb], lv.PhiT_stack, out=Xb.reshape(nb, L * n))
         Xb += P[:L].transpose(1, 0, 2)
-        X = np.empty((K + 1, n))
-        X[:K] = Xb.reshape(nb * L, n)[:K]
-        X[K] = S[nb] if rest == 0 else Xb[full, rest]
-        return X
+        X[nb * L] = S[nb]
+        return X[: K + 1]
 
     def run(
         self,
