@@ -26,23 +26,11 @@ zero-order form by the change of variable ``xi[k] = x[k] - Bd1 u[k]``:
 from __future__ import annotations
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
+from ._blas import single_thread_blas
 from .discretize import Discretization
 
 __all__ = ["BlockPropagator", "propagate_loop"]
-
-_controller: ThreadpoolController | None = None
-
-
-def _single_threaded_blas():  # noqa: ANN202
-    """Context limiting BLAS to one thread: the products here are small (10 x 10 against
-    a few thousand columns), and a threaded BLAS only adds synchronisation, which costs a
-    factor of 2-5 on a busy machine."""
-    global _controller
-    if _controller is None:
-        _controller = ThreadpoolController()
-    return _controller.limit(limits=1, user_api="blas")
 
 
 class _Level:
@@ -157,7 +145,7 @@ class BlockPropagator:
         Dx = D + C @ disc.Bd1 if foh else D
         CDT = np.ascontiguousarray(np.hstack([C, Dx]).T)  # (n + m, p)
         out = np.empty((N, p))  # time-major
-        with _single_threaded_blas():
+        with single_thread_blas():
             self._run(x0, U, CDT, out)
         return out.T
 

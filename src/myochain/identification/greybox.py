@@ -40,6 +40,7 @@ from typing import Any, Literal
 import numpy as np
 import scipy.optimize
 
+from .._blas import single_thread_blas
 from .._validation import check_choice, check_time_grid
 from ..discretize import discretize
 from ..errors import IdentificationError
@@ -47,7 +48,6 @@ from ..io.recording import Recording
 from ..model import Muscle
 from ..parameters import N_PARTS, MuscleParameters
 from ..recursion import BlockPropagator
-from ._blas import single_thread_blas
 from .paper import IdentificationWarning, paper_identify, reference_markers, resolve_masses
 from .segmentation import Segmentation, segment_recording
 from .tables import Estimate, estimates_frame, estimates_to_json, plot_estimates

@@ -30,6 +30,7 @@ import scipy.integrate
 import scipy.linalg
 import scipy.optimize
 
+from .._blas import single_thread_blas
 from .._validation import check_choice, check_time_grid
 from ..discretize import discretize
 from ..errors import IdentificationError, ParameterError, SignalNameError
@@ -38,7 +39,6 @@ from ..parameters import N_PARTS, MuscleParameters
 from ..recursion import BlockPropagator
 from ..signals import INPUTS
 from ..simulate import collect_inputs
-from ._blas import single_thread_blas
 from .tables import Estimate, estimates_from_json
 
 __all__ = ["PiecewiseMuscle", "PiecewiseResult", "WORKS"]
