@@ -26,9 +26,9 @@ import numpy as np
 
 from myochain import Muscle, figure_c, simulate
 from myochain.forces import invert, joint_estimate
-from myochain.forces.demo_section import figure_c_recording
 from myochain.forces.joint import augmented_model
 from myochain.inputs import figure_c_inputs
+from myochain.presets import figure_c_recording
 from myochain.signals import NODAL_FORCES
 
 

@@ -4,7 +4,7 @@ Internal forces from a recording
 
 The active belly parts II, III and IV pull with internal (contractile) forces ``P11,
 P12, P21, P22, P31, P32`` that no instrument measures.
-:func:`~myochain.forces.invert` recovers them from the markers ``x0..x4`` and the
+:func:`~myochain.forces.inversion.invert` recovers them from the markers ``x0..x4`` and the
 dynamometer's ``P_ext``, given the muscle's coefficients, and
 :func:`~myochain.forces.verification.verify` checks the result by simulating the muscle
 with the recovered forces (paper, sections 4-5).

@@ -15,7 +15,7 @@ eqs. 8-9 that split the external force into a passive and an active component.
 # The model and its modes
 # -----------------------
 # :class:`myochain.Muscle` builds the named :class:`control.StateSpace` from the paper's
-# coefficients (SI units: N/m, N s/m, kg). :func:`myochain.analysis.modes` lists the ten
+# coefficients (SI units: N/m, N s/m, kg). :func:`myochain.analysis.modal.modes` lists the ten
 # poles with their natural frequencies and damping ratios.
 
 import matplotlib.pyplot as plt

@@ -14,7 +14,7 @@ from myochain import (
     figure_c_inputs,
     simulate,
 )
-from myochain.discretize import discretize
+from myochain.discretization import discretize
 from myochain.recursion import BlockPropagator, propagate_loop
 from myochain.signals import INPUTS, OUTPUTS
 

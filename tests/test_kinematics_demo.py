@@ -6,7 +6,7 @@ from myochain.demo import STEPS, run_demo
 
 
 def test_kinematics_demo_step(tmp_path) -> None:  # noqa: ANN001
-    assert ("kinematics", "myochain.kinematics.demo_section:kinematics_section") in STEPS
+    assert "kinematics" in dict(STEPS)
     report = run_demo(str(tmp_path), steps=["kinematics"], verbose=False)
     (section,) = report.sections
     assert (tmp_path / "kinematics.png").stat().st_size > 0

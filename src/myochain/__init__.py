@@ -9,7 +9,7 @@ forces of its parts.
 from .admissible import AdmissibilityReport, Bounds, Violation, check_admissible
 from .analysis import ConvolutionKernels, active_component, clamped_system, passive_component
 from .batch import BatchResult, process_many
-from .discretize import Discretization, discretize
+from .discretization import Discretization, discretize
 from .errors import (
     IdentificationError,
     MyochainError,
@@ -45,7 +45,7 @@ from .kinematics import KinematicsResult, estimate_kinematics
 from .model import Muscle
 from .parameters import MuscleParameters
 from .presets import figure_c
-from .simulate import SimulationResult, simulate
+from .simulation import SimulationResult, simulate
 
 __version__ = "0.1.0"
 

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from .discretize import Hold
+from .discretization import Hold
 from .inputs import FIGURE_C_T_END, figure_c_inputs
+from .io.recording import Recording
 from .model import Muscle
 from .parameters import MuscleParameters
-from .simulate import SimulationResult, simulate
+from .signals import NODAL_FORCES
+from .simulation import SimulationResult, simulate
 
-__all__ = ["figure_c", "PRESETS"]
+__all__ = ["figure_c", "figure_c_recording", "PRESETS"]
 
 #: Names of the presets known to the command line.
 PRESETS = ("figure-c",)
@@ -57,3 +61,51 @@ def figure_c(
     result = simulate(muscle, t, figure_c_inputs(), hold=hold)
     result.title = "Figure C: muscle model response"
     return result
+
+
+#: Marker noise of :func:`figure_c_recording`, m (0.02 mm).
+RECORDING_NOISE_SD = 2e-5
+#: Decimation of the 1e-5 s figure-C simulation to 1 kHz.
+RECORDING_DECIMATE = 100
+
+
+def figure_c_recording(
+    result: Any,
+    rng: np.random.Generator,
+    noise_sd: float = RECORDING_NOISE_SD,
+    step: int = RECORDING_DECIMATE,
+) -> tuple[Recording, dict[str, np.ndarray]]:
+    """A noisy 1 kHz recording of a figure-C simulation and the true forces on its grid.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Figure-C simulation (e.g. at dt = 1e-5 s).
+    rng : numpy.random.Generator
+        Source of the marker noise.
+    noise_sd : float
+        Marker noise sd in m.
+    step : int
+        Keep every ``step``-th sample.
+
+    Returns
+    -------
+    Recording
+        ``t, x0..x4, P_ext``.
+    dict
+        True ``f1..f4`` and element forces ``P11..P32``, ``P1..P3`` (N) at the samples.
+    """
+    t = result.t[::step]
+    cols = {
+        f"x{k}": result[f"x{k}"][::step] + noise_sd * rng.standard_normal(t.size) for k in range(5)
+    }
+    cols["P_ext"] = result["P_ext"][::step]
+    U = result.u[:, ::step]
+    f = result.muscle.nodal_force_matrix @ U
+    truth = {n: f[i] for i, n in enumerate(NODAL_FORCES)}
+    for i, n in enumerate(("P11", "P12", "P21", "P22", "P31", "P32")):
+        truth[n] = U[1 + i]
+    truth["P2"] = truth["P21"]
+    truth["P1"], truth["P3"] = truth["P11"], truth["P31"]
+    rec = Recording(t, cols, metadata={"source": "figure C, 1 kHz, noise 0.02 mm"})
+    return rec, truth

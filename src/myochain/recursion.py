@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._blas import single_thread_blas
-from .discretize import Discretization
+from .discretization import Discretization
 
 __all__ = ["BlockPropagator", "propagate_loop"]
 
@@ -56,7 +56,7 @@ class BlockPropagator:
     Parameters
     ----------
     disc : Discretization
-        Exact discrete-time matrices (:func:`myochain.discretize.discretize`).
+        Exact discrete-time matrices (:func:`myochain.discretization.discretize`).
     block : int
         Block length ``L`` at every level.
     chunk : int

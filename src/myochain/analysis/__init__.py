@@ -21,7 +21,7 @@ from .kernels import (
     Kernel,
     KernelAccuracyWarning,
 )
-from .modes import ModalAnalysis, modes
+from .modal import ModalAnalysis, modes
 from .pairs import DEFAULT_PAIRS, PAIR_INPUTS, Pair, parse_pairs
 from .plots import bode_plot, pole_map, step_grid
 from .step import StepAnalysis, step_analysis

@@ -2,7 +2,7 @@
 
 Each convolution of eqs. 8-9 is the output of a linear system: the clamped subsystem
 (masses 1..4) driven by x0 or by the nodal forces. It is discretised exactly for the hold
-of the samples (:func:`myochain.discretize.discretize`) and run in O(N) by
+of the samples (:func:`myochain.discretization.discretize`) and run in O(N) by
 :class:`myochain.recursion.BlockPropagator`; no kernel is sampled, since a pole at
 -3.3e7 1/s is far beyond any sampling rate.
 
@@ -19,12 +19,12 @@ from typing import Literal
 import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
-from ..discretize import Hold, discretize
+from ..discretization import Hold, discretize
 from ..errors import ParameterError, SignalNameError
 from ..model import Muscle
 from ..recursion import BlockPropagator
 from ..signals import NODAL_FORCES
-from ..simulate import collect_inputs
+from ..simulation import collect_inputs
 from .hermite import hermite_discretization
 from .kernels import ConvolutionKernels
 
@@ -201,7 +201,7 @@ def active_component(
         each N samples, a scalar or a callable of t; or the nodal forces ``f1..f4`` as N
         samples each (not mixed with element forces). Missing forces are zero.
     hold : {"zoh", "foh"}
-        Zero-order (default, exact for steps on the grid, like :func:`myochain.simulate`)
+        Zero-order (default, exact for steps on the grid, like :func:`myochain.simulation.simulate`)
         or first-order hold.
 
     Returns

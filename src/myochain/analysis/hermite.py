@@ -15,7 +15,7 @@ from math import factorial
 import numpy as np
 import scipy.linalg
 
-from ..discretize import Discretization
+from ..discretization import Discretization
 from ..errors import ParameterError
 
 __all__ = ["hermite_discretization", "hermite_matrix"]

@@ -9,7 +9,7 @@ import numpy as np
 from ..model import Muscle
 from .frequency import dc_gain
 from .kernels import ConvolutionKernels, _cjson
-from .modes import modes
+from .modal import modes
 from .pairs import parse_pairs
 
 __all__ = ["analysis_summary"]

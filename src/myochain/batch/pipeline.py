@@ -97,7 +97,7 @@ def invert_forces(
     params : MuscleParameters, optional
         The muscle's coefficients (the paper's by default).
     model : {"balanced", "unbalanced", "joint"}
-        Which inversion of :func:`myochain.forces.invert`.
+        Which inversion of :func:`myochain.forces.inversion.invert`.
 
     Returns
     -------

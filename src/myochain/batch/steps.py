@@ -197,7 +197,7 @@ def simulate_check(rec: Recording, params: Any = None, hold: str = "zoh") -> dic
     """
     from ..admissible import check_admissible
     from ..model import Muscle
-    from ..simulate import INPUT_ALIASES, simulate
+    from ..simulation import INPUT_ALIASES, simulate
 
     rec.require(["P_ext"])
     names = [n for n in rec.columns if n in INPUTS or n in INPUT_ALIASES]

@@ -12,7 +12,7 @@ from ..io import read_recording, write_csv
 from ..model import Muscle
 from ..presets import PRESETS
 from ..signals import INPUTS
-from ..simulate import INPUT_ALIASES, simulate
+from ..simulation import INPUT_ALIASES, simulate
 from ._common import add_params_option, ensure_parent, load_params, positive_float, save_plot
 
 __all__ = ["register", "run", "MAX_SAMPLES"]

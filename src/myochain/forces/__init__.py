@@ -9,7 +9,7 @@ model with the estimated forces and compares it with the recording and the EMG.
 
 from .balance import BalanceSpan, BalanceTest, balance_test, imbalance
 from .closures import emg_closure, emg_envelope, least_imbalance
-from .invert import MODELS, invert
+from .inversion import MODELS, invert
 from .joint import JointEstimate, joint_estimate
 from .metrics import nrmse, r_squared, rmse
 from .nodal import (

@@ -1,7 +1,7 @@
 """Joint input-state estimation: the muscle augmented with its nodal forces (DESIGN.md 6).
 
 The four nodal forces ``f = T theta`` are held constant over each sample interval (zero-
-order hold, as in :func:`myochain.simulate`) and follow a random walk between samples,
+order hold, as in :func:`myochain.simulation.simulate`) and follow a random walk between samples,
 ``theta[k+1] = theta[k] + w[k]``, ``w ~ N(0, diag(q) dt)``, with one intensity ``q_i``
 (N^2/s) per component, found by maximum likelihood. Marker noise is white with one
 standard deviation ``sigma`` (m), concentrated out of the likelihood.
@@ -40,7 +40,7 @@ import scipy.optimize
 import scipy.stats
 
 from .._validation import check_choice
-from ..discretize import discretize
+from ..discretization import discretize
 from ..errors import IdentificationError, ParameterError
 from ..model import Muscle
 from ..signals import NODAL_FORCES

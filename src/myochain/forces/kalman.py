@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..discretize import Discretization
+from ..discretization import Discretization
 from ..errors import IdentificationError
 from ..recursion import BlockPropagator
 

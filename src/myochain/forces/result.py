@@ -1,4 +1,4 @@
-"""The result of :func:`myochain.forces.invert`: named force signals with uncertainties."""
+"""The result of :func:`myochain.forces.inversion.invert`: named force signals with uncertainties."""
 
 from __future__ import annotations
 

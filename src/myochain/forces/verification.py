@@ -31,9 +31,9 @@ import numpy as np
 from ..errors import ParameterError, RecordingError
 from ..model import Muscle
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
-from ..simulate import SimulationResult, simulate
+from ..simulation import SimulationResult, simulate
 from .closures import emg_envelope
-from .invert import _check, as_recording, recording_kinematics
+from .inversion import _check, as_recording, recording_kinematics
 from .metrics import nrmse, r_squared, rmse
 from .result import InternalForces
 

@@ -42,7 +42,7 @@ import scipy.optimize
 
 from .._blas import single_thread_blas
 from .._validation import check_choice, check_time_grid
-from ..discretize import discretize
+from ..discretization import discretize
 from ..errors import IdentificationError
 from ..io.recording import Recording
 from ..model import Muscle

@@ -32,13 +32,13 @@ import scipy.optimize
 
 from .._blas import single_thread_blas
 from .._validation import check_choice, check_time_grid
-from ..discretize import discretize
+from ..discretization import discretize
 from ..errors import IdentificationError, ParameterError, SignalNameError
 from ..model import Muscle
 from ..parameters import N_PARTS, MuscleParameters
 from ..recursion import BlockPropagator
 from ..signals import INPUTS
-from ..simulate import collect_inputs
+from ..simulation import collect_inputs
 from .tables import Estimate, estimates_from_json
 
 __all__ = ["PiecewiseMuscle", "PiecewiseResult", "WORKS"]
@@ -382,7 +382,7 @@ class PiecewiseMuscle:
         t : array_like, shape (N,)
             Uniform sample times in s.
         inputs : mapping, optional
-            Inputs by name as for :func:`myochain.simulate` (``P_ext``, ``P11``..., N).
+            Inputs by name as for :func:`myochain.simulation.simulate` (``P_ext``, ``P11``..., N).
         initial_work : {"lengthening", "shortening"}
             Kind of work of every part at ``t[0]``; the muscle starts at the equilibrium of
             the inputs at ``t[0]``.

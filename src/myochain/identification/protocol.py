@@ -17,7 +17,7 @@ from ..errors import ParameterError
 from ..io.recording import Recording
 from ..model import Muscle
 from ..signals import ACCELERATIONS, POSITIONS, VELOCITIES
-from ..simulate import simulate
+from ..simulation import simulate
 
 __all__ = ["StepProtocol", "stepwise_protocol", "simulate_protocol"]
 

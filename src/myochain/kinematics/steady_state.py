@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..discretize import Discretization
+from ..discretization import Discretization
 from ..errors import ParameterError
 from ..recursion import BlockPropagator
 from .models import ProcessModel, SmootherOutput, diffuse_prior

@@ -6,11 +6,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..kinematics import estimate_kinematics
 from ..signals import POSITIONS
-from .estimate import estimate_kinematics
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..demo import DemoContext, DemoSection
+    from .context import DemoContext, DemoSection
 
 __all__ = ["kinematics_section", "NOISE_SD", "RATE", "GAP", "STEP_TIMES", "STEP_MARGIN"]
 
@@ -44,8 +44,8 @@ def kinematics_section(ctx: DemoContext) -> DemoSection:
     """
     import matplotlib.pyplot as plt
 
-    from ..demo import DemoSection
     from ..presets import figure_c
+    from .context import DemoSection
 
     sim = ctx.results.get("figure_c")
     if sim is None:

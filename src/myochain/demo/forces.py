@@ -4,59 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
-from ..io import Recording
+from ..forces.inversion import invert
+from ..forces.metrics import nrmse
+from ..forces.verification import verify
+from ..presets import figure_c_recording
 from ..signals import NODAL_FORCES
-from .invert import invert
-from .metrics import nrmse
-from .verification import verify
 
-__all__ = ["forces_section", "figure_c_recording"]
-
-#: Marker noise of the demo recording, m (0.02 mm).
-NOISE_SD = 2e-5
-#: Decimation of the 1e-5 s figure-C simulation to 1 kHz.
-DECIMATE = 100
-
-
-def figure_c_recording(
-    result: Any, rng: np.random.Generator, noise_sd: float = NOISE_SD, step: int = DECIMATE
-) -> tuple[Recording, dict[str, np.ndarray]]:
-    """A noisy 1 kHz recording of a figure-C simulation and the true forces on its grid.
-
-    Parameters
-    ----------
-    result : SimulationResult
-        Figure-C simulation (e.g. at dt = 1e-5 s).
-    rng : numpy.random.Generator
-        Source of the marker noise.
-    noise_sd : float
-        Marker noise sd in m.
-    step : int
-        Keep every ``step``-th sample.
-
-    Returns
-    -------
-    Recording
-        ``t, x0..x4, P_ext``.
-    dict
-        True ``f1..f4`` and element forces ``P11..P32``, ``P1..P3`` (N) at the samples.
-    """
-    t = result.t[::step]
-    cols = {
-        f"x{k}": result[f"x{k}"][::step] + noise_sd * rng.standard_normal(t.size) for k in range(5)
-    }
-    cols["P_ext"] = result["P_ext"][::step]
-    U = result.u[:, ::step]
-    f = result.muscle.nodal_force_matrix @ U
-    truth = {n: f[i] for i, n in enumerate(NODAL_FORCES)}
-    for i, n in enumerate(("P11", "P12", "P21", "P22", "P31", "P32")):
-        truth[n] = U[1 + i]
-    truth["P2"] = truth["P21"]
-    truth["P1"], truth["P3"] = truth["P11"], truth["P31"]
-    rec = Recording(t, cols, metadata={"source": "figure C, 1 kHz, noise 0.02 mm"})
-    return rec, truth
+__all__ = ["forces_section"]
 
 
 def forces_section(ctx: Any) -> Any:
@@ -71,8 +25,8 @@ def forces_section(ctx: Any) -> Any:
     -------
     DemoSection
     """
-    from ..demo import DemoSection
     from ..presets import figure_c
+    from .context import DemoSection
 
     result = ctx.results.get("figure_c")
     if result is None:

@@ -9,7 +9,7 @@ import control
 import numpy as np
 
 from ._validation import as_finite_array, check_choice, check_time_grid
-from .discretize import Discretization, Hold, discretize
+from .discretization import Discretization, Hold, discretize
 from .errors import ParameterError, SignalNameError
 from .model import Muscle
 from .recursion import BlockPropagator, propagate_loop

@@ -6,11 +6,11 @@ import time
 
 import numpy as np
 
-from ..demo import DemoContext, DemoSection
+from ..identification.greybox import greybox_identify
+from ..identification.paper import paper_identify
+from ..identification.protocol import simulate_protocol, stepwise_protocol
 from ..parameters import PART_NAMES
-from .greybox import greybox_identify
-from .paper import paper_identify
-from .protocol import simulate_protocol, stepwise_protocol
+from .context import DemoContext, DemoSection
 
 __all__ = ["identification_section"]
 

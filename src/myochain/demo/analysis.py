@@ -6,16 +6,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..simulate import simulate
-from .components import active_component, passive_component
-from .frequency import dc_gain, frequency_response
-from .kernels import ConvolutionKernels
-from .modes import modes
-from .protocols import smooth_protocol
-from .step import step_analysis
+from ..analysis.components import active_component, passive_component
+from ..analysis.frequency import dc_gain, frequency_response
+from ..analysis.kernels import ConvolutionKernels
+from ..analysis.modal import modes
+from ..analysis.protocols import smooth_protocol
+from ..analysis.step import step_analysis
+from ..simulation import simulate
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..demo import DemoContext, DemoSection
+    from .context import DemoContext, DemoSection
 
 __all__ = ["analysis_section"]
 
@@ -35,7 +35,7 @@ def analysis_section(ctx: DemoContext) -> DemoSection:
     DemoSection
         Text, figures and table of the step.
     """
-    from ..demo import DemoSection
+    from .context import DemoSection
 
     muscle = ctx.muscle
     ma = modes(muscle)
