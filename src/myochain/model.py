@@ -8,7 +8,7 @@ together (DESIGN.md section 2).
 from __future__ import annotations
 
 from functools import cached_property
-from typing import Literal
+from typing import Any, Literal
 
 import control
 import numpy as np
@@ -24,7 +24,7 @@ from .signals import (
     UNBALANCED_INPUTS,
 )
 
-__all__ = ["Muscle", "InputSet", "INPUT_MAPS"]
+__all__ = ["Muscle", "InputSet", "INPUT_MAPS", "as_muscle"]
 
 InputSet = Literal["full", "balanced", "unbalanced", "nodal"]
 
@@ -303,3 +303,45 @@ class Muscle:
         """Eigenvalues of A in 1/s, sorted by real part (fastest first)."""
         ev = np.linalg.eigvals(self.A)
         return ev[np.lexsort((ev.imag, ev.real))]
+
+
+def as_muscle(model: object, name: str = "muscle", *, piecewise: bool = False) -> Any:
+    """The model of any form a function of myochain takes: one convention for the API.
+
+    Parameters
+    ----------
+    model : Muscle, MuscleParameters or PiecewiseMuscle
+        A :class:`Muscle` is returned as it is; :class:`~myochain.parameters.MuscleParameters`
+        are built into one. A work-dependent
+        :class:`~myochain.identification.PiecewiseMuscle` is returned as it is where the
+        caller handles it (``piecewise=True``).
+    name : str
+        The caller's parameter name, for the error message.
+    piecewise : bool
+        Whether the caller accepts a piecewise muscle.
+
+    Returns
+    -------
+    Muscle or PiecewiseMuscle
+
+    Raises
+    ------
+    TypeError
+        If ``model`` is of none of these types (or piecewise where it is not accepted).
+    """
+    if isinstance(model, Muscle):
+        return model
+    if isinstance(model, MuscleParameters):
+        return Muscle(model)
+    is_piecewise = all(
+        hasattr(model, a) for a in ("coefficients", "tables", "boundaries", "rate_band")
+    )
+    if is_piecewise and piecewise:
+        return model
+    expected = "a Muscle, MuscleParameters" + (" or PiecewiseMuscle" if piecewise else "")
+    extra = (
+        " (a PiecewiseMuscle is not accepted here: give one coefficient set)"
+        if is_piecewise
+        else ""
+    )
+    raise TypeError(f"{name} must be {expected}, got {type(model).__name__}{extra}")

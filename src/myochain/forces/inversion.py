@@ -25,7 +25,7 @@ import numpy as np
 
 from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, RecordingError
-from ..io import Recording
+from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
 from ..model import Muscle
 from ..parameters import MuscleParameters
@@ -36,32 +36,11 @@ from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalan
 from .result import InternalForces
 from .work import is_piecewise, piecewise_nodal_forces
 
-__all__ = ["Model", "MODELS", "invert", "as_recording", "recording_kinematics"]
+__all__ = ["Model", "MODELS", "invert", "recording_kinematics"]
 
 Model = Literal["balanced", "unbalanced", "joint"]
 #: The models :func:`invert` knows.
 MODELS = ("balanced", "unbalanced", "joint")
-
-
-def as_recording(recording: object) -> Recording:
-    """Accept a recording in any of the forms :func:`invert` takes.
-
-    Parameters
-    ----------
-    recording : Recording, mapping or DataFrame
-        With a ``t`` column (s).
-
-    Returns
-    -------
-    Recording
-    """
-    if isinstance(recording, Recording):
-        return recording
-    if hasattr(recording, "keys"):
-        return Recording.from_mapping(recording)
-    raise TypeError(
-        f"recording must be a Recording or a mapping of columns, got {type(recording).__name__}"
-    )
 
 
 def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:

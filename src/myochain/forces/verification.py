@@ -29,11 +29,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError, RecordingError
+from ..io.recording import as_recording
 from ..model import Muscle
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
 from ..simulation import SimulationResult, simulate
 from .closures import emg_envelope
-from .inversion import _check, as_recording, recording_kinematics
+from .inversion import _check, recording_kinematics
 from .metrics import nrmse, r_squared, rmse
 from .result import InternalForces
 

@@ -5,7 +5,7 @@ from .c3d import read_c3d
 from .jsonio import read_json, read_parameters, to_jsonable, write_json
 from .projection import MarkerMap, project_markers
 from .readers import read_any
-from .recording import Recording, read_recording, write_csv
+from .recording import Recording, as_recording, read_recording, write_csv
 from .trc import read_trc
 
 __all__ = [
@@ -13,6 +13,7 @@ __all__ = [
     "MarkerMap",
     "project_markers",
     "Recording",
+    "as_recording",
     "read_any",
     "read_c3d",
     "read_json",

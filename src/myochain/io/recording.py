@@ -20,13 +20,13 @@ from ..errors import RecordingError, SignalNameError
 from ..signals import POSITIONS
 from .atomic import atomic_write
 
-__all__ = ["Recording", "read_recording", "write_csv"]
+__all__ = ["Recording", "as_recording", "read_recording", "write_csv"]
 
 
 def _float_column(values: Any, what: str) -> np.ndarray:
     """``values`` as floats, or a RecordingError naming the column."""
     try:
-        return np.asarray(values, dtype=float)
+        return np.array(values, dtype=float)  # a copy: the caller's arrays stay theirs
     except (TypeError, ValueError) as exc:
         raise RecordingError(f"{what} must be numeric: {exc}") from None
 
@@ -147,6 +147,38 @@ class Recording:
             {k: data[k] for k in data.keys() if k != "t"},
             **kwargs,
         )
+
+
+def as_recording(recording: object, name: str = "recording") -> Recording:
+    """A recording of any form a function of myochain takes: one convention for the API.
+
+    Parameters
+    ----------
+    recording : Recording, mapping of str to array_like, or pandas.DataFrame
+        A :class:`Recording` is returned as it is; a mapping or DataFrame needs a ``t``
+        column (s) and is copied into one.
+    name : str
+        The caller's parameter name, for the error message.
+
+    Returns
+    -------
+    Recording
+
+    Raises
+    ------
+    TypeError
+        If ``recording`` is none of these.
+    RecordingError
+        If a mapping lacks ``t`` or its columns are malformed.
+    """
+    if isinstance(recording, Recording):
+        return recording
+    if hasattr(recording, "keys") and hasattr(recording, "__getitem__"):
+        return Recording.from_mapping(recording)
+    raise TypeError(
+        f"{name} must be a Recording, a mapping of column names to arrays or a pandas "
+        f"DataFrame (with a 't' column in s), got {type(recording).__name__}"
+    )
 
 
 def _parse(cell: str, where: str, line: int, column: str) -> float:
