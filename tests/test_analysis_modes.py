@@ -42,8 +42,25 @@ def test_poles_match_generalised_eigenvalues(params):
     # Each pole within 1e-9 of its modulus (the slow cluster at -10 is resolved to 1e-9).
     for s in ref:
         assert np.min(np.abs(ma.poles - s)) <= 1e-9 * abs(s)
-    np.testing.assert_allclose(ma.wn, np.abs(ma.poles), rtol=1e-15)
-    np.testing.assert_allclose(ma.zeta, -ma.poles.real / np.abs(ma.poles), rtol=1e-15)
+    # wn and zeta by their meaning: each pole is a root of s^2 + 2 zeta wn s + wn^2 (a real
+    # pole has zeta = 1, wn = |s|); residual relative to |s|^2 at rounding (1e-12)
+    s = ma.poles
+    assert np.all(np.abs(s**2 + 2 * ma.zeta * ma.wn * s + ma.wn**2) <= 1e-12 * np.abs(s) ** 2)
+    assert np.all(ma.zeta[s.imag == 0] == 1.0)
+
+
+def test_underdamped_wn_and_zeta_follow_the_closed_form():
+    """Reference: with L = K / 10^4 (proportional damping) every mode of undamped
+    frequency w (K phi = w^2 M phi) obeys s^2 + 1e-4 w^2 s + w^2 = 0, so an oscillating
+    mode has wn = w and zeta = 5e-5 w exactly; tolerance 1e-9 (the eigen-solvers)."""
+    muscle = Muscle(UNDERDAMPED)
+    ma = modes(muscle)
+    w = np.sqrt(scipy.linalg.eigh(muscle.stiffness_matrix, muscle.mass_matrix, eigvals_only=True))
+    osc = w[5e-5 * w < 1.0]  # modes with zeta < 1
+    assert osc.size >= 3
+    got = ma.poles.imag > 0
+    np.testing.assert_allclose(np.sort(ma.wn[got]), np.sort(osc), rtol=1e-9)
+    np.testing.assert_allclose(np.sort(ma.zeta[got]), np.sort(5e-5 * osc), rtol=1e-9)
 
 
 def test_paper_poles_follow_proportional_damping_closed_form():

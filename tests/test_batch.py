@@ -41,6 +41,14 @@ def folder(tmp_path_factory):
     return d
 
 
+@functools.lru_cache(maxsize=1)
+def _half_sample_rms() -> float:
+    """RMS of (dt/2) v0 for trial_c (30 N pulse), from the zoh simulation's velocity."""
+    t = np.arange(int(round(T_END / DT)) + 1) * DT
+    res = simulate(Muscle(), t, {"P_ext": StepSignal.pulse(30.0, 0.05, 0.2)})
+    return float(np.sqrt(np.mean((0.5 * DT * res["v0"]) ** 2)))
+
+
 def _paths(folder):
     return sorted(str(p) for p in folder.glob("*.csv"))
 
@@ -67,8 +75,10 @@ def _check(result: BatchResult) -> None:
         assert df.loc[name, "summary.n_samples"] == 301
         assert df.loc[name, "summary.rate"] == pytest.approx(1 / DT, rel=1e-9)
     assert df.loc["trial_c", "summary.P_ext_max"] == 30.0
-    # foh differs from zoh by the hold, visibly but slightly (tens of micrometres at most).
-    assert 0 < df.loc["trial_c", "simulate_check.rms_x0"] < 1e-4
+    # foh joins the samples of a step by a ramp over one interval, so its response is the
+    # zoh response delayed by half a sample: x0_foh - x0_zoh = -(dt/2) v0 to first order
+    # (measured: the two rms values agree to 1.3e-4 relative; bound 1 %).
+    assert df.loc["trial_c", "simulate_check.rms_x0"] == pytest.approx(_half_sample_rms(), rel=0.01)
 
 
 def test_serial(folder):
@@ -96,7 +106,8 @@ def peak_force(rec: Recording) -> dict[str, float]:
 
 
 def test_dask_matches_serial(folder):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     steps = [*STEPS, peak_force]
     serial = process_many(_paths(folder), steps)
     with (

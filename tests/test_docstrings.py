@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import pkgutil
 
+import numpydoc.validate  # noqa: F401 - the [test] extra installs it; no skip
 import pytest
 from _docstrings import docstring_errors, public_objects
 
 import myochain
-
-pytest.importorskip("numpydoc.validate")
 
 MODULES = sorted(
     m.name

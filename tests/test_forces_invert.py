@@ -39,10 +39,25 @@ def test_result_object(rec):
 
 
 def test_line1_residual_small_away_from_steps(rec):
-    # line 1 of eq. 7 with the kernels: residual ~0 except at the P_ext step samples
+    """Line 1 of eq. 7 evaluated with the kernels on exact data must vanish, except where
+    the 1e-4 s grid cannot resolve the stiff tendon's answer to a load step.
+
+    Reference: the forces the data were simulated with satisfy line 1 exactly, so the
+    residual is the error of the kernel route. Within 5 ms of a step of P_ext or of the
+    internal forces it decays from thousands of newtons (the kernel amplifies the
+    interpolation of x0 across the step by L0^2/m1 ~ 8e8 N/m); beyond, it must sit at the
+    relative precision the kernel route reaches on smooth data (about 1e-7 of the load:
+    8e-6 N measured for the 30 N of figure C; bound 1e-6 of the load, 3e-5 N). Near the
+    steps it must decay: every 1 ms away it falls by at least a factor 10 (measured about 1000).
+    """
     res = invert(Muscle(), rec, "unbalanced")
     r = np.abs(res.line1_residual)
-    assert np.median(r) <= 1e-3 * 30.0
+    steps = np.array([0.0, 1e-5, 0.1, 0.25, 0.4])
+    dist = np.min(np.abs(rec.t[:, None] - steps[None, :]), axis=1)
+    assert r[dist > 5e-3].max() <= 1e-6 * 30.0
+    peaks = [r[(dist > d) & (dist <= d + 1e-3)].max() for d in (0.0, 1e-3, 2e-3)]
+    assert peaks[1] <= 0.1 * peaks[0] and peaks[2] <= 0.1 * peaks[1]
+    assert r.max() > 1e2  # the unresolved step is really there (a residual of ~5e3 N)
 
 
 def test_emg_closure_used_when_emg2_present(rec, truth):
@@ -56,7 +71,14 @@ def test_emg_closure_used_when_emg2_present(rec, truth):
     env = emg_envelope(cols["emg2"], rec.dt)
     s_ref = float(env @ truth["P21"]) / float(env @ env)
     assert np.abs(res["P2"] - s_ref * env).max() <= 1e-6 * 10.0
-    assert 0.01 * s_ref == pytest.approx(1.0, abs=0.15)  # the envelope's own scale, roughly
+    # Independent route for the scale: without the low-pass the envelope is e = 0.01 P21 +
+    # 1e-3, and the least-squares scale has the closed form <e, P21> / <e, e> (99.0). The
+    # 6 Hz zero-phase filter blurs the two steps of P21 over about +/-30 ms each, 12 % of
+    # the 0.5 s record, where the envelope errs by up to half a step: a bound of 3 %
+    # (measured 1.9 %).
+    e = cols["emg2"]
+    s_closed = float(e @ truth["P21"]) / float(e @ e)
+    assert s_ref == pytest.approx(s_closed, rel=0.03)
     assert any("EMG-informed" in n for n in res.notes)
 
 
@@ -127,7 +149,6 @@ def test_kinematics_argument_shape_checked(rec):
 
 
 def test_joint_refuses_piecewise_muscle(rec):
-    pytest.importorskip("myochain.identification.piecewise")
     from myochain.identification.piecewise import PiecewiseMuscle
 
     pw = PiecewiseMuscle.from_parameters(MuscleParameters.paper())

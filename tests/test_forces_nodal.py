@@ -113,7 +113,6 @@ def test_emg_closure_recovers_p2_shape():
 
 
 def test_work_dependent_tables_with_one_set_equal_the_linear_model(fine):
-    pytest.importorskip("myochain.identification.piecewise")
     from myochain.identification.piecewise import PiecewiseMuscle
 
     rec = exact_recording(fine, step=10)

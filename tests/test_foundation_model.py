@@ -178,5 +178,5 @@ def test_muscle_rejects_wrong_type():
 
 
 def test_static_state_rejects_bad_input():
-    with pytest.raises(ParameterError, match="u"):
+    with pytest.raises(ParameterError, match=r"u must have shape \(7,\)"):
         Muscle().static_state([1.0, 2.0])

@@ -9,12 +9,12 @@ from myochain import MuscleParameters, ParameterError
 
 
 def test_paper_values():
-    # Values printed in the paper's figure C caption.
+    # The preset's values are checked through what they produce against the paper's
+    # figure C (tests/test_foundation_simulate.py); here the properties the paper states
+    # of them: every part has the time constant L/K = 0.1 s, and the tendons are alike.
     p = MuscleParameters.paper()
-    np.testing.assert_array_equal(p.K, [31000, 5000, 1500, 5000, 31000])
-    np.testing.assert_array_equal(p.L, [3100, 500, 150, 500, 3100])
-    np.testing.assert_array_equal(p.m, [0.00005, 0.01187, 0.076, 0.01187, 0.00011])
-    np.testing.assert_allclose(p.time_constants, 0.1)
+    np.testing.assert_allclose(p.time_constants, 0.1, rtol=1e-15)
+    assert p.K[0] == p.K[4] and p.L[0] == p.L[4]
 
 
 @pytest.mark.parametrize(
@@ -35,7 +35,7 @@ def test_invalid_values_name_parameter_index_and_value(field, values, match):
 
 
 def test_wrong_type():
-    with pytest.raises(TypeError, match="K"):
+    with pytest.raises(TypeError, match="K must be a sequence of 5 numbers"):
         MuscleParameters(K="abc", L=[1] * 5, m=[1] * 5)
 
 

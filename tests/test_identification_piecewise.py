@@ -98,7 +98,10 @@ def test_shortening_after_lengthening_follows_the_incremental_closed_form():
     assert np.all(res.work[:, -1] == 1) and np.all(res.work[:, 1000] == 0)
     df = res.to_pandas()
     assert {"t", "x0", "v4", "s2", "work3"} <= set(df.columns)
-    np.testing.assert_array_equal(res["x3"], res.x[3])
+    # named access by the closed form: loaded, x3 = -(e3 + e4) = -10/fw (1/K3 + 1/K4)
+    np.testing.assert_allclose(
+        res["x3"][2 * 1000 - 1], -10.0 / fw * (1.0 / K[3] + 1.0 / K[4]), rtol=1e-7
+    )
     fig = res.plot()
     assert fig.axes[0].get_ylabel() == "Displacement [mm]"
     plt.close(fig)

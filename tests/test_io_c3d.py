@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import json
 
+import ezc3d  # the [test] extra installs it: no skip
 import numpy as np
 import pytest
 
 from myochain.errors import ParameterError, RecordingError
 from myochain.io import MarkerMap, read_any, read_c3d
-
-ezc3d = pytest.importorskip("ezc3d")
 
 LABELS = ("INS", "B1", "B2", "B3", "B4", "ORI")
 POINT_RATE, RATIO = 100.0, 10

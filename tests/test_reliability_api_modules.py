@@ -68,8 +68,16 @@ CASES = [
     ),
     ("kernels muscle", lambda: ConvolutionKernels.from_muscle("paper"), "muscle"),
     ("kernel name", lambda: ConvolutionKernels.from_muscle(MUSCLE)("P9", [0.0]), "P9"),
-    ("kernel t nan", lambda: ConvolutionKernels.from_muscle(MUSCLE)("P11", [np.nan]), "t"),
-    ("kernel t str", lambda: ConvolutionKernels.from_muscle(MUSCLE)("P11", "0.1"), "t"),
+    (
+        "kernel t nan",
+        lambda: ConvolutionKernels.from_muscle(MUSCLE)("P11", [np.nan]),
+        "t must be finite",
+    ),
+    (
+        "kernel t str",
+        lambda: ConvolutionKernels.from_muscle(MUSCLE)("P11", "0.1"),
+        "t must be numeric",
+    ),
     ("freq omega negative", lambda: frequency_response(MUSCLE, omega=[-1.0, 1.0]), "omega"),
     ("freq omega nan", lambda: frequency_response(MUSCLE, omega=[np.nan]), "omega"),
     ("freq omega empty", lambda: frequency_response(MUSCLE, omega=[]), "omega"),
@@ -77,15 +85,23 @@ CASES = [
     ("freq muscle", lambda: frequency_response(None), "muscle"),
     ("dc pair", lambda: dc_gain(MUSCLE, pairs=["x0"]), "x0"),
     ("modes muscle", lambda: modes(5), "muscle"),
-    ("step t unsorted", lambda: step_analysis(MUSCLE, t=[0, 2, 1]), "t"),
-    ("step t nan", lambda: step_analysis(MUSCLE, t=[0, np.nan]), "t"),
+    (
+        "step t unsorted",
+        lambda: step_analysis(MUSCLE, t=[0, 2, 1]),
+        "t must hold at least two increasing",
+    ),
+    ("step t nan", lambda: step_analysis(MUSCLE, t=[0, np.nan]), "t must be finite"),
     ("passive shapes", lambda: passive_component(MUSCLE, T, X[0], X[0][:-1], X[0]), "v0"),
     ("passive nan", lambda: passive_component(MUSCLE, T, X[0] * np.nan, X[0], X[0]), "x0"),
-    ("passive unsorted", lambda: passive_component(MUSCLE, T[::-1], X[0], X[0], X[0]), "t"),
+    (
+        "passive unsorted",
+        lambda: passive_component(MUSCLE, T[::-1], X[0], X[0], X[0]),
+        "t must be strictly increasing",
+    ),
     (
         "passive one sample",
         lambda: passive_component(MUSCLE, T[:1], X[0][:1], X[0][:1], X[0][:1]),
-        "t",
+        "t must have at least 2 samples",
     ),
     ("active name", lambda: active_component(MUSCLE, T, {"P9": np.ones(50)}), "P9"),
     ("active shape", lambda: active_component(MUSCLE, T, {"P11": np.ones(49)}), "P11"),
@@ -110,7 +126,11 @@ CASES = [
     ("invert kinematics shape", lambda: invert(MUSCLE, REC, kinematics=_Kin()), "kinematics"),
     ("verify forces", lambda: verify(MUSCLE, REC, 5), "forces"),
     ("verify forces columns", lambda: verify(MUSCLE, REC, {"f1": np.ones(3)}), "f2"),
-    ("kinematics t", lambda: estimate_kinematics([0, 1, 1], X[:, :3]), "t"),
+    (
+        "kinematics t",
+        lambda: estimate_kinematics([0, 1, 1], X[:, :3]),
+        "t must have at least 10 samples",
+    ),
     ("kinematics shape", lambda: estimate_kinematics(T, X[:, :10]), "markers"),
     ("kinematics 3-D", lambda: estimate_kinematics(T, X[None]), "markers"),
     ("kinematics inf", lambda: estimate_kinematics(T, X * np.inf), "markers"),
@@ -189,7 +209,9 @@ def test_public_functions_bad_input(call, name: str) -> None:
         pytest.param(
             lambda: frequency_response(MUSCLE, pairs=5), "pairs", id="frequency pairs int"
         ),
-        pytest.param(lambda: eq3_stiffness(10.0, [1e-3, 2e-3]), "x", id="eq3 shape"),
+        pytest.param(
+            lambda: eq3_stiffness(10.0, [1e-3, 2e-3]), "x must have shape (5,)", id="eq3 shape"
+        ),
         pytest.param(
             lambda: eq4_damping(
                 10.0,
@@ -199,7 +221,7 @@ def test_public_functions_bad_input(call, name: str) -> None:
                 np.ones(5),
                 np.ones(5),
             ),
-            "v",
+            "v must have shape (5,)",
             id="eq4 shape",
         ),
     ],
@@ -227,12 +249,32 @@ def test_missing_trc_is_an_oserror() -> None:
 
 # -- near-zero denominators of eqs. 3-4 ----------------------------------------------------
 def test_eq3_eq4_exact_on_closed_form_chain() -> None:
-    """Reference: the series-spring chain. A load P on springs K gives d_k = -P/K_k, and
-    eq. 3 returns K exactly; eq. 4 at a state with velocity differences returns L."""
+    """Reference: the chain's equations of motion written out here.
+
+    Eq. 3: a load P on springs K in series gives d_k = -P/K_k, and eq. 3 returns K.
+    Eq. 4: at an arbitrary state (x, v) the accelerations follow from Newton's law on each
+    mass (spring and damper k join masses k and k+1, spring 4 the ground; P_ext pulls mass 0
+    with -P), and eq. 4 returns the L they were made with. Tolerances: a few ulps of the
+    chain's products: 1e-13 (eq. 4's numerators cancel by up to a factor 19 here, which eq. 4
+    reports; 19 x 20 ulps < 1e-13; measured 2e-16)."""
     K = np.array([3e4, 5e3, 1.5e3, 5e3, 3e4])
     P = 10.0
     x = -np.cumsum((P / K)[::-1])[::-1]
     np.testing.assert_allclose(eq3_stiffness(P, x), K, rtol=1e-13)
+
+    L = np.array([3e3, 4e2, 1.7e2, 6e2, 2.9e3])
+    m = np.array([5e-5, 0.012, 0.076, 0.012, 1.1e-4])
+    xs = np.array([-5.1e-3, -4.7e-3, -3.0e-3, -1.2e-3, -2.0e-4])
+    vs = np.array([-0.31, -0.22, -0.15, -0.04, -0.01])
+    spring = K * (xs - np.append(xs[1:], 0.0))  # force in element k, N
+    damper = L * (vs - np.append(vs[1:], 0.0))
+    tension = spring + damper
+    force = np.empty(5)
+    force[1:] = tension[:-1] - tension[1:]
+    force[0] = -P - tension[0]
+    a = force / m
+    got, _ = eq4_damping(P, xs, vs, a, K, m)
+    np.testing.assert_allclose(got, L, rtol=1e-13)
 
 
 def test_eq3_zero_denominator_is_refused() -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -64,8 +65,14 @@ def expect_clear_error(func, name: str, kinds=(ValueError, TypeError)):
     ],
 )
 def test_bad_coefficients_are_refused(field: str, value: object) -> None:
+    # the message names the coefficient (K, L or m, with the index where one value is
+    # wrong) and what was expected
     data = dict(GOOD, **{field: value})
-    expect_clear_error(lambda: MuscleParameters(**data), field)
+    err = expect_clear_error(lambda: MuscleParameters(**data), field)
+    assert re.match(
+        rf"{field}(\[\d\])? must (hold 5 values|be a sequence of 5 numbers|be finite and positive)",
+        str(err),
+    ), str(err)
 
 
 def test_bad_extra_is_refused() -> None:
@@ -133,9 +140,9 @@ def test_save_is_atomic(tmp_path, monkeypatch) -> None:
         (lambda: MUSCLE.input_names(None), "kind"),
         (lambda: MUSCLE.output_index("x9"), "x9"),
         (lambda: MUSCLE.input_index("P4"), "P4"),
-        (lambda: MUSCLE.static_state([1.0] * 6), "u"),
-        (lambda: MUSCLE.static_state([1.0] * 6 + [np.nan]), "u"),
-        (lambda: MUSCLE.static_state("1234567"), "u"),
+        (lambda: MUSCLE.static_state([1.0] * 6), "u must have shape (7,)"),
+        (lambda: MUSCLE.static_state([1.0] * 6 + [np.nan]), "u must be finite"),
+        (lambda: MUSCLE.static_state("1234567"), "u must be numeric"),
     ],
 )
 def test_model_bad_input(call, name: str) -> None:
@@ -147,16 +154,16 @@ def test_model_bad_input(call, name: str) -> None:
     ("kwargs", "name"),
     [
         ({"muscle": MUSCLE.params}, "muscle"),
-        ({"t": []}, "t"),
-        ({"t": [0.0]}, "t"),
-        ({"t": [[0.0, 1.0]]}, "t"),
-        ({"t": "0123"}, "t"),
-        ({"t": [0.0, np.nan, 2.0]}, "t"),
-        ({"t": [0.0, 1.0, np.inf]}, "t"),
-        ({"t": [0.0, 2.0, 1.0]}, "t"),
-        ({"t": [0.0, 1.0, 1.0, 2.0]}, "t"),
+        ({"t": []}, "t must have at least 2 samples"),
+        ({"t": [0.0]}, "t must have at least 2 samples"),
+        ({"t": [[0.0, 1.0]]}, "t must have 1 dimension"),
+        ({"t": "0123"}, "t must be numeric"),
+        ({"t": [0.0, np.nan, 2.0]}, "t must be finite"),
+        ({"t": [0.0, 1.0, np.inf]}, "t must be finite"),
+        ({"t": [0.0, 2.0, 1.0]}, "t must be strictly increasing"),
+        ({"t": [0.0, 1.0, 1.0, 2.0]}, "t must be strictly increasing"),
         ({"t": [0.0, 1.0, 3.0]}, "uniformly"),
-        ({"t": np.array([0.0, 1.0]) + 0j}, "t"),
+        ({"t": np.array([0.0, 1.0]) + 0j}, "t must be real"),
         ({"inputs": [1.0, 2.0]}, "inputs"),
         ({"inputs": {"P4": 1.0}}, "P4"),
         ({"inputs": {5: 1.0}}, "5"),
@@ -315,10 +322,10 @@ def test_recording_unsorted_time_refused_by_dt(tmp_path, t, needle: str) -> None
     [
         (lambda: Recording([0.0, 1.0], {"x0": [1.0]}), "x0"),
         (lambda: Recording([0.0, 1.0], {"x0": ["a", "b"]}), "x0"),
-        (lambda: Recording(["a", "b"], {}), "t"),
+        (lambda: Recording(["a", "b"], {}), "t must be numeric"),
         (lambda: write_csv("never-written.csv", {"a": [1.0], "b": ["x"]}), "'b'"),
-        (lambda: Recording([[0.0, 1.0]], {}), "t"),
-        (lambda: Recording.from_mapping({"x0": [1.0]}), "t"),
+        (lambda: Recording([[0.0, 1.0]], {}), "t must be 1-D"),
+        (lambda: Recording.from_mapping({"x0": [1.0]}), "needs a 't' column"),
         (lambda: Recording([0.0], {"x0": [1.0]})["x9"], "x9"),
         (lambda: Recording([0.0], {"x0": [1.0]}).markers, "x1"),
     ],

@@ -347,7 +347,6 @@ class C3DWorker:
 
 @pytest.fixture(scope="module")
 def c3d_worker():
-    pytest.importorskip("ezc3d")
     worker = C3DWorker()
     yield worker
     worker.stop()
@@ -356,7 +355,8 @@ def c3d_worker():
 @pytest.fixture(scope="module")
 def c3d_bytes(tmp_path_factory) -> bytes:
     """A small valid C3D (6 markers, 8 frames at 100 Hz, 2 analog channels at 1 kHz)."""
-    ezc3d = pytest.importorskip("ezc3d")
+    import ezc3d
+
     rng = np.random.default_rng(0)
     c = ezc3d.c3d()
     c["parameters"]["POINT"]["RATE"]["value"] = [100.0]

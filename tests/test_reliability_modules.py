@@ -90,8 +90,8 @@ def test_kernels_match_expm_where_declared_modal(muscle: Muscle) -> None:
         assert err <= tol, f"{name} ({methods[name]}): {err:.3g} of its peak"
     fell_back = [n for n, m in methods.items() if m != "modal"]
     assert bool(warned) == bool(fell_back)
-    if ks.eigenvector_condition > ks.cond_limit:
-        assert not any(m == "modal" for m in methods.values())
+    # (an eigenvector matrix beyond cond_limit is exercised deterministically in
+    # test_kernels_near_repeated_poles and test_kernel_fallback_engages_when_forced)
 
 
 def test_passive_kernel_direct_terms() -> None:
@@ -108,22 +108,33 @@ def _clustered_muscle(eps: float) -> Muscle:
     return Muscle(MuscleParameters(K=K, L=K / 10.0, m=[5e-5, eps, eps, eps, 1.1e-4]))
 
 
-@pytest.mark.parametrize("eps", [1e-6, 1e-9, 1e-12])
-def test_kernels_near_repeated_poles(eps: float) -> None:
-    """Nearly repeated poles: whatever method is declared, the values match expm; an
-    ill-conditioned eigenvector matrix must engage the state-space fallback with a warning."""
+@pytest.mark.parametrize(
+    ("eps", "cond_limit", "expected"),
+    [
+        # eigenvector condition 44: every modal kernel passes its check
+        (1e-6, 1e10, {"modal"}),
+        # condition 3.9e3 and 1.4e4, below the default limit, but some modal kernels lose
+        # digits: those (only those) fall back after failing their check against expm
+        (1e-9, 1e10, {"modal", "state-space"}),
+        (1e-12, 1e10, {"modal", "state-space"}),
+        # the same muscle with a limit below its condition (3.9e3): no modal kernel at all
+        (1e-9, 1e3, {"state-space"}),
+    ],
+)
+def test_kernels_near_repeated_poles(eps: float, cond_limit: float, expected: set) -> None:
+    """Nearly repeated poles: whatever method is declared, the values match expm; a failed
+    check or an eigenvector matrix beyond ``cond_limit`` engages the state-space fallback,
+    with a warning."""
     muscle = _clustered_muscle(eps)
-    ks, warned = _kernels(muscle)
+    ks, warned = _kernels(muscle, cond_limit=cond_limit)
     t = _kernel_times(muscle)
     ref = reference_kernels(muscle, t)
     for name, r in ref.items():
         err = np.max(np.abs(ks(name, t) - r)) / np.max(np.abs(r))
         assert err <= KERNEL_TOL, f"{name} ({ks.methods[name]}): {err:.3g}"
-    assert bool(warned) == ("state-space" in ks.methods.values())
-    if ks.eigenvector_condition > ks.cond_limit:
-        assert warned and set(ks.methods.values()) == {"state-space"}
-    if eps <= 1e-9:  # the modal forms lose digits here: some kernels must fall back
-        assert "state-space" in ks.methods.values()
+    assert set(ks.methods.values()) == expected
+    assert bool(warned) == ("state-space" in expected)
+    assert (ks.eigenvector_condition > cond_limit) == (expected == {"state-space"})
 
 
 @settings(max_examples=10)

@@ -6,6 +6,7 @@ or is refused with the reason.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
@@ -44,6 +45,40 @@ EXTREMES = {
 }
 
 
+#: Times of the step responses (the grid t = linspace(0, 1, 2001) every 50th sample).
+STEP_GRID = np.linspace(0.0, 1.0, 2001)
+STEP_TIMES = STEP_GRID[::50]
+#: Ramp inputs u0 + u1 t (N, N/s) and the times compared.
+RAMP_U0 = np.array([1.0, 0.5, -0.5, 2.0, 1.0, 0.0, 1.5])
+RAMP_U1 = np.array([20.0, -5.0, 3.0, 0.0, 10.0, 4.0, -2.0])
+RAMP_GRID = np.linspace(0.0, 0.5, 501)
+RAMP_TIMES = RAMP_GRID[::25]
+#: Extreme sampling intervals (s) of the paper's muscle.
+DT_CASES = (1e-12, 1e-9, 1.0, 1e3, 1e6)
+
+
+@functools.lru_cache(maxsize=1)
+def _reference() -> dict:
+    """60-digit responses written by ``tests/data/make_extreme_reference.py`` (mpmath)."""
+    with open(os.path.join(os.path.dirname(__file__), "data", "extreme_reference.json")) as fh:
+        return json.load(fh)
+
+
+def _within_dense_route(muscle: Muscle, got: np.ndarray, dense: np.ndarray, ref) -> None:
+    """Our error against the 60-digit reference is at most 3x that of the dense route.
+
+    The dense route (one ``scipy.linalg.expm`` of the augmented matrix per time: no grid, no
+    recursion) is the most accurate double-precision evaluation at hand; its own error
+    against the reference measures the conditioning of the problem, which ranges from 2e-13
+    (underdamped) to 1e-5 (ten decades of stiffness). A factor 3 allows for a different
+    order of roundings; a floor of 1e-13 for the well-conditioned cases.
+    """
+    ref = np.asarray(ref)
+    ours = _state_error(muscle, got, ref)
+    theirs = _state_error(muscle, dense, ref)
+    assert ours <= 3.0 * max(theirs, 1e-13), f"error {ours:.3g}, dense route {theirs:.3g}"
+
+
 def step_by_expm(muscle: Muscle, t: np.ndarray, u: np.ndarray) -> np.ndarray:
     """States of a constant-input step from rest, one expm of the augmented matrix per time.
 
@@ -60,18 +95,13 @@ def step_by_expm(muscle: Muscle, t: np.ndarray, u: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("case", list(EXTREMES))
 @pytest.mark.parametrize("hold", ["zoh", "foh"])
 def test_extreme_muscles_step_response(case: str, hold: str) -> None:
-    """Reference: per-sample expm of the augmented matrix; tolerance eps times the
-    stiffness ratio |s_fast|/|s_slow| (the conditioning of the exact discretisation)."""
+    """Reference: the 60-digit step response; tolerance from the dense expm route's own
+    error (:func:`_within_dense_route`)."""
     muscle = Muscle(EXTREMES[case])
-    rates = np.abs(muscle.poles.real)
-    t = np.linspace(0.0, 1.0, 2001)
-    result = simulate(muscle, t, dict(zip(INPUTS, U_STEP, strict=True)), hold=hold)
-    ref = step_by_expm(muscle, t[::50], U_STEP)
-    got = result.x[:, ::50]
-    tol = max(1e-10, 100 * np.finfo(float).eps * rates.max() / rates.min())
+    result = simulate(muscle, STEP_GRID, dict(zip(INPUTS, U_STEP, strict=True)), hold=hold)
     assert np.all(np.isfinite(result.y))
-    err = _state_error(muscle, got, ref)
-    assert err <= tol, f"{case}: relative error {err:.3g} > {tol:.3g}"
+    dense = step_by_expm(muscle, STEP_TIMES, U_STEP)
+    _within_dense_route(muscle, result.x[:, ::50], dense, _reference()["step"][case])
 
 
 @pytest.mark.parametrize("case", list(EXTREMES))
@@ -94,17 +124,16 @@ def _state_error(muscle: Muscle, got: np.ndarray, ref: np.ndarray) -> float:
     )
 
 
-@pytest.mark.parametrize("dt", [1e-12, 1e-9, 1.0, 1e3, 1e6])
+@pytest.mark.parametrize("dt", DT_CASES)
 def test_extreme_sampling_intervals(dt: float) -> None:
-    """Tiny and huge steps of the paper's muscle. Reference: per-sample expm (steps of 1e6 s
-    are far beyond every time constant, so the samples are the static state)."""
+    """Tiny and huge steps of the paper's muscle (steps of 1e6 s are far beyond every time
+    constant, so the samples are the static state). Reference: the 60-digit step
+    response; tolerance from the dense route's error (:func:`_within_dense_route`)."""
     muscle = Muscle()
     t = np.arange(6) * dt
     result = simulate(muscle, t, dict(zip(INPUTS, U_STEP, strict=True)))
-    ref = step_by_expm(muscle, t, U_STEP)
-    rates = np.abs(muscle.poles.real)
-    tol = max(1e-10, 100 * np.finfo(float).eps * rates.max() / rates.min())
-    assert _state_error(muscle, result.x, ref) <= tol
+    dense = step_by_expm(muscle, t, U_STEP)
+    _within_dense_route(muscle, result.x, dense, _reference()["dt"][repr(dt)])
 
 
 def test_huge_time_offset() -> None:
@@ -240,18 +269,16 @@ def ramp_by_expm(muscle: Muscle, t: np.ndarray, u0: np.ndarray, u1: np.ndarray) 
 @pytest.mark.parametrize("case", ["paper", *EXTREMES])
 def test_first_order_hold_is_exact_for_ramps(case: str) -> None:
     """foh is exact for piecewise-linear inputs, zoh is not: a ramp checked against the
-    augmented-matrix closed form; zoh must differ by about half a step of the ramp."""
+    60-digit closed form (tolerance from the dense route, :func:`_within_dense_route`);
+    zoh must differ by about half a step of the ramp."""
     muscle = Muscle(PAPER if case == "paper" else EXTREMES[case])
-    rates = np.abs(muscle.poles.real)
-    tol = max(1e-10, 100 * np.finfo(float).eps * rates.max() / rates.min())
-    u0 = np.array([1.0, 0.5, -0.5, 2.0, 1.0, 0.0, 1.5])
-    u1 = np.array([20.0, -5.0, 3.0, 0.0, 10.0, 4.0, -2.0])  # N/s
-    t = np.linspace(0.0, 0.5, 501)
-    inputs = {name: u0[j] + u1[j] * t for j, name in enumerate(INPUTS)}
-    ref = ramp_by_expm(muscle, t[::25], u0, u1)
+    t = RAMP_GRID
+    inputs = {name: RAMP_U0[j] + RAMP_U1[j] * t for j, name in enumerate(INPUTS)}
+    ref = np.asarray(_reference()["ramp"][case])
+    dense = ramp_by_expm(muscle, RAMP_TIMES, RAMP_U0, RAMP_U1)
     foh = simulate(muscle, t, inputs, hold="foh").x[:, ::25]
+    _within_dense_route(muscle, foh, dense, ref)
     foh_err = _state_error(muscle, foh, ref)
-    assert foh_err <= tol
     zoh = simulate(muscle, t, inputs, hold="zoh").x[:, ::25]
     zoh_err = _state_error(muscle, zoh, ref)
     # the holds differ, deliberately: zoh lags the ramp by half a step (1e-3 of the range)
