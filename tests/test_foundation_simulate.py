@@ -131,16 +131,54 @@ def test_result_named_access_and_pandas():
         r["nope"]
 
 
-def test_plot_returns_figure():
+def test_plot_returns_control_plot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = figure_c(dt=1e-4).plot()
-    assert len(fig.axes) == 4
-    assert "[m]" in fig.axes[0].get_ylabel()
-    plt.close(fig)
+    cp = figure_c(dt=1e-4).plot()
+    assert isinstance(cp, control.ControlPlot)
+    assert cp.axes.shape == (4, 1)
+    assert "[m]" in cp.axes[0, 0].get_ylabel()
+    assert len(cp.lines[0, 0]) == 5  # x0..x4
+    plt.close(cp.figure)
+
+
+def test_derived_outputs_read_in_any_order_match_control():
+    # Independent route: python-control's forced_response gives all 19 outputs at once.
+    # Reading one derived output first, then a state, then everything must give its
+    # numbers, whatever the order (the derived rows are evaluated when first read).
+    m = Muscle()
+    rng = np.random.default_rng(3)
+    N = 3000
+    t = np.arange(N) * 1e-4
+    U = random_steps(rng, 7, N, hold=30)
+    ref = control.forced_response(m.ss, t, U)
+    r = simulate(m, t, dict(zip(INPUTS, U, strict=True)), hold="foh")
+    i_for, i_a3 = OUTPUTS.index("F_or"), OUTPUTS.index("a3")
+    scale = np.max(np.abs(ref.y), axis=1)
+    # Same bound as test_agrees_with_control_forced_response (rounding of two exact
+    # discretisations, measured 2e-13).
+    assert np.max(np.abs(r["F_or"] - ref.y[i_for])) < 1e-10 * scale[i_for]
+    assert np.max(np.abs(r.outputs["a3"] - ref.y[i_a3])) < 1e-10 * scale[i_a3]
+    assert rel_err(r.y, ref.y).max() < 1e-10
+    df = r.to_pandas()
+    np.testing.assert_array_equal(df["F_or"].to_numpy(), r.y[i_for])
+    np.testing.assert_array_equal(df["x2"].to_numpy(), r.x[2])
+
+
+def test_result_owns_its_arrays():
+    m = Muscle()
+    t = np.arange(0, 0.01, 1e-4)
+    P = np.ones(t.size)
+    r = simulate(m, t, {"P_ext": P})
+    before = (r.t.copy(), r["P_ext"].copy(), r["x0"].copy())
+    t[:] = 0.0
+    P[:] = 5.0
+    np.testing.assert_array_equal(r.t, before[0])
+    np.testing.assert_array_equal(r["P_ext"], before[1])
+    np.testing.assert_array_equal(r["x0"], before[2])
 
 
 def test_callable_scalar_and_alias_inputs():

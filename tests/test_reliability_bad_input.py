@@ -146,7 +146,7 @@ def test_model_bad_input(call, name: str) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "name"),
     [
-        ({"muscle": MUSCLE.params}, "muscle"),
+        ({"muscle": "paper"}, "muscle"),
         ({"t": []}, "t"),
         ({"t": [0.0]}, "t"),
         ({"t": [[0.0, 1.0]]}, "t"),

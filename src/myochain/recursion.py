@@ -116,6 +116,7 @@ class BlockPropagator:
         *,
         C: np.ndarray | None = None,
         D: np.ndarray | None = None,
+        out: np.ndarray | None = None,
     ) -> np.ndarray:
         """Outputs ``y[k] = C x[k] + D u[k]`` for ``k = 0..N-1`` (the states by default).
 
@@ -126,50 +127,87 @@ class BlockPropagator:
         U : numpy.ndarray, shape (m, N)
             Input samples.
         C, D : numpy.ndarray, optional
-            Output matrices (p x n and p x m); ``C = I``, ``D = 0`` by default.
+            Output matrices (p x n and p x m); the states (``C = I``, ``D = 0``) by
+            default, written without a product.
+        out : numpy.ndarray, shape (p, N), optional
+            Where to write the outputs (any memory layout, e.g. rows of a larger array).
 
         Returns
         -------
         numpy.ndarray, shape (p, N)
-            A Fortran-ordered array (time-major in memory).
+            ``out`` if given, else a Fortran-ordered array (time-major in memory).
         """
         disc = self.disc
         n = disc.Ad.shape[0]
         m, N = U.shape
+        states = C is None and D is None
         if C is None:
             C = np.eye(n)
         if D is None:
             D = np.zeros((C.shape[0], m))
         p = C.shape[0]
+        if out is None:
+            out_tm = np.empty((N, p))  # time-major
+        else:
+            if out.shape != (p, N):
+                raise ValueError(f"out must have shape {(p, N)}, got {out.shape}")
+            out_tm = out.T
         foh = disc.hold == "foh"
         Dx = D + C @ disc.Bd1 if foh else D
-        CDT = np.ascontiguousarray(np.hstack([C, Dx]).T)  # (n + m, p)
-        out = np.empty((N, p))  # time-major
+        CDT = None if states else np.ascontiguousarray(np.hstack([C, Dx]).T)  # (n + m, p)
+        DT = np.ascontiguousarray(Dx.T) if foh else None  # states: x = xi + Bd1 u
         with single_thread_blas():
-            self._run(x0, U, CDT, out)
-        return out.T
+            self._run(x0, U, CDT, DT, out_tm)
+        return out_tm.T
 
-    def _run(self, x0: np.ndarray, U: np.ndarray, CDT: np.ndarray, out: np.ndarray) -> None:
+    def _run(
+        self,
+        x0: np.ndarray,
+        U: np.ndarray,
+        CDT: np.ndarray | None,
+        BxT: np.ndarray | None,
+        out: np.ndarray,
+    ) -> None:
+        """Fill ``out`` (N x p): ``[xi, u] @ CDT``, or the states ``xi (+ u @ BxT)``."""
         disc = self.disc
-        n = disc.Ad.shape[0]
-        m, N = U.shape
+        N = U.shape[1]
         foh = disc.hold == "foh"
         BfT = np.ascontiguousarray(self._Bf.T)
         xi = np.asarray(x0, dtype=float) - (disc.Bd1 @ U[:, 0] if foh else 0.0)
-        CT, DT = CDT[:n], CDT[n:]
         k0 = 0
         while True:
             steps = min(self.chunk, N - 1 - k0)  # transitions in this chunk
             if steps <= 0:
-                out[k0] = np.concatenate([xi, U[:, k0]]) @ CDT
+                last = out[k0 : k0 + 1]
+                self._emit(xi[None], U[:, k0 : k0 + 1].T, CDT, BxT, last)
                 return
             Uc = U[:, k0 : k0 + steps].T
             X = self._chain(0, xi, Uc @ BfT)  # rows k0 .. k0+steps
-            oc = out[k0 : k0 + steps]
-            np.matmul(X[:steps], CT, out=oc)
-            oc += Uc @ DT
+            self._emit(X[:steps], Uc, CDT, BxT, out[k0 : k0 + steps])
             xi = X[steps].copy()
             k0 += steps
+
+    @staticmethod
+    def _emit(
+        X: np.ndarray,
+        Uc: np.ndarray,
+        CDT: np.ndarray | None,
+        BxT: np.ndarray | None,
+        oc: np.ndarray,
+    ) -> None:
+        """Outputs of one chunk from the (shifted) states ``X`` and inputs ``Uc``, time-major."""
+        if CDT is None:  # the states themselves
+            if BxT is None:
+                oc[...] = X
+            else:
+                oc[...] = X + Uc @ BxT
+            return
+        n = X.shape[1]
+        if oc.flags.c_contiguous:
+            np.matmul(X, CDT[:n], out=oc)
+            oc += Uc @ CDT[n:]
+        else:
+            oc[...] = X @ CDT[:n] + Uc @ CDT[n:]
 
 
 def propagate_loop(disc: Discretization, x0: np.ndarray, U: np.ndarray) -> np.ndarray:

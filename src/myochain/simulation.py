@@ -8,10 +8,12 @@ from typing import Any, Literal
 import control
 import numpy as np
 
+from ._blas import single_thread_blas
 from ._validation import as_finite_array, check_choice, check_time_grid
 from .discretization import Discretization, Hold, discretize
 from .errors import ParameterError, SignalNameError
-from .model import Muscle
+from .model import Muscle, as_muscle
+from .parameters import MuscleParameters
 from .recursion import BlockPropagator, propagate_loop
 from .signals import INPUTS, OUTPUTS, STATES, unit_of
 
@@ -27,11 +29,59 @@ INPUT_ALIASES: dict[str, tuple[str, str]] = {
 InputValue = float | np.ndarray | Callable[[np.ndarray], Any]
 
 
+#: Samples per block when derived outputs are filled in (keeps the work in cache).
+_FILL_BLOCK = 1 << 12
+#: Largest output magnitude the overflow check lets through unevaluated.
+_SAFE = 1e300
+
+
+class _Outputs:
+    """The 19 outputs of a simulation, with the rows past the states filled on first use.
+
+    ``Y`` (19 x N, one row per output) holds the ten states from the start; a derived row
+    (acceleration or force) is ``C[r] x + D[r] u``, evaluated when it is first read. Memory
+    the caller never reads is never touched.
+    """
+
+    def __init__(self, Y: np.ndarray, filled: int, C: np.ndarray, D: np.ndarray, U: np.ndarray):
+        self.Y = Y
+        self.filled = np.zeros(Y.shape[0], dtype=bool)
+        self.filled[:filled] = True
+        self.C, self.D, self.U = C, D, U
+
+    def rows(self, rows: list[int]) -> None:
+        """Fill the given rows of ``Y`` (no-op for those already filled)."""
+        todo = [r for r in rows if not self.filled[r]]
+        if not todo:
+            return
+        nx = self.C.shape[1]
+        Cs, Ds = self.C[todo], self.D[todo]
+        X, U, Y = self.Y[:nx], self.U, self.Y
+        N = Y.shape[1]
+        with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):
+            for a in range(0, N, _FILL_BLOCK):
+                b = min(N, a + _FILL_BLOCK)
+                block = Cs @ X[:, a:b]
+                block += Ds @ U[:, a:b]
+                for i, r in enumerate(todo):
+                    Y[r, a:b] = block[i]
+        self.filled[todo] = True
+
+    def all(self) -> np.ndarray:
+        """``Y`` with every row filled."""
+        self.rows(list(range(self.Y.shape[0])))
+        return self.Y
+
+
 class SimulationResult(control.TimeResponseData):
     """Response of the muscle: time, the seven inputs, the ten states and 19 outputs.
 
     A :class:`control.TimeResponseData` with named access: ``result["x0"]`` returns any
     input, state or output by name (SI units, see :func:`myochain.signals.unit_of`).
+    Arrays are one row per signal, ``(n_signals, N)``. The states are computed by
+    :func:`simulate`; the derived outputs (accelerations and forces) are evaluated from
+    them the first time they are read (``result.y``, ``result.outputs``,
+    ``result["F_or"]``, :meth:`to_pandas`, :meth:`plot`), with the same values.
 
     Attributes
     ----------
@@ -45,19 +95,22 @@ class SimulationResult(control.TimeResponseData):
         self,
         t: np.ndarray,
         U: np.ndarray,
-        X: np.ndarray,
         Y: np.ndarray,
         *,
         muscle: Muscle,
         hold: str,
+        filled: int = len(OUTPUTS),
         title: str = "Muscle response",
     ) -> None:
+        nx = len(STATES)
         # TimeResponseData copies its arrays; hand it the first two samples to validate
         # shapes and labels, then adopt the full arrays without a copy.
+        head = np.zeros((Y.shape[0], 2))
+        head[:nx] = Y[:nx, :2]
         super().__init__(
             t[:2],
-            Y[:, :2],
-            X[:, :2],
+            head,
+            head[:nx],
             U[:, :2],
             issiso=False,
             output_labels=list(OUTPUTS),
@@ -66,7 +119,8 @@ class SimulationResult(control.TimeResponseData):
             title=title,
             sysname="muscle",
         )
-        self.t, self.y, self.x, self.u = t, Y, X, U
+        self._outputs = _Outputs(Y, filled, muscle.C, muscle.D, U)
+        self.t, self.x, self.u = t, Y[:nx], U
         self.muscle = muscle
         self.hold = hold
         self._index: dict[str, tuple[str, int]] = {}
@@ -76,20 +130,50 @@ class SimulationResult(control.TimeResponseData):
             self._index[n] = ("y", i)
 
     @property
+    def y(self) -> np.ndarray:  # type: ignore[override]
+        """The 19 outputs, one row each (19 x N, SI units); derived rows filled on first use."""
+        outputs = self.__dict__.get("_outputs")
+        return self.__dict__["_y_head"] if outputs is None else outputs.all()
+
+    @y.setter
+    def y(self, value: np.ndarray) -> None:
+        if "_outputs" in self.__dict__:
+            raise AttributeError("the outputs of a simulation are read-only")
+        self.__dict__["_y_head"] = value  # TimeResponseData's validation copy
+
+    @property
     def names(self) -> tuple[str, ...]:
         """All signal names: inputs, then outputs (which include the states)."""
         return INPUTS + OUTPUTS
 
     def signal(self, name: str) -> np.ndarray:
-        """One named signal as a 1-D array (SI units)."""
+        """One named signal as a 1-D array (SI units).
+
+        Parameters
+        ----------
+        name : str
+            An input (``P_ext``, ``P11``...) or output (``x0``, ``a2``, ``F_or``...) name.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,)
+            The samples.
+
+        Raises
+        ------
+        SignalNameError
+            If the name is unknown.
+        """
         try:
             kind, i = self._index[name]
         except (KeyError, TypeError):
             raise SignalNameError(
                 f"unknown signal {name!r}; expected one of {list(self.names)}"
             ) from None
-        data = self.u if kind == "u" else self.y
-        return data[i]
+        if kind == "u":
+            return self.u[i]
+        self._outputs.rows([i])
+        return self._outputs.Y[i]
 
     def __getitem__(self, key: Any) -> Any:
         if isinstance(key, str):
@@ -105,7 +189,14 @@ class SimulationResult(control.TimeResponseData):
             data[name] = self.signal(name)
         return pd.DataFrame(data)
 
-    def plot(self, signals: Mapping[str, list[str]] | None = None, *, title: str | None = None):  # noqa: ANN201
+    def plot(  # noqa: ANN201
+        self,
+        signals: Mapping[str, list[str]] | None = None,
+        *,
+        title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
+    ):
         """Plot the response in the layout of the paper's figure C.
 
         Parameters
@@ -115,12 +206,17 @@ class SimulationResult(control.TimeResponseData):
             forces and tendon forces.
         title : str, optional
             Figure title.
+        ax : sequence of matplotlib.axes.Axes, optional
+            One axes per panel to draw into (no figure is created).
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw the panels in.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            ``.lines``, ``.axes`` (one row per panel) and ``.figure``.
         """
-        import matplotlib.pyplot as plt
+        from ._plotting import panels
 
         if signals is None:
             signals = {
@@ -129,20 +225,17 @@ class SimulationResult(control.TimeResponseData):
                 "Internal forces": list(INPUTS[1:]),
                 "Tendon and junction forces": ["P_ten_in", "P_ten_or", "F_ins", "F_or"],
             }
-        fig, axes = plt.subplots(len(signals), 1, sharex=True, figsize=(8, 2.4 * len(signals)))
-        axes = np.atleast_1d(axes)
-        for ax, (panel, names) in zip(axes, signals.items(), strict=True):
+        p = panels(len(signals), 1, ax=ax, fig=fig, sharex=True, figsize=(8, 2.4 * len(signals)))
+        for a, (panel, names) in zip(p.flat, signals.items(), strict=True):
             units = {unit_of(n) for n in names}
             for n in names:
                 style = "--" if n in ("P12", "P22", "P32") else "-"
-                ax.plot(self.t, self.signal(n), style, label=n)
-            ax.set_ylabel(f"{panel} [{', '.join(sorted(units))}]")
-            ax.grid(True)
-            ax.legend(loc="upper right", fontsize="small", ncol=2)
-        axes[-1].set_xlabel("Time [s]")
-        fig.suptitle(title or self.title)
-        fig.tight_layout()
-        return fig
+                a.plot(self.t, self.signal(n), style, label=n)
+            a.set_ylabel(f"{panel} [{', '.join(sorted(units))}]")
+            a.grid(True)
+            a.legend(loc="upper right", fontsize="small", ncol=2)
+        p.flat[-1].set_xlabel("Time [s]")
+        return p.done(title, self.title)
 
 
 def collect_inputs(t: np.ndarray, inputs: Mapping[str, InputValue] | None) -> np.ndarray:
@@ -226,7 +319,7 @@ def _initial_state(muscle: Muscle, initial_state: object, u0: np.ndarray) -> np.
 
 
 def simulate(
-    muscle: Muscle,
+    muscle: Muscle | MuscleParameters,
     t: object,
     inputs: Mapping[str, InputValue] | None = None,
     *,
@@ -238,7 +331,7 @@ def simulate(
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     t : array_like, shape (N,)
         Uniformly spaced, increasing sample times in s.
@@ -254,8 +347,8 @@ def simulate(
         Initial ``x0..x4`` (m) and ``v0..v4`` (m/s); zero by default; ``"static"`` starts
         at the equilibrium for the inputs at ``t[0]``.
     method : {"fast", "loop"}
-        ``"fast"``: the stable Schur recursion (:mod:`myochain.recursion`); ``"loop"``: a
-        plain Python loop (for checks).
+        ``"fast"``: the block recursion of :mod:`myochain.recursion`; ``"loop"``: a plain
+        Python loop (for checks).
 
     Returns
     -------
@@ -264,7 +357,8 @@ def simulate(
     Raises
     ------
     TypeError
-        If ``muscle`` is not a :class:`Muscle` or an input is not numeric.
+        If ``muscle`` is not a :class:`Muscle` or :class:`MuscleParameters`, or an input
+        is not numeric.
     TimeGridError
         If ``t`` is not uniformly sampled and increasing.
     SignalNameError
@@ -272,28 +366,52 @@ def simulate(
     ParameterError
         If an input is not finite or has the wrong length, or the response overflows.
     """
-    if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+    muscle = as_muscle(muscle)
     check_choice(hold, "hold", ("zoh", "foh"))
     check_choice(method, "method", ("fast", "loop"))
     t, dt = check_time_grid(t)
+    t = t.copy()  # the result's own time vector
     U = collect_inputs(t, inputs)
     x0 = _initial_state(muscle, initial_state, U[:, 0])
     nx = len(STATES)
+    # One row per output; only the states are written here, the other rows when read.
+    Y = np.empty((len(OUTPUTS), t.size))
     with np.errstate(over="ignore", invalid="ignore"):
         if method == "fast":
-            Y = propagator(muscle, dt, hold).run(x0, U, C=muscle.C, D=muscle.D)
+            propagator(muscle, dt, hold).run(x0, U, out=Y[:nx])
         else:
-            X = propagate_loop(discretization(muscle, dt, hold), x0, U)
-            Y = muscle.C @ X + muscle.D @ U
-        finite = np.isfinite(Y.sum()) or np.isfinite(Y).all()
-    if not finite:
-        raise ParameterError(
-            "the response overflows the floating-point range; inputs or initial_state "
-            f"are too large (largest input {np.abs(U).max():.3g} N)"
-        )
-    X = Y[:nx]  # the first ten outputs are the states
-    return SimulationResult(t, U, X, Y, muscle=muscle, hold=hold)
+            Y[:nx] = propagate_loop(discretization(muscle, dt, hold), x0, U)
+    safe = _derived_finite(muscle, Y[:nx], U)
+    result = SimulationResult(t, U, Y, muscle=muscle, hold=hold, filled=nx)
+    if not safe:  # the bound cannot rule out an overflow: evaluate every output and check
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = bool(np.isfinite(result.y).all())
+        if not finite:
+            raise _overflow(U)
+    return result
+
+
+def _overflow(U: np.ndarray) -> ParameterError:
+    return ParameterError(
+        "the response overflows the floating-point range; inputs or initial_state "
+        f"are too large (largest input {max(-U.min(), U.max()):.3g} N)"
+    )
+
+
+def _derived_finite(muscle: Muscle, X: np.ndarray, U: np.ndarray) -> bool:
+    """Whether the derived outputs ``C x + D u`` are surely finite, from the signal sizes.
+
+    One pass over the states and one over the inputs (sums of squares, no temporaries):
+    with ``r = sqrt(sum x^2)`` per signal, ``|C| r_x + |D| r_u`` bounds every derived
+    output. False when the bound cannot decide (states not finite, or so large that the
+    bound overflows): then the caller evaluates the outputs and checks them.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        rx = np.sqrt(np.einsum("ij,ij->i", X, X))
+        ru = np.sqrt(np.einsum("ij,ij->i", U, U))
+        nx = X.shape[0]
+        bound = np.abs(muscle.C[nx:]) @ rx + np.abs(muscle.D[nx:]) @ ru
+    return bool(np.all(bound < _SAFE))
 
 
 def discretization(muscle: Muscle, dt: float, hold: Hold) -> Discretization:
