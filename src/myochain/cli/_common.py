@@ -49,14 +49,14 @@ def ensure_parent(path: str) -> None:
 
 
 def save_plot(result: object, path: str, *, dpi: int = 120) -> None:
-    """Save ``result.plot()`` (or a Figure) to ``path`` with a non-interactive backend."""
+    """Save ``result.plot()`` (a ControlPlot), or a Figure, to ``path`` (non-interactive)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     ensure_parent(path)
-    fig = result if hasattr(result, "savefig") else result.plot()
+    fig = (result if hasattr(result, "savefig") else result.plot()).figure
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     print(f"wrote {path}")

@@ -58,8 +58,13 @@ class DemoContext:
         return np.random.default_rng(self.seed + offset)
 
     def savefig(self, fig: Any, name: str) -> str:
-        """Save a matplotlib figure as ``name`` in the output directory; return ``name``."""
+        """Save a figure (or a plot's ControlPlot) as ``name`` in the output directory.
+
+        Returns ``name``.
+        """
         import matplotlib.pyplot as plt
+
+        fig = fig.figure  # a Figure's own figure is itself
 
         fig.savefig(os.path.join(self.out_dir, name), dpi=110)
         plt.close(fig)

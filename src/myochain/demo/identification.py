@@ -73,7 +73,7 @@ def identification_section(ctx: DemoContext) -> DemoSection:
         f"Grey-box output-error fit on markers with 0.02 mm noise ({elapsed:.1f} s): "
         f"largest error K {100 * errK.max():.3f} %, L {100 * errL.max():.3f} %; "
         f"truth within 3 SE for {int((z <= 3).sum())} of 10 coefficients; marker sigma "
-        + ", ".join(f"{1e3 * s:.4f}" for s in grey.sigma)
+        + ", ".join(f"{1e3 * s:.4f}" for s in grey.noise_sd)
         + " mm."
     )
     return DemoSection("Identification of stiffness and damping", text, [name], rows)
