@@ -141,8 +141,8 @@ def test_bad_inputs():
         passive_component(muscle, t, z, z, z, hold="cubic")
     with pytest.raises(TimeGridError):
         passive_component(muscle, t[::-1], z, z, z)
-    with pytest.raises(TypeError, match="Muscle or ConvolutionKernels"):
-        passive_component(PAPER, t, z, z, z)
+    with pytest.raises(TypeError, match="Muscle, MuscleParameters or ConvolutionKernels"):
+        passive_component(PAPER.K, t, z, z, z)
     with pytest.raises(SignalNameError, match="P4"):
         active_component(muscle, t, {"P4": z})
     with pytest.raises(SignalNameError, match="P_ext is not an internal force"):

@@ -176,9 +176,10 @@ def test_json_table_and_pandas(tmp_path):
     text = kern.table()
     assert "A0 =" in text and "D_i,P2" in text and len(text.splitlines()) == 3 + 1 + 8 + 1
     assert kern.to_pandas().shape == (8, 2 + len(KERNEL_FORCES))
-    fig = kern.plot()
-    assert fig.axes[0].get_xlabel() == "Time [s]"
-    plt.close(fig)
+    cp = kern.plot()
+    assert cp.axes[0, 0].get_xlabel() == "Time [s]"
+    assert len(cp.lines[0, 0]) == 6  # x0 and the five unbalanced forces
+    plt.close(cp.figure)
 
 
 def test_bad_kernel_requests():
@@ -191,5 +192,5 @@ def test_bad_kernel_requests():
         kern("P11", [0.0, np.inf])
     with pytest.raises(ParameterError, match="rtol"):
         ConvolutionKernels.from_muscle(Muscle(), rtol=0.0)
-    with pytest.raises(TypeError, match="Muscle"):
-        ConvolutionKernels.from_muscle(PAPER)
+    with pytest.raises(TypeError, match="muscle must be a Muscle, MuscleParameters"):
+        ConvolutionKernels.from_muscle(PAPER.K)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import control
 import matplotlib
 
 matplotlib.use("Agg")
@@ -121,17 +122,19 @@ def test_step_response_matches_exact_simulation():
     assert st.metrics[0]["RiseTime"] == pytest.approx(np.log(9) / 10, rel=0.15)
 
 
-def test_plots_return_figures():
+def test_plots_return_control_plots():
     muscle = Muscle()
-    for fig in (
-        modes(muscle).plot(),
-        frequency_response(muscle, "x0:P_ext", np.logspace(0, 9, 50)).plot(),
-        step_analysis(muscle, "x0:P_ext,x4:P11,F_ins:P_ext").plot(),
-        dc_gain(muscle).plot(),
+    for cp, shape in (
+        (modes(muscle).plot(), (1, 1)),
+        (frequency_response(muscle, "x0:P_ext", np.logspace(0, 9, 50)).plot(), (2, 1)),
+        (step_analysis(muscle, "x0:P_ext,x4:P11,F_ins:P_ext").plot(), (2, 2)),
+        (dc_gain(muscle).plot(), (1, 1)),
     ):
-        assert isinstance(fig, matplotlib.figure.Figure)
-        assert fig.axes[0].get_xlabel() or fig.axes[-1].get_xlabel()
-        plt.close(fig)
+        assert isinstance(cp, control.ControlPlot)
+        assert isinstance(cp.figure, matplotlib.figure.Figure)
+        assert cp.axes.shape == shape
+        assert cp.axes[0, 0].get_xlabel() or cp.axes[-1, 0].get_xlabel()
+        plt.close(cp.figure)
 
 
 @pytest.mark.parametrize(

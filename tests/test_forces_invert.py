@@ -30,7 +30,7 @@ def test_result_object(rec):
     assert list(df.columns[:5]) == ["t", "f1", "f2", "f3", "f4"]
     assert np.array_equal(df["t"].to_numpy(), rec.t)
     assert "rank 4" in res.summary()
-    fig = res.plot()
+    fig = res.plot().figure
     assert fig.axes[0].get_ylabel().endswith("[N]")
     assert fig.axes[-1].get_xlabel() == "Time [s]"
     import matplotlib.pyplot as plt

@@ -1,6 +1,7 @@
 """Recording CSV (DESIGN.md section 7): every column kept, NaN as missing, errors say where."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from myochain import Recording, RecordingError, read_recording, write_csv
@@ -78,3 +79,30 @@ def test_written_files_have_the_usual_permissions(tmp_path):
     assert (
         os.stat(tmp_path / "a.csv").st_mode & 0o777 == os.stat(tmp_path / "b.csv").st_mode & 0o777
     )
+
+
+def test_recording_copies_the_arrays_it_is_given():
+    t = np.arange(5) * 0.01
+    x0 = np.linspace(0.0, 1e-3, 5)
+    rec = Recording(t, {"x0": x0})
+    x0[2] = 7.0  # the caller changes its array afterwards
+    t[0] = -1.0
+    assert rec["x0"][2] == pytest.approx(0.5e-3) and rec.t[0] == 0.0
+    rec["x0"][0] = 9.0  # and the recording's arrays are not the caller's
+    assert x0[0] == 0.0
+
+
+@pytest.mark.parametrize("form", ["mapping", "DataFrame"])
+def test_recordings_from_mappings_and_frames_copy_too(form):
+    from myochain.io import as_recording
+
+    data = {"t": np.arange(4) * 0.1, "x0": np.ones(4), "P_ext": np.zeros(4)}
+    source = data if form == "mapping" else pd.DataFrame(data)
+    rec = as_recording(source)
+    data["x0"][1] = 3.0
+    if form == "DataFrame":
+        source.loc[1, "x0"] = 3.0
+    np.testing.assert_array_equal(rec["x0"], np.ones(4))
+    frame = rec.to_pandas()
+    frame.loc[0, "x0"] = -1.0  # a table made from the recording is the caller's
+    assert rec["x0"][0] == 1.0

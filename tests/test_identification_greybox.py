@@ -42,15 +42,15 @@ def test_acceptance_protocol_started_from_the_paper_estimates(acceptance):
         [z_scores(res.params.K, res.K_se, PAPER.K), z_scores(res.params.L, res.L_se, PAPER.L)]
     )
     assert (z <= 3).sum() >= 9, z
-    # Reference: the simulated noise level 2e-5 m; 13001 samples -> sd of sigma ~0.6 %.
-    np.testing.assert_allclose(res.sigma, 2e-5, rtol=0.03)
+    # Reference: the simulated noise level 2e-5 m; 13001 samples -> sd of its estimate ~0.6 %.
+    np.testing.assert_allclose(res.noise_sd, 2e-5, rtol=0.03)
     assert res.residuals.shape == (5, acceptance.t.size)
     assert np.nanstd(res.residuals) == pytest.approx(2e-5, rel=0.03)
     assert res.params.extra == {}
     data = res.to_dict()
     assert set(data) >= {"K", "L", "m", "K_se", "L_se", "per_step", "per_work"}
     np.testing.assert_allclose(MuscleParameters.from_dict(data).K, res.params.K)
-    fig = res.plot()
+    fig = res.plot().figure
     assert fig.axes[-1].get_xlabel() == "Time [s]"
     assert "[mm]" in fig.axes[0].get_ylabel()
     plt.close(fig)
@@ -113,8 +113,8 @@ def test_bad_arguments(acceptance):
         greybox_identify(acceptance, PAPER.m, start="best")
     with pytest.raises(TypeError, match="start must be MuscleParameters"):
         greybox_identify(acceptance, PAPER.m, start=[1.0] * 5)
-    with pytest.raises(ValueError, match="noise must be one of"):
-        greybox_identify(acceptance, PAPER.m, noise="white")
+    with pytest.raises(ValueError, match="noise_model must be one of"):
+        greybox_identify(acceptance, PAPER.m, noise_model="white")
 
 
 def test_noise_free_markers_are_fitted_exactly():
@@ -124,4 +124,4 @@ def test_noise_free_markers_are_fitted_exactly():
     # Reference: the true parameters that generated the noise-free data.
     np.testing.assert_allclose(res.params.K, PAPER.K, rtol=1e-6)
     np.testing.assert_allclose(res.params.L, PAPER.L, rtol=1e-6)
-    assert np.all(res.sigma < 1e-9)
+    assert np.all(res.noise_sd < 1e-9)

@@ -88,7 +88,7 @@ def test_table_json_and_plot(settled):
     back = MuscleParameters.from_dict(data)
     np.testing.assert_allclose(back.K, PAPER.K, rtol=1e-6)
     assert len(data["per_step"]) == 12 and len(data["per_work"]) == 2
-    fig = res.plot(truth=PAPER)
+    fig = res.plot(truth=PAPER).figure
     assert fig.axes[0].get_ylabel() == "K [N/m]"
     plt.close(fig)
 

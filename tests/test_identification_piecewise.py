@@ -99,7 +99,7 @@ def test_shortening_after_lengthening_follows_the_incremental_closed_form():
     df = res.to_pandas()
     assert {"t", "x0", "v4", "s2", "work3"} <= set(df.columns)
     np.testing.assert_array_equal(res["x3"], res.x[3])
-    fig = res.plot()
+    fig = res.plot().figure
     assert fig.axes[0].get_ylabel() == "Displacement [mm]"
     plt.close(fig)
     with pytest.raises(SignalNameError, match="x0..x4"):

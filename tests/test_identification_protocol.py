@@ -94,8 +94,8 @@ def test_derivative_columns_and_csv_round_trip(tmp_path):
 
 def test_simulate_protocol_checks_its_arguments():
     pr = stepwise_protocol((5.0,))
-    with pytest.raises(TypeError, match="muscle"):
-        simulate_protocol(PAPER, pr)
+    with pytest.raises(TypeError, match="muscle must be a Muscle, MuscleParameters"):
+        simulate_protocol(PAPER.K, pr)
     with pytest.raises(TypeError, match="protocol"):
         simulate_protocol(Muscle(PAPER), pr.P_ext)
     with pytest.raises(ParameterError, match="noise_sd"):

@@ -104,11 +104,11 @@ def test_plots_have_labelled_axes(noisy):
     import matplotlib.pyplot as plt
 
     pr, rec = noisy
-    fig = segment_recording(rec).plot(rec)
+    fig = segment_recording(rec).plot(rec).figure
     assert fig.axes[0].get_ylabel() == "P_ext [N]"
     assert fig.axes[1].get_ylabel() == "x0 [mm]"
     assert fig.axes[-1].get_xlabel() == "Time [s]"
     plt.close(fig)
-    fig = pr.plot()
+    fig = pr.plot().figure
     assert fig.axes[0].get_ylabel() == "P_ext [N]"
     plt.close(fig)

@@ -150,7 +150,7 @@ def test_plot_has_units() -> None:
     N = 300
     z = _white_jerk_paths(1, N, seed=61)[0, 0]
     res = estimate_kinematics(np.arange(N) * DT, z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
-    fig = res.plot()
+    fig = res.plot().figure
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert labels == ["Position [m]", "Velocity [m/s]", "Acceleration [m/s^2]"]
     assert fig.axes[-1].get_xlabel() == "Time [s]"

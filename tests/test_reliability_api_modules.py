@@ -153,7 +153,11 @@ CASES = [
     ("paper no steps", lambda: paper_identify(REC, MUSCLE.params), "steps"),
     ("greybox no steps", lambda: greybox_identify(REC, MUSCLE.params, start="quick"), "steps"),
     ("greybox start", lambda: greybox_identify(REC, MUSCLE.params, start="best"), "start"),
-    ("greybox noise", lambda: greybox_identify(REC, MUSCLE.params, noise="white"), "noise"),
+    (
+        "greybox noise model",
+        lambda: greybox_identify(REC, MUSCLE.params, noise_model="white"),
+        "noise_model",
+    ),
     ("segmentation fraction", lambda: segment_recording(REC, steady_fraction=2), "steady_fraction"),
     ("trc markers", lambda: read_trc(DATA / "muscle_markers.trc", "x"), "markers"),
     ("batch no steps", lambda: process_many([REC], []), "steps"),

@@ -33,7 +33,8 @@ class Panels:
         The panels, in layout order.
     owned : bool
         Whether the plot created the figure or was handed one (``fig=``): then it sets the
-        figure title and the layout; with ``ax=`` it leaves the user's figure alone.
+        figure title and the layout; with ``ax=`` it leaves the user's figure alone (but
+        for a title the caller asks for).
     """
 
     def __init__(self, figure: Any, axes: np.ndarray, owned: bool) -> None:
@@ -67,8 +68,8 @@ class Panels:
             if title or default:
                 self.figure.suptitle(title or default)
             self.figure.tight_layout()
-        elif title:
-            self.flat[0].set_title(title)
+        elif title:  # the caller's figure: its title only when asked for
+            self.figure.suptitle(title)
         lines = np.empty(self.axes.shape, dtype=object)
         legends = np.empty(self.axes.shape, dtype=object)
         for idx, a, n0 in zip(np.ndindex(self.axes.shape), self.flat, self._before, strict=True):

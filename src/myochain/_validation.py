@@ -8,7 +8,7 @@ import numpy as np
 
 from .errors import ParameterError, TimeGridError
 
-__all__ = ["as_finite_array", "check_time_grid", "check_choice"]
+__all__ = ["as_finite_array", "as_signals", "check_time_grid", "check_choice"]
 
 
 def as_finite_array(
@@ -103,3 +103,52 @@ def check_choice(value: object, name: str, choices: Sequence[str]) -> str:
     if not isinstance(value, str) or value not in choices:
         raise ParameterError(f"{name} must be one of {list(choices)}, got {value!r}")
     return value
+
+
+def as_signals(
+    value: object,
+    name: str,
+    *,
+    rows: int | None = None,
+    samples: int | None = None,
+    allow_nan: bool = False,
+) -> np.ndarray:
+    """Signals as a float array of shape ``(rows, N)`` (one row per signal), or ``(N,)``.
+
+    Parameters
+    ----------
+    value : array_like
+        The samples.
+    name : str
+        Parameter name used in error messages.
+    rows : int, optional
+        Number of signals; ``None`` for one signal as a 1-D array.
+    samples : int, optional
+        Number of samples ``N`` (any when None).
+    allow_nan : bool
+        Accept NaN (missing samples) but still refuse infinities.
+
+    Returns
+    -------
+    numpy.ndarray
+        A float64 array of the checked shape.
+
+    Raises
+    ------
+    ParameterError
+        If the shape is wrong (the message says when the array looks transposed) or a
+        value is not finite.
+    """
+    arr = as_finite_array(value, name, allow_nan=allow_nan)
+    want = (samples,) if rows is None else (rows, samples)
+    if arr.ndim != len(want) or any(
+        w is not None and w != a for w, a in zip(want, arr.shape, strict=False)
+    ):
+        dims = ["N" if w is None else str(w) for w in want]
+        text = f"({dims[0]},)" if len(dims) == 1 else f"({', '.join(dims)})"
+        what = "one sample per time" if rows is None else "one row per signal, (n_signals, N)"
+        hint = ""
+        if rows is not None and arr.ndim == 2 and arr.shape[1] == rows and arr.shape[0] != rows:
+            hint = "; it looks transposed"
+        raise ParameterError(f"{name} must have shape {text} ({what}), got {arr.shape}{hint}")
+    return arr

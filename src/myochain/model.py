@@ -24,7 +24,7 @@ from .signals import (
     UNBALANCED_INPUTS,
 )
 
-__all__ = ["Muscle", "InputSet", "INPUT_MAPS", "as_muscle"]
+__all__ = ["Muscle", "InputSet", "INPUT_MAPS", "as_muscle", "is_piecewise"]
 
 InputSet = Literal["full", "balanced", "unbalanced", "nodal"]
 
@@ -305,6 +305,23 @@ class Muscle:
         return ev[np.lexsort((ev.imag, ev.real))]
 
 
+def is_piecewise(model: object) -> bool:
+    """Tell whether ``model`` is a work-dependent piecewise muscle.
+
+    Parameters
+    ----------
+    model : object
+        Any model.
+
+    Returns
+    -------
+    bool
+        True for a :class:`~myochain.identification.PiecewiseMuscle` (or an object with
+        its interface: ``coefficients``, ``tables``, ``boundaries``, ``rate_band``).
+    """
+    return all(hasattr(model, a) for a in ("coefficients", "tables", "boundaries", "rate_band"))
+
+
 def as_muscle(model: object, name: str = "muscle", *, piecewise: bool = False) -> Any:
     """The model of any form a function of myochain takes: one convention for the API.
 
@@ -333,15 +350,13 @@ def as_muscle(model: object, name: str = "muscle", *, piecewise: bool = False) -
         return model
     if isinstance(model, MuscleParameters):
         return Muscle(model)
-    is_piecewise = all(
-        hasattr(model, a) for a in ("coefficients", "tables", "boundaries", "rate_band")
-    )
-    if is_piecewise and piecewise:
+    work_dependent = is_piecewise(model)
+    if work_dependent and piecewise:
         return model
     expected = "a Muscle, MuscleParameters" + (" or PiecewiseMuscle" if piecewise else "")
     extra = (
         " (a PiecewiseMuscle is not accepted here: give one coefficient set)"
-        if is_piecewise
+        if work_dependent
         else ""
     )
     raise TypeError(f"{name} must be {expected}, got {type(model).__name__}{extra}")

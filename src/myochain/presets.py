@@ -9,7 +9,7 @@ import numpy as np
 from .discretization import Hold
 from .inputs import FIGURE_C_T_END, figure_c_inputs
 from .io.recording import Recording
-from .model import Muscle
+from .model import Muscle, as_muscle
 from .parameters import MuscleParameters
 from .signals import NODAL_FORCES
 from .simulation import SimulationResult, simulate
@@ -24,7 +24,7 @@ def figure_c(
     dt: float = 1e-5,
     t_end: float = FIGURE_C_T_END,
     *,
-    params: MuscleParameters | None = None,
+    params: MuscleParameters | Muscle | None = None,
     hold: Hold = "zoh",
 ) -> SimulationResult:
     """Simulate the paper's figure C: the inputs of DESIGN.md section 2 on the muscle.
@@ -36,8 +36,8 @@ def figure_c(
         (1e-5 s) on the grid, so that the zero-order hold is exact for every step.
     t_end : float
         End time in s (0.5 s in the paper).
-    params : MuscleParameters, optional
-        The paper's coefficients by default.
+    params : MuscleParameters or Muscle, optional
+        The model; the paper's coefficients by default.
     hold : {"zoh", "foh"}
         Input hold.
 
@@ -55,7 +55,7 @@ def figure_c(
         raise ParameterError(f"dt must be positive (s), got {dt!r}")
     if t_end < dt:
         raise ParameterError(f"t_end ({t_end!r} s) must be at least dt ({dt!r} s)")
-    muscle = Muscle(params)
+    muscle = Muscle() if params is None else as_muscle(params, "params")
     n = int(round(t_end / dt))
     t = np.arange(n + 1) * dt
     result = simulate(muscle, t, figure_c_inputs(), hold=hold)

@@ -14,9 +14,9 @@ from functools import cached_property
 import control
 import numpy as np
 
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
 from ..signals import ELEMENT_FORCES
-from .pairs import check_muscle
 
 __all__ = ["ClampedMatrices", "clamped_system", "CLAMPED_STATES", "CLAMPED_INPUTS"]
 
@@ -58,9 +58,19 @@ class ClampedMatrices:
     m1: float
 
     @classmethod
-    def from_muscle(cls, muscle: Muscle) -> ClampedMatrices:
-        """Cut the clamped subsystem out of the full model of eq. 6."""
-        check_muscle(muscle)
+    def from_muscle(cls, muscle: Muscle | MuscleParameters) -> ClampedMatrices:
+        """Cut the clamped subsystem out of the full model of eq. 6.
+
+        Parameters
+        ----------
+        muscle : Muscle or MuscleParameters
+            The model.
+
+        Returns
+        -------
+        ClampedMatrices
+        """
+        muscle = as_muscle(muscle)
         p = muscle.params
         K0, L0, m0, m1 = float(p.K[0]), float(p.L[0]), float(p.m[0]), float(p.m[1])
         A = muscle.A[np.ix_(_IDX, _IDX)].copy()
@@ -90,12 +100,13 @@ class ClampedMatrices:
         return b, self.c_tendon, self.L0**2 / self.m1
 
 
-def clamped_system(muscle: Muscle) -> control.StateSpace:
+def clamped_system(muscle: Muscle | MuscleParameters) -> control.StateSpace:
     """The clamped subsystem as a named :class:`control.StateSpace` (8 states).
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
+        The model.
 
     Returns
     -------
@@ -107,6 +118,7 @@ def clamped_system(muscle: Muscle) -> control.StateSpace:
         With the forces zero, ``P_ext`` is the passive component ``P_p`` of eq. 8; with the
         motion zero it is ``-P_a`` of eq. 9.
     """
+    muscle = as_muscle(muscle)
     cm = ClampedMatrices.from_muscle(muscle)
     Tn = muscle.nodal_force_matrix[:, 1:]  # 4 x 6, element forces -> f1..f4
     B = np.hstack([cm.b_motion, np.zeros((8, 1)), cm.B_nodal @ Tn])

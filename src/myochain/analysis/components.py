@@ -21,7 +21,8 @@ import numpy as np
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..discretization import Hold, discretize
 from ..errors import ParameterError, SignalNameError
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
 from ..recursion import BlockPropagator
 from ..signals import NODAL_FORCES
 from ..simulation import collect_inputs
@@ -32,28 +33,35 @@ __all__ = ["passive_component", "active_component", "as_kernels"]
 
 
 def as_kernels(muscle_or_kernels: object) -> ConvolutionKernels:
-    """The kernels of a :class:`~myochain.Muscle` (built once, cached) or the kernels given.
+    """The kernels of a model (built once per :class:`~myochain.Muscle`) or the kernels given.
 
     Parameters
     ----------
-    muscle_or_kernels : Muscle or ConvolutionKernels
+    muscle_or_kernels : Muscle, MuscleParameters or ConvolutionKernels
         The model or its kernels.
 
     Returns
     -------
     ConvolutionKernels
+
+    Raises
+    ------
+    TypeError
+        If ``muscle_or_kernels`` is none of these.
     """
     if isinstance(muscle_or_kernels, ConvolutionKernels):
         return muscle_or_kernels
-    if isinstance(muscle_or_kernels, Muscle):
-        cache = muscle_or_kernels.__dict__
-        if "_convolution_kernels" not in cache:
-            cache["_convolution_kernels"] = ConvolutionKernels.from_muscle(muscle_or_kernels)
-        return cache["_convolution_kernels"]
-    raise TypeError(
-        "muscle_or_kernels must be a Muscle or ConvolutionKernels, got "
-        f"{type(muscle_or_kernels).__name__}"
-    )
+    try:
+        muscle = as_muscle(muscle_or_kernels, "muscle_or_kernels")
+    except TypeError:
+        raise TypeError(
+            "muscle_or_kernels must be a Muscle, MuscleParameters or ConvolutionKernels, got "
+            f"{type(muscle_or_kernels).__name__}"
+        ) from None
+    cache = muscle.__dict__
+    if "_convolution_kernels" not in cache:
+        cache["_convolution_kernels"] = ConvolutionKernels.from_muscle(muscle)
+    return cache["_convolution_kernels"]
 
 
 def _propagator(
@@ -81,7 +89,7 @@ def _samples(value: object, name: str, n: int) -> np.ndarray:
 
 
 def passive_component(
-    muscle_or_kernels: Muscle | ConvolutionKernels,
+    muscle_or_kernels: Muscle | MuscleParameters | ConvolutionKernels,
     t: object,
     x0: object,
     v0: object,
@@ -103,7 +111,8 @@ def passive_component(
 
     Parameters
     ----------
-    muscle_or_kernels : Muscle or ConvolutionKernels
+    muscle_or_kernels : Muscle, MuscleParameters or ConvolutionKernels
+        The model or its kernels (:func:`as_kernels`).
     t : array_like, shape (N,)
         Uniform, increasing sample times in s.
     x0, v0, a0 : array_like, shape (N,)
@@ -178,7 +187,7 @@ def _nodal_forces(t: np.ndarray, forces: Mapping[str, object], nodal: np.ndarray
 
 
 def active_component(
-    muscle_or_kernels: Muscle | ConvolutionKernels,
+    muscle_or_kernels: Muscle | MuscleParameters | ConvolutionKernels,
     t: object,
     forces: Mapping[str, object],
     *,
@@ -192,7 +201,8 @@ def active_component(
 
     Parameters
     ----------
-    muscle_or_kernels : Muscle or ConvolutionKernels
+    muscle_or_kernels : Muscle, MuscleParameters or ConvolutionKernels
+        The model or its kernels (:func:`as_kernels`).
     t : array_like, shape (N,)
         Uniform, increasing sample times in s.
     forces : mapping of str to array_like

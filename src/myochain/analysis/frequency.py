@@ -8,13 +8,15 @@ through transfer-function polynomials, which lose the digits of the clustered sl
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .._validation import as_finite_array
 from ..errors import ParameterError, SignalNameError
-from ..model import Muscle
-from .pairs import Pair, check_muscle, input_columns, parse_pairs
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
+from .pairs import Pair, input_columns, parse_pairs
 
 __all__ = ["FrequencyResponse", "frequency_response", "GainTable", "dc_gain", "default_omega"]
 
@@ -37,7 +39,6 @@ def default_omega(n: int = 600) -> np.ndarray:
 
 def _selection(muscle: Muscle, pairs: list[Pair]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Output rows, input columns and feedthrough of each pair: C_p (p x n), B_p (n x p), d (p,)."""
-    check_muscle(muscle)
     B, D = input_columns(muscle, [p.input for p in pairs])
     rows = [muscle.output_index(p.output) for p in pairs]
     C = muscle.C[rows]
@@ -96,26 +97,40 @@ class FrequencyResponse:
             data[f"phase {p.label} [deg]"] = np.degrees(np.unwrap(np.angle(r)))
         return pd.DataFrame(data)
 
-    def plot(self, *, title: str | None = None):  # noqa: ANN201
+    def plot(  # noqa: ANN201
+        self, *, title: str | None = None, hz: bool = False, ax: Any = None, fig: Any = None
+    ):
         """Bode plot (magnitude and phase against frequency), one line per pair.
+
+        Parameters
+        ----------
+        title : str, optional
+            Figure title.
+        hz : bool
+            Frequency axis in Hz instead of rad/s.
+        ax : sequence of two matplotlib.axes.Axes, optional
+            Magnitude and phase axes to draw into; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            See :func:`~myochain.analysis.plots.bode_plot`.
         """
         from .plots import bode_plot
 
-        return bode_plot(self, title=title)
+        return bode_plot(self, title=title, hz=hz, ax=ax, fig=fig)
 
 
 def frequency_response(
-    muscle: Muscle, pairs: object = None, omega: object = None
+    muscle: Muscle | MuscleParameters, pairs: object = None, omega: object = None
 ) -> FrequencyResponse:
     """Frequency response ``C (jw I - A)^-1 B + D`` of named output/input pairs.
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     pairs : str or sequence, optional
         ``"x0:P_ext,x4:P11"``, a list of such strings or of tuples (see
@@ -128,6 +143,7 @@ def frequency_response(
     -------
     FrequencyResponse
     """
+    muscle = as_muscle(muscle)
     plist = parse_pairs(pairs)
     w = default_omega() if omega is None else as_finite_array(omega, "omega", ndim=1)
     if w.size == 0 or np.any(w < 0):
@@ -175,37 +191,47 @@ class GainTable:
             }
         )
 
-    def plot(self, *, title: str | None = None):  # noqa: ANN201
+    def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
         """Bar chart of ``|gain|`` per pair (log scale, sign in the label).
+
+        Parameters
+        ----------
+        title : str, optional
+            Figure title.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            ``.axes`` (shape (1, 1)), ``.figure``; no lines (the bars are patches).
         """
-        import matplotlib.pyplot as plt
+        from .._plotting import panels
 
-        fig, ax = plt.subplots(figsize=(7, 0.5 * len(self.pairs) + 1.5))
+        p = panels(1, 1, ax=ax, fig=fig, figsize=(7, 0.5 * len(self.pairs) + 1.5))
+        (a,) = p.flat
         labels = [
-            f"{p.label} [{p.unit}] ({'-' if g < 0 else '+'})"
-            for p, g in zip(self.pairs, self.gains, strict=True)
+            f"{q.label} [{q.unit}] ({'-' if g < 0 else '+'})"
+            for q, g in zip(self.pairs, self.gains, strict=True)
         ]
-        ax.barh(labels, np.abs(self.gains))
-        ax.set_xscale("log")
-        ax.set_xlabel("|DC gain| (unit per pair)")
-        ax.grid(True, axis="x")
-        fig.suptitle(title or "Static gains")
-        fig.tight_layout()
-        return fig
+        a.barh(labels, np.abs(self.gains))
+        a.set_xscale("log")
+        a.set_xlabel("|DC gain| (unit per pair)")
+        a.grid(True, axis="x")
+        return p.done(title, "Static gains")
 
 
-def dc_gain(muscle: Muscle, pairs: object = None) -> GainTable:
+def dc_gain(muscle: Muscle | MuscleParameters, pairs: object = None) -> GainTable:
     """Static gains ``-C A^-1 B + D`` of named pairs (by a linear solve).
 
     ``x0/P_ext`` is minus the static compliance of the muscle, ``-sum(1/K_i)`` m/N.
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
+        The model.
     pairs : str or sequence, optional
         As for :func:`frequency_response`.
 
@@ -213,6 +239,7 @@ def dc_gain(muscle: Muscle, pairs: object = None) -> GainTable:
     -------
     GainTable
     """
+    muscle = as_muscle(muscle)
     plist = parse_pairs(pairs)
     C, B, d = _selection(muscle, plist)
     X = np.linalg.solve(muscle.A, B)

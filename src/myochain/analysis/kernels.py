@@ -21,16 +21,17 @@ import json
 import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
 from .._validation import as_finite_array
 from ..errors import ParameterError, SignalNameError
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
 from ..signals import ELEMENT_FORCES, INPUTS, NODAL_FORCES, UNBALANCED_INPUTS
 from .clamped import ClampedMatrices
-from .pairs import check_muscle
 
 __all__ = [
     "ConvolutionKernels",
@@ -240,13 +241,18 @@ class ConvolutionKernels:
 
     @classmethod
     def from_muscle(
-        cls, muscle: Muscle, *, rtol: float = 1e-9, cond_limit: float = 1e10
+        cls,
+        muscle: Muscle | MuscleParameters,
+        *,
+        rtol: float = 1e-9,
+        cond_limit: float = 1e10,
     ) -> ConvolutionKernels:
         """Kernels of eqs. 8-9 for a muscle.
 
         Parameters
         ----------
-        muscle : Muscle
+        muscle : Muscle or MuscleParameters
+            The model.
         rtol : float
             Largest accepted sup-norm relative error of a modal kernel against
             ``c expm(A t) b`` on ``t = 0`` and 301 log-spaced times from 1e-9 s to 1 s.
@@ -258,7 +264,7 @@ class ConvolutionKernels:
         KernelAccuracyWarning
             If a kernel fails the check; it is then evaluated in state space.
         """
-        check_muscle(muscle)
+        muscle = as_muscle(muscle)
         return cls(
             ClampedMatrices.from_muscle(muscle),
             muscle.nodal_force_matrix,
@@ -370,13 +376,27 @@ class ConvolutionKernels:
         names: Iterable[str] = (PASSIVE_KERNEL, *UNBALANCED_FORCES),
         *,
         title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
     ):  # noqa: ANN201
         """Kernels against time (log axis from 1e-9 s), each scaled by its peak.
 
+        Parameters
+        ----------
+        names : iterable of str
+            Kernels to draw (``"x0"`` and forces).
+        title : str, optional
+            Figure title.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
+
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            See :func:`~myochain.analysis.plots.kernel_plot`.
         """
         from .plots import kernel_plot
 
-        return kernel_plot(self, names, title=title)
+        return kernel_plot(self, names, title=title, ax=ax, fig=fig)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from ..model import Muscle
-from .pairs import check_muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
 
 __all__ = ["ModalAnalysis", "modes"]
 
@@ -62,24 +63,34 @@ class ModalAnalysis:
             )
         return "\n".join(lines)
 
-    def plot(self, *, title: str | None = None):  # noqa: ANN201
+    def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
         """Pole map on a symmetric-log real axis (the poles span 10 to 6e7 1/s).
+
+        Parameters
+        ----------
+        title : str, optional
+            Figure title.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            See :func:`~myochain.analysis.plots.pole_map`.
         """
         from .plots import pole_map
 
-        return pole_map(self.poles, title=title)
+        return pole_map(self.poles, title=title, ax=ax, fig=fig)
 
 
-def modes(muscle: Muscle) -> ModalAnalysis:
+def modes(muscle: Muscle | MuscleParameters) -> ModalAnalysis:
     """Modal analysis of the muscle: poles, natural frequencies and damping ratios.
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
 
     Returns
@@ -93,7 +104,7 @@ def modes(muscle: Muscle) -> ModalAnalysis:
     polynomial: for the paper's parameters the slow poles cluster at ``-K/L = -10`` 1/s
     within about 0.015 and polynomial roots lose those digits (DESIGN.md section 3).
     """
-    check_muscle(muscle)
+    muscle = as_muscle(muscle)
     poles = np.array(muscle.poles, dtype=complex)
     # Clean round-off imaginary parts of real poles so that wn and zeta read as such.
     poles = np.where(np.abs(poles.imag) <= 1e-12 * np.abs(poles), poles.real + 0j, poles)

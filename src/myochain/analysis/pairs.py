@@ -11,7 +11,7 @@ from ..errors import SignalNameError
 from ..model import Muscle
 from ..signals import INPUTS, NODAL_FORCES, OUTPUTS, unit_of
 
-__all__ = ["Pair", "parse_pairs", "input_columns", "check_muscle", "PAIR_INPUTS", "DEFAULT_PAIRS"]
+__all__ = ["Pair", "parse_pairs", "input_columns", "PAIR_INPUTS", "DEFAULT_PAIRS"]
 
 #: Input names a pair may use: the seven of eq. 6, the balanced forces ``P1, P2, P3``
 #: (eq. 5, both forces of a part equal) and the nodal forces ``f1..f4``.
@@ -26,24 +26,6 @@ DEFAULT_PAIRS: tuple[tuple[str, str], ...] = (
     ("F_ins", "P_ext"),
     ("P_ten_or", "P_ext"),
 )
-
-
-def check_muscle(muscle: object) -> Muscle:
-    """Check that ``muscle`` is a :class:`~myochain.Muscle`.
-
-    Parameters
-    ----------
-    muscle : object
-        The value to check.
-
-    Returns
-    -------
-    Muscle
-        ``muscle`` itself.
-    """
-    if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
-    return muscle
 
 
 class Pair(NamedTuple):

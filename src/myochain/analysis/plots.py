@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from .._plotting import panels
 
 if TYPE_CHECKING:  # pragma: no cover
     from .frequency import FrequencyResponse
@@ -13,18 +15,23 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["bode_plot", "pole_map", "step_grid", "kernel_plot"]
 
 
-def _finish(fig, ax, xlabel: str, ylabel: str, title: str, legend_loc: str = "best"):  # noqa: ANN001, ANN202
-    """Labels, grid, legend and title in one style."""
+def _style(ax, xlabel: str, ylabel: str, legend_loc: str | None = "best") -> None:  # noqa: ANN001
+    """Labels, grid and legend in one style."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.4)
-    ax.legend(loc=legend_loc, fontsize="small")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    if legend_loc is not None:
+        ax.legend(loc=legend_loc, fontsize="small")
 
 
-def bode_plot(resp: FrequencyResponse, *, title: str | None = None, hz: bool = False):  # noqa: ANN201
+def bode_plot(  # noqa: ANN201
+    resp: FrequencyResponse,
+    *,
+    title: str | None = None,
+    hz: bool = False,
+    ax: Any = None,
+    fig: Any = None,
+):
     """Bode diagram: magnitude (log scale, unit of each pair) and phase (deg) per pair.
 
     Parameters
@@ -35,30 +42,28 @@ def bode_plot(resp: FrequencyResponse, *, title: str | None = None, hz: bool = F
         Figure title.
     hz : bool
         Frequency axis in Hz instead of rad/s.
+    ax : sequence of two matplotlib.axes.Axes, optional
+        Magnitude and phase axes to draw into; no figure is created.
+    fig : matplotlib.figure.Figure, optional
+        An empty figure to draw into.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    control.ControlPlot
+        ``.lines``, ``.axes`` (magnitude, phase: shape (2, 1)) and ``.figure``.
     """
-    import matplotlib.pyplot as plt
-
-    fig, (ax_m, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    p = panels(2, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 6))
+    ax_m, ax_p = p.flat
     f = resp.omega / (2 * np.pi) if hz else resp.omega
-    for p, r in zip(resp.pairs, resp.response, strict=True):
-        ax_m.loglog(f, np.abs(r), label=f"{p.label} [{p.unit}]")
+    for q, r in zip(resp.pairs, resp.response, strict=True):
+        ax_m.loglog(f, np.abs(r), label=f"{q.label} [{q.unit}]")
         ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(r))))
-    ax_m.set_ylabel("Magnitude [unit of pair]")
-    ax_p.set_ylabel("Phase [deg]")
-    ax_p.set_xlabel("Frequency [Hz]" if hz else "Frequency [rad/sec]")
-    for ax in (ax_m, ax_p):
-        ax.grid(True, which="both", alpha=0.4)
-    ax_m.legend(fontsize="small", loc="best")
-    fig.suptitle(title or "Bode plot for " + ", ".join(p.label for p in resp.pairs))
-    fig.tight_layout()
-    return fig
+    _style(ax_m, "", "Magnitude [unit of pair]")
+    _style(ax_p, "Frequency [Hz]" if hz else "Frequency [rad/sec]", "Phase [deg]", None)
+    return p.done(title, "Bode plot for " + ", ".join(q.label for q in resp.pairs))
 
 
-def pole_map(poles: np.ndarray, *, title: str | None = None):  # noqa: ANN201
+def pole_map(poles: np.ndarray, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
     """Pole map with a symmetric-log real axis (poles from -10 to -6e7 1/s).
 
     Parameters
@@ -67,27 +72,30 @@ def pole_map(poles: np.ndarray, *, title: str | None = None):  # noqa: ANN201
         Poles in 1/s.
     title : str, optional
         Figure title.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; no figure is created.
+    fig : matplotlib.figure.Figure, optional
+        An empty figure to draw into.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    control.ControlPlot
+        ``.lines``, ``.axes`` (shape (1, 1)) and ``.figure``.
     """
-    import matplotlib.pyplot as plt
-
     poles = np.asarray(poles, dtype=complex)
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(poles.real, poles.imag, "x", markersize=10, mew=2, label="poles")
-    ax.set_xscale("symlog", linthresh=1.0)
+    p = panels(1, 1, ax=ax, fig=fig, figsize=(8, 4))
+    (a,) = p.flat
+    a.plot(poles.real, poles.imag, "x", markersize=10, mew=2, label="poles")
+    a.set_xscale("symlog", linthresh=1.0)
     if np.any(poles.imag != 0):
-        ax.set_yscale("symlog", linthresh=1.0)
-    ax.axhline(0, color="k", lw=0.5)
-    ax.axvline(0, color="k", lw=0.5)
-    return _finish(
-        fig, ax, "Real [1/s] (symmetric log)", "Imaginary [1/s]", title or "Pole map", "upper left"
-    )
+        a.set_yscale("symlog", linthresh=1.0)
+    a.axhline(0, color="k", lw=0.5)
+    a.axvline(0, color="k", lw=0.5)
+    _style(a, "Real [1/s] (symmetric log)", "Imaginary [1/s]", "upper left")
+    return p.done(title, "Pole map")
 
 
-def step_grid(step: StepAnalysis, *, title: str | None = None):  # noqa: ANN201
+def step_grid(step: StepAnalysis, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
     """Step responses, one panel per pair, on a log time axis (from the fastest pole).
 
     Parameters
@@ -96,35 +104,38 @@ def step_grid(step: StepAnalysis, *, title: str | None = None):  # noqa: ANN201
         The responses.
     title : str, optional
         Figure title.
+    ax : sequence of matplotlib.axes.Axes, optional
+        One axes per pair to draw into; no figure is created.
+    fig : matplotlib.figure.Figure, optional
+        An empty figure to draw into.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    control.ControlPlot
+        ``.lines``, ``.axes`` (the grid of panels: one column for one pair, else two;
+        with ``ax=``, one row per given axes) and ``.figure``.
     """
-    import matplotlib.pyplot as plt
-
     from ..signals import unit_of
 
     n = len(step.pairs)
-    ncol = 1 if n == 1 else 2
-    nrow = -(-n // ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(5 * ncol, 2.6 * nrow), squeeze=False)
+    if ax is not None:
+        nrow, ncol = n, 1
+    else:
+        ncol = 1 if n == 1 else 2
+        nrow = -(-n // ncol)
+    p = panels(nrow, ncol, ax=ax, fig=fig, figsize=(5 * ncol, 2.6 * nrow))
     pos = step.t > 0
-    for ax, p, y, m in zip(axes.flat, step.pairs, step.y, step.metrics, strict=False):
-        ax.semilogx(step.t[pos], y[pos])
-        ax.axhline(m["SteadyStateValue"], color="k", ls=":", lw=0.8)
-        ax.set_title(f"{p.input} to {p.output}", fontsize="medium")
-        ax.set_ylabel(f"{p.output} [{unit_of(p.output)}]")
-        ax.set_xlabel("Time [s]")
-        ax.grid(True, which="both", alpha=0.4)
-    for ax in list(axes.flat)[n:]:
-        ax.set_visible(False)
-    fig.suptitle(title or "Step responses (unit step, 1 N)")
-    fig.tight_layout()
-    return fig
+    for a, q, y, m in zip(p.flat, step.pairs, step.y, step.metrics, strict=False):
+        a.semilogx(step.t[pos], y[pos])
+        a.axhline(m["SteadyStateValue"], color="k", ls=":", lw=0.8)
+        a.set_title(f"{q.input} to {q.output}", fontsize="medium")
+        _style(a, "Time [s]", f"{q.output} [{unit_of(q.output)}]", None)
+    for a in p.flat[n:]:
+        a.set_visible(False)
+    return p.done(title, "Step responses (unit step, 1 N)")
 
 
-def kernel_plot(kernels, names, *, title: str | None = None):  # noqa: ANN001, ANN201
+def kernel_plot(kernels, names, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN001, ANN201
     """Kernels of eqs. 8-9 against time (log axis from 1e-9 s), each scaled by its peak.
 
     Parameters
@@ -135,19 +146,22 @@ def kernel_plot(kernels, names, *, title: str | None = None):  # noqa: ANN001, A
         Kernel names (``"x0"`` or forces).
     title : str, optional
         Figure title.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; no figure is created.
+    fig : matplotlib.figure.Figure, optional
+        An empty figure to draw into.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    control.ControlPlot
+        ``.lines``, ``.axes`` (shape (1, 1)) and ``.figure``.
     """
-    import matplotlib.pyplot as plt
-
     t = np.logspace(-9, 0, 600)
-    fig, ax = plt.subplots(figsize=(8, 4))
+    p = panels(1, 1, ax=ax, fig=fig, figsize=(8, 4))
+    (a,) = p.flat
     for n in names:
         k = kernels.kernel(n)(t)
         peak = np.max(np.abs(k))
-        ax.semilogx(t, k / peak if peak > 0 else k, label=f"{n} (peak {peak:.3g})")
-    return _finish(
-        fig, ax, "Time [s]", "k(t) / max|k| [-]", title or "Convolution kernels of eqs. 8-9"
-    )
+        a.semilogx(t, k / peak if peak > 0 else k, label=f"{n} (peak {peak:.3g})")
+    _style(a, "Time [s]", "k(t) / max|k| [-]")
+    return p.done(title, "Convolution kernels of eqs. 8-9")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import control
 import numpy as np
@@ -10,7 +11,8 @@ import scipy.linalg
 
 from .._validation import as_finite_array
 from ..errors import ParameterError
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
 from .frequency import _selection
 from .pairs import Pair, parse_pairs
 
@@ -24,7 +26,7 @@ def _grids(muscle: Muscle, n_lin: int = 800, n_log: int = 200) -> tuple[np.ndarr
     return np.linspace(0.0, t_end, n_lin), t_log
 
 
-def default_step_times(muscle: Muscle) -> np.ndarray:
+def default_step_times(muscle: Muscle | MuscleParameters) -> np.ndarray:
     """Times in s resolving both the fastest and the slowest pole.
 
     800 uniform times on ``[0, 8/min|Re s|]`` (beyond 2 % settling of the slowest mode)
@@ -32,7 +34,7 @@ def default_step_times(muscle: Muscle) -> np.ndarray:
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
 
     Returns
@@ -40,6 +42,7 @@ def default_step_times(muscle: Muscle) -> np.ndarray:
     numpy.ndarray
         Increasing times in s.
     """
+    muscle = as_muscle(muscle)
     return np.unique(np.concatenate(_grids(muscle)))
 
 
@@ -75,16 +78,26 @@ class StepAnalysis:
         ]
         return pd.DataFrame(rows)
 
-    def plot(self, *, title: str | None = None):  # noqa: ANN201
+    def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
         """Grid of step responses, one panel per pair (log time axis).
+
+        Parameters
+        ----------
+        title : str, optional
+            Figure title.
+        ax : sequence of matplotlib.axes.Axes, optional
+            One axes per pair to draw into; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            See :func:`~myochain.analysis.plots.step_grid`.
         """
         from .plots import step_grid
 
-        return step_grid(self, title=title)
+        return step_grid(self, title=title, ax=ax, fig=fig)
 
 
 def _augmented(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -118,7 +131,9 @@ def _step_default(muscle: Muscle, B: np.ndarray, C: np.ndarray, d: np.ndarray) -
     return np.concatenate([y_lin, y_log], axis=1)[:, idx]
 
 
-def step_analysis(muscle: Muscle, pairs: object = None, t: object = None) -> StepAnalysis:
+def step_analysis(
+    muscle: Muscle | MuscleParameters, pairs: object = None, t: object = None
+) -> StepAnalysis:
     """Exact unit-step responses of named pairs and their metrics.
 
     ``y(t) = C (integral_0^t expm(A s) ds) B + D``, from one ``expm`` of the augmented
@@ -127,7 +142,8 @@ def step_analysis(muscle: Muscle, pairs: object = None, t: object = None) -> Ste
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
+        The model.
     pairs : str or sequence, optional
         As for :func:`~myochain.analysis.frequency.frequency_response`.
     t : array_like, optional
@@ -137,6 +153,7 @@ def step_analysis(muscle: Muscle, pairs: object = None, t: object = None) -> Ste
     -------
     StepAnalysis
     """
+    muscle = as_muscle(muscle)
     plist = parse_pairs(pairs)
     C, B, d = _selection(muscle, plist)
     tm = default_step_times(muscle)

@@ -6,7 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
+from .components import as_kernels
 from .frequency import dc_gain
 from .kernels import ConvolutionKernels, _cjson
 from .modal import modes
@@ -16,13 +18,15 @@ __all__ = ["analysis_summary"]
 
 
 def analysis_summary(
-    muscle: Muscle, pairs: object = None, kernels: ConvolutionKernels | None = None
+    muscle: Muscle | MuscleParameters,
+    pairs: object = None,
+    kernels: ConvolutionKernels | None = None,
 ) -> dict[str, Any]:
     """Poles, modes, DC gains of the pairs and the kernels of eqs. 8-9, as plain data.
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     pairs : str or sequence, optional
         Output/input pairs (:func:`~myochain.analysis.pairs.parse_pairs`).
@@ -37,10 +41,11 @@ def analysis_summary(
         ``dc_gain_units``), ``kernels`` (:meth:`ConvolutionKernels.to_dict`) and
         ``parameters`` (K, L, m in SI).
     """
+    muscle = as_muscle(muscle)
     plist = parse_pairs(pairs)
     ma = modes(muscle)
     gains = dc_gain(muscle, plist)
-    kern = kernels if kernels is not None else ConvolutionKernels.from_muscle(muscle)
+    kern = kernels if kernels is not None else as_kernels(muscle)
     p = muscle.params
     return {
         "parameters": {"K": p.K.tolist(), "L": p.L.tolist(), "m": p.m.tolist()},

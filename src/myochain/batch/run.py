@@ -12,7 +12,7 @@ from typing import Any
 
 from ..errors import ParameterError
 from ..io.projection import MarkerMap
-from ..io.recording import Recording
+from ..io.recording import Recording, as_recording
 from .result import BatchResult, TrialResult
 from .steps import Step, check_step, resolve_step, step_name
 
@@ -127,7 +127,7 @@ def _names(items: Sequence[Recording | str], names: Sequence[str] | None) -> lis
 
 
 def process_many(
-    recordings: Iterable[Recording | str | os.PathLike[str]],
+    recordings: Iterable[Recording | Mapping[str, Any] | str | os.PathLike[str]],
     steps: Sequence[Step],
     executor: concurrent.futures.Executor | None = None,
     *,
@@ -141,9 +141,10 @@ def process_many(
 
     Parameters
     ----------
-    recordings : iterable of Recording or path-like
-        Recordings, or files (CSV, TRC, C3D) that are read where the trial runs (so that
-        only file names travel to the workers).
+    recordings : iterable of Recording, mapping, DataFrame or path-like
+        Recordings (a :class:`Recording`, or a mapping of arrays or a pandas DataFrame
+        with a ``t`` column in s), or files (CSV, TRC, C3D) that are read where the trial
+        runs (so that only file names travel to the workers).
     steps : sequence of callable or str
         Steps run in order on each recording (see :mod:`myochain.batch.steps`): picklable
         callables, names of :data:`~myochain.batch.steps.BUILTIN_STEPS` such as
@@ -179,8 +180,11 @@ def process_many(
     ...     result = process_many(paths, ["summary", "simulate"], pool)
     >>> result.to_pandas()  # doctest: +SKIP
     """
-    if isinstance(recordings, (str, os.PathLike, Recording)):
-        raise TypeError("recordings must be an iterable of recordings or paths, not a single one")
+    if isinstance(recordings, (str, os.PathLike, Recording)) or hasattr(recordings, "keys"):
+        raise TypeError(
+            "recordings must be an iterable of recordings or paths, not a single one "
+            "(a mapping or DataFrame is one recording: pass [recording])"
+        )
     if not isinstance(recordings, Iterable) or isinstance(recordings, bytes):
         raise TypeError(
             "recordings must be an iterable of recordings or paths, got "
@@ -188,14 +192,16 @@ def process_many(
         )
     items: list[Recording | str] = []
     for i, r in enumerate(recordings):
-        if isinstance(r, Recording):
-            items.append(r)
-        elif isinstance(r, (str, os.PathLike)):
+        if isinstance(r, (str, os.PathLike)):
             items.append(os.fspath(r))
-        else:
+            continue
+        try:
+            items.append(as_recording(r, f"recordings[{i}]"))
+        except TypeError:
             raise TypeError(
-                f"recordings[{i}] must be a Recording or a path, got {type(r).__name__}"
-            )
+                f"recordings[{i}] must be a Recording, a mapping of arrays or a DataFrame "
+                f"(with a 't' column in s), or a path, got {type(r).__name__}"
+            ) from None
     if isinstance(steps, (str, bytes)) or not isinstance(steps, Sequence):
         raise TypeError("steps must be a sequence of steps, e.g. ['summary']")
     if not steps:

@@ -28,20 +28,26 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
+from .._validation import as_signals, check_time_grid
 from ..errors import ParameterError
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import N_PARTS, MuscleParameters
 
 __all__ = ["BalanceSpan", "BalanceTest", "balance_test", "imbalance"]
 
 
 def imbalance(
-    muscle: Muscle, x: np.ndarray, v: np.ndarray, a: np.ndarray, P_ext: np.ndarray
+    muscle: Muscle | MuscleParameters,
+    x: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    P_ext: np.ndarray,
 ) -> np.ndarray:
     """Pointwise imbalance ``f1 + f2 + f3 + f4`` from kinematics.
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     x, v, a : numpy.ndarray, shape (5, N)
         Displacements (m), velocities (m/s) and accelerations (m/s^2).
@@ -52,7 +58,18 @@ def imbalance(
     -------
     numpy.ndarray, shape (N,)
         ``sum_k m_k a_k + L4 v4 + K4 x4 + P_ext`` in N (zero for balanced forces).
+
+    Raises
+    ------
+    ParameterError
+        If an array is not finite or has the wrong shape.
     """
+    muscle = as_muscle(muscle)
+    x = as_signals(x, "x", rows=N_PARTS)
+    N = x.shape[1]
+    v = as_signals(v, "v", rows=N_PARTS, samples=N)
+    a = as_signals(a, "a", rows=N_PARTS, samples=N)
+    P_ext = as_signals(P_ext, "P_ext", samples=N)
     m = muscle.params.m
     K4, L4 = muscle.params.K[4], muscle.params.L[4]
     return m @ a + L4 * v[4] + K4 * x[4] + P_ext
@@ -142,7 +159,7 @@ def _span_edges(t: np.ndarray, span: float) -> list[tuple[int, int]]:
 
 
 def balance_test(
-    muscle: Muscle,
+    muscle: Muscle | MuscleParameters,
     t: np.ndarray,
     markers: np.ndarray,
     P_ext: np.ndarray,
@@ -157,7 +174,7 @@ def balance_test(
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     t : numpy.ndarray, shape (N,)
         Uniform sample times in s.
@@ -180,16 +197,36 @@ def balance_test(
     Returns
     -------
     BalanceTest
+
+    Raises
+    ------
+    ParameterError
+        If an array has the wrong shape or missing samples, or an option is out of range.
+    TimeGridError
+        If ``t`` is not uniform and increasing.
     """
+    muscle = as_muscle(muscle)
     if not (0 < alpha < 1):
         raise ParameterError(f"alpha must lie in (0, 1), got {alpha!r}")
     if not (np.isfinite(span) and span > 0):
         raise ParameterError(f"span must be finite and positive (s), got {span!r}")
+    t, dt = check_time_grid(t)
+    N = t.size
+    markers = as_signals(markers, "markers", rows=N_PARTS, samples=N, allow_nan=True)
     if np.isnan(markers).any():
         raise ParameterError(
             "markers have missing samples (NaN); the balance test needs complete markers"
         )
-    dt = float((t[-1] - t[0]) / (t.size - 1))
+    P_ext = as_signals(P_ext, "P_ext", samples=N)
+    if derivatives is not None:
+        if not (isinstance(derivatives, (tuple, list)) and len(derivatives) == 2):
+            raise ParameterError(
+                "derivatives must be a pair (v, a) of (5, N) arrays in m/s and m/s^2"
+            )
+        derivatives = (
+            as_signals(derivatives[0], "derivatives[0] (v)", rows=N_PARTS, samples=N),
+            as_signals(derivatives[1], "derivatives[1] (a)", rows=N_PARTS, samples=N),
+        )
     m = muscle.params.m
     K4, L4 = muscle.params.K[4], muscle.params.L[4]
     threshold = float(scipy.stats.norm.isf(alpha / 2))

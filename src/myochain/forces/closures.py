@@ -18,6 +18,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._validation import as_signals
 from ..errors import ParameterError
 
 __all__ = [
@@ -51,7 +52,14 @@ def elements_from_p2(f: np.ndarray, P2: np.ndarray) -> dict[str, np.ndarray]:
     -------
     dict of str to numpy.ndarray
         ``P11, P12, P2, P31, P32`` in N.
+
+    Raises
+    ------
+    ParameterError
+        If ``f`` is not (4, N) or ``P2`` not (N,), or a value is infinite.
     """
+    f = as_signals(f, "f", rows=4, allow_nan=True)
+    P2 = as_signals(P2, "P2", samples=f.shape[1], allow_nan=True)
     return {
         "P11": f[0],
         "P12": P2 - f[1],
@@ -86,7 +94,13 @@ def least_imbalance(f: np.ndarray) -> dict[str, np.ndarray]:
     -------
     dict of str to numpy.ndarray
         ``P11, P12, P2, P31, P32`` in N, with ``P2 = (f1 + f2 - f3 - f4)/2``.
+
+    Raises
+    ------
+    ParameterError
+        If ``f`` is not (4, N) or a value is infinite.
     """
+    f = as_signals(f, "f", rows=4, allow_nan=True)
     return elements_from_p2(f, LEAST_IMBALANCE @ f)
 
 
@@ -117,7 +131,9 @@ def emg_envelope(
     """
     import scipy.signal
 
-    x = np.asarray(emg, dtype=float)
+    x = as_signals(emg, name, allow_nan=True)
+    if not (np.isfinite(dt) and dt > 0):
+        raise ParameterError(f"dt must be finite and positive (s), got {dt!r}")
     ok = np.isfinite(x)
     if not ok.any():
         raise ParameterError(f"{name} has no finite samples")
@@ -149,10 +165,14 @@ def emg_closure(f: np.ndarray, envelope: np.ndarray) -> tuple[dict[str, np.ndarr
         ``P11, P12, P2, P31, P32`` in N.
     scale : float
         ``s`` in N per envelope unit.
+
+    Raises
+    ------
+    ParameterError
+        If ``f`` is not (4, N), the envelope not (N,) and finite, or zero.
     """
-    e = np.asarray(envelope, dtype=float)
-    if e.shape != f.shape[1:]:
-        raise ParameterError(f"EMG envelope must have {f.shape[1]} samples, got {e.shape}")
+    f = as_signals(f, "f", rows=4)
+    e = as_signals(envelope, "envelope", samples=f.shape[1])
     den = float(e @ e)
     if den <= 0:
         raise ParameterError("EMG envelope of part III is zero; cannot scale P2 by it")

@@ -27,14 +27,14 @@ from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, RecordingError
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
-from ..model import Muscle
+from ..model import Muscle, as_muscle, is_piecewise
 from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
 from .balance import balance_test
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
 from .result import InternalForces
-from .work import is_piecewise, piecewise_nodal_forces
+from .work import piecewise_nodal_forces
 
 __all__ = ["Model", "MODELS", "invert", "recording_kinematics"]
 
@@ -60,12 +60,14 @@ def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     return t, dt, markers, P_ext
 
 
-def recording_kinematics(rec: Recording) -> tuple[np.ndarray, np.ndarray] | None:
+def recording_kinematics(
+    rec: Recording | Mapping[str, Any],
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Exact derivatives from the recording's ``v0..v4`` and ``a0..a4`` columns.
 
     Parameters
     ----------
-    rec : Recording
+    rec : Recording, mapping of str to array_like, or pandas.DataFrame
         The recording.
 
     Returns
@@ -73,6 +75,7 @@ def recording_kinematics(rec: Recording) -> tuple[np.ndarray, np.ndarray] | None
     tuple of numpy.ndarray or None
         ``(v, a)``, 5 x N each (m/s, m/s^2), or None when a column is missing.
     """
+    rec = as_recording(rec, "rec")
     names = [*VELOCITIES, *ACCELERATIONS]
     if not all(n in rec for n in names):
         return None
@@ -188,16 +191,6 @@ def _closure_sd(
     return {n: np.sqrt(np.clip(v, 0.0, None)) for n, v in zip(names, var, strict=True)}
 
 
-def _muscle(muscle: object) -> object:
-    if isinstance(muscle, MuscleParameters):
-        return Muscle(muscle)
-    if isinstance(muscle, Muscle) or is_piecewise(muscle):
-        return muscle
-    raise TypeError(
-        f"muscle must be a Muscle, MuscleParameters or PiecewiseMuscle, got {type(muscle).__name__}"
-    )
-
-
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
@@ -221,7 +214,7 @@ def invert(
         (work-dependent tables) is used sample by sample by the algebraic models (each
         part's coefficients follow the sign of its length rate); the joint model needs a
         single parameter set.
-    recording : Recording or mapping
+    recording : Recording, mapping of str to array_like, or pandas.DataFrame
         Columns ``t`` (s), ``x0..x4`` (m), ``P_ext`` (N); optional ``v0..v4``, ``a0..a4``
         (exact derivatives) and ``emg1..emg3`` (EMG of parts II, III, IV). NaN marks a
         missing marker sample (``P_ext`` must be complete).
@@ -260,7 +253,7 @@ def invert(
         On bad options.
     """
     check_choice(model, "model", MODELS)
-    muscle = _muscle(muscle)
+    muscle = as_muscle(muscle, piecewise=True)
     rec = as_recording(recording)
     t, dt, markers, P_ext = _check(rec)
     notes: list[str] = []

@@ -17,7 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import Muscle
+from .._validation import as_signals
+from ..errors import ParameterError
+from ..model import Muscle, as_muscle
+from ..parameters import N_PARTS, MuscleParameters
 
 __all__ = [
     "BALANCED_MAP",
@@ -44,7 +47,7 @@ UNBALANCED_NAMES = ("P11", "P12", "P2", "P31", "P32")
 
 
 def nodal_forces_from_kinematics(
-    muscle: Muscle,
+    muscle: Muscle | MuscleParameters,
     x: np.ndarray,
     v: np.ndarray,
     a: np.ndarray,
@@ -55,10 +58,11 @@ def nodal_forces_from_kinematics(
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     x, v, a : numpy.ndarray, shape (5, N)
-        Displacements (m), velocities (m/s) and accelerations (m/s^2) of the markers.
+        Displacements (m), velocities (m/s) and accelerations (m/s^2) of the markers; NaN
+        marks a missing sample (its forces are NaN).
     sd : tuple of three numpy.ndarray, shape (5, N), optional
         Their standard deviations; propagated to the forces as if independent (the
         kinematic smoother's cross-covariances are not used).
@@ -69,12 +73,26 @@ def nodal_forces_from_kinematics(
         ``f1..f4`` in N.
     sd_f : numpy.ndarray, shape (4, N) or None
         Standard deviations in N.
+
+    Raises
+    ------
+    ParameterError
+        If an array is infinite or not of shape (5, N).
     """
+    muscle = as_muscle(muscle)
+    x = as_signals(x, "x", rows=N_PARTS, allow_nan=True)
+    N = x.shape[1]
+    v = as_signals(v, "v", rows=N_PARTS, samples=N, allow_nan=True)
+    a = as_signals(a, "a", rows=N_PARTS, samples=N, allow_nan=True)
     M, Lm, Km = muscle.mass_matrix, muscle.damping_matrix, muscle.stiffness_matrix
     f = (M @ a + Lm @ v + Km @ x)[1:]  # eq. 7, lines 2-5 (eq. 5 after P_j1 = P_j2)
     if sd is None:
         return f, None
-    sx, sv, sa = sd
+    if not (isinstance(sd, (tuple, list)) and len(sd) == 3):
+        raise ParameterError("sd must be three (5, N) arrays: sd of x, v and a")
+    sx, sv, sa = (
+        as_signals(s, f"sd[{i}]", rows=N_PARTS, samples=N, allow_nan=True) for i, s in enumerate(sd)
+    )
     var = (M**2) @ sa**2 + (Lm**2) @ sv**2 + (Km**2) @ sx**2
     return f, np.sqrt(var[1:])
 
@@ -102,7 +120,15 @@ def balanced_least_squares(
         ``f1 + f2 + f3 + f4`` in N (zero for balanced forces).
     sd_p : numpy.ndarray, shape (3, N) or None
         Standard deviations (N), from independent ``sd_f``.
+
+    Raises
+    ------
+    ParameterError
+        If ``f`` or ``sd_f`` is infinite or not of shape (4, N).
     """
+    f = as_signals(f, "f", rows=4, allow_nan=True)
+    if sd_f is not None:
+        sd_f = as_signals(sd_f, "sd_f", rows=4, samples=f.shape[1], allow_nan=True)
     pinv = np.linalg.pinv(BALANCED_MAP)
     p = pinv @ f
     imbalance = f.sum(axis=0)
@@ -144,7 +170,7 @@ class RankDiagnosis:
         )
 
 
-def line1_transfer(muscle: Muscle, s: complex) -> np.ndarray:
+def line1_transfer(muscle: Muscle | MuscleParameters, s: complex) -> np.ndarray:
     """Transfer of each unbalanced unknown to ``P_a`` (line 1 of eq. 7) at ``s`` (1/s).
 
     With ``x0`` clamped, masses 1..4 obey ``Z(s) X = f`` with ``Z = M s^2 + Lmat s +
@@ -152,7 +178,7 @@ def line1_transfer(muscle: Muscle, s: complex) -> np.ndarray:
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     s : complex
         Laplace variable in 1/s.
@@ -162,6 +188,7 @@ def line1_transfer(muscle: Muscle, s: complex) -> np.ndarray:
     numpy.ndarray, shape (5,)
         Transfers (N/N) of ``P11, P12, P2, P31, P32``.
     """
+    muscle = as_muscle(muscle)
     M, Lm, Km = muscle.mass_matrix, muscle.damping_matrix, muscle.stiffness_matrix
     Z = (M * s**2 + Lm * s + Km)[1:, 1:]
     G1 = np.linalg.solve(Z.T, np.eye(4)[0])  # row 0 of Z^-1: G_1k
@@ -169,7 +196,9 @@ def line1_transfer(muscle: Muscle, s: complex) -> np.ndarray:
     return -(L0 * s + K0) * (G1 @ UNBALANCED_MAP)
 
 
-def unbalanced_rank(muscle: Muscle, omegas: np.ndarray | None = None) -> RankDiagnosis:
+def unbalanced_rank(
+    muscle: Muscle | MuscleParameters, omegas: np.ndarray | None = None
+) -> RankDiagnosis:
     """Rank and null direction of the 5x5 system of eq. 7 (kernels of line 1 included).
 
     Line 1 (``P_a = P_p - P_ext``) is evaluated as transfer functions of the unknowns at
@@ -177,7 +206,7 @@ def unbalanced_rank(muscle: Muscle, omegas: np.ndarray | None = None) -> RankDia
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model.
     omegas : array_like, optional
         Angular frequencies in rad/s (default: 0 and 1..1e4 rad/s, log-spaced).
@@ -186,6 +215,7 @@ def unbalanced_rank(muscle: Muscle, omegas: np.ndarray | None = None) -> RankDia
     -------
     RankDiagnosis
     """
+    muscle = as_muscle(muscle)
     if omegas is None:
         omegas = np.concatenate([[0.0], np.logspace(0, 4, 9)])
     rows = [UNBALANCED_MAP.astype(complex)]

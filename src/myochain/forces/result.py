@@ -122,7 +122,14 @@ class InternalForces:
     def __str__(self) -> str:
         return self.summary()
 
-    def plot(self, truth: dict[str, np.ndarray] | None = None, *, title: str | None = None):  # noqa: ANN201
+    def plot(  # noqa: ANN201
+        self,
+        truth: dict[str, np.ndarray] | None = None,
+        *,
+        title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
+    ):
         """Nodal forces (top) and element forces (bottom), with +-2 sd bands where known.
 
         Parameters
@@ -131,23 +138,27 @@ class InternalForces:
             Reference signals (same names, N samples) drawn dashed in black.
         title : str, optional
             Figure title.
+        ax : sequence of two matplotlib.axes.Axes, optional
+            Axes to draw into (nodal, element forces); no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            ``.lines``, ``.axes`` (one row per panel) and ``.figure``.
         """
-        import matplotlib.pyplot as plt
+        from .._plotting import panels
 
         groups = {"Nodal forces": list(NODAL_FORCES), "Element forces": list(self.element_names)}
         groups = {k: v for k, v in groups.items() if v}
-        fig, axes = plt.subplots(len(groups), 1, sharex=True, figsize=(8, 3.2 * len(groups)))
-        axes = np.atleast_1d(axes)
-        for ax, (panel, names) in zip(axes, groups.items(), strict=True):
+        p = panels(len(groups), 1, ax=ax, fig=fig, sharex=True, figsize=(8, 3.2 * len(groups)))
+        for a, (panel, names) in zip(p.flat, groups.items(), strict=True):
             for n in names:
-                (line,) = ax.plot(self.t, self.signals[n], label=n)
+                (line,) = a.plot(self.t, self.signals[n], label=n)
                 if n in self.sd:
                     sd = np.broadcast_to(self.sd[n], self.t.shape)
-                    ax.fill_between(
+                    a.fill_between(
                         self.t,
                         self.signals[n] - 2 * sd,
                         self.signals[n] + 2 * sd,
@@ -156,11 +167,9 @@ class InternalForces:
                         linewidth=0,
                     )
                 if truth is not None and n in truth:
-                    ax.plot(self.t, truth[n], "k--", linewidth=0.8)
-            ax.set_ylabel(f"{panel} [{unit_of('f1')}]")
-            ax.grid(True)
-            ax.legend(loc="upper right", fontsize="small", ncol=3)
-        axes[-1].set_xlabel("Time [s]")
-        fig.suptitle(title or f"Internal forces ({self.model} model)")
-        fig.tight_layout()
-        return fig
+                    a.plot(self.t, truth[n], "k--", linewidth=0.8)
+            a.set_ylabel(f"{panel} [{unit_of('f1')}]")
+            a.grid(True)
+            a.legend(loc="upper right", fontsize="small", ncol=3)
+        p.flat[-1].set_xlabel("Time [s]")
+        return p.done(title, f"Internal forces ({self.model} model)")

@@ -28,9 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError, RecordingError
+from ..errors import ParameterError, RecordingError, SignalNameError
 from ..io.recording import as_recording
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
 from ..simulation import SimulationResult, simulate
 from .closures import emg_envelope
@@ -140,29 +141,48 @@ class Verification:
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
 
-    def plot(self, names: list[str] | None = None):  # noqa: ANN201
+    def plot(  # noqa: ANN201
+        self,
+        names: list[str] | None = None,
+        *,
+        title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
+    ):
         """Simulated (solid) against reference (dashed) signals, one panel each.
+
+        Parameters
+        ----------
+        names : list of str, optional
+            Signals to draw (default: the markers and ``P_ten_or``).
+        title : str, optional
+            Figure title.
+        ax : sequence of matplotlib.axes.Axes, optional
+            One axes per signal to draw into; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            ``.lines``, ``.axes`` (one row per signal) and ``.figure``.
         """
-        import matplotlib.pyplot as plt
+        from .._plotting import panels
 
         names = names or [f.name for f in self.fits if f.name in (*POSITIONS, "P_ten_or")]
-        fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 1.8 * len(names)))
-        axes = np.atleast_1d(axes)
+        unknown = [n for n in names if n not in self.references]
+        if unknown:
+            raise SignalNameError(f"no reference for {unknown}; have {list(self.references)}")
+        p = panels(len(names), 1, ax=ax, fig=fig, sharex=True, figsize=(8, 1.8 * len(names)))
         t = self.simulated.t
-        for ax, n in zip(axes, names, strict=True):
-            ax.plot(t, self.simulated[n], label=f"{n} simulated")
-            ax.plot(t, self.references[n], "k--", linewidth=0.8, label="reference")
-            ax.set_ylabel(f"{n} [{unit_of(n)}]")
-            ax.grid(True)
-            ax.legend(loc="upper right", fontsize="small")
-        axes[-1].set_xlabel("Time [s]")
-        fig.suptitle("Verification: model with estimated forces")
-        fig.tight_layout()
-        return fig
+        for a, n in zip(p.flat, names, strict=True):
+            a.plot(t, self.simulated[n], label=f"{n} simulated")
+            a.plot(t, self.references[n], "k--", linewidth=0.8, label="reference")
+            a.set_ylabel(f"{n} [{unit_of(n)}]")
+            a.grid(True)
+            a.legend(loc="upper right", fontsize="small")
+        p.flat[-1].set_xlabel("Time [s]")
+        return p.done(title, "Verification: model with estimated forces")
 
 
 def part_forces(forces: Mapping[str, np.ndarray]) -> dict[str, tuple[str, np.ndarray]]:
@@ -225,7 +245,7 @@ def _forces_table(forces: object, n: int) -> tuple[dict[str, np.ndarray], np.nda
 
 
 def verify(
-    muscle: Muscle,
+    muscle: Muscle | MuscleParameters,
     recording: object,
     forces: object,
     *,
@@ -237,9 +257,9 @@ def verify(
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model (single parameter set).
-    recording : Recording or mapping
+    recording : Recording, mapping of str to array_like, or pandas.DataFrame
         As for :func:`invert`.
     forces : InternalForces or mapping
         Estimated forces with ``f1..f4`` (N), N samples each on the recording's grid; a
@@ -258,8 +278,7 @@ def verify(
     -------
     Verification
     """
-    if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+    muscle = as_muscle(muscle)
     for name, value, lowest in (
         ("max_lag", max_lag, "non-negative"),
         ("emg_cutoff", emg_cutoff, "positive"),

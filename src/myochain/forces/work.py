@@ -12,24 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import as_signals
+from ..model import is_piecewise
 from ..parameters import N_PARTS
 
-__all__ = ["is_piecewise", "work_modes", "piecewise_nodal_forces"]
-
-
-def is_piecewise(muscle: object) -> bool:
-    """Tell whether ``muscle`` is a work-dependent piecewise muscle.
-
-    Parameters
-    ----------
-    muscle : object
-        Any model.
-
-    Returns
-    -------
-    bool
-    """
-    return all(hasattr(muscle, a) for a in ("coefficients", "tables", "boundaries", "rate_band"))
+__all__ = ["work_modes", "piecewise_nodal_forces"]
 
 
 def _stretch(x: np.ndarray) -> np.ndarray:
@@ -88,7 +75,20 @@ def piecewise_nodal_forces(
         ``f1..f4`` in N.
     work : numpy.ndarray of int, shape (5, N)
         Kind of work per part and sample (0 lengthening, 1 shortening).
+
+    Raises
+    ------
+    TypeError
+        If ``muscle`` is not a piecewise muscle.
+    ParameterError
+        If an array is not finite or not of shape (5, N).
     """
+    if not is_piecewise(muscle):
+        raise TypeError(f"muscle must be a PiecewiseMuscle, got {type(muscle).__name__}")
+    x = as_signals(x, "x", rows=N_PARTS)
+    N = x.shape[1]
+    v = as_signals(v, "v", rows=N_PARTS, samples=N)
+    a = as_signals(a, "a", rows=N_PARTS, samples=N)
     work = work_modes(muscle, x, v)
     ell = -x[0]
     ranges = [np.searchsorted(b, ell) for b in muscle.boundaries]

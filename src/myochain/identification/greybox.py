@@ -5,7 +5,7 @@ The muscle model (eq. 6, masses given) is simulated exactly for the recorded ``P
 and ``log K``, ``log L`` are fitted with :func:`scipy.optimize.least_squares` to the raw
 markers, no derivatives needed. The residuals are ``(simulated - measured) / sigma_j`` per
 marker ``j``; each marker's unknown zero is a nuisance offset, profiled out (its optimum is
-the mean residual). With ``noise="per-marker"`` the fit is repeated once with each marker's
+the mean residual). With ``noise_model="per-marker"`` the fit is repeated once with each marker's
 sigma estimated from the first fit's residuals (Gaussian maximum likelihood with unknown
 per-marker variances); ``"common"`` uses one sigma. Standard errors come from
 ``(J^T J)^-1 s^2`` of the weighted residuals (``s^2`` their reduced chi-square), with the
@@ -44,8 +44,8 @@ from .._blas import single_thread_blas
 from .._validation import check_choice, check_time_grid
 from ..discretization import discretize
 from ..errors import IdentificationError
-from ..io.recording import Recording
-from ..model import Muscle
+from ..io.recording import Recording, as_recording
+from ..model import Muscle, as_muscle
 from ..parameters import N_PARTS, MuscleParameters
 from ..recursion import BlockPropagator
 from .paper import IdentificationWarning, paper_identify, reference_markers, resolve_masses
@@ -54,7 +54,7 @@ from .tables import Estimate, estimates_frame, estimates_to_json, plot_estimates
 
 __all__ = ["GreyboxResult", "greybox_identify", "marker_model"]
 
-Noise = Literal["per-marker", "common"]
+NoiseModel = Literal["per-marker", "common"]
 #: Search range of each fitted coefficient: a factor e^_SPAN (100) either side of its start.
 _SPAN = float(np.log(100.0))
 #: A fit is flagged as inadequate when a marker's residual standard deviation exceeds
@@ -67,14 +67,14 @@ _ADEQUACY_FLOOR = 1e-6
 
 
 def marker_model(
-    params: MuscleParameters, dt: float
+    params: MuscleParameters | Muscle, dt: float
 ) -> tuple[BlockPropagator, np.ndarray, np.ndarray, np.ndarray]:
     """Propagator and matrices of the muscle with input ``P_ext`` and the 5 marker outputs.
 
     Parameters
     ----------
-    params : MuscleParameters
-        Coefficients of the model (SI).
+    params : MuscleParameters or Muscle
+        The model (SI coefficients).
     dt : float
         Sampling interval in s (exact zero-order-hold discretisation).
 
@@ -84,7 +84,7 @@ def marker_model(
         ``(propagator, C, D, static)``: ``y = C x + D u`` gives ``x0..x4`` (m) and
         ``static`` is the equilibrium state per newton of ``P_ext`` (m/N, m/s).
     """
-    mu = Muscle(params)
+    mu = as_muscle(params, "params")
     B = mu.B[:, :1]
     prop = BlockPropagator(discretize(mu.A, B, dt, "zoh"))
     static = np.concatenate(
@@ -326,8 +326,8 @@ class GreyboxResult:
         Standard errors of the pooled K (N/m) and L (N s/m).
     covariance : numpy.ndarray
         Covariance of ``(log K, log L)``, 10 x 10.
-    sigma : numpy.ndarray
-        Estimated marker noise standard deviations, m.
+    noise_sd : numpy.ndarray
+        Estimated marker noise standard deviations, m (one per marker).
     residuals : numpy.ndarray
         Fit residuals (simulated - measured, offsets removed), (5, N) in m; NaN = missing.
     simulated : numpy.ndarray
@@ -346,7 +346,7 @@ class GreyboxResult:
     K_se: np.ndarray
     L_se: np.ndarray
     covariance: np.ndarray
-    sigma: np.ndarray
+    noise_sd: np.ndarray
     residuals: np.ndarray
     simulated: np.ndarray
     t: np.ndarray
@@ -364,45 +364,69 @@ class GreyboxResult:
         return estimates_frame([self.pooled, *self.works, *self.steps])
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict: ``K``, ``L``, ``m``, ``K_se``, ``L_se`` and the tables (SI)."""
+        """JSON-ready dict: ``K``, ``L``, ``m``, ``K_se``, ``L_se``, ``noise_sd`` and the tables (SI)."""
         out = self.params.to_dict()
         out.update(
             method="greybox",
             K_se=[float(v) for v in self.K_se],
             L_se=[float(v) for v in self.L_se],
-            sigma=[float(v) for v in self.sigma],
+            noise_sd=[float(v) for v in self.noise_sd],
             per_step=estimates_to_json(self.steps),
             per_work=estimates_to_json(self.works),
         )
         return out
 
-    def plot(self, truth: MuscleParameters | None = None):  # noqa: ANN201
-        """Residuals of the pooled fit per marker, and per-step K and L if fitted.
+    def plot(  # noqa: ANN201
+        self,
+        truth: MuscleParameters | None = None,
+        *,
+        title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
+    ):
+        """Per-step (or per-work) K and L if fitted, else the residuals per marker.
+
+        Parameters
+        ----------
+        truth : MuscleParameters or Muscle, optional
+            Reference values drawn as dashed lines (coefficient panels).
+        title : str, optional
+            Figure title.
+        ax : sequence of matplotlib.axes.Axes, optional
+            Axes to draw into: 10 (K0..K4, L0..L4) for the coefficients, 5 (x0..x4) for the
+            residuals; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            ``.lines``, ``.axes`` (2 x 5 coefficient panels, or 5 x 1 residual panels) and
+            ``.figure``.
         """
-        import matplotlib.pyplot as plt
+        from .._plotting import panels
 
         if self.steps or self.works:
             return plot_estimates(
-                self.steps or self.works, truth=truth, title="Grey-box fit per length range"
+                self.steps or self.works,
+                truth=truth,
+                title=title,
+                default_title="Grey-box fit per length range",
+                ax=ax,
+                fig=fig,
             )
-        fig, axes = plt.subplots(N_PARTS, 1, sharex=True, figsize=(8, 8))
-        for j, ax in enumerate(axes):
-            ax.plot(self.t, 1e3 * self.residuals[j], lw=0.5)
-            ax.set_ylabel(f"x{j} res. [mm]")
-            ax.grid(True)
-        axes[-1].set_xlabel("Time [s]")
-        axes[0].set_title(
-            "Grey-box fit residuals (simulated - measured), sigma ["
-            + ", ".join(f"{1e3 * s:.3g}" for s in self.sigma)
-            + "] mm",
-            fontsize="medium",
+        p = panels(N_PARTS, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 8))
+        for j, a in enumerate(p.flat):
+            a.plot(self.t, 1e3 * self.residuals[j], lw=0.5)
+            a.set_ylabel(f"x{j} res. [mm]")
+            a.grid(True)
+        p.flat[-1].set_xlabel("Time [s]")
+        default = (
+            "Grey-box fit residuals (simulated - measured), noise sd ["
+            + ", ".join(f"{1e3 * s:.3g}" for s in self.noise_sd)
+            + "] mm"
         )
-        fig.tight_layout()
-        return fig
+        return p.done(title, default)
 
 
 def _estimate(label: str, work: str, steps: tuple, el: tuple, fit: _Fit, note: str) -> Estimate:
@@ -426,24 +450,24 @@ def _estimate(label: str, work: str, steps: tuple, el: tuple, fit: _Fit, note: s
 
 
 def greybox_identify(
-    recording: Recording,
+    recording: Recording | Any,
     masses: object = None,
     *,
-    start: MuscleParameters | Literal["paper", "quick"] = "paper",
+    start: MuscleParameters | Muscle | Literal["paper", "quick"] = "paper",
     segmentation: Segmentation | None = None,
     per: Iterable[Literal["work", "step"]] = (),
-    noise: Noise = "per-marker",
+    noise_model: NoiseModel = "per-marker",
     max_nfev: int = 200,
 ) -> GreyboxResult:
     """Fit K and L to the raw markers by maximum-likelihood output error.
 
     Parameters
     ----------
-    recording : Recording
-        Markers ``x0..x4`` (m, NaN = missing) and ``P_ext`` (N, complete).
-    masses : array_like of 5 or MuscleParameters, optional
+    recording : Recording, mapping of str to array_like, or pandas.DataFrame
+        Markers ``x0..x4`` (m, NaN = missing) and ``P_ext`` (N, complete), with ``t`` (s).
+    masses : array_like of 5, MuscleParameters or Muscle, optional
         Masses m0..m4 in kg; taken from ``start`` when not given.
-    start : MuscleParameters or {"paper", "quick"}
+    start : MuscleParameters, Muscle or {"paper", "quick"}
         Starting values (and masses, if ``masses`` is not given). ``"paper"``: the paper's
         estimates on the same data (:func:`paper_identify`; this estimates the marker
         derivatives first unless the recording has them, which can take longer than the
@@ -453,8 +477,9 @@ def greybox_identify(
         Steps for the per-work and per-step fits and for the starting values.
     per : iterable of {"work", "step"}
         Also fit separate coefficients per kind of work and/or per step (length range).
-    noise : {"per-marker", "common"}
-        One noise level per marker (estimated) or one for all.
+    noise_model : {"per-marker", "common"}
+        One noise level per marker (estimated) or one for all; the estimates are
+        :attr:`GreyboxResult.noise_sd`.
     max_nfev : int
         Limit of model simulations per least-squares pass.
 
@@ -473,16 +498,19 @@ def greybox_identify(
     IdentificationError
         Missing masses, no steps, or unidentifiable coefficients.
     """
-    if not isinstance(recording, Recording):
-        raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
+    recording = as_recording(recording)
+    if isinstance(start, str):
+        check_choice(start, "start", ("paper", "quick"))
+    elif isinstance(start, (Muscle, MuscleParameters)):
+        start = as_muscle(start, "start").params
+    else:
+        raise TypeError(
+            f"start must be MuscleParameters, a Muscle, 'paper' or 'quick', got {start!r}"
+        )
     if masses is None and isinstance(start, MuscleParameters):
         masses = start
     m = resolve_masses(masses)
-    check_choice(noise, "noise", ("per-marker", "common"))
-    if isinstance(start, str):
-        check_choice(start, "start", ("paper", "quick"))
-    elif not isinstance(start, MuscleParameters):
-        raise TypeError(f"start must be MuscleParameters, 'paper' or 'quick', got {start!r}")
+    check_choice(noise_model, "noise_model", ("per-marker", "common"))
     per = tuple(per)
     for p in per:
         check_choice(p, "per", ("work", "step"))
@@ -490,7 +518,7 @@ def greybox_identify(
     seg = segment_recording(recording) if segmentation is None else segmentation
     start, by_work = _starting_values(recording, seg, m, start)
     with single_thread_blas():
-        return _greybox(recording, m, start, by_work, seg, per, noise, max_nfev, t, dt)
+        return _greybox(recording, m, start, by_work, seg, per, noise_model, max_nfev, t, dt)
 
 
 def _starting_values(

@@ -39,8 +39,9 @@ import numpy as np
 
 from .._validation import as_finite_array, check_choice
 from ..errors import IdentificationError, ParameterError
-from ..io.recording import Recording
+from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
+from ..model import Muscle, as_muscle
 from ..parameters import N_PARTS, MuscleParameters
 from ..signals import ACCELERATIONS, VELOCITIES
 from .segmentation import Segmentation, Step, segment_recording, window_mean
@@ -80,26 +81,40 @@ class Kinematics:
 
 
 def resolve_masses(masses: object) -> np.ndarray:
-    """Masses m0..m4 in kg from an array or a :class:`MuscleParameters`.
+    """Masses m0..m4 in kg from an array or a model.
 
     Parameters
     ----------
-    masses : array_like of 5, MuscleParameters or None
-        The masses in kg; ``None`` is an error (they are required).
+    masses : array_like of 5, MuscleParameters, Muscle or None
+        The masses in kg, or a model whose masses are taken; ``None`` is an error (they
+        are required).
 
     Returns
     -------
     numpy.ndarray, shape (5,)
         The masses in kg.
+
+    Raises
+    ------
+    IdentificationError
+        If the masses are missing, or not 5 finite positive values.
+    TypeError
+        If ``masses`` is neither numbers nor a model.
     """
     if masses is None:
         raise IdentificationError(
             "masses m0..m4 (kg) are required: eq. 4 and the grey-box fit need them; they come "
             "from imaging (CT, MRI or ultrasound) in practice"
         )
-    if isinstance(masses, MuscleParameters):
-        return np.asarray(masses.m, dtype=float)
-    arr = np.asarray(masses, dtype=float)
+    if isinstance(masses, (Muscle, MuscleParameters)):
+        return np.array(as_muscle(masses, "masses").params.m, dtype=float)
+    try:
+        arr = np.asarray(masses, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(
+            "masses must be 5 values m0..m4 in kg, MuscleParameters or a Muscle, got "
+            f"{type(masses).__name__}"
+        ) from None
     if arr.shape != (N_PARTS,) or not np.all(np.isfinite(arr) & (arr > 0)):
         raise IdentificationError(
             f"masses must be 5 finite positive values m0..m4 in kg, got {masses!r}"
@@ -112,7 +127,7 @@ def reference_markers(recording: Recording, seg: Segmentation) -> np.ndarray:
 
     Parameters
     ----------
-    recording : Recording
+    recording : Recording, mapping of str to array_like, or pandas.DataFrame
         With columns ``x0..x4`` in m.
     seg : Segmentation
         Its steps; ``seg.reference`` is the window of the unloaded rest (or ``None``).
@@ -122,7 +137,7 @@ def reference_markers(recording: Recording, seg: Segmentation) -> np.ndarray:
     numpy.ndarray, shape (5, N)
         Displacements in m (minus the mean over the reference window, if any).
     """
-    X = recording.markers
+    X = as_recording(recording).markers
     if seg.reference is not None:
         X = X - window_mean(X, seg.reference)[:, None]
     return X
@@ -370,10 +385,39 @@ class PaperResult:
         )
         return out
 
-    def plot(self, truth: MuscleParameters | None = None):  # noqa: ANN201
-        """K and L of each step (blue lengthening, orange shortening); returns a Figure."""
+    def plot(  # noqa: ANN201
+        self,
+        truth: MuscleParameters | None = None,
+        *,
+        title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
+    ):
+        """K and L of each step (blue lengthening, orange shortening).
+
+        Parameters
+        ----------
+        truth : MuscleParameters or Muscle, optional
+            Reference values drawn as dashed lines.
+        title : str, optional
+            Figure title.
+        ax : sequence of 10 matplotlib.axes.Axes, optional
+            Axes to draw into: K0..K4, then L0..L4; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
+
+        Returns
+        -------
+        control.ControlPlot
+            See :func:`~myochain.identification.tables.plot_estimates`.
+        """
         return plot_estimates(
-            self.steps, truth=truth, title=f"Paper's method (eq. 3 {self.stiffness}, eq. 4)"
+            self.steps,
+            truth=truth,
+            title=title,
+            default_title=f"Paper's method (eq. 3 {self.stiffness}, eq. 4)",
+            ax=ax,
+            fig=fig,
         )
 
 
@@ -395,7 +439,7 @@ def _choose_tm(step: Step, dv: np.ndarray, tm_skip: int, tm_search: float) -> in
 
 
 def paper_identify(
-    recording: Recording,
+    recording: Recording | Any,
     masses: object,
     *,
     segmentation: Segmentation | None = None,
@@ -409,9 +453,9 @@ def paper_identify(
 
     Parameters
     ----------
-    recording : Recording
-        Markers ``x0..x4`` (m) and ``P_ext`` (N) of a stepwise protocol.
-    masses : array_like of 5 or MuscleParameters
+    recording : Recording, mapping of str to array_like, or pandas.DataFrame
+        Markers ``x0..x4`` (m) and ``P_ext`` (N) of a stepwise protocol, with ``t`` (s).
+    masses : array_like of 5, MuscleParameters or Muscle
         Masses m0..m4 in kg (they come from imaging in practice); required.
     segmentation : Segmentation, optional
         Steps and steady windows (default :func:`segment_recording` with its defaults).
@@ -444,6 +488,7 @@ def paper_identify(
     IdentificationError
         Missing masses, no steps, no usable step, ``t_m`` outside its step.
     """
+    recording = as_recording(recording)
     m = resolve_masses(masses)
     check_choice(stiffness, "stiffness", ("secant", "incremental"))
     seg = segment_recording(recording) if segmentation is None else segmentation

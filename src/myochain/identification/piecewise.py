@@ -34,7 +34,7 @@ from .._blas import single_thread_blas
 from .._validation import check_choice, check_time_grid
 from ..discretization import discretize
 from ..errors import IdentificationError, ParameterError, SignalNameError
-from ..model import Muscle
+from ..model import Muscle, as_muscle
 from ..parameters import N_PARTS, MuscleParameters
 from ..recursion import BlockPropagator
 from ..signals import INPUTS
@@ -113,11 +113,27 @@ class PiecewiseResult:
             data[f"work{k}"] = self.work[k]
         return pd.DataFrame(data)
 
-    def plot(self):  # noqa: ANN201
-        """Displacements and the kind of work of each part; returns a matplotlib Figure."""
-        import matplotlib.pyplot as plt
+    def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
+        """Displacements (mm) and the kind of work of each part against time (s).
 
-        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+        Parameters
+        ----------
+        title : str, optional
+            Title.
+        ax : sequence of two matplotlib.axes.Axes, optional
+            Axes to draw into (displacements, kinds of work); no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
+
+        Returns
+        -------
+        control.ControlPlot
+            ``.lines``, ``.axes`` (shape (2, 1)) and ``.figure``.
+        """
+        from .._plotting import panels
+
+        p = panels(2, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 5))
+        axes = p.flat
         for k in range(N_PARTS):
             axes[0].plot(self.t, 1e3 * self.x[k], label=f"x{k}")
             axes[1].step(self.t, self.work[k] + 0.05 * k, where="post", label=f"part {k}")
@@ -125,12 +141,10 @@ class PiecewiseResult:
         axes[1].set_yticks([0, 1], ["lengthening", "shortening"])
         axes[1].set_ylabel("Kind of work")
         axes[1].set_xlabel("Time [s]")
-        axes[0].set_title(f"Work-dependent piecewise muscle ({len(self.events)} switches)")
-        for ax in axes:
-            ax.grid(True)
-            ax.legend(loc="upper right", fontsize="small", ncol=5)
-        fig.tight_layout()
-        return fig
+        for a in axes:
+            a.grid(True)
+            a.legend(loc="upper right", fontsize="small", ncol=5)
+        return p.done(title, f"Work-dependent piecewise muscle ({len(self.events)} switches)")
 
 
 class PiecewiseMuscle:
@@ -208,9 +222,11 @@ class PiecewiseMuscle:
         return cls.from_estimates(rows, result.params.m, **kwargs)
 
     @classmethod
-    def from_parameters(cls, params: MuscleParameters, **kwargs: Any) -> PiecewiseMuscle:
-        """From parameters: their ``per_step`` (else ``per_work``) table in ``extra`` if
-        present (as written by ``myochain identify``), else one set for everything."""
+    def from_parameters(cls, params: MuscleParameters | Muscle, **kwargs: Any) -> PiecewiseMuscle:
+        """From parameters (or a Muscle's): their ``per_step`` (else ``per_work``) table in
+        ``extra`` if present (as written by ``myochain identify``), else one set for
+        everything."""
+        params = as_muscle(params, "params").params
         for key in ("per_step", "per_work"):
             rows = params.extra.get(key)
             if rows:

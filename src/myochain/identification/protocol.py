@@ -9,13 +9,15 @@ muscle to reach the steady state that eq. 3 needs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .._validation import as_finite_array
 from ..errors import ParameterError
 from ..io.recording import Recording
-from ..model import Muscle
+from ..model import Muscle, as_muscle
+from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, POSITIONS, VELOCITIES
 from ..simulation import simulate
 
@@ -61,18 +63,32 @@ class StepProtocol:
 
         return pd.DataFrame({"t": self.t, "P_ext": self.P_ext})
 
-    def plot(self):  # noqa: ANN201
-        """Plot the load protocol; returns a matplotlib Figure."""
-        import matplotlib.pyplot as plt
+    def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
+        """Plot the load protocol ``P_ext`` (N) against time (s).
 
-        fig, ax = plt.subplots(figsize=(8, 3))
-        ax.step(self.t, self.P_ext, where="post")
-        ax.set_xlabel("Time [s]")
-        ax.set_ylabel("P_ext [N]")
-        ax.set_title("Stepwise lengthening and shortening protocol")
-        ax.grid(True)
-        fig.tight_layout()
-        return fig
+        Parameters
+        ----------
+        title : str, optional
+            Title.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
+
+        Returns
+        -------
+        control.ControlPlot
+            ``.lines``, ``.axes`` (shape (1, 1)) and ``.figure``.
+        """
+        from .._plotting import panels
+
+        p = panels(1, 1, ax=ax, fig=fig, figsize=(8, 3))
+        (a,) = p.flat
+        a.step(self.t, self.P_ext, where="post")
+        a.set_xlabel("Time [s]")
+        a.set_ylabel("P_ext [N]")
+        a.grid(True)
+        return p.done(title, "Stepwise lengthening and shortening protocol")
 
 
 def stepwise_protocol(
@@ -145,7 +161,7 @@ def stepwise_protocol(
 
 
 def simulate_protocol(
-    muscle: Muscle,
+    muscle: Muscle | MuscleParameters,
     protocol: StepProtocol,
     *,
     noise_sd: float = 2e-5,
@@ -159,7 +175,7 @@ def simulate_protocol(
 
     Parameters
     ----------
-    muscle : Muscle
+    muscle : Muscle or MuscleParameters
         The model (the "true" muscle).
     protocol : StepProtocol
         From :func:`stepwise_protocol`.
@@ -178,8 +194,7 @@ def simulate_protocol(
         Columns ``x0..x4`` (m, from the unloaded state) and ``P_ext`` (N) in the CSV schema
         of DESIGN.md section 7; metadata give the noise level and the true parameters.
     """
-    if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+    muscle = as_muscle(muscle)
     if not isinstance(protocol, StepProtocol):
         raise TypeError(f"protocol must be a StepProtocol, got {type(protocol).__name__}")
     if not (np.isfinite(noise_sd) and noise_sd >= 0):

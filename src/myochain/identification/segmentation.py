@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from .._validation import check_time_grid
 from ..errors import IdentificationError, ParameterError, RecordingError
-from ..io.recording import Recording
+from ..io.recording import Recording, as_recording
 from ..signals import POSITIONS
 
 __all__ = ["Step", "Segmentation", "segment_recording", "window_mean", "Work"]
@@ -128,30 +128,52 @@ class Segmentation:
         ]
         return pd.DataFrame(rows)
 
-    def plot(self, recording: Recording | None = None):  # noqa: ANN201
-        """Plot ``P_ext`` (and ``x0`` if a recording is given) with the steady windows shaded."""
-        import matplotlib.pyplot as plt
+    def plot(  # noqa: ANN201
+        self,
+        recording: Recording | Any = None,
+        *,
+        title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
+    ):
+        """Plot ``P_ext`` (and ``x0`` if a recording is given) with the steady windows shaded.
+
+        Parameters
+        ----------
+        recording : Recording, mapping or DataFrame, optional
+            The segmented recording, to draw ``P_ext`` (N) and ``x0`` (mm).
+        title : str, optional
+            Title.
+        ax : matplotlib.axes.Axes or sequence of two Axes, optional
+            Axes to draw into (two with a recording: ``P_ext`` and ``x0``); no figure is
+            created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
+
+        Returns
+        -------
+        control.ControlPlot
+            ``.lines``, ``.axes`` (one row per panel) and ``.figure``.
+        """
+        from .._plotting import panels
 
         nrow = 2 if recording is not None else 1
-        fig, axes = plt.subplots(nrow, 1, sharex=True, figsize=(8, 2.6 * nrow), squeeze=False)
-        axes = axes[:, 0]
+        p = panels(nrow, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 2.6 * nrow))
+        axes = p.flat
         if recording is not None:
+            recording = as_recording(recording)
             axes[0].plot(recording.t, recording["P_ext"], lw=1)
             axes[1].plot(recording.t, 1e3 * recording["x0"], lw=0.8)
             axes[1].set_ylabel("x0 [mm]")
         axes[0].set_ylabel("P_ext [N]")
         for s in self.steps:
             color = "tab:green" if s.settled else "tab:red"
-            for ax in axes:
-                ax.axvspan(
-                    self.t[s.steady_start], self.t[s.steady_stop - 1], color=color, alpha=0.2
-                )
+            for a in axes:
+                a.axvspan(self.t[s.steady_start], self.t[s.steady_stop - 1], color=color, alpha=0.2)
         axes[-1].set_xlabel("Time [s]")
-        axes[0].set_title("Load steps and steady-state windows (red: not settled)")
-        for ax in axes:
-            ax.grid(True)
-        fig.tight_layout()
-        return fig
+        for a in axes:
+            a.grid(True)
+        return p.done(title, "Load steps and steady-state windows (red: not settled)")
 
 
 def window_mean(X: np.ndarray, window: slice | tuple[int, int]) -> np.ndarray:
@@ -217,7 +239,7 @@ def _drift(X: np.ndarray, t: np.ndarray, window: slice, change: np.ndarray) -> f
 
 
 def segment_recording(
-    recording: Recording,
+    recording: Recording | Any,
     *,
     steps: Sequence[float] | None = None,
     steady: Sequence[tuple[float, float]] | None = None,
@@ -229,7 +251,7 @@ def segment_recording(
 
     Parameters
     ----------
-    recording : Recording
+    recording : Recording, mapping of str to array_like, or pandas.DataFrame
         With columns ``t`` (s), ``x0..x4`` (m) and ``P_ext`` (N).
     steps : sequence of float, optional
         Onset times of the steps in s, given by hand (each is rounded to the first sample
@@ -258,8 +280,7 @@ def segment_recording(
     RecordingError
         If a marker column has no observed sample (all NaN).
     """
-    if not isinstance(recording, Recording):
-        raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
+    recording = as_recording(recording)
     recording.require(("P_ext", *POSITIONS))
     t, _ = check_time_grid(recording.t, "recording.t")
     P = recording["P_ext"]

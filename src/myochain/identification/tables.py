@@ -236,7 +236,10 @@ def plot_estimates(
     estimates: Sequence[Estimate],
     *,
     truth: MuscleParameters | None = None,
-    title: str = "Identified coefficients per step",
+    title: str | None = None,
+    default_title: str = "Identified coefficients per step",
+    ax: Any = None,
+    fig: Any = None,
 ):  # noqa: ANN201
     """Plot K and L of each part against the step (error bars where SEs are known).
 
@@ -244,28 +247,40 @@ def plot_estimates(
     ----------
     estimates : sequence of Estimate
         The rows, in order.
-    truth : MuscleParameters, optional
+    truth : MuscleParameters or Muscle, optional
         Reference values drawn as dashed lines.
-    title : str
+    title : str, optional
         Figure title.
+    default_title : str
+        Title when none is given (on a figure the plot draws itself).
+    ax : sequence of 10 matplotlib.axes.Axes, optional
+        Axes to draw into: K0..K4, then L0..L4; no figure is created.
+    fig : matplotlib.figure.Figure, optional
+        An empty figure to draw into.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    control.ControlPlot
+        ``.lines``, ``.axes`` (shape (2, 5): K in the first row, L in the second) and
+        ``.figure``.
     """
-    import matplotlib.pyplot as plt
+    from .._plotting import panels
+    from ..model import as_muscle
 
-    fig, axes = plt.subplots(2, N_PARTS, figsize=(13, 5), sharex=True)
+    if truth is not None:
+        truth = as_muscle(truth, "truth").params
+    p = panels(2, N_PARTS, ax=ax, fig=fig, figsize=(13, 5), sharex=True)
+    axes = p.axes
     x = np.arange(len(estimates))
     colors = {"lengthening": "tab:blue", "shortening": "tab:orange"}
     for row, name, unit in ((0, "K", "N/m"), (1, "L", "N s/m")):
         for k in range(N_PARTS):
-            ax = axes[row, k]
+            a = axes[row, k]
             for i, e in enumerate(estimates):
                 if not e.valid:
                     continue
                 se = getattr(e, f"{name}_se")
-                ax.errorbar(
+                a.errorbar(
                     x[i],
                     getattr(e, name)[k],
                     yerr=None if se is None else se[k],
@@ -274,14 +289,14 @@ def plot_estimates(
                     ms=4,
                 )
             if truth is not None:
-                ax.axhline(getattr(truth, name)[k], color="k", lw=0.8, ls="--")
-            ax.set_title(f"{name}{k}", fontsize="small")
+                a.axhline(getattr(truth, name)[k], color="k", lw=0.8, ls="--")
+            a.set_title(f"{name}{k}", fontsize="small")
             if k == 0:
-                ax.set_ylabel(f"{name} [{unit}]")
-            ax.grid(True)
-    for ax in axes[1]:
-        ax.set_xticks(x, [e.label.replace("step ", "") for e in estimates], fontsize="x-small")
-        ax.set_xlabel("step")
-    fig.suptitle(title + " (blue: lengthening, orange: shortening, dashed: reference)")
-    fig.tight_layout()
-    return fig
+                a.set_ylabel(f"{name} [{unit}]")
+            a.grid(True)
+    for a in axes[1]:
+        a.set_xticks(x, [e.label.replace("step ", "") for e in estimates], fontsize="x-small")
+        a.set_xlabel("step")
+    return p.done(
+        title, default_title + " (blue: lengthening, orange: shortening, dashed: reference)"
+    )

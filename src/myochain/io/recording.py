@@ -174,6 +174,10 @@ def as_recording(recording: object, name: str = "recording") -> Recording:
     if isinstance(recording, Recording):
         return recording
     if hasattr(recording, "keys") and hasattr(recording, "__getitem__"):
+        if "t" not in recording.keys():
+            raise RecordingError(
+                f"{name} needs a 't' column (s); it has {[str(k) for k in recording.keys()]}"
+            )
         return Recording.from_mapping(recording)
     raise TypeError(
         f"{name} must be a Recording, a mapping of column names to arrays or a pandas "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -212,7 +213,14 @@ class KinematicsResult:
             )
         return "\n".join(lines)
 
-    def plot(self, *, band: float = 2.0, title: str | None = None):  # noqa: ANN201
+    def plot(  # noqa: ANN201
+        self,
+        *,
+        band: float = 2.0,
+        title: str | None = None,
+        ax: Any = None,
+        fig: Any = None,
+    ):
         """Position (with the measured samples), velocity and acceleration against time.
 
         Parameters
@@ -221,24 +229,30 @@ class KinematicsResult:
             Half-width of the shaded uncertainty band in standard deviations.
         title : str, optional
             Figure title.
+        ax : sequence of three matplotlib.axes.Axes, optional
+            Axes to draw into (position, velocity, acceleration); no figure is created.
+        fig : matplotlib.figure.Figure, optional
+            An empty figure to draw into.
 
         Returns
         -------
-        matplotlib.figure.Figure
+        control.ControlPlot
+            ``.lines``, ``.axes`` (shape (3, 1)) and ``.figure``.
         """
-        import matplotlib.pyplot as plt
+        from .._plotting import panels as plot_panels
 
-        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7.5))
+        p = plot_panels(3, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 7.5))
+        axes = p.flat
         panels = (
             ("Position [m]", self.position, self.sd_position),
             ("Velocity [m/s]", self.velocity, self.sd_velocity),
             ("Acceleration [m/s^2]", self.acceleration, self.sd_acceleration),
         )
-        for j, (ax, (label, arr, sd)) in enumerate(zip(axes, panels, strict=True)):
+        for j, (a, (label, arr, sd)) in enumerate(zip(axes, panels, strict=True)):
             for i, name in enumerate(self.names):
                 key = name if j == 0 else derivative_names(name)[j - 1]
-                (line,) = ax.plot(self.t, arr[i], lw=1.0, label=key)
-                ax.fill_between(
+                (line,) = a.plot(self.t, arr[i], lw=1.0, label=key)
+                a.fill_between(
                     self.t,
                     arr[i] - band * sd[i],
                     arr[i] + band * sd[i],
@@ -247,13 +261,11 @@ class KinematicsResult:
                     lw=0,
                 )
                 if j == 0:
-                    ax.plot(self.t, self.markers[i], ".", ms=1.5, color=line.get_color())
-            ax.set_ylabel(label)
-            ax.grid(True)
-            ax.legend(loc="upper right", fontsize="small", ncol=min(len(self.names), 5))
+                    a.plot(self.t, self.markers[i], ".", ms=1.5, color=line.get_color())
+            a.set_ylabel(label)
+            a.grid(True)
+            a.legend(loc="upper right", fontsize="small", ncol=min(len(self.names), 5))
         axes[-1].set_xlabel("Time [s]")
-        fig.suptitle(
-            title or f"Kalman-RTS kinematics ({self.model}); bands +/- {band:g} sd, dots: measured"
+        return p.done(
+            title, f"Kalman-RTS kinematics ({self.model}); bands +/- {band:g} sd, dots: measured"
         )
-        fig.tight_layout()
-        return fig
