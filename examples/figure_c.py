@@ -30,10 +30,10 @@ for k in range(5):
 
 # %%
 # The displacements, velocities, internal forces and tendon forces, as in the paper.
-fig = result.plot(title="Figure C: five-part muscle, paper parameters")
+cp = result.plot(title="Figure C: five-part muscle, paper parameters")  # a control.ControlPlot
 out_dir = os.environ.get("MYOCHAIN_EXAMPLES_OUT", tempfile.gettempdir())
 path = os.path.join(out_dir, "figure_c.png")
-fig.savefig(path, dpi=120)
+cp.figure.savefig(path, dpi=120)
 print(f"saved {path}")
 
 # %%

@@ -82,7 +82,7 @@ for name in ("f1", "f2", "f3", "f4"):
 # least-imbalance closure, against the true forces (dashed). ``forces.to_pandas()`` gives
 # the table that ``myochain invert`` writes (``t, f1..f4``, the element forces and their
 # ``sd_`` columns, in N).
-fig = forces.plot(truth=truth, title="Joint estimate (solid) against the true forces (dashed)")
+forces.plot(truth=truth, title="Joint estimate (solid) against the true forces (dashed)")
 
 # %%
 # The algebraic models on exact data
@@ -177,5 +177,5 @@ print(
 
 # %%
 # Simulated (solid) against recorded (dashed) markers and origin tendon force.
-fig = check.plot()
+check.plot()
 plt.show()

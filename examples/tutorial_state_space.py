@@ -37,7 +37,7 @@ from myochain.analysis.protocols import smooth_protocol
 muscle = Muscle()
 ma = modes(muscle)
 print(ma)
-fig = ma.plot(title="Poles of the paper's muscle")
+ma.plot(title="Poles of the paper's muscle")
 
 # %%
 # Every pole is real (all modes are overdamped) and they span six decades: from about
@@ -91,7 +91,7 @@ print("-sum(1/K) =", -np.sum(1.0 / muscle.params.K), "m/N")
 #   external force reaches the bone), lost above the parts' corner frequencies.
 
 fr = frequency_response(muscle, "x0:P_ext,x4:P_ext,x0:P2,P_ten_or:P_ext")
-fig = fr.plot(title="Bode plot of the muscle")
+fr.plot(title="Bode plot of the muscle")
 w_hi = np.array([1e12])
 print(
     "x0/P_ext at 1e12 rad/s:",
@@ -109,7 +109,7 @@ print(
 
 st = step_analysis(muscle, "x0:P_ext,x4:P_ext,F_ins:P_ext,P_ten_or:P_ext")
 print(st.to_pandas()[["pair", "RiseTime", "SettlingTime", "Overshoot", "SteadyStateValue"]])
-fig = st.plot()
+st.plot()
 
 # %%
 # The clamped subsystem and the kernels of eqs. 8-9
@@ -122,7 +122,7 @@ fig = st.plot()
 
 kern = ConvolutionKernels.from_muscle(muscle)
 print(kern.table())
-fig = kern.plot()
+kern.plot()
 
 # %%
 # The kernels of ``P12``, ``P2`` and ``P31`` add up to zero: shifting these three forces
