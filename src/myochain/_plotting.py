@@ -9,11 +9,14 @@ Axes, the panel layout) and ``.figure``.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["Panels", "panels"]
+__all__ = ["Panels", "panels", "plot_doc"]
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def _is_axes(obj: object) -> bool:
@@ -143,3 +146,59 @@ def panels(
             raise TypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
     axes = np.asarray(fig.subplots(nrows, ncols, squeeze=False, **subplot_kw), dtype=object)
     return Panels(fig, axes, owned=True)
+
+
+_PARAMETERS = """title : str, optional
+    Figure title (each plot has its own by default).
+ax : matplotlib.axes.Axes or sequence of Axes, optional
+    Axes to draw into, one per panel ({panels}); no figure is created.
+fig : matplotlib.figure.Figure, optional
+    An empty figure to draw the panels into."""
+
+_RETURNS = """Returns
+-------
+control.ControlPlot
+    ``.lines`` (per axes, the lines drawn), ``.axes`` ({layout}) and ``.figure``."""
+
+
+def plot_doc(panels: str, layout: str) -> Callable[[F], F]:
+    """Complete a plot's docstring with the parameters and the return value all plots share.
+
+    ``title``, ``ax`` and ``fig`` are added at the end of the Parameters section (which is
+    made if the docstring has none) and the Returns section is appended.
+
+    Parameters
+    ----------
+    panels : str
+        The panels, in order, e.g. ``"magnitude, phase"``.
+    layout : str
+        The shape of ``.axes``, e.g. ``"shape (2, 1)"``.
+
+    Returns
+    -------
+    callable
+        The decorator.
+    """
+
+    def fill(func: F) -> F:
+        import inspect
+
+        doc = inspect.cleandoc(func.__doc__ or "")
+        shared = _PARAMETERS.format(panels=panels)
+        lines = doc.splitlines()
+        if "Parameters" in lines:
+            k = lines.index("Parameters") + 2
+            while k < len(lines) and not (
+                k + 1 < len(lines) and set(lines[k + 1]) == {"-"} and lines[k + 1]
+            ):
+                k += 1
+            while lines[k - 1] == "":
+                k -= 1
+            lines[k:k] = shared.splitlines()
+            doc = "\n".join(lines)
+        else:
+            doc = f"{doc}\n\nParameters\n----------\n{shared}"
+        func.__doc__ = f"{doc.rstrip()}\n\n{_RETURNS.format(layout=layout)}\n"
+        return func
+
+    return fill

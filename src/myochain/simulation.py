@@ -9,6 +9,7 @@ import control
 import numpy as np
 
 from ._blas import single_thread_blas
+from ._plotting import plot_doc
 from ._validation import as_finite_array, check_choice, check_time_grid
 from .discretization import Discretization, Hold, discretize
 from .errors import ParameterError, SignalNameError
@@ -189,6 +190,7 @@ class SimulationResult(control.TimeResponseData):
             data[name] = self.signal(name)
         return pd.DataFrame(data)
 
+    @plot_doc(panels="one per entry of signals, four by default", layout="shape (n_panels, 1)")
     def plot(  # noqa: ANN201
         self,
         signals: Mapping[str, list[str]] | None = None,
@@ -204,17 +206,6 @@ class SimulationResult(control.TimeResponseData):
         signals : mapping of str to list of str, optional
             Panel title to signal names; default: displacements, velocities, internal
             forces and tendon forces.
-        title : str, optional
-            Figure title.
-        ax : sequence of matplotlib.axes.Axes, optional
-            One axes per panel to draw into (no figure is created).
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw the panels in.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (one row per panel) and ``.figure``.
         """
         from ._plotting import panels
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import plot_doc
 from .._validation import as_finite_array
 from ..errors import ParameterError, SignalNameError
 from ..model import Muscle, as_muscle
@@ -97,6 +98,7 @@ class FrequencyResponse:
             data[f"phase {p.label} [deg]"] = np.degrees(np.unwrap(np.angle(r)))
         return pd.DataFrame(data)
 
+    @plot_doc(panels="magnitude, phase", layout="shape (2, 1)")
     def plot(  # noqa: ANN201
         self, *, title: str | None = None, hz: bool = False, ax: Any = None, fig: Any = None
     ):
@@ -104,19 +106,8 @@ class FrequencyResponse:
 
         Parameters
         ----------
-        title : str, optional
-            Figure title.
         hz : bool
             Frequency axis in Hz instead of rad/s.
-        ax : sequence of two matplotlib.axes.Axes, optional
-            Magnitude and phase axes to draw into; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            See :func:`~myochain.analysis.plots.bode_plot`.
         """
         from .plots import bode_plot
 
@@ -191,23 +182,9 @@ class GainTable:
             }
         )
 
+    @plot_doc(panels="one; the bars are patches, not lines", layout="shape (1, 1)")
     def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
-        """Bar chart of ``|gain|`` per pair (log scale, sign in the label).
-
-        Parameters
-        ----------
-        title : str, optional
-            Figure title.
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw into; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.axes`` (shape (1, 1)), ``.figure``; no lines (the bars are patches).
-        """
+        """Bar chart of ``|gain|`` per pair (log scale, sign in the label)."""
         from .._plotting import panels
 
         p = panels(1, 1, ax=ax, fig=fig, figsize=(7, 0.5 * len(self.pairs) + 1.5))

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from .._plotting import plot_doc
 from .._validation import as_finite_array
 from ..errors import ParameterError, SignalNameError
 from ..model import Muscle, as_muscle
@@ -371,6 +372,7 @@ class ConvolutionKernels:
             data[f"D_{n}"] = d
         return pd.DataFrame(data)
 
+    @plot_doc(panels="one", layout="shape (1, 1)")
     def plot(
         self,
         names: Iterable[str] = (PASSIVE_KERNEL, *UNBALANCED_FORCES),
@@ -385,17 +387,6 @@ class ConvolutionKernels:
         ----------
         names : iterable of str
             Kernels to draw (``"x0"`` and forces).
-        title : str, optional
-            Figure title.
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw into; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            See :func:`~myochain.analysis.plots.kernel_plot`.
         """
         from .plots import kernel_plot
 

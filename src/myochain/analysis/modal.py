@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import plot_doc
 from ..model import Muscle, as_muscle
 from ..parameters import MuscleParameters
 
@@ -63,23 +64,9 @@ class ModalAnalysis:
             )
         return "\n".join(lines)
 
+    @plot_doc(panels="one", layout="shape (1, 1)")
     def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
-        """Pole map on a symmetric-log real axis (the poles span 10 to 6e7 1/s).
-
-        Parameters
-        ----------
-        title : str, optional
-            Figure title.
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw into; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            See :func:`~myochain.analysis.plots.pole_map`.
-        """
+        """Pole map on a symmetric-log real axis (the poles span 10 to 6e7 1/s)."""
         from .plots import pole_map
 
         return pole_map(self.poles, title=title, ax=ax, fig=fig)

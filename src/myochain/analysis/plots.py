@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._plotting import panels
+from .._plotting import panels, plot_doc
 
 if TYPE_CHECKING:  # pragma: no cover
     from .frequency import FrequencyResponse
@@ -24,6 +24,7 @@ def _style(ax, xlabel: str, ylabel: str, legend_loc: str | None = "best") -> Non
         ax.legend(loc=legend_loc, fontsize="small")
 
 
+@plot_doc(panels="magnitude, phase", layout="shape (2, 1)")
 def bode_plot(  # noqa: ANN201
     resp: FrequencyResponse,
     *,
@@ -38,19 +39,8 @@ def bode_plot(  # noqa: ANN201
     ----------
     resp : FrequencyResponse
         The responses.
-    title : str, optional
-        Figure title.
     hz : bool
         Frequency axis in Hz instead of rad/s.
-    ax : sequence of two matplotlib.axes.Axes, optional
-        Magnitude and phase axes to draw into; no figure is created.
-    fig : matplotlib.figure.Figure, optional
-        An empty figure to draw into.
-
-    Returns
-    -------
-    control.ControlPlot
-        ``.lines``, ``.axes`` (magnitude, phase: shape (2, 1)) and ``.figure``.
     """
     p = panels(2, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 6))
     ax_m, ax_p = p.flat
@@ -63,6 +53,7 @@ def bode_plot(  # noqa: ANN201
     return p.done(title, "Bode plot for " + ", ".join(q.label for q in resp.pairs))
 
 
+@plot_doc(panels="one", layout="shape (1, 1)")
 def pole_map(poles: np.ndarray, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
     """Pole map with a symmetric-log real axis (poles from -10 to -6e7 1/s).
 
@@ -70,17 +61,6 @@ def pole_map(poles: np.ndarray, *, title: str | None = None, ax: Any = None, fig
     ----------
     poles : array_like of complex
         Poles in 1/s.
-    title : str, optional
-        Figure title.
-    ax : matplotlib.axes.Axes, optional
-        Axes to draw into; no figure is created.
-    fig : matplotlib.figure.Figure, optional
-        An empty figure to draw into.
-
-    Returns
-    -------
-    control.ControlPlot
-        ``.lines``, ``.axes`` (shape (1, 1)) and ``.figure``.
     """
     poles = np.asarray(poles, dtype=complex)
     p = panels(1, 1, ax=ax, fig=fig, figsize=(8, 4))
@@ -95,6 +75,10 @@ def pole_map(poles: np.ndarray, *, title: str | None = None, ax: Any = None, fig
     return p.done(title, "Pole map")
 
 
+@plot_doc(
+    panels="one per pair",
+    layout="one column for one pair, else two, the last unused panel hidden; with ax=, shape (n_pairs, 1)",
+)
 def step_grid(step: StepAnalysis, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
     """Step responses, one panel per pair, on a log time axis (from the fastest pole).
 
@@ -102,18 +86,6 @@ def step_grid(step: StepAnalysis, *, title: str | None = None, ax: Any = None, f
     ----------
     step : StepAnalysis
         The responses.
-    title : str, optional
-        Figure title.
-    ax : sequence of matplotlib.axes.Axes, optional
-        One axes per pair to draw into; no figure is created.
-    fig : matplotlib.figure.Figure, optional
-        An empty figure to draw into.
-
-    Returns
-    -------
-    control.ControlPlot
-        ``.lines``, ``.axes`` (the grid of panels: one column for one pair, else two;
-        with ``ax=``, one row per given axes) and ``.figure``.
     """
     from ..signals import unit_of
 
@@ -135,6 +107,7 @@ def step_grid(step: StepAnalysis, *, title: str | None = None, ax: Any = None, f
     return p.done(title, "Step responses (unit step, 1 N)")
 
 
+@plot_doc(panels="one", layout="shape (1, 1)")
 def kernel_plot(kernels, names, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN001, ANN201
     """Kernels of eqs. 8-9 against time (log axis from 1e-9 s), each scaled by its peak.
 
@@ -144,17 +117,6 @@ def kernel_plot(kernels, names, *, title: str | None = None, ax: Any = None, fig
         The kernels.
     names : iterable of str
         Kernel names (``"x0"`` or forces).
-    title : str, optional
-        Figure title.
-    ax : matplotlib.axes.Axes, optional
-        Axes to draw into; no figure is created.
-    fig : matplotlib.figure.Figure, optional
-        An empty figure to draw into.
-
-    Returns
-    -------
-    control.ControlPlot
-        ``.lines``, ``.axes`` (shape (1, 1)) and ``.figure``.
     """
     t = np.logspace(-9, 0, 600)
     p = panels(1, 1, ax=ax, fig=fig, figsize=(8, 4))

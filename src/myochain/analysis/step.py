@@ -9,6 +9,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from .._plotting import plot_doc
 from .._validation import as_finite_array
 from ..errors import ParameterError
 from ..model import Muscle, as_muscle
@@ -78,23 +79,9 @@ class StepAnalysis:
         ]
         return pd.DataFrame(rows)
 
+    @plot_doc(panels="one per pair", layout="see step_grid")
     def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
-        """Grid of step responses, one panel per pair (log time axis).
-
-        Parameters
-        ----------
-        title : str, optional
-            Figure title.
-        ax : sequence of matplotlib.axes.Axes, optional
-            One axes per pair to draw into; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            See :func:`~myochain.analysis.plots.step_grid`.
-        """
+        """Grid of step responses, one panel per pair (log time axis)."""
         from .plots import step_grid
 
         return step_grid(self, title=title, ax=ax, fig=fig)

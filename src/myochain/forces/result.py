@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import plot_doc
 from ..errors import SignalNameError
 from ..signals import NODAL_FORCES, unit_of
 
@@ -122,6 +123,7 @@ class InternalForces:
     def __str__(self) -> str:
         return self.summary()
 
+    @plot_doc(panels="nodal, element forces", layout="shape (n_panels, 1)")
     def plot(  # noqa: ANN201
         self,
         truth: dict[str, np.ndarray] | None = None,
@@ -136,17 +138,6 @@ class InternalForces:
         ----------
         truth : mapping of str to numpy.ndarray, optional
             Reference signals (same names, N samples) drawn dashed in black.
-        title : str, optional
-            Figure title.
-        ax : sequence of two matplotlib.axes.Axes, optional
-            Axes to draw into (nodal, element forces); no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (one row per panel) and ``.figure``.
         """
         from .._plotting import panels
 

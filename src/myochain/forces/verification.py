@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import plot_doc
 from ..errors import ParameterError, RecordingError, SignalNameError
 from ..io.recording import as_recording
 from ..model import Muscle, as_muscle
@@ -141,6 +142,7 @@ class Verification:
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
 
+    @plot_doc(panels="one per signal", layout="shape (n_signals, 1)")
     def plot(  # noqa: ANN201
         self,
         names: list[str] | None = None,
@@ -155,17 +157,6 @@ class Verification:
         ----------
         names : list of str, optional
             Signals to draw (default: the markers and ``P_ten_or``).
-        title : str, optional
-            Figure title.
-        ax : sequence of matplotlib.axes.Axes, optional
-            One axes per signal to draw into; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (one row per signal) and ``.figure``.
         """
         from .._plotting import panels
 

@@ -41,6 +41,7 @@ import numpy as np
 import scipy.optimize
 
 from .._blas import single_thread_blas
+from .._plotting import plot_doc
 from .._validation import check_choice, check_time_grid
 from ..discretization import discretize
 from ..errors import IdentificationError
@@ -376,6 +377,10 @@ class GreyboxResult:
         )
         return out
 
+    @plot_doc(
+        panels="K0..K4, then L0..L4 for the coefficients; x0..x4 for the residuals",
+        layout="shape (2, 5) or (5, 1)",
+    )
     def plot(  # noqa: ANN201
         self,
         truth: MuscleParameters | None = None,
@@ -390,19 +395,6 @@ class GreyboxResult:
         ----------
         truth : MuscleParameters or Muscle, optional
             Reference values drawn as dashed lines (coefficient panels).
-        title : str, optional
-            Figure title.
-        ax : sequence of matplotlib.axes.Axes, optional
-            Axes to draw into: 10 (K0..K4, L0..L4) for the coefficients, 5 (x0..x4) for the
-            residuals; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (2 x 5 coefficient panels, or 5 x 1 residual panels) and
-            ``.figure``.
         """
         from .._plotting import panels
 

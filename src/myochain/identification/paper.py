@@ -37,6 +37,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._plotting import plot_doc
 from .._validation import as_finite_array, check_choice
 from ..errors import IdentificationError, ParameterError
 from ..io.recording import Recording, as_recording
@@ -385,6 +386,7 @@ class PaperResult:
         )
         return out
 
+    @plot_doc(panels="K0..K4, then L0..L4", layout="shape (2, 5)")
     def plot(  # noqa: ANN201
         self,
         truth: MuscleParameters | None = None,
@@ -399,17 +401,6 @@ class PaperResult:
         ----------
         truth : MuscleParameters or Muscle, optional
             Reference values drawn as dashed lines.
-        title : str, optional
-            Figure title.
-        ax : sequence of 10 matplotlib.axes.Axes, optional
-            Axes to draw into: K0..K4, then L0..L4; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            See :func:`~myochain.identification.tables.plot_estimates`.
         """
         return plot_estimates(
             self.steps,

@@ -31,6 +31,7 @@ import scipy.linalg
 import scipy.optimize
 
 from .._blas import single_thread_blas
+from .._plotting import plot_doc
 from .._validation import check_choice, check_time_grid
 from ..discretization import discretize
 from ..errors import IdentificationError, ParameterError, SignalNameError
@@ -113,23 +114,9 @@ class PiecewiseResult:
             data[f"work{k}"] = self.work[k]
         return pd.DataFrame(data)
 
+    @plot_doc(panels="displacements, kinds of work", layout="shape (2, 1)")
     def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
-        """Displacements (mm) and the kind of work of each part against time (s).
-
-        Parameters
-        ----------
-        title : str, optional
-            Title.
-        ax : sequence of two matplotlib.axes.Axes, optional
-            Axes to draw into (displacements, kinds of work); no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (shape (2, 1)) and ``.figure``.
-        """
+        """Displacements (mm) and the kind of work of each part against time (s)."""
         from .._plotting import panels
 
         p = panels(2, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 5))

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import plot_doc
 from .._validation import as_finite_array
 from ..errors import ParameterError
 from ..io.recording import Recording
@@ -63,23 +64,9 @@ class StepProtocol:
 
         return pd.DataFrame({"t": self.t, "P_ext": self.P_ext})
 
+    @plot_doc(panels="one", layout="shape (1, 1)")
     def plot(self, *, title: str | None = None, ax: Any = None, fig: Any = None):  # noqa: ANN201
-        """Plot the load protocol ``P_ext`` (N) against time (s).
-
-        Parameters
-        ----------
-        title : str, optional
-            Title.
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw into; no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (shape (1, 1)) and ``.figure``.
-        """
+        """Plot the load protocol ``P_ext`` (N) against time (s)."""
         from .._plotting import panels
 
         p = panels(1, 1, ax=ax, fig=fig, figsize=(8, 3))

@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._plotting import plot_doc
 from .._validation import check_time_grid
 from ..errors import IdentificationError, ParameterError, RecordingError
 from ..io.recording import Recording, as_recording
@@ -128,6 +129,7 @@ class Segmentation:
         ]
         return pd.DataFrame(rows)
 
+    @plot_doc(panels="P_ext, then x0 with a recording", layout="shape (n_panels, 1)")
     def plot(  # noqa: ANN201
         self,
         recording: Recording | Any = None,
@@ -142,18 +144,6 @@ class Segmentation:
         ----------
         recording : Recording, mapping or DataFrame, optional
             The segmented recording, to draw ``P_ext`` (N) and ``x0`` (mm).
-        title : str, optional
-            Title.
-        ax : matplotlib.axes.Axes or sequence of two Axes, optional
-            Axes to draw into (two with a recording: ``P_ext`` and ``x0``); no figure is
-            created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (one row per panel) and ``.figure``.
         """
         from .._plotting import panels
 

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import plot_doc
 from ..errors import IdentificationError
 from ..parameters import N_PARTS, MuscleParameters
 
@@ -232,6 +233,7 @@ def pool_parameters(
     return MuscleParameters(K, L, masses)
 
 
+@plot_doc(panels="K0..K4, then L0..L4", layout="shape (2, 5): K in the first row, L in the second")
 def plot_estimates(
     estimates: Sequence[Estimate],
     *,
@@ -249,20 +251,8 @@ def plot_estimates(
         The rows, in order.
     truth : MuscleParameters or Muscle, optional
         Reference values drawn as dashed lines.
-    title : str, optional
-        Figure title.
     default_title : str
         Title when none is given (on a figure the plot draws itself).
-    ax : sequence of 10 matplotlib.axes.Axes, optional
-        Axes to draw into: K0..K4, then L0..L4; no figure is created.
-    fig : matplotlib.figure.Figure, optional
-        An empty figure to draw into.
-
-    Returns
-    -------
-    control.ControlPlot
-        ``.lines``, ``.axes`` (shape (2, 5): K in the first row, L in the second) and
-        ``.figure``.
     """
     from .._plotting import panels
     from ..model import as_muscle

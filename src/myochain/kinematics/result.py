@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import plot_doc
 from ..errors import ParameterError, SignalNameError
 
 __all__ = ["KinematicsResult", "derivative_names", "kinematics_arrays"]
@@ -213,6 +214,7 @@ class KinematicsResult:
             )
         return "\n".join(lines)
 
+    @plot_doc(panels="position, velocity, acceleration", layout="shape (3, 1)")
     def plot(  # noqa: ANN201
         self,
         *,
@@ -227,17 +229,6 @@ class KinematicsResult:
         ----------
         band : float
             Half-width of the shaded uncertainty band in standard deviations.
-        title : str, optional
-            Figure title.
-        ax : sequence of three matplotlib.axes.Axes, optional
-            Axes to draw into (position, velocity, acceleration); no figure is created.
-        fig : matplotlib.figure.Figure, optional
-            An empty figure to draw into.
-
-        Returns
-        -------
-        control.ControlPlot
-            ``.lines``, ``.axes`` (shape (3, 1)) and ``.figure``.
         """
         from .._plotting import panels as plot_panels
 
