@@ -102,7 +102,7 @@ def test_shortening_after_lengthening_follows_the_incremental_closed_form():
     np.testing.assert_allclose(
         res["x3"][2 * 1000 - 1], -10.0 / fw * (1.0 / K[3] + 1.0 / K[4]), rtol=1e-7
     )
-    fig = res.plot()
+    fig = res.plot().figure
     assert fig.axes[0].get_ylabel() == "Displacement [mm]"
     plt.close(fig)
     with pytest.raises(SignalNameError, match="x0..x4"):

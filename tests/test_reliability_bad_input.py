@@ -153,7 +153,7 @@ def test_model_bad_input(call, name: str) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "name"),
     [
-        ({"muscle": MUSCLE.params}, "muscle"),
+        ({"muscle": "paper"}, "muscle must be a Muscle, MuscleParameters"),
         ({"t": []}, "t must have at least 2 samples"),
         ({"t": [0.0]}, "t must have at least 2 samples"),
         ({"t": [[0.0, 1.0]]}, "t must have 1 dimension"),
