@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import ParameterError, TimeGridError
+from .errors import ParameterError, ParameterTypeError, TimeGridError
 
 __all__ = ["as_finite_array", "check_time_grid", "check_choice"]
 
@@ -40,13 +40,13 @@ def as_finite_array(
         A float64 array.
     """
     if isinstance(value, (str, bytes)):
-        raise TypeError(f"{name} must be numeric array-like, got {type(value).__name__}")
+        raise ParameterTypeError(f"{name} must be numeric array-like, got {type(value).__name__}")
     if getattr(getattr(value, "dtype", None), "kind", None) == "c":
-        raise TypeError(f"{name} must be real, got complex values")
+        raise ParameterTypeError(f"{name} must be real, got complex values")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be numeric array-like: {exc}") from None
+        raise ParameterTypeError(f"{name} must be numeric array-like: {exc}") from None
     if ndim is not None and arr.ndim != ndim:
         raise ParameterError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
     if shape is not None:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ParameterError, SignalNameError
+from .errors import ParameterError, ParameterTypeError, SignalNameError
 
 __all__ = ["Bounds", "Violation", "AdmissibilityReport", "check_admissible", "DEFAULT_BOUNDS"]
 
@@ -123,11 +123,11 @@ def check_admissible(
     if bounds is None:
         bounds = DEFAULT_BOUNDS
     if not hasattr(bounds, "items"):
-        raise TypeError(
+        raise ParameterTypeError(
             f"bounds must be a mapping of signal name to (lower, upper), got {type(bounds).__name__}"
         )
     if isinstance(atol, bool) or not isinstance(atol, (int, float, np.integer, np.floating)):
-        raise TypeError(f"atol must be a number, got {type(atol).__name__}")
+        raise ParameterTypeError(f"atol must be a number, got {type(atol).__name__}")
     if not (np.isfinite(atol) and atol >= 0):
         raise ParameterError(f"atol must be finite and non-negative, got {atol!r}")
     if hasattr(result, "t"):
@@ -136,7 +136,7 @@ def check_admissible(
         try:
             t = np.asarray(result["t"], dtype=float)
         except (KeyError, IndexError, TypeError, SignalNameError):
-            raise TypeError(
+            raise ParameterTypeError(
                 "result must have a time vector t (s), as a simulation result or a "
                 f"recording does; got {type(result).__name__}"
             ) from None

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from ._validation import check_choice
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["Hold", "Discretization", "discretize"]
 
@@ -79,7 +79,7 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float, hold: Hold = "zoh") -> D
     if isinstance(dt, (bool, np.bool_)) or not isinstance(
         dt, (int, float, np.integer, np.floating)
     ):
-        raise TypeError(f"dt must be a number (s), got {type(dt).__name__}")
+        raise ParameterTypeError(f"dt must be a number (s), got {type(dt).__name__}")
     if not (np.isfinite(dt) and dt > 0):
         raise ParameterError(f"dt must be finite and positive (s), got {dt!r}")
     n, m = B.shape

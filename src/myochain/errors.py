@@ -1,8 +1,15 @@
-"""Exceptions raised by myochain.
+"""Exceptions and warnings of myochain.
 
-Every error raised for bad input subclasses a builtin (:class:`ValueError` or
-:class:`TypeError`) and names the offending parameter, so that callers can catch
-either the builtin or the myochain class.
+Every error raised for bad input subclasses both :class:`MyochainError` and a builtin
+(:class:`ValueError` or :class:`TypeError`) and names the offending parameter, so that
+callers can catch either the builtin or the myochain class. Any other exception escaping
+myochain is a bug in myochain, and the command line reports it as one (exit status 1),
+not as a mistake in the input (exit status 2).
+
+Every warning of myochain subclasses :class:`MyochainWarning`, which carries the advice
+that addresses it twice: in the terms of the Python API (part of the warning's text) and
+in the terms of the command line (:attr:`MyochainWarning.cli_hint`), which the command
+line prints instead.
 """
 
 from __future__ import annotations
@@ -10,19 +17,25 @@ from __future__ import annotations
 __all__ = [
     "MyochainError",
     "ParameterError",
+    "ParameterTypeError",
     "SignalNameError",
     "TimeGridError",
     "RecordingError",
     "IdentificationError",
+    "MyochainWarning",
 ]
 
 
 class MyochainError(Exception):
-    """Base class of every exception raised by myochain."""
+    """Base class of every exception raised by myochain for bad input."""
 
 
 class ParameterError(MyochainError, ValueError):
     """A value is out of its admissible range or has the wrong shape."""
+
+
+class ParameterTypeError(MyochainError, TypeError):
+    """An argument has the wrong type (e.g. a string where an array is expected)."""
 
 
 class SignalNameError(MyochainError, ValueError):
@@ -39,3 +52,56 @@ class RecordingError(MyochainError, ValueError):
 
 class IdentificationError(MyochainError, ValueError):
     """An identification step cannot be carried out on the data given."""
+
+
+class MyochainWarning(UserWarning):
+    """Base class of myochain's warnings: what happened, and what addresses it.
+
+    Parameters
+    ----------
+    message : str
+        What happened, in one sentence without advice.
+    hint : str, optional
+        What addresses it in the Python API (e.g. ``"try start='paper'"``); appended to
+        the text of the warning.
+    cli_hint : str, optional
+        What addresses it on the command line (e.g. ``"give other starting values with
+        --params BASE.JSON"``); printed by the command line instead of ``hint``.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> w = MyochainWarning("the fit did not converge", hint="try start='paper'",
+    ...                     cli_hint="try --method paper")
+    >>> str(w)
+    "the fit did not converge; try start='paper'"
+    >>> w.cli_text()
+    'the fit did not converge; try --method paper'
+    """
+
+    def __init__(
+        self, message: str, *, hint: str | None = None, cli_hint: str | None = None
+    ) -> None:
+        self.message = str(message)
+        self.hint = hint
+        self.cli_hint = cli_hint
+        super().__init__(self.message if hint is None else f"{self.message}; {hint}")
+
+    def __reduce__(self):  # noqa: ANN204 - keep the hints through pickling (worker processes)
+        return (_rebuild_warning, (type(self), self.message, self.hint, self.cli_hint))
+
+    def cli_text(self) -> str:
+        """The warning as the command line prints it: the message and the CLI hint.
+
+        Returns
+        -------
+        str
+            ``message`` followed by ``cli_hint`` when there is one (never the Python hint).
+        """
+        return self.message if self.cli_hint is None else f"{self.message}; {self.cli_hint}"
+
+
+def _rebuild_warning(
+    cls: type[MyochainWarning], message: str, hint: str | None, cli_hint: str | None
+) -> MyochainWarning:
+    return cls(message, hint=hint, cli_hint=cli_hint)

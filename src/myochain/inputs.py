@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterable, Mapping
 import numpy as np
 
 from ._validation import as_finite_array
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["sigma", "StepSignal", "figure_c_inputs", "FIGURE_C_T_END"]
 
@@ -50,7 +50,7 @@ class StepSignal:
         try:
             pairs = [tuple(p) for p in steps]
         except TypeError:
-            raise TypeError(
+            raise ParameterTypeError(
                 f"steps must be an iterable of pairs (time in s, height), got {steps!r}"
             ) from None
         if any(len(p) != 2 for p in pairs):

@@ -13,7 +13,7 @@ from typing import Any, Literal
 import control
 import numpy as np
 
-from .errors import SignalNameError
+from .errors import ParameterTypeError, SignalNameError
 from .parameters import N_PARTS, MuscleParameters
 from .signals import (
     BALANCED_INPUTS,
@@ -92,7 +92,9 @@ class Muscle:
         if params is None:
             params = MuscleParameters.paper()
         if not isinstance(params, MuscleParameters):
-            raise TypeError(f"params must be MuscleParameters, got {type(params).__name__}")
+            raise ParameterTypeError(
+                f"params must be MuscleParameters, got {type(params).__name__}"
+            )
         self.params = params
         self._build()
 
@@ -344,4 +346,4 @@ def as_muscle(model: object, name: str = "muscle", *, piecewise: bool = False) -
         if is_piecewise
         else ""
     )
-    raise TypeError(f"{name} must be {expected}, got {type(model).__name__}{extra}")
+    raise ParameterTypeError(f"{name} must be {expected}, got {type(model).__name__}{extra}")

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["MuscleParameters", "N_PARTS", "PART_NAMES"]
 
@@ -27,14 +27,16 @@ _UNITS = {"K": "N/m", "L": "N s/m", "m": "kg"}
 
 def _coefficients(value: object, name: str) -> np.ndarray:
     if isinstance(value, (str, bytes)) or value is None:
-        raise TypeError(f"{name} must be a sequence of {N_PARTS} numbers, got {value!r}")
+        raise ParameterTypeError(f"{name} must be a sequence of {N_PARTS} numbers, got {value!r}")
     try:
         raw = np.asarray(value)
         if raw.dtype.kind not in "iuf":  # refuse strings, booleans, complex, None
             raise TypeError
         arr = np.array(raw, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a sequence of {N_PARTS} numbers, got {value!r}") from None
+        raise ParameterTypeError(
+            f"{name} must be a sequence of {N_PARTS} numbers, got {value!r}"
+        ) from None
     if arr.shape != (N_PARTS,):
         raise ParameterError(
             f"{name} must hold {N_PARTS} values (one per part), got shape {arr.shape}"
@@ -90,7 +92,7 @@ class MuscleParameters:
         for name in ("K", "L", "m"):
             object.__setattr__(self, name, _coefficients(getattr(self, name), name))
         if not isinstance(self.extra, dict):
-            raise TypeError(f"extra must be a dict, got {type(self.extra).__name__}")
+            raise ParameterTypeError(f"extra must be a dict, got {type(self.extra).__name__}")
 
     @classmethod
     def paper(cls) -> MuscleParameters:
@@ -154,7 +156,7 @@ class MuscleParameters:
         except ParameterError as exc:
             raise ParameterError(f"{source}: {exc}") from None
         except TypeError as exc:
-            raise TypeError(f"{source}: {exc}") from None
+            raise ParameterTypeError(f"{source}: {exc}") from None
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> MuscleParameters:

@@ -10,7 +10,7 @@ import numpy as np
 
 from ._validation import as_finite_array, check_choice, check_time_grid
 from .discretization import Discretization, Hold, discretize
-from .errors import ParameterError, SignalNameError
+from .errors import ParameterError, ParameterTypeError, SignalNameError
 from .model import Muscle
 from .recursion import BlockPropagator, propagate_loop
 from .signals import INPUTS, OUTPUTS, STATES, unit_of
@@ -168,7 +168,7 @@ def collect_inputs(t: np.ndarray, inputs: Mapping[str, InputValue] | None) -> np
     if inputs is None:
         return U
     if not hasattr(inputs, "keys"):
-        raise TypeError(
+        raise ParameterTypeError(
             f"inputs must be a mapping of input names to values, got {type(inputs).__name__}"
         )
     given: dict[str, str] = {}
@@ -273,7 +273,7 @@ def simulate(
         If an input is not finite or has the wrong length, or the response overflows.
     """
     if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+        raise ParameterTypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
     check_choice(hold, "hold", ("zoh", "foh"))
     check_choice(method, "method", ("fast", "loop"))
     t, dt = check_time_grid(t)

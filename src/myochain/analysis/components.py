@@ -20,7 +20,7 @@ import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..discretization import Hold, discretize
-from ..errors import ParameterError, SignalNameError
+from ..errors import ParameterError, ParameterTypeError, SignalNameError
 from ..model import Muscle
 from ..recursion import BlockPropagator
 from ..signals import NODAL_FORCES
@@ -50,7 +50,7 @@ def as_kernels(muscle_or_kernels: object) -> ConvolutionKernels:
         if "_convolution_kernels" not in cache:
             cache["_convolution_kernels"] = ConvolutionKernels.from_muscle(muscle_or_kernels)
         return cache["_convolution_kernels"]
-    raise TypeError(
+    raise ParameterTypeError(
         "muscle_or_kernels must be a Muscle or ConvolutionKernels, got "
         f"{type(muscle_or_kernels).__name__}"
     )
@@ -154,7 +154,7 @@ def passive_component(
 def _nodal_forces(t: np.ndarray, forces: Mapping[str, object], nodal: np.ndarray) -> np.ndarray:
     """Nodal forces ``f1..f4`` (4 x N, N) from named element or nodal forces."""
     if not hasattr(forces, "keys"):
-        raise TypeError(
+        raise ParameterTypeError(
             f"forces must be a mapping of force names to samples, got {type(forces).__name__}"
         )
     names = list(forces.keys())

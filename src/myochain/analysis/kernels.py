@@ -26,7 +26,7 @@ import numpy as np
 import scipy.linalg
 
 from .._validation import as_finite_array
-from ..errors import ParameterError, SignalNameError
+from ..errors import MyochainWarning, ParameterError, ParameterTypeError, SignalNameError
 from ..model import Muscle
 from ..signals import ELEMENT_FORCES, INPUTS, NODAL_FORCES, UNBALANCED_INPUTS
 from .clamped import ClampedMatrices
@@ -52,7 +52,7 @@ KERNEL_FORCES: tuple[str, ...] = (*ELEMENT_FORCES, "P1", "P2", "P3", *NODAL_FORC
 UNBALANCED_FORCES: tuple[str, ...] = UNBALANCED_INPUTS[1:]
 
 
-class KernelAccuracyWarning(UserWarning):
+class KernelAccuracyWarning(MyochainWarning):
     """A kernel's modal form failed its state-space check; it is evaluated in state space."""
 
 
@@ -186,7 +186,9 @@ class ConvolutionKernels:
             if isinstance(value, (bool, np.bool_)) or not isinstance(
                 value, (int, float, np.integer, np.floating)
             ):
-                raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+                raise ParameterTypeError(
+                    f"{name} must be a real number, got {type(value).__name__}"
+                )
         if not (np.isfinite(rtol) and rtol > 0):
             raise ParameterError(f"rtol must be finite and positive, got {rtol!r}")
         if not (np.isfinite(cond_limit) and cond_limit >= 1):

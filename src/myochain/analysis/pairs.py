@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import SignalNameError
+from ..errors import ParameterTypeError, SignalNameError
 from ..model import Muscle
 from ..signals import INPUTS, NODAL_FORCES, OUTPUTS, unit_of
 
@@ -42,7 +42,7 @@ def check_muscle(muscle: object) -> Muscle:
         ``muscle`` itself.
     """
     if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+        raise ParameterTypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
     return muscle
 
 
@@ -106,7 +106,7 @@ def parse_pairs(spec: object = None) -> list[Pair]:
     elif isinstance(spec, Iterable) and not isinstance(spec, (bytes, dict)):
         items = spec
     else:
-        raise TypeError(
+        raise ParameterTypeError(
             "pairs must be a string 'output:input,...' or an iterable of 'output:input' "
             f"strings or (output, input) tuples, got {type(spec).__name__}"
         )

@@ -43,7 +43,7 @@ import scipy.optimize
 from .._blas import single_thread_blas
 from .._validation import check_choice, check_time_grid
 from ..discretization import discretize
-from ..errors import IdentificationError
+from ..errors import IdentificationError, ParameterTypeError
 from ..io.recording import Recording
 from ..model import Muscle
 from ..parameters import N_PARTS, MuscleParameters
@@ -156,17 +156,20 @@ def _inadequacy(segs: list[_Segment], residual_sd: np.ndarray, noise_sd: np.ndar
 
 
 def _warn_inadequate(what: str, why: str, pooled: bool = False) -> None:
-    extra = (
-        ", the coefficients differ between lengthening and shortening (fit per=('work',))"
-        if pooled
-        else ""
-    )
-    warnings.warn(
+    extra = ", the coefficients differ between lengthening and shortening" if pooled else ""
+    message = (
         f"{what}: {why}; the fit stopped in a wrong local minimum or the model does not "
         f"describe the data{extra} (or the noise is strongly correlated), so K, L and their "
-        "standard errors are not reliable; try other starting values (start='paper' or "
-        "MuscleParameters)",
-        IdentificationWarning,
+        "standard errors are not reliable"
+    )
+    warnings.warn(
+        IdentificationWarning(
+            message,
+            hint=("fit per=('work',), or " if pooled else "")
+            + "try other starting values (start='paper' or MuscleParameters)",
+            cli_hint=("fit per kind of work (--per work), or " if pooled else "")
+            + "try other starting values (--params BASE.JSON)",
+        ),
         stacklevel=4,
     )
 
@@ -259,9 +262,12 @@ def _fit(
     if at_bound.size:
         names = [f"{'KL'[i // N_PARTS]}{i % N_PARTS}" for i in at_bound]
         warnings.warn(
-            f"{what}: {names} stopped at a factor {np.exp(_SPAN):g} from the starting values; "
-            "the model does not describe these data or the start is poor",
-            IdentificationWarning,
+            IdentificationWarning(
+                f"{what}: {names} stopped at a factor {np.exp(_SPAN):g} from the starting "
+                "values; the model does not describe these data or the start is poor",
+                hint="try other starting values (start=MuscleParameters)",
+                cli_hint="try other starting values (--params BASE.JSON)",
+            ),
             stacklevel=3,
         )
 
@@ -474,7 +480,7 @@ def greybox_identify(
         Missing masses, no steps, or unidentifiable coefficients.
     """
     if not isinstance(recording, Recording):
-        raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
+        raise ParameterTypeError(f"recording must be a Recording, got {type(recording).__name__}")
     if masses is None and isinstance(start, MuscleParameters):
         masses = start
     m = resolve_masses(masses)
@@ -482,7 +488,9 @@ def greybox_identify(
     if isinstance(start, str):
         check_choice(start, "start", ("paper", "quick"))
     elif not isinstance(start, MuscleParameters):
-        raise TypeError(f"start must be MuscleParameters, 'paper' or 'quick', got {start!r}")
+        raise ParameterTypeError(
+            f"start must be MuscleParameters, 'paper' or 'quick', got {start!r}"
+        )
     per = tuple(per)
     for p in per:
         check_choice(p, "per", ("work", "step"))

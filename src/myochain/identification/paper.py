@@ -38,7 +38,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validation import as_finite_array, check_choice
-from ..errors import IdentificationError, ParameterError
+from ..errors import IdentificationError, MyochainWarning, ParameterError, ParameterTypeError
 from ..io.recording import Recording
 from ..kinematics.result import kinematics_arrays
 from ..parameters import N_PARTS, MuscleParameters
@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 
-class IdentificationWarning(UserWarning):
+class IdentificationWarning(MyochainWarning):
     """A step could not be used (not settled, zero denominator); the message names it."""
 
 
@@ -187,7 +187,7 @@ def _tolerance(scale: object, rtol: object) -> tuple[np.ndarray | None, float]:
     if isinstance(rtol, (bool, np.bool_)) or not isinstance(
         rtol, (int, float, np.integer, np.floating)
     ):
-        raise TypeError(f"rtol must be a real number, got {type(rtol).__name__}")
+        raise ParameterTypeError(f"rtol must be a real number, got {type(rtol).__name__}")
     if not (np.isfinite(rtol) and rtol >= 0):
         raise ParameterError(f"rtol must be finite and non-negative, got {rtol!r}")
     if scale is None:
@@ -202,7 +202,7 @@ def _tolerance(scale: object, rtol: object) -> tuple[np.ndarray | None, float]:
 
 def _chain_inputs(load: object, **arrays: object) -> tuple[float, dict[str, np.ndarray]]:
     if isinstance(load, (bool, np.bool_)):
-        raise TypeError("load must be a real number (N), got bool")
+        raise ParameterTypeError("load must be a real number (N), got bool")
     return float(as_finite_array(load, "load", ndim=0)), {
         name: as_finite_array(value, name, shape=(N_PARTS,)) for name, value in arrays.items()
     }
@@ -448,7 +448,7 @@ def paper_identify(
     check_choice(stiffness, "stiffness", ("secant", "incremental"))
     seg = segment_recording(recording) if segmentation is None else segmentation
     if not isinstance(seg, Segmentation):
-        raise TypeError(f"segmentation must be a Segmentation, got {type(seg).__name__}")
+        raise ParameterTypeError(f"segmentation must be a Segmentation, got {type(seg).__name__}")
     X = reference_markers(recording, seg)
     kin = _kinematics(recording, X, kinematics)
     t = recording.t

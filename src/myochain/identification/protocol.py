@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import as_finite_array
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..io.recording import Recording
 from ..model import Muscle
 from ..signals import ACCELERATIONS, POSITIONS, VELOCITIES
@@ -179,9 +179,9 @@ def simulate_protocol(
         of DESIGN.md section 7; metadata give the noise level and the true parameters.
     """
     if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+        raise ParameterTypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
     if not isinstance(protocol, StepProtocol):
-        raise TypeError(f"protocol must be a StepProtocol, got {type(protocol).__name__}")
+        raise ParameterTypeError(f"protocol must be a StepProtocol, got {type(protocol).__name__}")
     if not (np.isfinite(noise_sd) and noise_sd >= 0):
         raise ParameterError(f"noise_sd must be finite and non-negative (m), got {noise_sd!r}")
     result = simulate(muscle, protocol.t, {"P_ext": protocol.P_ext}, initial_state="static")

@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 
 from .._validation import check_time_grid
-from ..errors import IdentificationError, ParameterError, RecordingError
+from ..errors import IdentificationError, ParameterError, ParameterTypeError, RecordingError
 from ..io.recording import Recording
 from ..signals import POSITIONS
 
@@ -259,7 +259,7 @@ def segment_recording(
         If a marker column has no observed sample (all NaN).
     """
     if not isinstance(recording, Recording):
-        raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
+        raise ParameterTypeError(f"recording must be a Recording, got {type(recording).__name__}")
     recording.require(("P_ext", *POSITIONS))
     t, _ = check_time_grid(recording.t, "recording.t")
     P = recording["P_ext"]

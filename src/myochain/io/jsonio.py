@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError, RecordingError
+from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..parameters import MuscleParameters
 from .atomic import atomic_write_text
 
@@ -69,7 +69,7 @@ def _convert(obj: Any, where: str) -> Any:
             return obj.tolist()
         if obj.dtype.kind in "UO":
             return [_convert(v, f"{where}[{i}]") for i, v in enumerate(np.asarray(obj).ravel())]
-        raise TypeError(f"{where}: numpy dtype {obj.dtype} has no JSON form")
+        raise ParameterTypeError(f"{where}: numpy dtype {obj.dtype} has no JSON form")
     if isinstance(obj, os.PathLike):
         return os.fspath(obj)
     if isinstance(obj, MuscleParameters) or (
@@ -85,12 +85,12 @@ def _convert(obj: Any, where: str) -> Any:
         out = {}
         for key, value in obj.items():
             if not isinstance(key, str):
-                raise TypeError(f"{where}: JSON object keys must be str, got {key!r}")
+                raise ParameterTypeError(f"{where}: JSON object keys must be str, got {key!r}")
             out[key] = _convert(value, f"{where}[{key!r}]")
         return out
     if isinstance(obj, (list, tuple)):
         return [_convert(v, f"{where}[{i}]") for i, v in enumerate(obj)]
-    raise TypeError(f"{where}: {type(obj).__name__} has no JSON form")
+    raise ParameterTypeError(f"{where}: {type(obj).__name__} has no JSON form")
 
 
 def write_json(path: str | os.PathLike[str], obj: Any, *, indent: int = 2) -> None:

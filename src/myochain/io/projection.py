@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError, RecordingError
+from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..signals import POSITIONS
 
 __all__ = ["MarkerMap", "project_markers", "marker_columns", "LENGTH_UNITS", "length_scale"]
@@ -207,7 +207,7 @@ def project_markers(
         length.
     """
     if not isinstance(markers, MarkerMap):
-        raise TypeError(f"markers must be a MarkerMap, got {type(markers).__name__}")
+        raise ParameterTypeError(f"markers must be a MarkerMap, got {type(markers).__name__}")
     missing = [lab for lab in markers.labels if lab not in positions]
     if missing:
         raise RecordingError(

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError, SignalNameError
+from ..errors import ParameterError, ParameterTypeError, SignalNameError
 
 __all__ = ["KinematicsResult", "derivative_names", "kinematics_arrays"]
 
@@ -44,7 +44,7 @@ def kinematics_arrays(
             for n in ("position", "velocity", "acceleration")
         )
     except AttributeError:
-        raise TypeError(
+        raise ParameterTypeError(
             f"kinematics must have position, velocity and acceleration arrays {shape}"
         ) from None
     for name, arr in zip(("position", "velocity", "acceleration"), arrays, strict=True):
