@@ -2,9 +2,15 @@
 
 Each sub-command lives in its own module of this package with two functions:
 ``register(subparsers)``, which adds its parser, and ``run(args)``, which carries it out
-and returns the exit status. Errors in the user's input (a :class:`ValueError`,
-:class:`TypeError` or :class:`OSError`) end the command with status 2 and a one-line
-message, without a traceback.
+and returns the exit status. The modules import only the standard library and
+:mod:`myochain`'s light modules at the top; the capabilities they run are imported inside
+``run``, so that ``myochain --help`` starts at once.
+
+Exit status: 0 on success; 2 with a one-line message for a mistake in the input (a
+:class:`~myochain.errors.MyochainError`, a file that cannot be read or written, or a bad
+option); 1 with a one-line message for an internal error, a bug in myochain, whose
+traceback is written to a log file (printed too with ``--debug``). Warnings are printed as
+one line each, naming the option that addresses them.
 """
 
 from __future__ import annotations
@@ -14,10 +20,16 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+from ..errors import MyochainError
+
+__all__ = ["main", "build_parser", "COMMANDS", "USER_ERRORS"]
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = ("demo", "simulate", "smooth", "analyze", "batch", "identify", "invert", "verify")
+
+#: Exceptions that are the user's mistake (exit status 2): myochain's own refusals of bad
+#: input and files that cannot be read or written. Anything else is a bug (status 1).
+USER_ERRORS: tuple[type[BaseException], ...] = (MyochainError, OSError)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,26 +44,53 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"myochain {__version__}")
+    _add_common(parser, default=False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)
+    for p in sub.choices.values():
+        _add_common(p, default=argparse.SUPPRESS)
     return parser
+
+
+def _add_common(parser: argparse.ArgumentParser, default: object) -> None:
+    """``--quiet`` and ``--debug``, accepted before or after the sub-command."""
+    if "--quiet" not in parser._option_string_actions:
+        parser.add_argument(
+            "--quiet", action="store_true", default=default, help="no progress on stderr"
+        )
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        default=default,
+        help="print the traceback of an internal error (it is always written to a log file)",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    from ._console import report_internal_error, reported_warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    command = args.command
     try:
-        status = args.func(args)
-    except (ValueError, TypeError, OSError, KeyError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"myochain {args.command}: error: {msg}", file=sys.stderr)
+        with reported_warnings(command):
+            status = args.func(args)
+    except USER_ERRORS as exc:
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"myochain {command}: error: {msg}", file=sys.stderr)
         return 2
     except MemoryError:
-        print(f"myochain {args.command}: error: not enough memory for this input", file=sys.stderr)
+        print(f"myochain {command}: error: not enough memory for this input", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"myochain {command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: say so, keep the traceback
+        report_internal_error(command, exc, debug=args.debug)
+        return 1
     return int(status or 0)
 
 

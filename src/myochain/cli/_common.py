@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from ..parameters import MuscleParameters
+from ..errors import ParameterError
 
 __all__ = [
     "add_params_option",
@@ -13,6 +13,7 @@ __all__ = [
     "positive_float",
     "ensure_parent",
     "save_plot",
+    "check_figure_path",
 ]
 
 
@@ -37,8 +38,10 @@ def add_params_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def load_params(path: str | None) -> MuscleParameters:
+def load_params(path: str | None):  # noqa: ANN201 - MuscleParameters, imported here
     """Parameters from ``--params`` or the paper's."""
+    from ..parameters import MuscleParameters
+
     return MuscleParameters.paper() if path is None else MuscleParameters.load(path)
 
 
@@ -48,8 +51,23 @@ def ensure_parent(path: str) -> None:
     os.makedirs(parent, exist_ok=True)
 
 
-def save_plot(result: object, path: str, *, dpi: int = 120) -> None:
+def check_figure_path(path: str | None, option: str = "--plot") -> None:
+    """Refuse a figure file name whose extension matplotlib cannot write (before any work)."""
+    if path is None:
+        return
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    ext = path.rpartition(".")[2].lower() if "." in os.path.basename(path) else ""
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if ext not in formats:
+        raise ParameterError(
+            f"{option} {path!r}: unknown figure format {ext!r}; use one of {sorted(formats)}"
+        )
+
+
+def save_plot(result: object, path: str, *, dpi: int = 120, option: str = "--plot") -> None:
     """Save ``result.plot()`` (or a Figure) to ``path`` with a non-interactive backend."""
+    check_figure_path(path, option)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -5,11 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..analysis import ConvolutionKernels, dc_gain, frequency_response, modes, parse_pairs
-from ..analysis.summary import analysis_summary
-from ..io.atomic import atomic_write_text
-from ..model import Muscle
-from ._common import add_params_option, ensure_parent, load_params, save_plot
+from ._common import add_params_option, check_figure_path, ensure_parent, load_params, save_plot
+from ._console import Progress
 
 __all__ = ["register", "run"]
 
@@ -35,13 +32,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    muscle = Muscle(load_params(args.params))
-    pairs = parse_pairs(args.pairs)
-    kernels = ConvolutionKernels.from_muscle(muscle)
+    check_figure_path(args.bode, "--bode")
+    from ..analysis import ConvolutionKernels, dc_gain, frequency_response, modes, parse_pairs
+    from ..analysis.summary import analysis_summary
+    from ..io.atomic import atomic_write_text
+    from ..model import Muscle
+
+    with Progress("analyze", 2, quiet=args.quiet) as progress:
+        progress.stage("modes and gains")
+        muscle = Muscle(load_params(args.params))
+        pairs = parse_pairs(args.pairs)
+        mode_table = modes(muscle)
+        gains = dc_gain(muscle, pairs).as_dict()
+        progress.stage("kernels of eqs. 8-9")
+        kernels = ConvolutionKernels.from_muscle(muscle)
     print("Modes")
-    print(modes(muscle))
+    print(mode_table)
     print("\nDC gains")
-    for label, g in dc_gain(muscle, pairs).as_dict().items():
+    for label, g in gains.items():
         unit = next(p.unit for p in pairs if p.label == label)
         print(f"  {label:>16} = {g:+.6g} {unit}")
     print()
@@ -52,5 +60,5 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, json.dumps(summary, indent=2) + "\n")
         print(f"\nwrote {args.json}")
     if args.bode:
-        save_plot(frequency_response(muscle, pairs), args.bode)
+        save_plot(frequency_response(muscle, pairs), args.bode, option="--bode")
     return 0

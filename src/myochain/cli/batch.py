@@ -10,10 +10,10 @@ import os
 import sys
 from collections.abc import Iterator
 
-from ..batch import BUILTIN_STEPS, identify, invert_forces, process_many, simulate_check
+from ..batch.builtin import BUILTIN_STEPS
 from ..errors import ParameterError
-from ..io.projection import MarkerMap
 from ._common import add_params_option, ensure_parent, load_params
+from ._console import say
 
 __all__ = ["register", "run"]
 
@@ -66,7 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_params_option(p)
     p.add_argument("--out", metavar="RESULTS.CSV", help="write the results table to this CSV")
-    p.add_argument("--quiet", action="store_true", help="no progress messages")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bar (failed trials are still named)"
+    )
     p.set_defaults(func=run)
 
 
@@ -101,12 +103,9 @@ def _executor(args: argparse.Namespace) -> Iterator[object]:
             with distributed.Client(args.dask) as client:
                 yield client.get_executor()
     elif args.jobs > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+        from ..batch.pool import local_pool
 
-        # spawn: workers start clean (fork of a threaded process can deadlock).
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(args.jobs, mp_context=ctx) as pool:
+        with local_pool(args.jobs) as pool:
             yield pool
     elif args.jobs < 1:
         raise ParameterError(f"--jobs must be at least 1, got {args.jobs}")
@@ -124,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
     )
     if not paths:
         raise ParameterError(f"{args.dir}: no file matches {args.pattern!r}")
+    from ..batch import identify, invert_forces, process_many, simulate_check
+    from ..io.projection import MarkerMap
+
     steps: list[object] = [s.strip() for s in args.steps.split(",") if s.strip()]
     if args.params is not None:  # the built-in steps that use coefficients get them
         params = load_params(args.params)
@@ -134,31 +136,38 @@ def run(args: argparse.Namespace) -> int:
         }
         steps = [(s, given[s]) if s in given else s for s in steps]
     markers = MarkerMap.from_string(args.markers) if args.markers else None
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(paths), desc="myochain batch", unit="trial", file=sys.stderr)
 
     def progress(trial, done: int, total: int) -> None:
-        if not args.quiet:
-            state = "ok" if trial.ok else f"FAILED: {trial.error}"
-            print(
-                f"[batch] {done}/{total} {trial.name} ({trial.seconds:.2f} s) {state}",
-                file=sys.stderr,
-                flush=True,
-            )
+        if bar is not None:
+            bar.update(1)
+        if not trial.ok:
+            say(f"myochain batch: {trial.name} FAILED: {trial.error}")
 
-    with _executor(args) as executor:
-        result = process_many(
-            paths,
-            steps,
-            executor,  # type: ignore[arg-type]
-            markers=markers,
-            analog=_analog(args.analog),
-            progress=progress,
-        )
+    try:
+        with _executor(args) as executor:
+            result = process_many(
+                paths,
+                steps,
+                executor,  # type: ignore[arg-type]
+                markers=markers,
+                analog=_analog(args.analog),
+                progress=progress,
+            )
+    finally:
+        if bar is not None:
+            bar.close()
     table = result.to_pandas()
     if args.out:
         from ..io.atomic import atomic_write
 
         ensure_parent(args.out)
-        atomic_write(args.out, lambda fh: table.to_csv(fh, index=False, float_format="%.17g"))
+        # Floats as repr() writes them: the shortest text that reads back exactly.
+        atomic_write(args.out, lambda fh: table.to_csv(fh, index=False, lineterminator="\n"))
         print(f"wrote {args.out}: {len(table)} trial(s)")
     else:
         print(table.drop(columns=["source", "error"]).to_string(index=False))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..demo import STEPS, run_demo
+from ..demo import STEP_NAMES
 from ._common import add_params_option, load_params
 
 __all__ = ["register", "run"]
@@ -28,14 +28,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--steps",
         default=None,
         metavar="A,B",
-        help="comma-separated subset of steps: " + ", ".join(n for n, _ in STEPS),
+        help="comma-separated subset of steps: " + ", ".join(STEP_NAMES),
     )
-    p.add_argument("--quiet", action="store_true", help="no progress messages")
     add_params_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..demo import run_demo
+
     steps = None if args.steps is None else [s.strip() for s in args.steps.split(",") if s.strip()]
     report = run_demo(
         args.out, params=load_params(args.params), steps=steps, verbose=not args.quiet

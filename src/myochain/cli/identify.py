@@ -5,14 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from ..errors import ParameterError
-from ..io import read_recording
-from ..io.atomic import atomic_write_text
-from ..parameters import MuscleParameters
-from ..signals import POSITIONS
-from ._common import ensure_parent, save_plot
+from ._common import check_figure_path, ensure_parent, save_plot
+from ._console import Progress
 
 __all__ = ["register", "run"]
 
@@ -62,7 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _masses(text: str) -> np.ndarray:
+def _masses(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -71,29 +66,42 @@ def _masses(text: str) -> np.ndarray:
         ) from None
     if len(values) != 5:
         raise ParameterError(f"--masses needs 5 values m0..m4 in kg, got {len(values)}")
-    return np.array(values)
+    return values
 
 
 def run(args: argparse.Namespace) -> int:
+    check_figure_path(args.report, "--report")
+    masses = None if args.masses is None else _masses(args.masses)
     from ..identification import greybox_identify, paper_identify
+    from ..io import read_recording
+    from ..io.atomic import atomic_write_text
+    from ..parameters import MuscleParameters
+    from ..signals import POSITIONS
 
-    rec = read_recording(args.recording, require=("P_ext", *POSITIONS))
-    base = MuscleParameters.load(args.params) if args.params else None
-    masses = base.m if base is not None else _masses(args.masses)
-    if args.method == "paper":
-        result = paper_identify(rec, masses, stiffness=args.stiffness)
-    else:
-        per = (
-            []
-            if args.per.strip() == "none"
-            else [s.strip() for s in args.per.split(",") if s.strip()]
-        )
-        result = greybox_identify(rec, masses, start=base or "paper", per=per)
-    data = result.to_dict()
-    data["recording"] = args.recording
-    ensure_parent(args.out)
-    atomic_write_text(args.out, json.dumps(data, indent=2, allow_nan=False) + "\n")
-    MuscleParameters.load(args.out)  # the file must load as parameters
+    with Progress("identify", 3, quiet=args.quiet) as progress:
+        progress.stage(f"reading {args.recording}")
+        rec = read_recording(args.recording, require=("P_ext", *POSITIONS))
+        base = MuscleParameters.load(args.params) if args.params else None
+        if base is not None:
+            masses = base.m
+        if args.method == "paper":
+            progress.stage("eqs. 3-4 per step")
+            result = paper_identify(rec, masses, stiffness=args.stiffness)
+        else:
+            per = (
+                []
+                if args.per.strip() == "none"
+                else [s.strip() for s in args.per.split(",") if s.strip()]
+            )
+            fits = ", ".join(["pooled", *(f"per {w}" for w in per)])
+            progress.stage(f"grey-box fit ({fits})")
+            result = greybox_identify(rec, masses, start=base or "paper", per=per)
+        progress.stage(f"writing {args.out}")
+        data = result.to_dict()
+        data["recording"] = args.recording
+        ensure_parent(args.out)
+        atomic_write_text(args.out, json.dumps(data, indent=2, allow_nan=False) + "\n")
+        MuscleParameters.load(args.out)  # the file must load as parameters
     print(f"method: {args.method}; {len(result.segmentation.steps)} steps")
     se = data.get("K_se"), data.get("L_se")
     for k in range(5):
@@ -103,5 +111,5 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     print(f"wrote {args.out}")
     if args.report:
-        save_plot(result, args.report, dpi=110)
+        save_plot(result, args.report, dpi=110, option="--report")
     return 0

@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from ..io import read_recording, write_csv
-from ..model import Muscle
-from ..parameters import MuscleParameters
-from ._common import add_params_option, ensure_parent, load_params, positive_float, save_plot
+from ._common import (
+    add_params_option,
+    check_figure_path,
+    ensure_parent,
+    load_params,
+    positive_float,
+    save_plot,
+)
+from ._console import Progress
 
 __all__ = ["register", "run", "muscle_for"]
 
@@ -18,7 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="recover the internal forces of the parts from a recording",
         description="Recover the nodal forces f1..f4 and the element forces of the balanced "
         "(eq. 5), unbalanced (eq. 7) or joint Kalman-smoother model from a recording CSV "
-        "(t, x0..x4 in m, P_ext in N; optional v0..v4, a0..a4, emg1..emg3). Writes t, f1..f4, "
+        "(t, x0..x4 in m, P_ext in N; optional v0..v4, a0..a4, emg1..emg3). Derivative "
+        "columns without sd_ columns are taken as exact (a simulation); with them (the "
+        "output of 'myochain smooth') as estimates with their uncertainty. Writes t, f1..f4, "
         "the element forces and sd_ columns where known (N).",
     )
     p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (SI units)")
@@ -30,8 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="balanced",
         help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother of the "
         "force-augmented muscle); default balanced. The algebraic models are exact with "
-        "recorded derivatives (v0..v4, a0..a4 columns) but need them: on noisy markers alone "
-        "use joint",
+        "exact derivatives (v0..v4, a0..a4 of a simulation); on noisy markers smooth them "
+        "first ('myochain smooth') or use joint",
     )
     p.add_argument(
         "--closure",
@@ -56,37 +63,50 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def muscle_for(params: MuscleParameters, model: str) -> object:
+def muscle_for(params: object, model: str) -> object:
     """The model for a parameter file: a work-dependent piecewise muscle when the file has
     per-step or per-work tables (algebraic models only), else the single set."""
     if model != "joint" and (params.extra.get("per_step") or params.extra.get("per_work")):
         from ..identification.piecewise import PiecewiseMuscle
 
         return PiecewiseMuscle.from_parameters(params)
+    from ..model import Muscle
+
     return Muscle(params)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_figure_path(args.plot)
     from ..forces import invert
+    from ..io import read_recording, write_csv
 
-    params = load_params(args.params)
-    rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
-    result = invert(
-        muscle_for(params, args.model),
-        rec,
-        args.model,
-        closure=args.closure,
-        noise_sd=args.noise_sd,
-        span=args.span,
-        alpha=args.alpha,
-    )
-    meta = {"myochain": "invert", "units": "SI (s, N)", "model": args.model}
-    if result.closure:
-        meta["closure"] = result.closure
-    if result.balance is not None:
-        meta["balanced test p"] = f"{result.balance.p_value:.6g}"
-    ensure_parent(args.out)
-    write_csv(args.out, result.to_pandas(), metadata=meta)
+    with Progress("invert", 3, quiet=args.quiet) as progress:
+        progress.stage(f"reading {args.recording}")
+        params = load_params(args.params)
+        rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
+        progress.stage(f"{args.model} model")
+        result = invert(
+            muscle_for(params, args.model),
+            rec,
+            args.model,
+            closure=args.closure,
+            noise_sd=args.noise_sd,
+            span=args.span,
+            alpha=args.alpha,
+        )
+        progress.stage(f"writing {args.out}")
+        meta: dict[str, object] = {
+            "myochain": "invert",
+            "source": args.recording,
+            "model": args.model,
+            "kinematics": result.kinematics,
+        }
+        if result.closure:
+            meta["closure"] = result.closure
+        if result.balance is not None:
+            meta["balanced test p"] = float(result.balance.p_value)
+        ensure_parent(args.out)
+        write_csv(args.out, result.to_pandas(), metadata=meta)
     print(result.summary())
     print(f"wrote {args.out}: {result.t.size} samples")
     if args.plot:

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from ..io import read_recording, write_csv
-from ..kinematics import MODELS, estimate_kinematics
-from ..signals import POSITIONS
-from ._common import ensure_parent, positive_float, save_plot
+from ._common import check_figure_path, ensure_parent, positive_float, save_plot
+from ._console import Progress
 
 __all__ = ["register", "run"]
+
+#: Process models of the kinematics estimator, and "auto" (their likelihood average).
+MODEL_CHOICES = ("white-jerk", "constant-acceleration", "white-snap", "auto")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,21 +19,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="Kalman-RTS positions, velocities and accelerations of the markers x0..x4",
         description="Smooth the markers x0..x4 of a recording CSV (t in s, markers in m, "
         "empty cell or nan = missing sample) with a Kalman filter and RTS smoother per "
-        "marker, noise levels by maximum likelihood unless given, and write t, x0..x4, "
-        "v0..v4, a0..a4 and their sd_ columns (SI) to CSV.",
+        "marker, noise levels by maximum likelihood unless given. Writes every column of "
+        "the recording unchanged (so that invert, identify and verify read the output as "
+        "they read the input) and adds the smoothed positions xs0..xs4, the velocities "
+        "v0..v4, the accelerations a0..a4 and the standard deviation sd_<name> of each "
+        "(SI); the sd_ columns mark v and a as estimates.",
     )
-    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (DESIGN.md 7)")
+    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (t, x0..x4; SI units)")
     p.add_argument("--out", required=True, metavar="KINEMATICS.CSV", help="output CSV")
     p.add_argument("--plot", metavar="FIG.PNG", help="also save a figure")
     p.add_argument(
         "--model",
-        choices=(*MODELS, "auto"),
+        choices=MODEL_CHOICES,
         default="white-jerk",
         help="process model (default white-jerk; auto: the three averaged with their "
         "likelihood weights)",
     )
     p.add_argument(
+        "--noise-sd",
         "--measurement-sd",
+        dest="noise_sd",
         type=positive_float,
         metavar="M",
         help="marker noise standard deviation in m (default: maximum likelihood)",
@@ -47,19 +53,31 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    rec = read_recording(args.recording, require=("t", *POSITIONS))
-    res = estimate_kinematics(
-        rec.t,
-        rec,
-        model=args.model,
-        measurement_sd=args.measurement_sd,
-        intensity=args.intensity,
-    )
-    ensure_parent(args.out)
-    meta = {"myochain": "smooth", "units": "SI", "source": args.recording, **res.metadata()}
-    write_csv(args.out, res.to_pandas(), metadata=meta)
+    check_figure_path(args.plot)
+    from ..io import read_recording, write_csv
+    from ..io.kinematic_columns import smoothed_recording
+    from ..kinematics import estimate_kinematics
+    from ..signals import POSITIONS
+
+    with Progress("smooth", 3, quiet=args.quiet) as progress:
+        progress.stage(f"reading {args.recording}")
+        rec = read_recording(args.recording, require=("t", *POSITIONS))
+        progress.stage(f"smoothing {len(POSITIONS)} markers ({args.model})")
+        res = estimate_kinematics(
+            rec.t,
+            rec,
+            model=args.model,
+            measurement_sd=args.noise_sd,
+            intensity=args.intensity,
+        )
+        progress.stage(f"writing {args.out}")
+        out = smoothed_recording(
+            rec, res, {"myochain": "smooth", "source": args.recording, **res.metadata()}
+        )
+        ensure_parent(args.out)
+        write_csv(args.out, {"t": out.t, **out.columns}, metadata=out.metadata)
     print(res.summary())
-    print(f"wrote {args.out}: {res.t.size} samples x {len(res.to_pandas().columns)} columns")
+    print(f"wrote {args.out}: {out.t.size} samples x {len(out.columns) + 1} columns")
     if args.plot:
         save_plot(res, args.plot)
     return 0

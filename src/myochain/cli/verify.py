@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from ..errors import RecordingError
-from ..io import read_recording
-from ..model import Muscle
-from ._common import add_params_option, ensure_parent, load_params, positive_float, save_plot
+from ._common import (
+    add_params_option,
+    check_figure_path,
+    ensure_parent,
+    load_params,
+    positive_float,
+    save_plot,
+)
+from ._console import Progress
 
 __all__ = ["register", "run"]
 
@@ -21,7 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Simulate the muscle with the recorded P_ext and the forces of FORCES.CSV "
         "(columns t, f1..f4 in N, e.g. from 'myochain invert') and compare markers, "
         "velocities, accelerations and the tendon forces of eqs. 10-11 with the recording "
-        "(RMSE, NRMSE = RMSE / range of the reference, R^2); compare each part's force with "
+        "(RMSE, NRMSE = RMSE / range of the reference between its 1st and 99th percentiles, "
+        "R^2); compare each part's force with "
         "its EMG envelope (correlation and lag) where emg1..emg3 exist.",
     )
     p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (SI units)")
@@ -36,17 +41,25 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..forces import verify
+    check_figure_path(args.plot)
+    import numpy as np
 
-    muscle = Muscle(load_params(args.params))
-    rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
-    forces = read_recording(args.forces, require=("f1", "f2", "f3", "f4"))
-    if forces.t.shape != rec.t.shape or not np.allclose(forces.t, rec.t, rtol=0, atol=1e-9):
-        raise RecordingError(
-            f"{args.forces}: time column does not match {args.recording} "
-            f"({forces.t.size} vs {rec.t.size} samples)"
-        )
-    result = verify(muscle, rec, forces, max_lag=args.max_lag)
+    from ..forces import verify
+    from ..io import read_recording
+    from ..model import Muscle
+
+    with Progress("verify", 2, quiet=args.quiet) as progress:
+        progress.stage("reading")
+        muscle = Muscle(load_params(args.params))
+        rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
+        forces = read_recording(args.forces, require=("f1", "f2", "f3", "f4"))
+        if forces.t.shape != rec.t.shape or not np.allclose(forces.t, rec.t, rtol=0, atol=1e-9):
+            raise RecordingError(
+                f"{args.forces}: time column does not match {args.recording} "
+                f"({forces.t.size} vs {rec.t.size} samples)"
+            )
+        progress.stage("simulating with the forces")
+        result = verify(muscle, rec, forces, max_lag=args.max_lag)
     print(result)
     if args.json:
         ensure_parent(args.json)

@@ -28,14 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError, RecordingError
+from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..io.recording import as_recording
 from ..model import Muscle
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
 from ..simulation import SimulationResult, simulate
 from .closures import emg_envelope
 from .inversion import _check, recording_kinematics
-from .metrics import nrmse, r_squared, rmse
+from .metrics import IPR_PERCENTILES, nrmse, r_squared, rmse
 from .result import InternalForces
 
 __all__ = ["SignalFit", "EMGComparison", "Verification", "verify", "part_forces"]
@@ -47,7 +47,8 @@ _FIXED_MODELS = ("white-jerk", "constant-acceleration", "white-snap")
 @dataclass(frozen=True)
 class SignalFit:
     """Fit of one simulated signal to its reference: ``rmse`` (signal unit), ``nrmse``
-    (RMSE / range of the reference), ``r2`` and the reference's origin."""
+    (RMSE / the reference's range between its 1st and 99th percentiles, so that a start-up
+    spike of a few samples does not set it), ``r2`` and the reference's origin."""
 
     name: str
     unit: str
@@ -126,11 +127,28 @@ class Verification:
 
     def __str__(self) -> str:
         lines = ["Verification (simulation with the estimated forces vs recording)"]
+        rows = [("signal", "RMSE", "unit", "NRMSE", "R^2", "reference")]
         for f in self.fits:
-            nr = "n/a" if f.nrmse is None else f"{100 * f.nrmse:.2f} %"
-            r2 = "n/a" if f.r2 is None else f"{f.r2:.4f}"
+            rows.append(
+                (
+                    f.name,
+                    f"{f.rmse:.4g}",
+                    f.unit or "-",
+                    "n/a" if f.nrmse is None else f"{100 * f.nrmse:.2f} %",
+                    "n/a" if f.r2 is None else f"{f.r2:.4f}",
+                    f.reference,
+                )
+            )
+        widths = [max(len(r[j]) for r in rows) for j in range(5)]
+        align = ("<", ">", "<", ">", ">")
+        for r in rows:
+            cells = [f"{c:{a}{w}}" for c, a, w in zip(r[:5], align, widths, strict=True)]
+            lines.append("  " + "  ".join(cells) + f"  {r[5]}")
+        if self.fits:
+            lo, hi = IPR_PERCENTILES
             lines.append(
-                f"  {f.name:9s} RMSE {f.rmse:.4g} {f.unit:6s} NRMSE {nr:>9s}  R^2 {r2}  ({f.reference})"
+                f"  NRMSE = RMSE / (P{hi:g} - P{lo:g}) of the reference (its range without "
+                "the extreme 1 % at each end)"
             )
         for e in self.emg:
             lines.append(
@@ -219,7 +237,7 @@ def _forces_table(forces: object, n: int) -> tuple[dict[str, np.ndarray], np.nda
     if hasattr(forces, "keys"):
         table = {k: np.asarray(forces[k], dtype=float) for k in forces.keys() if k != "t"}
         return table, None
-    raise TypeError(
+    raise ParameterTypeError(
         f"forces must be InternalForces or a mapping with f1..f4, got {type(forces).__name__}"
     )
 
@@ -259,13 +277,15 @@ def verify(
     Verification
     """
     if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
+        raise ParameterTypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")
     for name, value, lowest in (
         ("max_lag", max_lag, "non-negative"),
         ("emg_cutoff", emg_cutoff, "positive"),
     ):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-            raise TypeError(f"{name} must be a number (s or Hz), got {type(value).__name__}")
+            raise ParameterTypeError(
+                f"{name} must be a number (s or Hz), got {type(value).__name__}"
+            )
         if not np.isfinite(value) or value < 0 or (lowest == "positive" and value == 0):
             raise ParameterError(f"{name} must be finite and {lowest}, got {value!r}")
     rec = as_recording(recording)
@@ -357,7 +377,14 @@ def verify(
         if est is None:
             est = sim[n]
         fits.append(
-            SignalFit(n, unit_of(n), rmse(ref, est), nrmse(ref, est), r_squared(ref, est), origin)
+            SignalFit(
+                n,
+                unit_of(n),
+                rmse(ref, est),
+                nrmse(ref, est, normalizer="ipr"),
+                r_squared(ref, est),
+                origin,
+            )
         )
     comparisons = []
     emg = rec.emg
