@@ -6,48 +6,64 @@ control engineer would, identified from marker recordings, and inverted for the 
 forces of its parts.
 """
 
-from .admissible import AdmissibilityReport, Bounds, Violation, check_admissible
-from .analysis import ConvolutionKernels, active_component, clamped_system, passive_component
-from .batch import BatchResult, process_many
-from .discretization import Discretization, discretize
-from .errors import (
-    IdentificationError,
-    MyochainError,
-    ParameterError,
-    RecordingError,
-    SignalNameError,
-    TimeGridError,
-)
-from .forces import InternalForces, Verification, invert, verify
-from .identification import (
-    GreyboxResult,
-    PaperResult,
-    PiecewiseMuscle,
-    greybox_identify,
-    paper_identify,
-    segment_recording,
-    simulate_protocol,
-    stepwise_protocol,
-)
-from .inputs import StepSignal, figure_c_inputs, sigma
-from .io import (
-    MarkerMap,
-    Recording,
-    read_any,
-    read_c3d,
-    read_json,
-    read_recording,
-    read_trc,
-    write_csv,
-    write_json,
-)
-from .kinematics import KinematicsResult, estimate_kinematics
-from .model import Muscle
-from .parameters import MuscleParameters
-from .presets import figure_c
-from .simulation import SimulationResult, simulate
+from __future__ import annotations
+
+from ._lazy import lazy_exports
 
 __version__ = "0.1.0"
+
+#: Exported name -> module that defines it (imported on first use; one name a line).
+_EXPORTS = {
+    "active_component": ".analysis",
+    "AdmissibilityReport": ".admissible",
+    "BatchResult": ".batch",
+    "Bounds": ".admissible",
+    "check_admissible": ".admissible",
+    "clamped_system": ".analysis",
+    "ConvolutionKernels": ".analysis",
+    "Discretization": ".discretization",
+    "discretize": ".discretization",
+    "estimate_kinematics": ".kinematics",
+    "figure_c": ".presets",
+    "figure_c_inputs": ".inputs",
+    "greybox_identify": ".identification",
+    "GreyboxResult": ".identification",
+    "IdentificationError": ".errors",
+    "InternalForces": ".forces",
+    "invert": ".forces",
+    "KinematicsResult": ".kinematics",
+    "MarkerMap": ".io",
+    "Muscle": ".model",
+    "MuscleParameters": ".parameters",
+    "MyochainError": ".errors",
+    "paper_identify": ".identification",
+    "PaperResult": ".identification",
+    "ParameterError": ".errors",
+    "passive_component": ".analysis",
+    "PiecewiseMuscle": ".identification",
+    "process_many": ".batch",
+    "read_any": ".io",
+    "read_c3d": ".io",
+    "read_json": ".io",
+    "read_recording": ".io",
+    "read_trc": ".io",
+    "Recording": ".io",
+    "RecordingError": ".errors",
+    "segment_recording": ".identification",
+    "sigma": ".inputs",
+    "SignalNameError": ".errors",
+    "simulate": ".simulation",
+    "simulate_protocol": ".identification",
+    "SimulationResult": ".simulation",
+    "StepSignal": ".inputs",
+    "stepwise_protocol": ".identification",
+    "TimeGridError": ".errors",
+    "Verification": ".forces",
+    "verify": ".forces",
+    "Violation": ".admissible",
+    "write_csv": ".io",
+    "write_json": ".io",
+}
 
 __all__ = [
     "AdmissibilityReport",
@@ -100,3 +116,5 @@ __all__ = [
     "write_csv",
     "write_json",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -10,21 +10,42 @@
   from sampled signals, in O(N).
 """
 
-from .clamped import CLAMPED_INPUTS, CLAMPED_STATES, ClampedMatrices, clamped_system
-from .components import active_component, as_kernels, passive_component
-from .frequency import FrequencyResponse, GainTable, dc_gain, default_omega, frequency_response
-from .kernels import (
-    KERNEL_FORCES,
-    PASSIVE_KERNEL,
-    UNBALANCED_FORCES,
-    ConvolutionKernels,
-    Kernel,
-    KernelAccuracyWarning,
-)
-from .modal import ModalAnalysis, modes
-from .pairs import DEFAULT_PAIRS, PAIR_INPUTS, Pair, parse_pairs
-from .plots import bode_plot, pole_map, step_grid
-from .step import StepAnalysis, step_analysis
+from __future__ import annotations
+
+from .._lazy import lazy_exports
+
+#: Exported name -> module that defines it (imported on first use; one name a line).
+_EXPORTS = {
+    "active_component": ".components",
+    "as_kernels": ".components",
+    "bode_plot": ".plots",
+    "CLAMPED_INPUTS": ".clamped",
+    "CLAMPED_STATES": ".clamped",
+    "clamped_system": ".clamped",
+    "ClampedMatrices": ".clamped",
+    "ConvolutionKernels": ".kernels",
+    "dc_gain": ".frequency",
+    "default_omega": ".frequency",
+    "DEFAULT_PAIRS": ".pairs",
+    "frequency_response": ".frequency",
+    "FrequencyResponse": ".frequency",
+    "GainTable": ".frequency",
+    "Kernel": ".kernels",
+    "KERNEL_FORCES": ".kernels",
+    "KernelAccuracyWarning": ".kernels",
+    "ModalAnalysis": ".modal",
+    "modes": ".modal",
+    "Pair": ".pairs",
+    "PAIR_INPUTS": ".pairs",
+    "parse_pairs": ".pairs",
+    "passive_component": ".components",
+    "PASSIVE_KERNEL": ".kernels",
+    "pole_map": ".plots",
+    "step_analysis": ".step",
+    "step_grid": ".plots",
+    "StepAnalysis": ".step",
+    "UNBALANCED_FORCES": ".kernels",
+}
 
 __all__ = [
     "CLAMPED_INPUTS",
@@ -57,3 +78,5 @@ __all__ = [
     "step_analysis",
     "step_grid",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -6,10 +6,27 @@
 :class:`concurrent.futures.Executor`, such as Dask's ``Client.get_executor()``.
 """
 
-from .pipeline import identify, invert_forces, smooth
-from .result import BatchResult, TrialResult
-from .run import Trial, process_many, run_trial
-from .steps import BUILTIN_STEPS, Step, resolve_step, simulate_check, step_name, summary
+from __future__ import annotations
+
+from .._lazy import lazy_exports
+
+#: Exported name -> module that defines it (imported on first use; one name a line).
+_EXPORTS = {
+    "BatchResult": ".result",
+    "BUILTIN_STEPS": ".steps",
+    "identify": ".pipeline",
+    "invert_forces": ".pipeline",
+    "process_many": ".run",
+    "resolve_step": ".steps",
+    "run_trial": ".run",
+    "simulate_check": ".steps",
+    "smooth": ".pipeline",
+    "Step": ".steps",
+    "step_name": ".steps",
+    "summary": ".steps",
+    "Trial": ".run",
+    "TrialResult": ".result",
+}
 
 __all__ = [
     "BUILTIN_STEPS",
@@ -27,3 +44,5 @@ __all__ = [
     "step_name",
     "summary",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..io.projection import MarkerMap
 from ..io.recording import Recording
 from .result import BatchResult, TrialResult
@@ -90,7 +90,7 @@ def run_trial(trial: Trial) -> TrialResult:
             elif isinstance(out, Mapping):
                 values.update({f"{stage}.{k}": v for k, v in out.items()})
             elif out is not None:
-                raise TypeError(
+                raise ParameterTypeError(
                     f"step {stage!r} returned {type(out).__name__}; "
                     "expected a mapping, a Recording, (Recording, mapping) or None"
                 )
@@ -180,9 +180,11 @@ def process_many(
     >>> result.to_pandas()  # doctest: +SKIP
     """
     if isinstance(recordings, (str, os.PathLike, Recording)):
-        raise TypeError("recordings must be an iterable of recordings or paths, not a single one")
+        raise ParameterTypeError(
+            "recordings must be an iterable of recordings or paths, not a single one"
+        )
     if not isinstance(recordings, Iterable) or isinstance(recordings, bytes):
-        raise TypeError(
+        raise ParameterTypeError(
             "recordings must be an iterable of recordings or paths, got "
             f"{type(recordings).__name__}"
         )
@@ -193,16 +195,16 @@ def process_many(
         elif isinstance(r, (str, os.PathLike)):
             items.append(os.fspath(r))
         else:
-            raise TypeError(
+            raise ParameterTypeError(
                 f"recordings[{i}] must be a Recording or a path, got {type(r).__name__}"
             )
     if isinstance(steps, (str, bytes)) or not isinstance(steps, Sequence):
-        raise TypeError("steps must be a sequence of steps, e.g. ['summary']")
+        raise ParameterTypeError("steps must be a sequence of steps, e.g. ['summary']")
     if not steps:
         raise ParameterError("steps must name at least one step")
     checked = tuple(check_step(s, i) for i, s in enumerate(steps))
     if executor is not None and not callable(getattr(executor, "submit", None)):
-        raise TypeError(
+        raise ParameterTypeError(
             f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}"
         )
     trial_names = _names(items, names)

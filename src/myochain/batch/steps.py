@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..io.recording import Recording
 from ..signals import INPUTS, POSITIONS
+from .builtin import BUILTIN_STEPS
 
 __all__ = [
     "BUILTIN_STEPS",
@@ -35,15 +36,6 @@ __all__ = [
 #: A step: the callable, a built-in name, ``"module:function"``, or a pair ``(name, step)``
 #: that files the step's results under ``name``.
 Step = Callable[[Recording], Any] | str | tuple[str, Any]
-
-#: Built-in steps by name, as ``"module:function"`` (imported when first used).
-BUILTIN_STEPS: dict[str, str] = {
-    "summary": "myochain.batch.steps:summary",
-    "simulate": "myochain.batch.steps:simulate_check",
-    "smooth": "myochain.batch.pipeline:smooth",
-    "identify": "myochain.batch.pipeline:identify",
-    "invert": "myochain.batch.pipeline:invert_forces",
-}
 
 
 def step_name(step: Step) -> str:
@@ -102,7 +94,9 @@ def check_step(step: object, index: int) -> Step:
         )
     if callable(step):
         return step  # type: ignore[return-value]
-    raise TypeError(f"steps[{index}] must be a callable or a step name, got {type(step).__name__}")
+    raise ParameterTypeError(
+        f"steps[{index}] must be a callable or a step name, got {type(step).__name__}"
+    )
 
 
 def resolve_step(step: Step) -> Callable[[Recording], Any]:

@@ -11,28 +11,47 @@ The demo composes the capabilities: its modules import them, and nothing under
 
 from __future__ import annotations
 
+import importlib
 import os
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
-from ..parameters import MuscleParameters
-from .analysis import analysis_section
-from .context import DemoContext, DemoReport, DemoSection
-from .figure_c import figure_c_section
-from .forces import forces_section
-from .identification import identification_section
-from .kinematics import kinematics_section
+from ..errors import ParameterError
 
-__all__ = ["DemoContext", "DemoSection", "DemoReport", "run_demo", "STEPS"]
+if TYPE_CHECKING:
+    from ..parameters import MuscleParameters
+    from .context import DemoContext, DemoReport, DemoSection
 
-#: The demo steps, in order: (name, function of the context).
-STEPS: list[tuple[str, Callable[[DemoContext], DemoSection]]] = [
-    ("figure-c", figure_c_section),
-    ("kinematics", kinematics_section),
-    ("analysis", analysis_section),
-    ("identification", identification_section),
-    ("forces", forces_section),
-]
+__all__ = ["DemoContext", "DemoSection", "DemoReport", "run_demo", "STEPS", "STEP_NAMES"]
+
+#: The demo steps, in order, with the module and function that make each section
+#: (imported when the step runs, so that listing the steps costs nothing).
+_SECTIONS: dict[str, str] = {
+    "figure-c": "figure_c:figure_c_section",
+    "kinematics": "kinematics:kinematics_section",
+    "analysis": "analysis:analysis_section",
+    "identification": "identification:identification_section",
+    "forces": "forces:forces_section",
+}
+#: Names of the demo steps, in order.
+STEP_NAMES: tuple[str, ...] = tuple(_SECTIONS)
+_CONTEXT = ("DemoContext", "DemoReport", "DemoSection")
+
+
+def _section(name: str) -> Callable[[DemoContext], DemoSection]:
+    module, _, func = _SECTIONS[name].partition(":")
+    return getattr(importlib.import_module(f".{module}", __name__), func)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "STEPS":  # (name, function of the context), in order
+        return [(n, _section(n)) for n in STEP_NAMES]
+    if name in _CONTEXT:
+        from . import context
+
+        return getattr(context, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _html(
@@ -82,12 +101,13 @@ def run_demo(
 
     matplotlib.use("Agg")
     from ..io.atomic import atomic_write_text
+    from ..parameters import MuscleParameters
+    from .context import DemoContext, DemoReport
 
-    known = dict(STEPS)
-    chosen = [n for n, _ in STEPS] if steps is None else list(steps)
+    chosen = list(STEP_NAMES) if steps is None else list(steps)
     for name in chosen:
-        if name not in known:
-            raise ValueError(f"unknown demo step {name!r}; expected some of {list(known)}")
+        if name not in _SECTIONS:
+            raise ParameterError(f"unknown demo step {name!r}; expected some of {list(STEP_NAMES)}")
     os.makedirs(out_dir, exist_ok=True)
     ctx = DemoContext(out_dir, params or MuscleParameters.paper(), verbose=verbose)
     sections = []
@@ -95,7 +115,7 @@ def run_demo(
     for name in chosen:
         t0 = time.perf_counter()
         ctx.log(f"[demo] {name} ...")
-        sections.append(known[name](ctx))
+        sections.append(_section(name)(ctx))
         seconds.append(time.perf_counter() - t0)
         ctx.log(f"[demo] {name} done in {seconds[-1]:.1f} s")
     path = os.path.join(out_dir, "report.html")

@@ -7,21 +7,38 @@ an explicit closure for P2), or of the joint Kalman smoother; :func:`verify` sim
 model with the estimated forces and compares it with the recording and the EMG.
 """
 
-from .balance import BalanceSpan, BalanceTest, balance_test, imbalance
-from .closures import emg_closure, emg_envelope, least_imbalance
-from .inversion import MODELS, invert
-from .joint import JointEstimate, joint_estimate
-from .metrics import nrmse, r_squared, rmse
-from .nodal import (
-    BALANCED_MAP,
-    UNBALANCED_MAP,
-    RankDiagnosis,
-    balanced_least_squares,
-    nodal_forces_from_kinematics,
-    unbalanced_rank,
-)
-from .result import InternalForces
-from .verification import EMGComparison, SignalFit, Verification, verify
+from __future__ import annotations
+
+from .._lazy import lazy_exports
+
+#: Exported name -> module that defines it (imported on first use; one name a line).
+_EXPORTS = {
+    "balance_test": ".balance",
+    "balanced_least_squares": ".nodal",
+    "BALANCED_MAP": ".nodal",
+    "BalanceSpan": ".balance",
+    "BalanceTest": ".balance",
+    "emg_closure": ".closures",
+    "emg_envelope": ".closures",
+    "EMGComparison": ".verification",
+    "imbalance": ".balance",
+    "InternalForces": ".result",
+    "invert": ".inversion",
+    "joint_estimate": ".joint",
+    "JointEstimate": ".joint",
+    "least_imbalance": ".closures",
+    "MODELS": ".inversion",
+    "nodal_forces_from_kinematics": ".nodal",
+    "nrmse": ".metrics",
+    "r_squared": ".metrics",
+    "RankDiagnosis": ".nodal",
+    "rmse": ".metrics",
+    "SignalFit": ".verification",
+    "UNBALANCED_MAP": ".nodal",
+    "unbalanced_rank": ".nodal",
+    "Verification": ".verification",
+    "verify": ".verification",
+}
 
 __all__ = [
     "BALANCED_MAP",
@@ -50,3 +67,5 @@ __all__ = [
     "unbalanced_rank",
     "verify",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

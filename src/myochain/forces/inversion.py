@@ -13,7 +13,9 @@ determines, DESIGN.md section 5) and the element forces of the chosen model:
 
 The algebraic models need velocities and accelerations: from ``kinematics`` if given,
 else from the recording's ``v0..v4`` and ``a0..a4`` columns (exact derivatives, e.g. of a
-simulation), else from :func:`myochain.kinematics.estimate_kinematics`.
+simulation; estimated ones, with ``sd_`` columns, e.g. of ``myochain smooth``, are used
+with their uncertainty: :mod:`myochain.io.kinematic_columns`), else from
+:func:`myochain.kinematics.estimate_kinematics`.
 """
 
 from __future__ import annotations
@@ -24,7 +26,12 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validation import check_choice, check_time_grid
-from ..errors import ParameterError, RecordingError
+from ..errors import ParameterError, ParameterTypeError, RecordingError
+from ..io.kinematic_columns import (
+    EstimatedKinematics,
+    derivatives_estimated,
+    estimated_kinematics,
+)
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
 from ..model import Muscle
@@ -71,10 +78,11 @@ def recording_kinematics(rec: Recording) -> tuple[np.ndarray, np.ndarray] | None
     Returns
     -------
     tuple of numpy.ndarray or None
-        ``(v, a)``, 5 x N each (m/s, m/s^2), or None when a column is missing.
+        ``(v, a)``, 5 x N each (m/s, m/s^2), or None when a column is missing or the
+        derivatives are estimates (``sd_`` columns, :mod:`myochain.io.kinematic_columns`).
     """
     names = [*VELOCITIES, *ACCELERATIONS]
-    if not all(n in rec for n in names):
+    if not all(n in rec for n in names) or derivatives_estimated(rec):
         return None
     v = np.vstack([rec[n] for n in VELOCITIES])
     a = np.vstack([rec[n] for n in ACCELERATIONS])
@@ -99,6 +107,12 @@ def _kinematics(
                         "estimator, or use model='joint')"
                     )
             return x, v, a, None, "exact derivatives from the recording", True
+        kinematics = estimated_kinematics(rec)
+    if kinematics is not None:
+        desc = "kinematics given by the caller"
+        if isinstance(kinematics, EstimatedKinematics):
+            desc = "estimated derivatives from the recording (v, a with sd_ columns)"
+    else:
         try:
             from ..kinematics import estimate_kinematics
         except ImportError:
@@ -109,8 +123,6 @@ def _kinematics(
             ) from None
         kinematics = estimate_kinematics(t, markers)
         desc = "kinematics estimator (Kalman smoother of the markers)"
-    else:
-        desc = "kinematics given by the caller"
     x, v, a = kinematics_arrays(kinematics, markers.shape)
     for name, arr in (("position", x), ("velocity", v), ("acceleration", a)):
         if not np.all(np.isfinite(arr)):
@@ -193,7 +205,7 @@ def _muscle(muscle: object) -> object:
         return Muscle(muscle)
     if isinstance(muscle, Muscle) or is_piecewise(muscle):
         return muscle
-    raise TypeError(
+    raise ParameterTypeError(
         f"muscle must be a Muscle, MuscleParameters or PiecewiseMuscle, got {type(muscle).__name__}"
     )
 

@@ -11,19 +11,35 @@
   table of such estimates.
 """
 
-from .greybox import GreyboxResult, greybox_identify, marker_model
-from .paper import (
-    IdentificationWarning,
-    Kinematics,
-    PaperResult,
-    eq3_stiffness,
-    eq4_damping,
-    paper_identify,
-)
-from .piecewise import WORKS, PiecewiseMuscle, PiecewiseResult
-from .protocol import StepProtocol, simulate_protocol, stepwise_protocol
-from .segmentation import Segmentation, Step, segment_recording
-from .tables import Estimate, estimates_frame, estimates_from_json, estimates_to_json
+from __future__ import annotations
+
+from .._lazy import lazy_exports
+
+#: Exported name -> module that defines it (imported on first use; one name a line).
+_EXPORTS = {
+    "eq3_stiffness": ".paper",
+    "eq4_damping": ".paper",
+    "Estimate": ".tables",
+    "estimates_frame": ".tables",
+    "estimates_from_json": ".tables",
+    "estimates_to_json": ".tables",
+    "greybox_identify": ".greybox",
+    "GreyboxResult": ".greybox",
+    "IdentificationWarning": ".paper",
+    "Kinematics": ".paper",
+    "marker_model": ".greybox",
+    "paper_identify": ".paper",
+    "PaperResult": ".paper",
+    "PiecewiseMuscle": ".piecewise",
+    "PiecewiseResult": ".piecewise",
+    "segment_recording": ".segmentation",
+    "Segmentation": ".segmentation",
+    "simulate_protocol": ".protocol",
+    "Step": ".segmentation",
+    "StepProtocol": ".protocol",
+    "stepwise_protocol": ".protocol",
+    "WORKS": ".piecewise",
+}
 
 __all__ = [
     "WORKS",
@@ -49,3 +65,5 @@ __all__ = [
     "simulate_protocol",
     "stepwise_protocol",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

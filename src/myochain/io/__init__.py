@@ -1,12 +1,26 @@
 """Reading and writing recordings, parameters and results."""
 
-from .atomic import atomic_write_text
-from .c3d import read_c3d
-from .jsonio import read_json, read_parameters, to_jsonable, write_json
-from .projection import MarkerMap, project_markers
-from .readers import read_any
-from .recording import Recording, as_recording, read_recording, write_csv
-from .trc import read_trc
+from __future__ import annotations
+
+from .._lazy import lazy_exports
+
+#: Exported name -> module that defines it (imported on first use; one name a line).
+_EXPORTS = {
+    "as_recording": ".recording",
+    "atomic_write_text": ".atomic",
+    "MarkerMap": ".projection",
+    "project_markers": ".projection",
+    "read_any": ".readers",
+    "read_c3d": ".c3d",
+    "read_json": ".jsonio",
+    "read_parameters": ".jsonio",
+    "read_recording": ".recording",
+    "read_trc": ".trc",
+    "Recording": ".recording",
+    "to_jsonable": ".jsonio",
+    "write_csv": ".recording",
+    "write_json": ".jsonio",
+}
 
 __all__ = [
     "atomic_write_text",
@@ -24,3 +38,5 @@ __all__ = [
     "write_csv",
     "write_json",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,13 +1,18 @@
-"""Recordings in the CSV schema of DESIGN.md section 7.
+"""Recordings as CSV files: a header row, then one row per sample.
 
 A header row with ``t, x0, x1, x2, x3, x4, P_ext`` (SI: s, m, N), optional
 ``emg1..emg3``; any other column is kept. An empty cell or ``nan`` marks a missing
-sample. Lines starting with ``#`` before the header are metadata (``# key: value``).
+sample. The files are plain CSV (``pandas.read_csv(path)`` reads them with no options);
+their metadata is in a JSON sidecar ``<file>.csv.json`` (:mod:`myochain.io.sidecar`).
+Files written by earlier versions, with ``# key: value`` lines before the header, are
+still read (those lines become the metadata).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import math
 import os
 from collections.abc import Iterable, Mapping
@@ -16,9 +21,9 @@ from typing import IO, Any
 
 import numpy as np
 
-from ..errors import RecordingError, SignalNameError
+from ..errors import ParameterTypeError, RecordingError, SignalNameError
 from ..signals import POSITIONS
-from .atomic import atomic_write
+from .atomic import atomic_write, atomic_write_text
 
 __all__ = ["Recording", "as_recording", "read_recording", "write_csv"]
 
@@ -134,7 +139,7 @@ class Recording:
         return df
 
     def write_csv(self, path: str | os.PathLike[str]) -> None:
-        """Write the recording to CSV (all columns, full precision, metadata as comments)."""
+        """Write the recording to CSV (all columns, full precision, metadata in a sidecar)."""
         write_csv(path, {"t": self.t, **self.columns}, metadata=self.metadata)
 
     @classmethod
@@ -175,7 +180,7 @@ def as_recording(recording: object, name: str = "recording") -> Recording:
         return recording
     if hasattr(recording, "keys") and hasattr(recording, "__getitem__"):
         return Recording.from_mapping(recording)
-    raise TypeError(
+    raise ParameterTypeError(
         f"{name} must be a Recording, a mapping of column names to arrays or a pandas "
         f"DataFrame (with a 't' column in s), got {type(recording).__name__}"
     )
@@ -198,12 +203,14 @@ def read_recording(
     *,
     require: Iterable[str] = ("t",),
 ) -> Recording:
-    """Read a recording CSV (DESIGN.md section 7).
+    """Read a recording CSV: a header row with ``t`` (s), then one row per sample (SI).
 
     Parameters
     ----------
     path : path-like
-        The CSV file: a header row, then one row per sample (SI units).
+        The CSV file. Its sidecar ``<path>.json`` (:mod:`myochain.io.sidecar`), when present
+        and matching, gives the metadata; ``# key: value`` lines before the header (files
+        of earlier versions) do too.
     require : iterable of str
         Columns that must be present (``t`` always is).
 
@@ -217,38 +224,72 @@ def read_recording(
     RecordingError
         On a missing or duplicated column, a row of the wrong length, a cell that is not a
         number, or a time column with missing or infinite values; the message says where.
+
+    Notes
+    -----
+    The cells are parsed by pandas' C parser; only when it fails or the file has quoted
+    cells, rows of another length or blank rows is the file read again cell by cell, which
+    finds the line and column of the problem.
     """
     where = os.fspath(path)
-    metadata: dict[str, Any] = {}
     try:
         # utf-8-sig: spreadsheet programs start their UTF-8 CSV files with a byte-order mark.
-        # readlines() with newline="" splits at \n, \r and \r\n only (str.splitlines would
-        # also split inside cells at \x85, \u2028, ...) and keeps the endings for csv.
+        # newline="": lines end at \n, \r or \r\n only (str.splitlines would also split
+        # inside cells at \x85, \u2028, ...) and keep their endings for csv.
         with open(path, encoding="utf-8-sig", newline="") as fh:
-            lines = fh.readlines()
+            text = fh.read()
     except UnicodeDecodeError as exc:
         raise RecordingError(
             f"{where}: not UTF-8 text (byte {exc.start}); expected a CSV recording"
         ) from None
-    n0 = 0
-    while n0 < len(lines) and (lines[n0].startswith("#") or not lines[n0].strip()):
-        text = lines[n0].lstrip("#").strip()
-        if ":" in text:
-            key, _, value = text.partition(":")
+    metadata: dict[str, Any] = {}
+    stream = io.StringIO(text, newline="")
+    n0 = 0  # lines before the header
+    offset = 0  # characters before the header
+    for line in stream:
+        if not (line.startswith("#") or not line.strip()):
+            break
+        comment = line.lstrip("#").strip()
+        if ":" in comment:
+            key, _, value = comment.partition(":")
             metadata[key.strip()] = value.strip()
         n0 += 1
-    if n0 >= len(lines):
+        offset += len(line)
+    else:
         raise RecordingError(f"{where}: no header row found")
     try:
-        return _read_rows(csv.reader(lines[n0:]), where, n0, metadata, require)
-    except csv.Error as exc:  # e.g. a field beyond csv.field_size_limit (unclosed quote)
+        header = _header(next(csv.reader([line])), where, n0)
+    except csv.Error as exc:
         raise RecordingError(f"{where}: malformed CSV: {exc}") from None
+    body = text[offset + len(line) :]
+    cols = _fast_columns(body, header)
+    if cols is None:
+        try:
+            cols = _careful_columns(
+                csv.reader(io.StringIO(body, newline="")), header, where, n0 + 2
+            )
+        except csv.Error as exc:  # e.g. a field beyond csv.field_size_limit (unclosed quote)
+            raise RecordingError(f"{where}: malformed CSV: {exc}") from None
+    t = cols.pop("t")
+    if not np.all(np.isfinite(t)):
+        k = int(np.argmax(~np.isfinite(t)))
+        raise RecordingError(f"{where}, data row {k + 1}: time 't' is missing or not finite")
+    for name, values in cols.items():
+        if np.isinf(values).any():
+            k = int(np.argmax(np.isinf(values)))
+            raise RecordingError(f"{where}, data row {k + 1}, column {name!r}: infinite value")
+    from .sidecar import read_sidecar
+
+    side = read_sidecar(path, header, int(t.size))
+    if side is not None:
+        metadata.update(side)
+    rec = Recording(t, cols, metadata=metadata, source=where)
+    rec.require(require)
+    return rec
 
 
-def _read_rows(
-    reader: Any, where: str, n0: int, metadata: dict[str, Any], require: Iterable[str]
-) -> Recording:
-    header = [h.strip() for h in next(reader)]
+def _header(names: list[str], where: str, n0: int) -> list[str]:
+    header = [h.strip() for h in names]
     if any(not h for h in header):
         raise RecordingError(f"{where}, line {n0 + 1}: empty column name in header {header}")
     dupes = sorted({h for h in header if header.count(h) > 1})
@@ -256,8 +297,49 @@ def _read_rows(
         raise RecordingError(f"{where}, line {n0 + 1}: duplicated column(s) {dupes}")
     if "t" not in header:
         raise RecordingError(f"{where}, line {n0 + 1}: no 't' column in header {header}")
+    return header
+
+
+#: Cells read as a missing sample (any case), as by the cell-by-cell reader.
+_MISSING = ["", "nan", "NaN", "NAN", "Nan", "nAn", "naN", "NAn", "nAN", "na", "NA", "Na", "nA"]
+
+
+def _fast_columns(body: str, header: list[str]) -> dict[str, np.ndarray] | None:
+    """The columns parsed by pandas, or None when the careful reader must decide."""
+    if '"' in body or body.count("\r") != body.count("\r\n"):
+        return None  # quoted cells and lone \r line endings: the csv module's business
+    import pandas as pd
+
+    try:
+        frame = pd.read_csv(
+            io.StringIO(body),
+            header=None,
+            names=header,
+            dtype=float,
+            na_values=_MISSING,
+            keep_default_na=False,
+            skipinitialspace=True,
+            skip_blank_lines=True,
+            engine="c",
+        )
+    except (ValueError, TypeError, pd.errors.ParserError):
+        return None
+    n = len(frame)
+    # Every row must have exactly len(header) fields (pandas pads short rows with NaN) and
+    # no row may be blank but for its commas (the careful reader skips those).
+    if n == 0 or body.count(",") != (len(header) - 1) * n:
+        return None
+    data = frame.to_numpy(dtype=float, copy=True)
+    if np.isnan(data).all(axis=1).any():
+        return None
+    return {h: data[:, j] for j, h in enumerate(header)}
+
+
+def _careful_columns(
+    reader: Any, header: list[str], where: str, first_line: int
+) -> dict[str, np.ndarray]:
     rows: list[list[float]] = []
-    for i, row in enumerate(reader, start=n0 + 2):
+    for i, row in enumerate(reader, start=first_line):
         if not row or all(not c.strip() for c in row):
             continue
         if len(row) != len(header):
@@ -268,18 +350,7 @@ def _read_rows(
     if not rows:
         raise RecordingError(f"{where}: header but no data rows")
     data = np.array(rows, dtype=float)
-    cols = {h: data[:, j] for j, h in enumerate(header)}
-    t = cols.pop("t")
-    if not np.all(np.isfinite(t)):
-        k = int(np.argmax(~np.isfinite(t)))
-        raise RecordingError(f"{where}, data row {k + 1}: time 't' is missing or not finite")
-    for name, values in cols.items():
-        if np.isinf(values).any():
-            k = int(np.argmax(np.isinf(values)))
-            raise RecordingError(f"{where}, data row {k + 1}, column {name!r}: infinite value")
-    rec = Recording(t, cols, metadata=metadata, source=where)
-    rec.require(require)
-    return rec
+    return {h: data[:, j] for j, h in enumerate(header)}
 
 
 def write_csv(
@@ -288,16 +359,20 @@ def write_csv(
     *,
     metadata: Mapping[str, Any] | None = None,
 ) -> None:
-    """Write columns to CSV at full precision, completely or not at all.
+    """Write columns to a plain CSV file at full precision, completely or not at all.
 
     Parameters
     ----------
     path : path-like
-        Output file.
+        Output file: one header row, then one row per sample; ``pandas.read_csv(path)``
+        reads it with no options and gets the same values.
     table : mapping of str to array_like, or DataFrame
-        Columns of equal length, written in order. NaN is written as an empty cell.
+        Columns of equal length, written in order. NaN is written as an empty cell;
+        every value is written with the shortest text that reads back to the same float.
     metadata : mapping, optional
-        Written as ``# key: value`` lines before the header.
+        Written to the sidecar ``<path>.json`` with the columns, their units and the row
+        count (:mod:`myochain.io.sidecar`). Without it no sidecar is written, and an
+        earlier sidecar of ``path`` is removed so that it cannot describe the new file.
     """
     names = [str(k) for k in table.keys()]
     broken = [n for n in names if "\n" in n or "\r" in n]
@@ -307,18 +382,23 @@ def write_csv(
     if cols and any(c.size != cols[0].size for c in cols):
         sizes = {n: c.size for n, c in zip(names, cols, strict=True)}
         raise RecordingError(f"columns must have equal length, got {sizes}")
+    rows = cols[0].size if cols else 0
 
     def write(fh: IO[str]) -> None:
-        for key, value in (metadata or {}).items():
-            # One comment line per item: a line break inside would end the comment and
-            # make the rest of the value the header row.
-            text = f"{key}: {value}".replace("\r\n", "\n").replace("\r", "\n")
-            fh.write("# " + text.replace("\n", "\\n") + "\n")
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(names)
+        csv.writer(fh, lineterminator="\n").writerow(names)
         if cols:
-            data = np.column_stack(cols)
-            for row in data:
-                w.writerow(["" if math.isnan(v) else repr(float(v)) for v in row])
+            import pandas as pd
+
+            frame = pd.DataFrame(dict(enumerate(cols)), copy=False)
+            # pandas writes floats as repr() does: the shortest text that reads back exactly.
+            frame.to_csv(fh, header=False, index=False, na_rep="", lineterminator="\n")
+
+    from .sidecar import sidecar_document, sidecar_path
 
     atomic_write(path, write)
+    side = sidecar_path(path)
+    if metadata is None:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(side)
+    else:
+        atomic_write_text(side, sidecar_document(path, names, rows, metadata))

@@ -8,19 +8,29 @@ models are in :mod:`~myochain.kinematics.models`, filterpy's reference filter in
 :mod:`~myochain.kinematics.likelihood`.
 """
 
-from .estimate import MIN_OBSERVED, estimate_kinematics, model_weights
-from .filter import filterpy_smoother
-from .likelihood import NoiseFit, fit_noise, log_likelihood
-from .models import (
-    MODELS,
-    ProcessModel,
-    SmootherOutput,
-    diffuse_prior,
-    process_model,
-    reversed_model,
-)
-from .result import KinematicsResult, derivative_names
-from .steady_state import SteadyStateSmoother
+from __future__ import annotations
+
+from .._lazy import lazy_exports
+
+#: Exported name -> module that defines it (imported on first use; one name a line).
+_EXPORTS = {
+    "derivative_names": ".result",
+    "diffuse_prior": ".models",
+    "estimate_kinematics": ".estimate",
+    "filterpy_smoother": ".filter",
+    "fit_noise": ".likelihood",
+    "KinematicsResult": ".result",
+    "log_likelihood": ".likelihood",
+    "MIN_OBSERVED": ".estimate",
+    "model_weights": ".estimate",
+    "MODELS": ".models",
+    "NoiseFit": ".likelihood",
+    "process_model": ".models",
+    "ProcessModel": ".models",
+    "reversed_model": ".models",
+    "SmootherOutput": ".models",
+    "SteadyStateSmoother": ".steady_state",
+}
 
 __all__ = [
     "MIN_OBSERVED",
@@ -40,3 +50,5 @@ __all__ = [
     "process_model",
     "reversed_model",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

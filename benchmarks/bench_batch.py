@@ -1,0 +1,100 @@
+"""``myochain batch --jobs 2`` against one process, on 8 trials of 1 kHz, 10 s each.
+
+Each trial is a noisy stepwise-protocol recording (markers at 0.02 mm noise) written to a
+temporary folder; the steps are ``summary`` and ``smooth`` (the Kalman/RTS kinematics of
+the five markers), the work of ``myochain batch DIR --steps summary,smooth``. Three runs
+side by side, each timed from the start of the pool to its end (worker start-up
+included):
+
+* one process (``--jobs 1``);
+* a plain ``ProcessPoolExecutor(2)`` with the spawn method and nothing else, the obvious
+  alternative (and what ``--jobs 2`` was): every worker's BLAS starts one thread per core;
+* :func:`myochain.batch.pool.local_pool` (``--jobs 2`` now): one BLAS thread per worker.
+
+Prints the wall times (best of ``--repeats``) and the speed-ups over one process. On a
+2-core machine the target is 1.6x for two workers.
+
+Run: ``python benchmarks/bench_batch.py [--trials 8] [--repeats 3]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from myochain import Muscle, MuscleParameters
+from myochain.batch import process_many
+from myochain.batch.pool import local_pool
+from myochain.identification import simulate_protocol, stepwise_protocol
+from myochain.io import Recording
+
+STEPS = ["summary", "smooth"]
+
+
+def make_trials(folder: str, n: int, seconds: float = 10.0, rate: float = 1000.0) -> list[str]:
+    muscle = Muscle(MuscleParameters.paper())
+    protocol = stepwise_protocol((5.0, 10.0, 15.0, 20.0, 25.0), step_duration=1.0, rate=rate)
+    samples = int(round(seconds * rate)) + 1
+    paths = []
+    for i in range(n):
+        rec = simulate_protocol(muscle, protocol, noise_sd=2e-5, rng=1000 + i)
+        cut = Recording(rec.t[:samples], {k: v[:samples] for k, v in rec.columns.items()})
+        path = os.path.join(folder, f"trial{i}.csv")
+        cut.write_csv(path)
+        paths.append(path)
+    return paths
+
+
+def timed(run) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = run()
+    return time.perf_counter() - t0, out
+
+
+def serial(paths):
+    return process_many(paths, STEPS)
+
+
+def plain_pool(paths):
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return process_many(paths, STEPS, pool)
+
+
+def tuned_pool(paths):
+    with local_pool(2) as pool:
+        return process_many(paths, STEPS, pool)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=8)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as folder:
+        paths = make_trials(folder, args.trials)
+        runs = {"1 process": serial, "plain pool(2)": plain_pool, "local_pool(2)": tuned_pool}
+        best = {k: np.inf for k in runs}
+        for r in range(args.repeats):
+            for name, run in runs.items():  # interleaved: the same load for each
+                seconds, result = timed(lambda run=run: run(paths))
+                if not result.ok:
+                    print(result, file=sys.stderr)
+                    return 1
+                best[name] = min(best[name], seconds)
+                print(f"repeat {r + 1}: {name:14s} {seconds:6.1f} s", flush=True)
+    print(f"\n{args.trials} trials of 1 kHz, 10 s; steps {','.join(STEPS)}; best of {args.repeats}")
+    base = best["1 process"]
+    for name, seconds in best.items():
+        print(f"  {name:14s} {seconds:6.1f} s   speed-up {base / seconds:4.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
