@@ -93,7 +93,8 @@ def check_time_grid(
     if np.any(dev > tol):
         k = int(np.argmax(dev))
         raise TimeGridError(
-            f"{name} must be uniformly sampled (interval {dt!r} s); step {k} is {float(d[k])!r} s"
+            f"{name} must be uniformly sampled (mean interval {float(dt):.9g} s); interval {k} "
+            f"is {float(d[k]):.9g} s"
         )
     return t, float(dt)
 

@@ -175,12 +175,11 @@ def run(args: argparse.Namespace) -> int:
         from ..identification.protocol import stepwise_protocol
 
         rate = 1.0 / dt
-        protocol = stepwise_protocol(
-            _levels(args.levels), step_duration=args.step_duration, rate=rate
-        )
+        levels = _levels(args.levels)
+        protocol = stepwise_protocol(levels, step_duration=args.step_duration, rate=rate)
         inputs = {"P_ext": protocol.P_ext}
         t_end = float(protocol.t[-1])
-        meta.update({"levels_N": protocol.levels.tolist(), "step_duration_s": args.step_duration})
+        meta.update({"levels_N": levels, "step_duration_s": args.step_duration})
     if args.inputs is not None:
         given, end = _interpolated_inputs(args.inputs)
         for name in given:

@@ -57,7 +57,7 @@ def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     if np.isnan(P_ext).any():
         k = int(np.argmax(np.isnan(P_ext)))
         raise RecordingError(
-            f"{rec._where}: P_ext is missing at t = {t[k]!r} s (sample {k}); the external force "
+            f"{rec._where}: P_ext is missing at t = {float(t[k]):.9g} s (sample {k}); the external force "
             "must be complete (interpolate it or cut the record)"
         )
     markers = rec.markers

@@ -296,7 +296,7 @@ def segment_recording(
     if onsets.size == 0:
         raise IdentificationError(
             f"no load steps found in P_ext (range {float(np.ptp(P))!r} N, threshold "
-            f"{tol!r} N); the identification protocol needs stepwise loading"
+            f"{float(tol)!r} N); the identification protocol needs stepwise loading"
         )
     if steady is not None and len(steady) != onsets.size:
         raise IdentificationError(

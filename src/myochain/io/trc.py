@@ -18,14 +18,20 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 
 import numpy as np
 
-from ..errors import RecordingError
+from ..errors import MyochainWarning, RecordingError
 from .projection import MarkerMap, length_scale, marker_columns
 from .recording import Recording
 
-__all__ = ["read_trc", "TRC_HEADER_FIELDS"]
+__all__ = ["read_trc", "TRC_HEADER_FIELDS", "TRCWarning", "rebuilt_time", "printed_resolution"]
+
+
+class TRCWarning(MyochainWarning):
+    """A TRC file disagrees with its own header in a way that can be read past."""
+
 
 #: The fields of the second and third header lines, in order.
 TRC_HEADER_FIELDS = (
@@ -68,6 +74,73 @@ def _header_int(header: dict[str, str], key: str, where: str) -> int:
     return int(value)
 
 
+def printed_resolution(cells: list[str]) -> float | None:
+    """The finest step in which decimal numbers are printed: ``0.008`` -> 0.001.
+
+    Parameters
+    ----------
+    cells : list of str
+        The numbers as printed.
+
+    Returns
+    -------
+    float or None
+        ``10**-d`` for the most decimals ``d`` of any cell; None if a cell is printed in
+        exponent notation (its resolution is relative, not absolute).
+    """
+    decimals = 0
+    for cell in cells:
+        if "e" in cell or "E" in cell:
+            return None
+        _, dot, frac = cell.partition(".")
+        if dot:
+            decimals = max(decimals, len(frac))
+    return 10.0**-decimals
+
+
+def rebuilt_time(
+    t: np.ndarray, frames: np.ndarray, rate: float, cells: list[str]
+) -> tuple[np.ndarray, str]:
+    """Exact sample times from the frame numbers and the data rate, when the printed
+    times agree with them to within their printed resolution.
+
+    Exporters print ``Time`` rounded (OpenSim's 120 Hz files to 1 ms: 0.000, 0.008, 0.017,
+    ...), which makes the rounded times non-uniform by up to one printed digit. When every
+    printed time lies within half a printed digit of ``Time[0] + (Frame# - Frame#[0]) /
+    DataRate``, those exact times replace the printed ones.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The printed times, s.
+    frames : numpy.ndarray
+        The ``Frame#`` column.
+    rate : float
+        ``DataRate``, Hz.
+    cells : list of str
+        The ``Time`` cells as printed.
+
+    Returns
+    -------
+    t : numpy.ndarray
+        The rebuilt times, or ``t`` itself when they disagree (or already agree exactly).
+    note : str
+        What was done, for the metadata (empty when nothing was).
+    """
+    step = printed_resolution(cells)
+    exact = t[0] + (frames - frames[0]) / rate
+    dev = float(np.max(np.abs(t - exact)))
+    if step is None or dev == 0.0:
+        return t, ""
+    tol = 0.5 * step * (1 + 1e-9) + 4 * np.finfo(float).eps * float(np.max(np.abs(t)))
+    if dev > tol:
+        return t, ""
+    return exact, (
+        f"rebuilt as Time[0] + (Frame# - Frame#[0]) / DataRate; the Time column, printed to "
+        f"{step:g} s, agrees within {dev:.3g} s (half its resolution is {0.5 * step:g} s)"
+    )
+
+
 def read_trc(
     path: str | os.PathLike[str],
     markers: MarkerMap | None = None,
@@ -90,7 +163,9 @@ def read_trc(
     Returns
     -------
     Recording
-        ``t`` from the ``Time`` column (s); columns ``x0..x4`` (if mapped), ``frame`` (the
+        ``t`` from the ``Time`` column (s), rebuilt from ``Frame#`` and ``DataRate``
+        when the printed times are rounded (:func:`rebuilt_time`; metadata ``time`` then
+        says so); columns ``x0..x4`` (if mapped), ``frame`` (the
         ``Frame#`` numbers) and ``<label>_X``, ``<label>_Y``, ``<label>_Z`` for every marker
         in m; metadata: every header field (prefixed ``trc.``), ``markers`` (labels in file
         order), ``units`` of the file and ``rate_hz``.
@@ -99,7 +174,8 @@ def read_trc(
     ------
     RecordingError
         If the file is not TRC, a header field is missing or not a number, the marker
-        count or frame count disagrees with the data, a row has the wrong number of fields,
+        count disagrees with the data or the file has more frames than ``NumFrames`` (fewer
+        is read, with a :class:`TRCWarning`), a row has the wrong number of fields,
         a cell is not a number, or the unit is not a length; the message gives the file,
         line and field.
     """
@@ -168,6 +244,7 @@ def read_trc(
     width = 2 + 3 * n_markers
     fields = ["Frame#", "Time"] + [f"{lab}/{a}" for lab in labels for a in "XYZ"]
     rows: list[list[float]] = []
+    time_cells: list[str] = []
     line_of_row: list[int] = []
     for i in range(5, len(lines)):
         text = lines[i]
@@ -180,12 +257,22 @@ def read_trc(
                 f"(Frame#, Time and 3 x {n_markers} coordinates)"
             )
         rows.append([_number(c, where, i + 1, f) for c, f in zip(row[:width], fields, strict=True)])
+        time_cells.append(row[1])
         line_of_row.append(i + 1)
     if not rows:
         raise RecordingError(f"{where}: header but no data rows")
-    if len(rows) != n_frames:
+    if len(rows) > n_frames:
         raise RecordingError(
             f"{where}, line 3, field NumFrames: says {n_frames} frame(s), the file has {len(rows)}"
+        )
+    if len(rows) < n_frames:  # a cut file: read what is there, and say so
+        metadata["truncated"] = f"NumFrames says {n_frames}, the file has {len(rows)} frame(s)"
+        warnings.warn(
+            TRCWarning(
+                f"{where}: NumFrames says {n_frames} frame(s), the file has {len(rows)}; "
+                "reading those (the file may be cut short)"
+            ),
+            stacklevel=2,
         )
     data = np.array(rows, dtype=float)
     for col, field in ((0, "Frame#"), (1, "Time")):
@@ -197,8 +284,12 @@ def read_trc(
     if np.any(np.diff(t) <= 0):
         k = int(np.argmax(np.diff(t) <= 0)) + 1
         raise RecordingError(
-            f"{where}, line {line_of_row[k]}, field Time: {float(t[k])!r} does not follow {float(t[k - 1])!r}"
+            f"{where}, line {line_of_row[k]}, field Time: {float(t[k])!r} does not follow "
+            f"{float(t[k - 1])!r}"
         )
+    t, note = rebuilt_time(t, data[:, 0], rate, time_cells)
+    if note:
+        metadata["time"] = note
     positions = {lab: scale * data[:, 2 + 3 * j : 5 + 3 * j] for j, lab in enumerate(labels)}
     columns, coords, meta = marker_columns(positions, markers, source=where)
     columns["frame"] = data[:, 0]
