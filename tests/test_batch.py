@@ -160,4 +160,4 @@ def test_bad_arguments():
 
 def test_csv_fixture_reads_back(folder):
     rec = read_recording(folder / "trial_b.csv")
-    assert rec.metadata["amplitude"] == "20.0"
+    assert rec.metadata["amplitude"] == 20.0  # the sidecar keeps the number a number

@@ -35,16 +35,20 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     assert fig.stat().st_size > 0
     assert "process model: white-jerk" in capsys.readouterr().out
     rec = read_recording(out)
-    names = [f"{p}{k}" for p in "xva" for k in range(5)]
-    assert rec.keys() == ["t", *names, *(f"sd_{n}" for n in names)]
-    assert rec.metadata["model"] == "white-jerk"
+    given = read_recording(path)
+    names = [f"{p}{k}" for p in ("xs", "v", "a") for k in range(5)]
+    # The recording's own columns, unchanged, then the estimates and their sd.
+    assert rec.keys() == [*given.keys(), *names, *(f"sd_{n}" for n in names)]
+    for name in given.keys():
+        np.testing.assert_array_equal(rec[name], given[name])
+    assert rec.metadata["model"] == "white-jerk" and rec.metadata["derivatives"] == "estimated"
     # Reference: the closed-form derivative of the sine, 2 pi 3 c cos(2 pi 3 t); the
     # smoothed velocity is within 5 % of its amplitude away from the ends.
     v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)
     inner = slice(50, -50)
     assert np.max(np.abs(rec["v0"][inner] - v_true[inner])) < 0.05 * np.max(np.abs(v_true))
-    assert np.all(np.isfinite(rec["x1"]))  # the 20-sample gap is bridged
-    assert rec["sd_x1"][110] > 1.5 * rec["sd_x1"][300]  # and its sd grows there
+    assert np.all(np.isfinite(rec["xs1"]))  # the 20-sample gap is bridged
+    assert rec["sd_xs1"][110] > 1.5 * rec["sd_xs1"][300]  # and its sd grows there
 
 
 def test_smooth_with_given_noise_and_model(recording, tmp_path) -> None:  # noqa: ANN001

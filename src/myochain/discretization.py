@@ -1,6 +1,6 @@
 """Exact discretisation of a continuous linear system for a chosen input hold.
 
-One ``expm`` of the augmented matrix (DESIGN.md section 3). The two holds differ:
+One ``expm`` of the augmented matrix (the documentation's numerical notes). The two holds differ:
 
 * zero-order hold (``"zoh"``): ``u(t) = u[k]`` on ``[t_k, t_k+1)``;
   ``x[k+1] = Ad x[k] + Bd0 u[k]``.

@@ -80,7 +80,7 @@ class StepSignal:
 
 
 def figure_c_inputs() -> Mapping[str, Callable[[object], np.ndarray]]:
-    """Inputs of the paper's figure C (DESIGN.md section 2), N.
+    """Inputs of the paper's figure C, N.
 
     ``P_ext = 30 s(t-0.1) - 30 s(t-0.25)``; ``P11 = P12 = P31 = P32 = 5 s(t-1e-5) -
     5 s(t-0.4)``; ``P21 = P22 = 10 s(t-1e-5) - 10 s(t-0.4)``.

@@ -2,7 +2,7 @@
 
 ``M xdd + Lmat xd + Kmat x = F u`` with ``u = [P_ext, P11, P12, P21, P22, P31, P32]``.
 Positive x points towards the origin; the force elements of a part pull its two ends
-together (DESIGN.md section 2).
+together.
 """
 
 from __future__ import annotations
@@ -184,7 +184,7 @@ class Muscle:
 
     @cached_property
     def nodal_ss(self) -> control.StateSpace:
-        """Model driven by the nodal forces: inputs ``P_ext, f1..f4`` (DESIGN.md section 5)."""
+        """Model driven by the nodal forces: inputs ``P_ext, f1..f4`` (the documentation's numerical notes, what the motion determines)."""
         return self.system("nodal")
 
     def input_map(self, kind: InputSet) -> np.ndarray:

@@ -137,7 +137,7 @@ class MuscleParameters:
 
     # -- JSON ---------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """The JSON schema of DESIGN.md section 7: ``{"K": [...], "L": [...], "m": [...]}``."""
+        """The JSON form of the parameters: ``{"K": [...], "L": [...], "m": [...]}``."""
         out: dict[str, Any] = dict(self.extra)
         out.update({"K": self.K.tolist(), "L": self.L.tolist(), "m": self.m.tolist()})
         return out

@@ -27,7 +27,7 @@ def figure_c(
     params: MuscleParameters | None = None,
     hold: Hold = "zoh",
 ) -> SimulationResult:
-    """Simulate the paper's figure C: the inputs of DESIGN.md section 2 on the muscle.
+    """Simulate the paper's figure C: its inputs (:func:`~myochain.inputs.figure_c_inputs`) on the muscle.
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 The discrete-time matrix of the stiff muscle flushes its fast modes to exactly zero, so
 its eigenvector matrix is singular and a modal recursion is wrong by orders of magnitude
-(DESIGN.md section 3). A Schur-coordinate recursion is stable but mixes states of very
+(the documentation's numerical notes). A Schur-coordinate recursion is stable but mixes states of very
 different size, which costs digits on the small ones. This module keeps the plain
 recursion ``x[k+1] = A x[k] + w[k]`` in the original coordinates and vectorises it by
 blocks, recursively:

@@ -1,4 +1,4 @@
-"""Signal names of the muscle model, as in the paper (DESIGN.md section 7)."""
+"""Signal names of the muscle model, as in the paper (the documentation's conventions page)."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ ELEMENT_FORCES = INPUTS[1:]
 BALANCED_INPUTS = ("P_ext", "P1", "P2", "P3")
 #: Inputs of the unbalanced model (eq. 7): P21 = P22 = P2.
 UNBALANCED_INPUTS = ("P_ext", "P11", "P12", "P2", "P31", "P32")
-#: Net internal forces on masses 1..4 (DESIGN.md section 5).
+#: Net internal forces on masses 1..4 (the documentation's numerical notes, what the motion determines).
 NODAL_FORCES = ("f1", "f2", "f3", "f4")
 #: Inputs of the nodal-force model: external force and the four nodal forces.
 NODAL_INPUTS = ("P_ext", *NODAL_FORCES)

@@ -1,7 +1,7 @@
 """The clamped subsystem: x0 as a prescribed motion, masses 1..4 (8 states).
 
 Masses 1..4 of eq. 6 with the insertion x0 given: x0 drives mass 1 through the tendon
-force ``L0 v0 + K0 x0`` (DESIGN.md section 4). Its eight poles are the ``s_i`` of
+force ``L0 v0 + K0 x0`` (the documentation's numerical notes, kernels of eqs. 8-9). Its eight poles are the ``s_i`` of
 eqs. 8-9. The force the motion needs is the first line of eq. 6,
 ``P_ext = -(m0 a0 + L0 (v0 - v1) + K0 (x0 - x1))``.
 """
@@ -81,7 +81,7 @@ class ClampedMatrices:
         With ``z1 = v1 - (L0/m1) x0`` in place of ``v1`` the state matrix is unchanged,
         the input column is ``b = (L0/m1) A e_v1 + (K0/m1) e_v1`` and the output is
         ``c z + d x0`` with ``c = c_tendon`` and ``d = L0^2/m1``: the biproper transfer
-        ``(L0 s + K0)^2 G11(s)`` of DESIGN.md section 4.
+        ``(L0 s + K0)^2 G11(s)`` of the documentation's numerical notes, kernels of eqs. 8-9.
         """
         e = np.zeros(8)
         e[4] = 1.0

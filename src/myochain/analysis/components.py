@@ -99,7 +99,7 @@ def passive_component(
     and the terms are regrouped as ``-m0 a0 - L0 v0 - K0 x0 + L0 v1 + K0 x1`` (the same
     sum, without cancelling ``A0 x0`` against the convolution). With ``"foh"``/``"zoh"``
     it is driven by ``x0`` alone, through the biproper part ``(L0 s + K0)^2 G11`` of
-    DESIGN.md section 4.
+    the documentation's numerical notes, kernels of eqs. 8-9.
 
     Parameters
     ----------

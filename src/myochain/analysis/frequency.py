@@ -2,7 +2,7 @@
 
 ``G(jw) = C (jw I - A)^-1 B + D`` by linear solves and ``G(0) = -C A^-1 B + D``; never
 through transfer-function polynomials, which lose the digits of the clustered slow poles
-(DESIGN.md section 3).
+(the documentation's numerical notes).
 """
 
 from __future__ import annotations

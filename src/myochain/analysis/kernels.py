@@ -3,7 +3,7 @@
 ``P_p(t) = A2 x0'' + A1 x0' + A0 x0 + int_0^t sum_i B_i exp(s_i (t - tau)) x0(tau) dtau``
 (eq. 8) and ``P_a(t) = sum_j int_0^t sum_i D_ij exp(s_i (t - tau)) P_j(tau) dtau`` (eq. 9),
 where ``s_i`` are the eight poles of the clamped subsystem (masses 1..4, x0 prescribed).
-With ``G1k`` the transfer from a force on mass k to x1 (DESIGN.md section 4):
+With ``G1k`` the transfer from a force on mass k to x1 (the documentation's numerical notes, kernels of eqs. 8-9):
 ``A2 = -m0``, ``A1 = -L0``, ``A0 = L0^2/m1 - K0``, ``B_i`` are the residues of
 ``(L0 s + K0)^2 G11(s)`` and ``D_ij`` those of ``-(L0 s + K0) G1k(s)`` for the mass that
 force j acts on, with its sign.
@@ -53,7 +53,14 @@ UNBALANCED_FORCES: tuple[str, ...] = UNBALANCED_INPUTS[1:]
 
 
 class KernelAccuracyWarning(MyochainWarning):
-    """A kernel's modal form failed its state-space check; it is evaluated in state space."""
+    """A kernel's modal form failed its state-space check; it is evaluated in state space.
+
+    Parameters
+    ----------
+    message, hint, cli_hint : str
+        As for :class:`~myochain.errors.MyochainWarning`: what happened, and what addresses
+        it in the Python API and on the command line.
+    """
 
 
 def check_times(t: object, name: str = "t") -> np.ndarray:

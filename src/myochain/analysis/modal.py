@@ -91,7 +91,7 @@ def modes(muscle: Muscle) -> ModalAnalysis:
     The poles are the eigenvalues of ``A`` (``muscle.poles``), i.e. the roots of
     ``det(M s^2 + Lmat s + Kmat) = 0`` of eq. 6, never those of a characteristic
     polynomial: for the paper's parameters the slow poles cluster at ``-K/L = -10`` 1/s
-    within about 0.015 and polynomial roots lose those digits (DESIGN.md section 3).
+    within about 0.015 and polynomial roots lose those digits (the documentation's numerical notes).
     """
     check_muscle(muscle)
     poles = np.array(muscle.poles, dtype=complex)

@@ -91,7 +91,7 @@ def _executor(args: argparse.Namespace) -> Iterator[object]:
             import distributed
         except ImportError:
             raise ParameterError(
-                "--dask needs dask.distributed: pip install 'myochain[dask]'"
+                "--dask needs dask.distributed: pip install 'dask[distributed]' (or '.[dask]' in a clone of myochain)"
             ) from None
         if args.dask == "local":
             with (

@@ -1,5 +1,5 @@
 """Internal forces from recordings (eqs. 5, 7 and joint input-state estimation) and
-verification of the model (paper, sections 4-5; DESIGN.md sections 5-6).
+verification of the model (paper, sections 4-5; the documentation's numerical notes).
 
 Only the four nodal forces ``f1..f4`` are fixed by the motion. :func:`invert` recovers them
 and the element forces of the balanced model (eq. 5), of the unbalanced model (eq. 7, with

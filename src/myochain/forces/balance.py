@@ -1,4 +1,4 @@
-"""Consistency test of the balanced model (eq. 5; DESIGN.md section 5).
+"""Consistency test of the balanced model (eq. 5; the documentation's numerical notes, what the motion determines).
 
 Eq. 5 has a solution iff the imbalance ``r = f1 + f2 + f3 + f4`` vanishes. Summing the five
 equations of eq. 6, the inner springs cancel and

@@ -1,4 +1,4 @@
-"""Closures that fix P2 of the unbalanced model (eq. 7; DESIGN.md section 5).
+"""Closures that fix P2 of the unbalanced model (eq. 7; the documentation's numerical notes, what the motion determines).
 
 Lines 2-5 of eq. 7 fix ``P11 = f1``, ``P32 = -f4``, ``P2 - P12 = f2`` and ``P31 - P2 = f3``;
 ``(P12, P2, P31) += delta`` changes nothing, so ``P2`` needs an explicit closure:

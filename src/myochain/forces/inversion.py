@@ -1,7 +1,7 @@
 """Internal forces from a recording: eqs. 5 and 7, and joint input-state estimation.
 
 :func:`invert` always returns the four nodal forces ``f1..f4`` (they are all the motion
-determines, DESIGN.md section 5) and the element forces of the chosen model:
+determines: see the documentation's numerical notes) and the element forces of the chosen model:
 
 * ``"balanced"`` (eq. 5): ``P1, P2, P3`` by least squares, with the consistency test of
   :mod:`.balance`;

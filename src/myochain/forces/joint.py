@@ -1,4 +1,4 @@
-"""Joint input-state estimation: the muscle augmented with its nodal forces (DESIGN.md 6).
+"""Joint input-state estimation: the muscle augmented with its nodal forces (the documentation's numerical notes, estimation from noisy markers).
 
 The four nodal forces ``f = T theta`` are held constant over each sample interval (zero-
 order hold, as in :func:`myochain.simulation.simulate`) and follow a random walk between samples,

@@ -5,7 +5,7 @@ Two routes with the same model ``z[k+1] = F z[k] + G u[k]`` (+ process noise ``Q
 
 * :func:`steady_state_smoother`: the steady-state filter and smoother are linear
   time-invariant filters, run on :class:`myochain.recursion.BlockPropagator` (O(N),
-  vectorised, stable; DESIGN.md section 3). The filter starts from the steady-state
+  vectorised, stable; the documentation's numerical notes). The filter starts from the steady-state
   predicted covariance, so it equals the exact filter started there.
 * :func:`exact_smoother`: the time-varying filter and RTS smoother in a plain loop, which
   also handles missing measurements (NaN) by dropping their rows of ``H``. Slow (tens of

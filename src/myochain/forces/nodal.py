@@ -1,7 +1,7 @@
 """Algebra of eqs. 5 and 7: nodal forces from kinematics, and what they determine.
 
 Lines 2-5 of eq. 7 (and the four lines of eq. 5) are the equations of motion of masses
-1..4 (eq. 6); their right-hand sides are the nodal forces (DESIGN.md section 5)
+1..4 (eq. 6); their right-hand sides are the nodal forces (the documentation's numerical notes, what the motion determines)
 
     f1 = P11,  f2 = P21 - P12,  f3 = P31 - P22,  f4 = -P32,
     f_k = [M a + Lmat v + Kmat x]_k,  k = 1..4.
@@ -85,7 +85,7 @@ def balanced_least_squares(
     """Least-squares ``P1, P2, P3`` of eq. 5 from the four nodal forces.
 
     The residual of ``f = E p`` lies along (1, 1, 1, 1): it is a quarter of the imbalance
-    ``r = f1 + f2 + f3 + f4`` in each line (DESIGN.md section 5).
+    ``r = f1 + f2 + f3 + f4`` in each line (the documentation's numerical notes, what the motion determines).
 
     Parameters
     ----------
@@ -148,7 +148,7 @@ def line1_transfer(muscle: Muscle, s: complex) -> np.ndarray:
     """Transfer of each unbalanced unknown to ``P_a`` (line 1 of eq. 7) at ``s`` (1/s).
 
     With ``x0`` clamped, masses 1..4 obey ``Z(s) X = f`` with ``Z = M s^2 + Lmat s +
-    Kmat`` (rows and columns 1..4), and ``P_a = -(L0 s + K0) X1`` (DESIGN.md section 4).
+    Kmat`` (rows and columns 1..4), and ``P_a = -(L0 s + K0) X1`` (the documentation's numerical notes, kernels of eqs. 8-9).
 
     Parameters
     ----------

@@ -33,7 +33,7 @@ class InternalForces:
     kinematics : str
         Where velocities and accelerations came from.
     balance : BalanceTest or None
-        Consistency test of the balanced model (DESIGN.md section 5).
+        Consistency test of the balanced model (the documentation's numerical notes, what the motion determines).
     rank : RankDiagnosis or None
         Rank of eq. 7 (unbalanced and joint).
     line1_residual : numpy.ndarray or None

@@ -25,7 +25,7 @@ result is sensitive to errors in the data).
 
 Separate coefficient sets come out for lengthening (p = w) and shortening (p = s) and per
 length range (one per step). The method is exact on noise-free, settled data with exact
-derivatives and fragile on noisy data (DESIGN.md section 6).
+derivatives and fragile on noisy data (the documentation's numerical notes, estimation from noisy markers).
 """
 
 from __future__ import annotations
@@ -59,7 +59,14 @@ __all__ = [
 
 
 class IdentificationWarning(MyochainWarning):
-    """A step could not be used (not settled, zero denominator); the message names it."""
+    """A step could not be used (not settled, zero denominator); the message names it.
+
+    Parameters
+    ----------
+    message, hint, cli_hint : str
+        As for :class:`~myochain.errors.MyochainWarning`: what happened, and what addresses
+        it in the Python API and on the command line.
+    """
 
 
 #: Relative size below which a denominator of eq. 3 (against the largest displacement of

@@ -175,8 +175,8 @@ def simulate_protocol(
     Returns
     -------
     Recording
-        Columns ``x0..x4`` (m, from the unloaded state) and ``P_ext`` (N) in the CSV schema
-        of DESIGN.md section 7; metadata give the noise level and the true parameters.
+        Columns ``x0..x4`` (m, from the unloaded state) and ``P_ext`` (N) in the recording CSV
+        schema; metadata give the noise level and the true parameters.
     """
     if not isinstance(muscle, Muscle):
         raise ParameterTypeError(f"muscle must be a Muscle, got {type(muscle).__name__}")

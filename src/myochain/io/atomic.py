@@ -1,13 +1,51 @@
-"""Write files completely or not at all."""
+"""Write files completely or not at all.
+
+The content goes to a temporary file beside the target, which is flushed to the disk
+(``fsync``) and renamed into place; the directory is then flushed too, so that after a
+crash the target holds either its old content or the new one, never a part. The
+temporary file is created with the permissions a plain ``open()`` would give (the
+process's umask applies, as the kernel applies it; the umask itself is never changed),
+and an existing target keeps its permissions.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import os
-import tempfile
+import secrets
+import stat
 from collections.abc import Callable
 from typing import IO
 
 __all__ = ["atomic_write_text", "atomic_write"]
+
+
+def _create_beside(path: str) -> tuple[int, str]:
+    """A new, empty file in the target's folder: (descriptor, path)."""
+    directory, name = os.path.split(os.path.abspath(path))
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(100):
+        tmp = os.path.join(directory, f".tmp-{secrets.token_hex(6)}-{name}")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{path}: could not create a temporary file beside it")
+
+
+def _fsync_directory(directory: str) -> None:
+    """Flush a folder's entries (the rename) to the disk, where the system allows it."""
+    flags = os.O_RDONLY | getattr(os, "O_DIRECTORY", 0)
+    try:
+        fd = os.open(directory, flags)
+    except OSError:  # e.g. Windows: folders cannot be opened
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems refuse fsync on a folder
+        pass
+    finally:
+        os.close(fd)
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[str]], None]) -> None:
@@ -23,22 +61,20 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[str]], None])
         Called with the open text file (UTF-8); writes the content.
     """
     path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=directory)
+    fd, tmp = _create_beside(path)
     try:
+        with contextlib.suppress(FileNotFoundError):
+            os.chmod(tmp, stat.S_IMODE(os.stat(path).st_mode))  # keep the target's mode
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             write(fh)
-        # mkstemp creates the file private (0600); give it the mode a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
-        try:
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
-        except OSError:
-            pass
         raise
+    _fsync_directory(os.path.dirname(os.path.abspath(path)))
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:

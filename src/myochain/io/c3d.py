@@ -37,7 +37,7 @@ def _import_ezc3d() -> Any:
         import ezc3d
     except ImportError:
         raise ImportError(
-            "reading C3D files needs ezc3d: pip install 'myochain[c3d]' (or pip install ezc3d)"
+            "reading C3D files needs ezc3d: pip install ezc3d (or '.[c3d]' in a clone of myochain)"
         ) from None
     return ezc3d
 

@@ -1,6 +1,6 @@
 """JSON for parameters and analysis results.
 
-Parameters follow DESIGN.md section 7: ``{"K": [5], "L": [5], "m": [5]}`` in SI (with any
+Parameters are ``{"K": [5], "L": [5], "m": [5]}`` in SI (with any
 extra fields kept). Analysis results (poles, residues, tables) are written with
 :func:`write_json`, which turns numpy arrays into lists, complex numbers into
 ``{"real": ..., "imag": ...}`` objects, dataclasses and objects with ``to_dict()`` into

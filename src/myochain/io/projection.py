@@ -1,6 +1,6 @@
 """From 3-D marker trajectories to the model's displacements ``x0..x4``.
 
-Real markers move in 3-D. The model (DESIGN.md section 2) has one axis, the muscle's line
+Real markers move in 3-D. The model has one axis, the muscle's line
 of action, with positive x pointing towards the origin. :func:`project_markers` takes the
 marker trajectories (in m), a :class:`MarkerMap` naming which marker is ``x0..x4`` (and,
 optionally, which marks the origin), projects them onto the line of action and returns
@@ -194,7 +194,7 @@ def project_markers(
         ``x0..x4`` in m, ``x_k(t) = (r_k(t) - r_k(t_ref)) . e`` where ``r_k`` is the position
         (relative to the origin marker, if any) and ``e`` the unit vector of the line of
         action pointing towards the origin. So positive x points towards the origin and a
-        pull on the insertion gives negative displacements (DESIGN.md section 2). A missing
+        pull on the insertion gives negative displacements (the sign convention of the documentation). A missing
         sample stays NaN.
     axis : numpy.ndarray, shape (3,)
         The unit vector ``e`` used.

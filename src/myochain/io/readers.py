@@ -26,7 +26,7 @@ def read_any(
     Parameters
     ----------
     path : path-like
-        ``.csv`` (DESIGN.md section 7, SI), ``.trc`` or ``.c3d`` file.
+        ``.csv`` (a header row, then one row per sample, SI), ``.trc`` or ``.c3d`` file.
     markers : MarkerMap, optional
         For TRC and C3D: which markers are ``x0..x4`` (ignored for CSV, which has them).
     analog : mapping of str to str, optional

@@ -1,4 +1,4 @@
-"""Velocities and accelerations from noisy marker samples (DESIGN.md section 6)."""
+"""Velocities and accelerations from noisy marker samples (the documentation's numerical notes, estimation from noisy markers)."""
 
 from __future__ import annotations
 

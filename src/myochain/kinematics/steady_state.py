@@ -2,7 +2,7 @@
 
 With constant noise the filter covariance converges to the solution of the discrete
 algebraic Riccati equation, and then the filter and the smoother are linear
-time-invariant recursions (DESIGN.md section 3). The covariances do not depend on the
+time-invariant recursions (the documentation's numerical notes). The covariances do not depend on the
 data, only on which samples are missing, so this module
 
 1. runs the covariance recursion sample by sample only where it has not converged: from
