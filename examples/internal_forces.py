@@ -9,7 +9,7 @@ dynamometer's ``P_ext``, given the muscle's coefficients, and
 :func:`~myochain.forces.verification.verify` checks the result by simulating the muscle
 with the recovered forces (paper, sections 4-5).
 
-What the data can and cannot determine (DESIGN.md section 5): the internal forces reach
+What the data can and cannot determine (the numerical notes of the documentation): the internal forces reach
 the motion only through the four *nodal* forces, the net force on each of masses 1..4,
 
 * ``f1 = P11``, ``f2 = P21 - P12``, ``f3 = P31 - P22``, ``f4 = -P32``.

@@ -37,13 +37,13 @@ def test_smooth_adds_derivatives_and_keeps_raw(figure_c_rec):
         },
     )
     out, values = smooth(noisy)
-    np.testing.assert_array_equal(out["raw_x0"], noisy["x0"])
-    assert {"v0", "a4", "sd_x0"} <= set(out.columns)
+    np.testing.assert_array_equal(out["x0"], noisy["x0"])  # the raw markers stay
+    assert {"xs0", "v0", "a4", "sd_xs0", "sd_a4"} <= set(out.columns)
     for k in range(5):
         # The ML noise level is close to the 0.02 mm that was added (501 samples: ~10 %).
         assert values[f"measurement_sd_x{k}"] == pytest.approx(2e-5, rel=0.15)
         err_raw = np.std(noisy[f"x{k}"] - res[f"x{k}"])
-        err_smooth = np.std(out[f"x{k}"] - res[f"x{k}"])
+        err_smooth = np.std(out[f"xs{k}"] - res[f"x{k}"])
         assert err_smooth < err_raw
 
 

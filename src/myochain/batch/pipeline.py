@@ -31,23 +31,19 @@ def smooth(rec: Recording, model: str = "white-jerk") -> tuple[Recording, dict[s
     Returns
     -------
     recording : Recording
-        The input with ``x0..x4`` replaced by the smoothed positions and ``v0..v4``,
-        ``a0..a4`` and their ``sd_`` columns added (SI); the raw markers are kept as
-        ``raw_x0..raw_x4``.
+        The input unchanged (the raw markers ``x0..x4`` included), with the smoothed
+        positions ``xs0..xs4``, ``v0..v4``, ``a0..a4`` and their ``sd_`` columns added
+        (SI), as ``myochain smooth`` writes them
+        (:func:`~myochain.io.kinematic_columns.smoothed_recording`); the following steps
+        take ``v`` and ``a`` as estimates.
     values : dict
         ``measurement_sd_x<k>`` (m), the noise level used per marker, and ``model``.
     """
+    from ..io.kinematic_columns import smoothed_recording
     from ..kinematics import estimate_kinematics
 
     kin = estimate_kinematics(rec.t, rec, model=model)
-    cols = dict(rec.columns)
-    for name in kin.names:
-        cols[f"raw_{name}"] = rec[name]
-    table = kin.to_pandas()
-    cols.update({c: table[c].to_numpy() for c in table.columns if c != "t"})
-    out = Recording(
-        rec.t, cols, metadata={**rec.metadata, "smoothed": kin.model}, source=rec.source
-    )
+    out = smoothed_recording(rec, kin, {"smoothed": kin.model})
     values: dict[str, Any] = {
         f"measurement_sd_{n}": float(sd)
         for n, sd in zip(kin.names, kin.measurement_sd, strict=True)
