@@ -54,6 +54,17 @@ class IdentificationError(MyochainError, ValueError):
     """An identification step cannot be carried out on the data given."""
 
 
+#: The parameters section that every subclass of MyochainWarning inherits in its docstring.
+_SUBCLASS_PARAMETERS = """
+
+    Parameters
+    ----------
+    message, hint, cli_hint : str
+        As for :class:`~myochain.errors.MyochainWarning`: what happened, and what addresses
+        it in the Python API and on the command line.
+"""
+
+
 class MyochainWarning(UserWarning):
     """Base class of myochain's warnings: what happened, and what addresses it.
 
@@ -78,6 +89,11 @@ class MyochainWarning(UserWarning):
     >>> w.cli_text()
     'the fit did not converge; try --method paper'
     """
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.__doc__ and "Parameters" not in cls.__doc__ and "__init__" not in vars(cls):
+            cls.__doc__ = cls.__doc__.rstrip() + _SUBCLASS_PARAMETERS
 
     def __init__(
         self, message: str, *, hint: str | None = None, cli_hint: str | None = None

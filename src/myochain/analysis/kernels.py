@@ -53,14 +53,7 @@ UNBALANCED_FORCES: tuple[str, ...] = UNBALANCED_INPUTS[1:]
 
 
 class KernelAccuracyWarning(MyochainWarning):
-    """A kernel's modal form failed its state-space check; it is evaluated in state space.
-
-    Parameters
-    ----------
-    message, hint, cli_hint : str
-        As for :class:`~myochain.errors.MyochainWarning`: what happened, and what addresses
-        it in the Python API and on the command line.
-    """
+    """A kernel's modal form failed its state-space check; it is evaluated in state space."""
 
 
 def check_times(t: object, name: str = "t") -> np.ndarray:

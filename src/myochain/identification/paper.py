@@ -59,14 +59,7 @@ __all__ = [
 
 
 class IdentificationWarning(MyochainWarning):
-    """A step could not be used (not settled, zero denominator); the message names it.
-
-    Parameters
-    ----------
-    message, hint, cli_hint : str
-        As for :class:`~myochain.errors.MyochainWarning`: what happened, and what addresses
-        it in the Python API and on the command line.
-    """
+    """A step could not be used (not settled, zero denominator); the message names it."""
 
 
 #: Relative size below which a denominator of eq. 3 (against the largest displacement of

@@ -46,14 +46,7 @@ SIDECAR_FORMAT = "myochain-csv-sidecar"
 
 
 class SidecarWarning(MyochainWarning):
-    """A sidecar exists but does not describe its CSV file; it is ignored.
-
-    Parameters
-    ----------
-    message, hint, cli_hint : str
-        As for :class:`~myochain.errors.MyochainWarning`: what happened, and what addresses
-        it in the Python API and on the command line.
-    """
+    """A sidecar exists but does not describe its CSV file; it is ignored."""
 
 
 def sidecar_path(path: str | os.PathLike[str]) -> str:

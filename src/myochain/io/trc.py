@@ -30,14 +30,7 @@ __all__ = ["read_trc", "TRC_HEADER_FIELDS", "TRCWarning", "rebuilt_time", "print
 
 
 class TRCWarning(MyochainWarning):
-    """A TRC file disagrees with its own header in a way that can be read past.
-
-    Parameters
-    ----------
-    message, hint, cli_hint : str
-        As for :class:`~myochain.errors.MyochainWarning`: what happened, and what addresses
-        it in the Python API and on the command line.
-    """
+    """A TRC file disagrees with its own header in a way that can be read past."""
 
 
 #: The fields of the second and third header lines, in order.
