@@ -15,6 +15,7 @@ import select
 import subprocess
 import sys
 import textwrap
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from myochain import MuscleParameters, Recording, read_recording, write_csv
+from myochain.errors import MyochainWarning
 from myochain.io import MarkerMap, read_json, read_parameters, read_trc
 
 DATA = Path(__file__).parent / "data"
@@ -115,7 +117,11 @@ def _check_recording(rec: Recording) -> None:
 
 def _read_or_refuse(reader, path: Path):
     try:
-        return reader(path)
+        # Reading past a fault with a myochain warning (e.g. a TRC file with fewer frames
+        # than its header says) is an outcome as good as a refusal; any other warning fails.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", MyochainWarning)
+            return reader(path)
     except (ValueError, TypeError) as exc:
         assert str(exc), f"{type(exc).__name__} without a message"
         return None

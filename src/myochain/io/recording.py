@@ -10,11 +10,13 @@ still read (those lines become the metadata).
 
 from __future__ import annotations
 
+import codecs
 import contextlib
 import csv
 import io
 import math
 import os
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import IO, Any
@@ -232,21 +234,26 @@ def read_recording(
     finds the line and column of the problem.
     """
     where = os.fspath(path)
+    with open(path, "rb") as fh:
+        raw = fh.read()
     try:
         # utf-8-sig: spreadsheet programs start their UTF-8 CSV files with a byte-order mark.
-        # newline="": lines end at \n, \r or \r\n only (str.splitlines would also split
-        # inside cells at \x85, \u2028, ...) and keep their endings for csv.
-        with open(path, encoding="utf-8-sig", newline="") as fh:
-            text = fh.read()
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise RecordingError(
             f"{where}: not UTF-8 text (byte {exc.start}); expected a CSV recording"
         ) from None
     metadata: dict[str, Any] = {}
-    stream = io.StringIO(text, newline="")
     n0 = 0  # lines before the header
-    offset = 0  # characters before the header
-    for line in stream:
+    start = 0  # characters before the current line
+    while True:
+        # Lines end at \n, \r or \r\n only (str.splitlines would also split at \x85,
+        # \u2028, ... inside cells).
+        eol = _EOL.search(text, start)
+        end = eol.end() if eol else len(text)
+        line = text[start:end]
+        if not line:
+            raise RecordingError(f"{where}: no header row found")
         if not (line.startswith("#") or not line.strip()):
             break
         comment = line.lstrip("#").strip()
@@ -254,20 +261,17 @@ def read_recording(
             key, _, value = comment.partition(":")
             metadata[key.strip()] = value.strip()
         n0 += 1
-        offset += len(line)
-    else:
-        raise RecordingError(f"{where}: no header row found")
+        start = end
     try:
         header = _header(next(csv.reader([line])), where, n0)
     except csv.Error as exc:
         raise RecordingError(f"{where}: malformed CSV: {exc}") from None
-    body = text[offset + len(line) :]
-    cols = _fast_columns(body, header)
+    bom = len(codecs.BOM_UTF8) if raw.startswith(codecs.BOM_UTF8) else 0
+    cols = _fast_columns(raw[bom + len(text[:end].encode("utf-8")) :], header)
     if cols is None:
         try:
-            cols = _careful_columns(
-                csv.reader(io.StringIO(body, newline="")), header, where, n0 + 2
-            )
+            body = io.StringIO(text[end:], newline="")
+            cols = _careful_columns(csv.reader(body), header, where, n0 + 2)
         except csv.Error as exc:  # e.g. a field beyond csv.field_size_limit (unclosed quote)
             raise RecordingError(f"{where}: malformed CSV: {exc}") from None
     t = cols.pop("t")
@@ -300,19 +304,22 @@ def _header(names: list[str], where: str, n0: int) -> list[str]:
     return header
 
 
+#: A line ending, as the csv module sees them.
+_EOL = re.compile("\r\n|\r|\n")
+
 #: Cells read as a missing sample (any case), as by the cell-by-cell reader.
 _MISSING = ["", "nan", "NaN", "NAN", "Nan", "nAn", "naN", "NAn", "nAN", "na", "NA", "Na", "nA"]
 
 
-def _fast_columns(body: str, header: list[str]) -> dict[str, np.ndarray] | None:
+def _fast_columns(body: bytes, header: list[str]) -> dict[str, np.ndarray] | None:
     """The columns parsed by pandas, or None when the careful reader must decide."""
-    if '"' in body or body.count("\r") != body.count("\r\n"):
+    if b'"' in body or body.count(b"\r") != body.count(b"\r\n"):
         return None  # quoted cells and lone \r line endings: the csv module's business
     import pandas as pd
 
     try:
         frame = pd.read_csv(
-            io.StringIO(body),
+            io.BytesIO(body),
             header=None,
             names=header,
             dtype=float,
@@ -320,6 +327,7 @@ def _fast_columns(body: str, header: list[str]) -> dict[str, np.ndarray] | None:
             keep_default_na=False,
             skipinitialspace=True,
             skip_blank_lines=True,
+            encoding="utf-8",
             engine="c",
         )
     except (ValueError, TypeError, pd.errors.ParserError):
@@ -327,7 +335,7 @@ def _fast_columns(body: str, header: list[str]) -> dict[str, np.ndarray] | None:
     n = len(frame)
     # Every row must have exactly len(header) fields (pandas pads short rows with NaN) and
     # no row may be blank but for its commas (the careful reader skips those).
-    if n == 0 or body.count(",") != (len(header) - 1) * n:
+    if n == 0 or body.count(b",") != (len(header) - 1) * n:
         return None
     data = frame.to_numpy(dtype=float, copy=True)
     if np.isnan(data).all(axis=1).any():
