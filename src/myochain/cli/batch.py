@@ -67,7 +67,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_params_option(p)
     p.add_argument("--out", metavar="RESULTS.CSV", help="write the results table to this CSV")
     p.add_argument(
-        "--quiet", action="store_true", help="no progress bar (failed trials are still named)"
+        "--quiet",
+        action="store_true",
+        default=argparse.SUPPRESS,  # the top-level --quiet's default holds
+        help="no progress bar (failed trials are still named)",
     )
     p.set_defaults(func=run)
 
