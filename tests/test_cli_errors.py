@@ -127,9 +127,10 @@ def test_progress_goes_to_a_terminal_stderr_only(monkeypatch):
 
 
 def test_stdout_is_the_same_with_and_without_quiet(recording, tmp_path, capsys):
-    assert _smooth(recording, tmp_path) == 0
+    fixed = ("--noise-sd", "2e-5", "--intensity", "1e3")  # no noise fit: fast
+    assert _smooth(recording, tmp_path, *fixed) == 0
     loud = capsys.readouterr().out
-    assert _smooth(recording, tmp_path, "--quiet") == 0
+    assert _smooth(recording, tmp_path, *fixed, "--quiet") == 0
     assert capsys.readouterr().out == loud
 
 
