@@ -11,8 +11,10 @@ included):
   alternative (and what ``--jobs 2`` was): every worker's BLAS starts one thread per core;
 * :func:`myochain.batch.pool.local_pool` (``--jobs 2`` now): one BLAS thread per worker.
 
-Prints the wall times (best of ``--repeats``) and the speed-ups over one process. On a
-2-core machine the target is 1.6x for two workers.
+Prints the wall times (best of ``--repeats``), the speed-ups over one process, and the
+CPU time each run used (its own and its workers'). On a 2-core machine the target is 1.6x
+for two workers; it needs the two cores free: on a machine that other jobs keep busy the
+wall times say little, the CPU times still do.
 
 Run: ``python benchmarks/bench_batch.py [--trials 8] [--repeats 3]``
 """
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -52,10 +55,19 @@ def make_trials(folder: str, n: int, seconds: float = 10.0, rate: float = 1000.0
     return paths
 
 
-def timed(run) -> tuple[float, object]:
-    t0 = time.perf_counter()
+def _cpu() -> float:
+    """CPU seconds (user + system) of this process and of its finished children."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def timed(run) -> tuple[float, float, object]:
+    """(wall s, CPU s, result): the CPU time does not depend on what else the machine runs,
+    so it shows the cost of idle-spinning BLAS threads even on a busy machine."""
+    c0, t0 = _cpu(), time.perf_counter()
     out = run()
-    return time.perf_counter() - t0, out
+    return time.perf_counter() - t0, _cpu() - c0, out
 
 
 def serial(paths):
@@ -81,18 +93,27 @@ def main(argv: list[str] | None = None) -> int:
         paths = make_trials(folder, args.trials)
         runs = {"1 process": serial, "plain pool(2)": plain_pool, "local_pool(2)": tuned_pool}
         best = {k: np.inf for k in runs}
+        cpu = {k: np.inf for k in runs}
         for r in range(args.repeats):
             for name, run in runs.items():  # interleaved: the same load for each
-                seconds, result = timed(lambda run=run: run(paths))
+                seconds, used, result = timed(lambda run=run: run(paths))
                 if not result.ok:
                     print(result, file=sys.stderr)
                     return 1
                 best[name] = min(best[name], seconds)
-                print(f"repeat {r + 1}: {name:14s} {seconds:6.1f} s", flush=True)
+                cpu[name] = min(cpu[name], used)
+                print(
+                    f"repeat {r + 1}: {name:14s} {seconds:6.1f} s wall, {used:6.1f} s CPU",
+                    flush=True,
+                )
     print(f"\n{args.trials} trials of 1 kHz, 10 s; steps {','.join(STEPS)}; best of {args.repeats}")
     base = best["1 process"]
     for name, seconds in best.items():
-        print(f"  {name:14s} {seconds:6.1f} s   speed-up {base / seconds:4.2f}x")
+        print(
+            f"  {name:14s} {seconds:6.1f} s wall   speed-up {base / seconds:4.2f}x   "
+            f"{cpu[name]:6.1f} s CPU"
+        )
+    print(f"(load average when done: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)")
     return 0
 
 
