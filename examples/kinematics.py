@@ -88,8 +88,9 @@ error_table(res)
 # %%
 # The estimates with their +/- 2 sd bands (shaded) and the exact signals (dashed) for the
 # insertion marker ``x0`` and the middle of the belly ``x2``. ``res.plot()`` draws all
-# markers in the same layout; ``res.to_pandas()`` gives the table that ``myochain
-# smooth`` writes (``t, x0.., v0.., a0..`` and their ``sd_`` columns).
+# markers in the same layout; ``res.to_pandas()`` gives the estimates as a table
+# (``t, x0.., v0.., a0..`` and their ``sd_`` columns); ``myochain smooth`` writes them
+# beside the recording's own columns (the smoothed positions as ``xs0..xs4``).
 fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
 for ax, est, sd, key, unit in (
     (axes[0], res.velocity, res.sd_velocity, "v", "m/s"),
