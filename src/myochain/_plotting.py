@@ -14,6 +14,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from .errors import ParameterTypeError
+
 __all__ = ["Panels", "panels", "plot_doc"]
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -121,12 +123,14 @@ def panels(
 
     n = nrows * ncols
     if ax is not None and fig is not None:
-        raise TypeError("give ax (axes to draw into) or fig (a figure to fill), not both")
+        raise ParameterTypeError("give ax (axes to draw into) or fig (a figure to fill), not both")
     if ax is not None:
         items = [ax] if _is_axes(ax) else list(np.asarray(ax, dtype=object).flat)
         bad = [type(a).__name__ for a in items if not _is_axes(a)]
         if bad:
-            raise TypeError(f"ax must be a matplotlib Axes or a sequence of Axes, got {bad[0]}")
+            raise ParameterTypeError(
+                f"ax must be a matplotlib Axes or a sequence of Axes, got {bad[0]}"
+            )
         if len(items) != n:
             raise ParameterError(
                 f"ax must hold {n} axes (one per panel, {nrows} x {ncols}), got {len(items)}"
@@ -143,7 +147,7 @@ def panels(
         from matplotlib.figure import Figure
 
         if not isinstance(fig, Figure):
-            raise TypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
+            raise ParameterTypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
     axes = np.asarray(fig.subplots(nrows, ncols, squeeze=False, **subplot_kw), dtype=object)
     return Panels(fig, axes, owned=True)
 

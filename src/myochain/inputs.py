@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterable, Mapping
 import numpy as np
 
 from ._validation import as_finite_array
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["sigma", "StepSignal", "figure_c_inputs", "FIGURE_C_T_END"]
 
@@ -50,7 +50,7 @@ class StepSignal:
         try:
             pairs = [tuple(p) for p in steps]
         except TypeError:
-            raise TypeError(
+            raise ParameterTypeError(
                 f"steps must be an iterable of pairs (time in s, height), got {steps!r}"
             ) from None
         if any(len(p) != 2 for p in pairs):
@@ -80,7 +80,7 @@ class StepSignal:
 
 
 def figure_c_inputs() -> Mapping[str, Callable[[object], np.ndarray]]:
-    """Inputs of the paper's figure C (DESIGN.md section 2), N.
+    """Inputs of the paper's figure C, N.
 
     ``P_ext = 30 s(t-0.1) - 30 s(t-0.25)``; ``P11 = P12 = P31 = P32 = 5 s(t-1e-5) -
     5 s(t-0.4)``; ``P21 = P22 = 10 s(t-1e-5) - 10 s(t-0.4)``.

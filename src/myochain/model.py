@@ -2,7 +2,7 @@
 
 ``M xdd + Lmat xd + Kmat x = F u`` with ``u = [P_ext, P11, P12, P21, P22, P31, P32]``.
 Positive x points towards the origin; the force elements of a part pull its two ends
-together (DESIGN.md section 2).
+together.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any, Literal
 import control
 import numpy as np
 
-from .errors import SignalNameError
+from .errors import ParameterTypeError, SignalNameError
 from .parameters import N_PARTS, MuscleParameters
 from .signals import (
     BALANCED_INPUTS,
@@ -92,7 +92,9 @@ class Muscle:
         if params is None:
             params = MuscleParameters.paper()
         if not isinstance(params, MuscleParameters):
-            raise TypeError(f"params must be MuscleParameters, got {type(params).__name__}")
+            raise ParameterTypeError(
+                f"params must be MuscleParameters, got {type(params).__name__}"
+            )
         self.params = params
         self._build()
 
@@ -182,7 +184,7 @@ class Muscle:
 
     @cached_property
     def nodal_ss(self) -> control.StateSpace:
-        """Model driven by the nodal forces: inputs ``P_ext, f1..f4`` (DESIGN.md section 5)."""
+        """Model driven by the nodal forces: inputs ``P_ext, f1..f4`` (the documentation's numerical notes, what the motion determines)."""
         return self.system("nodal")
 
     def input_map(self, kind: InputSet) -> np.ndarray:
@@ -359,4 +361,4 @@ def as_muscle(model: object, name: str = "muscle", *, piecewise: bool = False) -
         if work_dependent
         else ""
     )
-    raise TypeError(f"{name} must be {expected}, got {type(model).__name__}{extra}")
+    raise ParameterTypeError(f"{name} must be {expected}, got {type(model).__name__}{extra}")

@@ -12,7 +12,7 @@ from ._blas import single_thread_blas
 from ._plotting import plot_doc
 from ._validation import as_finite_array, check_choice, check_time_grid
 from .discretization import Discretization, Hold, discretize
-from .errors import ParameterError, SignalNameError
+from .errors import ParameterError, ParameterTypeError, SignalNameError
 from .model import Muscle, as_muscle
 from .parameters import MuscleParameters
 from .recursion import BlockPropagator, propagate_loop
@@ -252,7 +252,7 @@ def collect_inputs(t: np.ndarray, inputs: Mapping[str, InputValue] | None) -> np
     if inputs is None:
         return U
     if not hasattr(inputs, "keys"):
-        raise TypeError(
+        raise ParameterTypeError(
             f"inputs must be a mapping of input names to values, got {type(inputs).__name__}"
         )
     given: dict[str, str] = {}

@@ -20,7 +20,7 @@ import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..discretization import Hold, discretize
-from ..errors import ParameterError, SignalNameError
+from ..errors import ParameterError, ParameterTypeError, SignalNameError
 from ..model import Muscle, as_muscle
 from ..parameters import MuscleParameters
 from ..recursion import BlockPropagator
@@ -54,7 +54,7 @@ def as_kernels(muscle_or_kernels: object) -> ConvolutionKernels:
     try:
         muscle = as_muscle(muscle_or_kernels, "muscle_or_kernels")
     except TypeError:
-        raise TypeError(
+        raise ParameterTypeError(
             "muscle_or_kernels must be a Muscle, MuscleParameters or ConvolutionKernels, got "
             f"{type(muscle_or_kernels).__name__}"
         ) from None
@@ -107,7 +107,7 @@ def passive_component(
     and the terms are regrouped as ``-m0 a0 - L0 v0 - K0 x0 + L0 v1 + K0 x1`` (the same
     sum, without cancelling ``A0 x0`` against the convolution). With ``"foh"``/``"zoh"``
     it is driven by ``x0`` alone, through the biproper part ``(L0 s + K0)^2 G11`` of
-    DESIGN.md section 4.
+    the documentation's numerical notes, kernels of eqs. 8-9.
 
     Parameters
     ----------
@@ -163,7 +163,7 @@ def passive_component(
 def _nodal_forces(t: np.ndarray, forces: Mapping[str, object], nodal: np.ndarray) -> np.ndarray:
     """Nodal forces ``f1..f4`` (4 x N, N) from named element or nodal forces."""
     if not hasattr(forces, "keys"):
-        raise TypeError(
+        raise ParameterTypeError(
             f"forces must be a mapping of force names to samples, got {type(forces).__name__}"
         )
     names = list(forces.keys())

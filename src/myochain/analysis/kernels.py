@@ -3,7 +3,7 @@
 ``P_p(t) = A2 x0'' + A1 x0' + A0 x0 + int_0^t sum_i B_i exp(s_i (t - tau)) x0(tau) dtau``
 (eq. 8) and ``P_a(t) = sum_j int_0^t sum_i D_ij exp(s_i (t - tau)) P_j(tau) dtau`` (eq. 9),
 where ``s_i`` are the eight poles of the clamped subsystem (masses 1..4, x0 prescribed).
-With ``G1k`` the transfer from a force on mass k to x1 (DESIGN.md section 4):
+With ``G1k`` the transfer from a force on mass k to x1 (the documentation's numerical notes, kernels of eqs. 8-9):
 ``A2 = -m0``, ``A1 = -L0``, ``A0 = L0^2/m1 - K0``, ``B_i`` are the residues of
 ``(L0 s + K0)^2 G11(s)`` and ``D_ij`` those of ``-(L0 s + K0) G1k(s)`` for the mass that
 force j acts on, with its sign.
@@ -28,7 +28,7 @@ import scipy.linalg
 
 from .._plotting import plot_doc
 from .._validation import as_finite_array
-from ..errors import ParameterError, SignalNameError
+from ..errors import MyochainWarning, ParameterError, ParameterTypeError, SignalNameError
 from ..model import Muscle, as_muscle
 from ..parameters import MuscleParameters
 from ..signals import ELEMENT_FORCES, INPUTS, NODAL_FORCES, UNBALANCED_INPUTS
@@ -54,7 +54,7 @@ KERNEL_FORCES: tuple[str, ...] = (*ELEMENT_FORCES, "P1", "P2", "P3", *NODAL_FORC
 UNBALANCED_FORCES: tuple[str, ...] = UNBALANCED_INPUTS[1:]
 
 
-class KernelAccuracyWarning(UserWarning):
+class KernelAccuracyWarning(MyochainWarning):
     """A kernel's modal form failed its state-space check; it is evaluated in state space."""
 
 
@@ -188,7 +188,9 @@ class ConvolutionKernels:
             if isinstance(value, (bool, np.bool_)) or not isinstance(
                 value, (int, float, np.integer, np.floating)
             ):
-                raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+                raise ParameterTypeError(
+                    f"{name} must be a real number, got {type(value).__name__}"
+                )
         if not (np.isfinite(rtol) and rtol > 0):
             raise ParameterError(f"rtol must be finite and positive, got {rtol!r}")
         if not (np.isfinite(cond_limit) and cond_limit >= 1):

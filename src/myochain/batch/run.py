@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..io.projection import MarkerMap
 from ..io.recording import Recording, as_recording
 from .result import BatchResult, TrialResult
@@ -90,7 +90,7 @@ def run_trial(trial: Trial) -> TrialResult:
             elif isinstance(out, Mapping):
                 values.update({f"{stage}.{k}": v for k, v in out.items()})
             elif out is not None:
-                raise TypeError(
+                raise ParameterTypeError(
                     f"step {stage!r} returned {type(out).__name__}; "
                     "expected a mapping, a Recording, (Recording, mapping) or None"
                 )
@@ -181,12 +181,12 @@ def process_many(
     >>> result.to_pandas()  # doctest: +SKIP
     """
     if isinstance(recordings, (str, os.PathLike, Recording)) or hasattr(recordings, "keys"):
-        raise TypeError(
+        raise ParameterTypeError(
             "recordings must be an iterable of recordings or paths, not a single one "
             "(a mapping or DataFrame is one recording: pass [recording])"
         )
     if not isinstance(recordings, Iterable) or isinstance(recordings, bytes):
-        raise TypeError(
+        raise ParameterTypeError(
             "recordings must be an iterable of recordings or paths, got "
             f"{type(recordings).__name__}"
         )
@@ -198,17 +198,17 @@ def process_many(
         try:
             items.append(as_recording(r, f"recordings[{i}]"))
         except TypeError:
-            raise TypeError(
+            raise ParameterTypeError(
                 f"recordings[{i}] must be a Recording, a mapping of arrays or a DataFrame "
                 f"(with a 't' column in s), or a path, got {type(r).__name__}"
             ) from None
     if isinstance(steps, (str, bytes)) or not isinstance(steps, Sequence):
-        raise TypeError("steps must be a sequence of steps, e.g. ['summary']")
+        raise ParameterTypeError("steps must be a sequence of steps, e.g. ['summary']")
     if not steps:
         raise ParameterError("steps must name at least one step")
     checked = tuple(check_step(s, i) for i, s in enumerate(steps))
     if executor is not None and not callable(getattr(executor, "submit", None)):
-        raise TypeError(
+        raise ParameterTypeError(
             f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}"
         )
     trial_names = _names(items, names)

@@ -1,7 +1,7 @@
 """Internal forces from a recording: eqs. 5 and 7, and joint input-state estimation.
 
 :func:`invert` always returns the four nodal forces ``f1..f4`` (they are all the motion
-determines, DESIGN.md section 5) and the element forces of the chosen model:
+determines: see the documentation's numerical notes) and the element forces of the chosen model:
 
 * ``"balanced"`` (eq. 5): ``P1, P2, P3`` by least squares, with the consistency test of
   :mod:`.balance`;
@@ -13,7 +13,9 @@ determines, DESIGN.md section 5) and the element forces of the chosen model:
 
 The algebraic models need velocities and accelerations: from ``kinematics`` if given,
 else from the recording's ``v0..v4`` and ``a0..a4`` columns (exact derivatives, e.g. of a
-simulation), else from :func:`myochain.kinematics.estimate_kinematics`.
+simulation; estimated ones, with ``sd_`` columns, e.g. of ``myochain smooth``, are used
+with their uncertainty: :mod:`myochain.io.kinematic_columns`), else from
+:func:`myochain.kinematics.estimate_kinematics`.
 """
 
 from __future__ import annotations
@@ -25,6 +27,11 @@ import numpy as np
 
 from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, RecordingError
+from ..io.kinematic_columns import (
+    EstimatedKinematics,
+    derivatives_estimated,
+    estimated_kinematics,
+)
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
 from ..model import Muscle, as_muscle, is_piecewise
@@ -50,7 +57,7 @@ def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     if np.isnan(P_ext).any():
         k = int(np.argmax(np.isnan(P_ext)))
         raise RecordingError(
-            f"{rec._where}: P_ext is missing at t = {t[k]!r} s (sample {k}); the external force "
+            f"{rec._where}: P_ext is missing at t = {float(t[k]):.9g} s (sample {k}); the external force "
             "must be complete (interpolate it or cut the record)"
         )
     markers = rec.markers
@@ -73,11 +80,12 @@ def recording_kinematics(
     Returns
     -------
     tuple of numpy.ndarray or None
-        ``(v, a)``, 5 x N each (m/s, m/s^2), or None when a column is missing.
+        ``(v, a)``, 5 x N each (m/s, m/s^2), or None when a column is missing or the
+        derivatives are estimates (``sd_`` columns, :mod:`myochain.io.kinematic_columns`).
     """
     rec = as_recording(rec, "rec")
     names = [*VELOCITIES, *ACCELERATIONS]
-    if not all(n in rec for n in names):
+    if not all(n in rec for n in names) or derivatives_estimated(rec):
         return None
     v = np.vstack([rec[n] for n in VELOCITIES])
     a = np.vstack([rec[n] for n in ACCELERATIONS])
@@ -102,6 +110,12 @@ def _kinematics(
                         "estimator, or use model='joint')"
                     )
             return x, v, a, None, "exact derivatives from the recording", True
+        kinematics = estimated_kinematics(rec)
+    if kinematics is not None:
+        desc = "kinematics given by the caller"
+        if isinstance(kinematics, EstimatedKinematics):
+            desc = "estimated derivatives from the recording (v, a with sd_ columns)"
+    else:
         try:
             from ..kinematics import estimate_kinematics
         except ImportError:
@@ -112,8 +126,6 @@ def _kinematics(
             ) from None
         kinematics = estimate_kinematics(t, markers)
         desc = "kinematics estimator (Kalman smoother of the markers)"
-    else:
-        desc = "kinematics given by the caller"
     x, v, a = kinematics_arrays(kinematics, markers.shape)
     for name, arr in (("position", x), ("velocity", v), ("acceleration", a)):
         if not np.all(np.isfinite(arr)):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_signals
+from ..errors import ParameterTypeError
 from ..model import is_piecewise
 from ..parameters import N_PARTS
 
@@ -84,7 +85,7 @@ def piecewise_nodal_forces(
         If an array is not finite or not of shape (5, N).
     """
     if not is_piecewise(muscle):
-        raise TypeError(f"muscle must be a PiecewiseMuscle, got {type(muscle).__name__}")
+        raise ParameterTypeError(f"muscle must be a PiecewiseMuscle, got {type(muscle).__name__}")
     x = as_signals(x, "x", rows=N_PARTS)
     N = x.shape[1]
     v = as_signals(v, "v", rows=N_PARTS, samples=N)

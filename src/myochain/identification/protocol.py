@@ -15,7 +15,7 @@ import numpy as np
 
 from .._plotting import plot_doc
 from .._validation import as_finite_array
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..io.recording import Recording
 from ..model import Muscle, as_muscle
 from ..parameters import MuscleParameters
@@ -178,12 +178,12 @@ def simulate_protocol(
     Returns
     -------
     Recording
-        Columns ``x0..x4`` (m, from the unloaded state) and ``P_ext`` (N) in the CSV schema
-        of DESIGN.md section 7; metadata give the noise level and the true parameters.
+        Columns ``x0..x4`` (m, from the unloaded state) and ``P_ext`` (N) in the recording CSV
+        schema; metadata give the noise level and the true parameters.
     """
     muscle = as_muscle(muscle)
     if not isinstance(protocol, StepProtocol):
-        raise TypeError(f"protocol must be a StepProtocol, got {type(protocol).__name__}")
+        raise ParameterTypeError(f"protocol must be a StepProtocol, got {type(protocol).__name__}")
     if not (np.isfinite(noise_sd) and noise_sd >= 0):
         raise ParameterError(f"noise_sd must be finite and non-negative (m), got {noise_sd!r}")
     result = simulate(muscle, protocol.t, {"P_ext": protocol.P_ext}, initial_state="static")

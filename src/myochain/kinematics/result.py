@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._plotting import plot_doc
-from ..errors import ParameterError, SignalNameError
+from ..errors import ParameterError, ParameterTypeError, SignalNameError
 
 __all__ = ["KinematicsResult", "derivative_names", "kinematics_arrays"]
 
@@ -46,7 +46,7 @@ def kinematics_arrays(
             for n in ("position", "velocity", "acceleration")
         )
     except AttributeError:
-        raise TypeError(
+        raise ParameterTypeError(
             f"kinematics must have position, velocity and acceleration arrays {shape}"
         ) from None
     for name, arr in zip(("position", "velocity", "acceleration"), arrays, strict=True):
