@@ -1,0 +1,776 @@
+"""Kalman filter and RTS smoother: steady-state gains wherever the covariance allows.
+
+The covariances of a linear-Gaussian filter do not depend on the data, only on which
+measurements are missing. On every stretch where the filter's covariance is the steady
+state (:mod:`.steady`) the filter and the smoother are linear time-invariant recursions,
+run by :class:`myochain.recursion.BlockPropagator` (the plain loop's rounding,
+vectorised): the fast path. The exact time-varying recursion runs only where the
+covariance differs from the steady one:
+
+* at the start, when the prior covariance is not the steady one (a sample-by-sample loop
+  until the covariance agrees with the steady state to :data:`START_TOLERANCE`);
+* inside a gap (any sample with a missing measurement row: one marker of five, or all):
+  the loop, with the missing rows dropped from the update;
+* after a gap, until the innovation covariance is back at the steady one to rounding: the
+  closed form of :mod:`.recovery` (batched products; the same numbers as the loop);
+* before a gap and at the end of the record, the smoother's covariance (its gain is the
+  steady one there, so its means stay on the fast path).
+
+:func:`exact_smoother` runs the loop on every sample: the reference, and the path for a
+process covariance that changes from interval to interval.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._blas import single_thread_blas
+from ..discretization import Discretization
+from ..errors import ParameterError
+from ..recursion import BlockPropagator
+from .model import LinearGaussianModel
+from .missing import ShiftFit
+from .recovery import Recovery
+from .result import StateEstimate, Window
+from .steady import SteadyState, joseph_update, smoother_gain, steady_state
+
+__all__ = ["kalman_filter", "rts_smoother", "smooth", "exact_smoother", "START_TOLERANCE"]
+
+#: A start covariance within this relative distance (per entry, against the product of
+#: the steady standard deviations) of the steady state is set to it.
+START_TOLERANCE = 1e-12
+_LOG2PI = float(np.log(2 * np.pi))
+
+
+def _close(P: np.ndarray, P_ref: np.ndarray, scale: np.ndarray) -> bool:
+    if abs(P[0, 0] - P_ref[0, 0]) > START_TOLERANCE * scale[0, 0]:
+        return False  # a cheap test that fails during transients
+    return bool(np.all(np.abs(P - P_ref) <= START_TOLERANCE * scale))
+
+
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (exclusive) indices of the runs of True in ``mask``."""
+    d = np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8))
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+
+
+def _inputs(model: LinearGaussianModel, Y: object, U: object) -> tuple[np.ndarray, np.ndarray]:
+    p, m = model.n_outputs, model.n_inputs
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim == 1 and p == 1:
+        Y = Y[None, :]
+    if Y.ndim != 2 or Y.shape[0] != p:
+        raise ParameterError(f"Y must have shape ({p}, N) (measurements x samples), got {Y.shape}")
+    if np.isinf(Y).any():
+        raise ParameterError("Y must not contain infinities (NaN marks a missing value)")
+    N = Y.shape[1]
+    if N < 1:
+        raise ParameterError("Y must have at least one sample")
+    if U is None:
+        U = np.zeros((m, N))
+    else:
+        if m == 0:
+            raise ParameterError("U was given but the model has no input matrix G")
+        U = np.asarray(U, dtype=float)
+        if U.ndim == 1 and m == 1:
+            U = U[None, :]
+        if U.shape != (m, N):
+            raise ParameterError(f"U must have shape ({m}, {N}) (inputs x samples), got {U.shape}")
+        if not np.all(np.isfinite(U)):
+            raise ParameterError("U must be finite")
+    return Y, U
+
+
+def _filled(Y: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Y with each missing value replaced by linear interpolation within its row."""
+    if obs.all():
+        return Y
+    out = Y.copy()
+    idx = np.arange(Y.shape[1])
+    for i in np.flatnonzero(~obs.all(axis=1)):
+        good = obs[i]
+        out[i, ~good] = np.interp(idx[~good], idx[good], Y[i, good]) if good.any() else 0.0
+    return out
+
+
+class _Forward:
+    """One forward pass in balanced coordinates (see the module notes)."""
+
+    def __init__(
+        self,
+        b: LinearGaussianModel,
+        ss: SteadyState,
+        Y: np.ndarray,
+        U: np.ndarray,
+        *,
+        keep_predicted: bool,
+        keep_filtered: bool,
+        whiten: bool,
+        count_from: int,
+        likelihood_only: bool,
+    ) -> None:
+        self.b, self.ss = b, ss
+        self.Y, self.U = Y, U
+        n, p, m = b.n_states, b.n_outputs, b.n_inputs
+        N = Y.shape[1]
+        self.n, self.p, self.m, self.N = n, p, m, N
+        self.G = b.G if b.G is not None else np.zeros((n, 0))
+        self.obs = ~np.isnan(Y)
+        self.full = self.obs.all(axis=0)
+        self.count_from = count_from
+        self.likelihood_only = likelihood_only
+        self.xp = np.empty((n, N)) if keep_predicted else None
+        self.xf = np.empty((n, N)) if keep_filtered else None
+        self.e = np.full((p, N), np.nan)
+        self.w = np.zeros((p, N)) if whiten else None
+        self.quad = self.logdet = 0.0
+        self.n_obs = 0
+        self.windows: list[tuple[int, int]] = []
+        self.cov_p: list[Window] = []
+        self.cov_f: list[Window] = []
+        self._piece_p: list[np.ndarray] = []
+        self._piece_f: list[np.ndarray] = []
+        self._piece_start = -1
+        self._patterns: dict[bytes, tuple] = {}
+        self.Si = np.linalg.inv(ss.S)
+        self.logdetS = float(np.linalg.slogdet(ss.S)[1])
+        UYT = np.empty((N, m + p))  # time-major: contiguous chunks for the propagator
+        UYT[:, :m] = U.T
+        UYT[:, m:] = _filled(Y, self.obs).T
+        self.UY = UYT.T
+        K, F, H = ss.K, b.F, b.H
+        IKH = np.eye(n) - K @ H
+        self.prop = BlockPropagator(
+            Discretization(1.0, "zoh", F @ IKH, np.hstack([self.G, F @ K]), np.zeros((n, m + p)))
+        )
+        self.C = np.vstack([-H, np.eye(n)])
+        self.D = np.vstack([np.hstack([np.zeros((p, m)), np.eye(p)]), np.zeros((n, m + p))])
+        self.recovery: Recovery | None = None
+        self.FT = np.ascontiguousarray(F.T)
+
+    # -- window bookkeeping ------------------------------------------------------------
+    def _open(self, k: int) -> None:
+        if self._piece_start < 0:
+            self._piece_start = k
+
+    def _close_window(self, k: int) -> None:
+        if self._piece_start < 0:
+            return
+        a = self._piece_start
+        self.windows.append((a, k))
+        if not self.likelihood_only:
+            self.cov_p.append(Window(a, k, np.concatenate(self._piece_p)))
+            self.cov_f.append(Window(a, k, np.concatenate(self._piece_f)))
+        self._piece_p, self._piece_f = [], []
+        self._piece_start = -1
+
+    # -- the pieces --------------------------------------------------------------------
+    def _lti(
+        self, k0: int, k1: int, x: np.ndarray, need_x: bool
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Steady filter on [k0, k1) from the predicted mean x: innovations, predicted
+        means and the next predicted mean (the last two when ``need_x``)."""
+        rows = self.p + (self.n if need_x else 0)
+        out = self.prop.run(x, self.UY[:, k0:k1], C=self.C[:rows], D=self.D[:rows])
+        e = out[: self.p]
+        if not need_x:
+            return e, None, None
+        xp = out[self.p :]
+        xf_last = xp[:, -1] + self.ss.K @ e[:, -1]
+        return e, xp, self.b.F @ xf_last + self.G @ self.U[:, k1 - 1]
+
+    def _count(self, k0: int, k1: int, e: np.ndarray, we: np.ndarray) -> None:
+        """Add the steady-gain samples [k0, k1) to the likelihood sums."""
+        c0 = max(k0, self.count_from)
+        if c0 < k1:
+            self.quad += float(np.einsum("ik,ik->", e[:, c0 - k0 :], we[:, c0 - k0 :]))
+            self.logdet += (k1 - c0) * self.logdetS
+            self.n_obs += (k1 - c0) * self.p
+
+    def steady_stretch(self, k0: int, k1: int, x: np.ndarray, last: bool) -> np.ndarray | None:
+        """Steady filter on [k0, k1) from the predicted mean x; next predicted mean."""
+        need_x = self.xp is not None or self.xf is not None or not last
+        e, xp, x_next = self._lti(k0, k1, x, need_x)
+        self.e[:, k0:k1] = e
+        we = self.Si @ e
+        if self.w is not None:
+            self.w[:, k0:k1] = we
+        self._count(k0, k1, e, we)
+        if xp is not None:
+            if self.xp is not None:
+                self.xp[:, k0:k1] = xp
+            if self.xf is not None:
+                self.xf[:, k0:k1] = xp + self.ss.K @ e
+        return x_next
+
+    def loop_step(
+        self, k: int, x: np.ndarray, P: np.ndarray, joseph: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One exact time-varying step at sample k; next predicted mean and covariance.
+
+        The update drops the missing rows; it is in Joseph form for a start that has to
+        settle onto the (polished) steady state, in the short form ``P - K H P`` in gaps.
+        """
+        b = self.b
+        self._open(k)
+        if self.xp is not None:
+            self.xp[:, k] = x
+        ok = self.obs[:, k]
+        Pp = P
+        if ok.any():
+            key = ok.tobytes()
+            if key not in self._patterns:
+                idx = np.flatnonzero(ok)
+                self._patterns[key] = (
+                    idx,
+                    b.H[idx],
+                    np.ascontiguousarray(b.H[idx].T),
+                    b.R[np.ix_(idx, idx)],
+                )
+            idx, Hk, HkT, Rk = self._patterns[key]
+            if joseph:
+                P, K, S = joseph_update(P, Hk, Rk)
+                Si = np.linalg.inv(S)
+            else:
+                HP = Hk @ P
+                S = HP @ HkT + Rk
+                Si = np.linalg.inv(S)
+                K = HP.T @ Si
+                P = P - K @ HP
+            e = self.Y[idx, k] - Hk @ x
+            x = x + K @ e
+            self.e[idx, k] = e
+            we = Si @ e
+            if self.w is not None:
+                self.w[idx, k] = we
+            if k >= self.count_from:
+                self.quad += float(e @ we)
+                self.logdet += float(np.linalg.slogdet(S)[1])
+                self.n_obs += idx.size
+        if self.xf is not None:
+            self.xf[:, k] = x
+        if not self.likelihood_only:
+            self._piece_p.append(Pp[None])
+            self._piece_f.append(P[None])
+        x = b.F @ x + self.G @ self.U[:, k]
+        P = b.F @ P @ self.FT + b.Q
+        return x, 0.5 * (P + P.T)
+
+    def recover(
+        self, k0: int, k1: int, x: np.ndarray, D0: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray | None]:
+        """Closed-form filter on the full stretch [k0, k1) from covariance P_ss + D0.
+
+        Returns the sample where the window ends, the predicted mean there and the
+        remaining deviation (None when back at the steady state).
+        """
+        if self.recovery is None:
+            ss = self.ss
+            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S)
+        rec = self.recovery
+        n, p = self.n, self.p
+        plan = rec.plan(D0, k1 - k0)
+        T = plan.T
+        D_end = None
+        if not plan.converged:
+            D_end = plan.Phi_end @ plan.M_end @ plan.Phi_end.T
+            D_end = 0.5 * (D_end + D_end.T)
+        if T == 0:
+            return k0, x, D_end
+        self._open(k0)
+        et, xpt, xt_end = self._lti(k0, k0 + T, x, True)
+        s = rec.sums(plan, et)
+        Pw, M, Gam, Sj = plan.Pw, plan.M, plan.Gam, plan.Sj
+        delta = np.einsum("tij,tj->ti", M, s[:T])
+        xp = xpt + np.einsum("tij,tj->it", Pw, delta)
+        e = et.T - np.einsum("tpn,tn->tp", Gam, delta)
+        Pp = self.ss.P + Pw @ M @ np.swapaxes(Pw, 1, 2)
+        Pp = 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
+        we = np.linalg.solve(Sj, e[:, :, None])[:, :, 0]
+        Kj = np.swapaxes(np.linalg.solve(Sj, self.b.H @ Pp), 1, 2)  # Pp H' S^-1
+        ks = slice(k0, k0 + T)
+        self.e[:, ks] = e.T
+        if self.w is not None:
+            self.w[:, ks] = we.T
+        if self.xp is not None:
+            self.xp[:, ks] = xp
+        if self.xf is not None:
+            self.xf[:, ks] = xp + np.einsum("tnp,tp->nt", Kj, e)
+        cnt = np.arange(k0, k0 + T) >= self.count_from
+        self.quad += float(np.sum(np.einsum("tp,tp->t", e, we)[cnt]))
+        self.logdet += float(np.sum(np.linalg.slogdet(Sj)[1][cnt]))
+        self.n_obs += int(cnt.sum()) * p
+        if not self.likelihood_only:
+            Pf = Pp - Kj @ Sj @ np.swapaxes(Kj, 1, 2)
+            self._piece_p.append(Pp)
+            self._piece_f.append(0.5 * (Pf + np.swapaxes(Pf, 1, 2)))
+        return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s[T]), D_end
+
+    def _shifts(self, k0: int, x: np.ndarray) -> bool:
+        """Likelihood of samples k0.. (steady state at k0) by the additive-shift route of
+        :mod:`.missing`; False (nothing done) when it does not apply."""
+        miss = np.argwhere(~self.obs[:, k0:].T)  # (sample, row), by sample
+        if miss.size == 0 or miss[0, 0] + k0 < self.count_from:
+            return False
+        miss[:, 0] += k0
+        fit = ShiftFit(self.b.F, self.b.H, self.ss.K, self.ss.S, self.N - k0)
+        keep = self.quad, self.logdet, self.n_obs
+        self.steady_stretch(k0, self.N, x, last=True)  # counts every value as observed
+        corr = fit.correction(miss - [k0, 0], fit.Li @ self.e[:, k0:])
+        if corr is None:
+            self.quad, self.logdet, self.n_obs = keep
+            self.e[:, k0:] = np.nan
+            return False
+        d_quad, d_logdet, _ = corr
+        self.quad += d_quad
+        self.logdet += d_logdet
+        self.n_obs -= miss.shape[0]
+        self.e[~self.obs] = np.nan
+        if self.w is not None:
+            self.w[~self.obs] = 0.0
+        a, z = _runs(~self.full)
+        self.windows = list(zip(a.tolist(), z.tolist(), strict=True))
+        return True
+
+    def run(self, x: np.ndarray, P: np.ndarray | None) -> None:
+        ss, N = self.ss, self.N
+        k = 0
+        D: np.ndarray | None = None  # deviation from the steady covariance, None = steady
+        start = P is not None
+        if start:
+            d = np.sqrt(np.abs(np.diag(ss.P)))
+            scale = np.outer(d, d)
+            if _close(P, ss.P, scale):
+                start = False
+        nonfull = np.flatnonzero(~self.full)
+        full_idx = np.flatnonzero(self.full)
+        gls = self.likelihood_only and nonfull.size > 0
+        while k < N:
+            if gls and not start and self._shifts(k, x):
+                return
+            if start:  # sample-by-sample from a prior far from the steady state
+                x, P = self.loop_step(k, x, P, joseph=True)
+                k += 1
+                if _close(P, ss.P, scale):
+                    start = False
+                    D = None
+                    self._close_window(k)
+                continue
+            if not self.full[k]:  # a gap: the loop through it
+                i = np.searchsorted(full_idx, k)
+                j = int(full_idx[i]) if i < full_idx.size else N
+                P = ss.P if D is None else ss.P + D
+                for kk in range(k, j):
+                    x, P = self.loop_step(kk, x, P)
+                k = j
+                D = P - ss.P
+                continue
+            i = np.searchsorted(nonfull, k)
+            j = int(nonfull[i]) if i < nonfull.size else N
+            if D is not None:  # after a gap: closed form until the steady state
+                k, x, D = self.recover(k, j, x, D)
+                if D is None:
+                    self._close_window(k)
+                continue
+            x = self.steady_stretch(k, j, x, last=j == N)
+            k = j
+        self._close_window(N)
+
+
+def _prepare(
+    model: LinearGaussianModel,
+    x0: object,
+    P0: object,
+    steady: SteadyState | None,
+    smoother: bool,
+) -> tuple[LinearGaussianModel, SteadyState, np.ndarray, np.ndarray | None, np.ndarray]:
+    n = model.n_states
+    s = np.ones(n) if model.scale is None else model.scale
+    b = model.balanced()
+    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
+    if x.shape != (n,) or not np.all(np.isfinite(x)):
+        raise ParameterError(f"x0 must be {n} finite values, got shape {x.shape}")
+    P = None
+    if P0 is not None:
+        P = np.asarray(P0, dtype=float)
+        if P.shape != (n, n) or not np.all(np.isfinite(P)):
+            raise ParameterError(f"P0 must be a finite ({n}, {n}) matrix, got shape {P.shape}")
+        P = P / np.outer(s, s)
+    if steady is None:
+        ss = steady_state(b, smoother=smoother, polish=P is not None)
+    else:
+        ss = steady.scaled(1.0 / s)
+        if smoother and ss.J is None:
+            ss = steady_state(b, smoother=True, polish=P is not None)
+    return b, ss, x / s, P, s
+
+
+def kalman_filter(
+    model: LinearGaussianModel,
+    Y: object,
+    U: object = None,
+    *,
+    x0: object = None,
+    P0: object = None,
+    steady: SteadyState | None = None,
+    keep: tuple[str, ...] = ("filtered",),
+    whiten: bool = False,
+    count_from: int = 0,
+    likelihood_only: bool = False,
+) -> StateEstimate:
+    """Kalman filter over a record, steady-state gains wherever the covariance allows.
+
+    Parameters
+    ----------
+    model : LinearGaussianModel
+        The model.
+    Y : array_like, shape (p, N)
+        Measurements; NaN marks a missing value (any subset of rows at any sample).
+    U : array_like, shape (m, N), optional
+        Known inputs (zero when omitted).
+    x0 : array_like, shape (n,), optional
+        Prior mean of the state at the first sample (zero when omitted).
+    P0 : array_like, shape (n, n), optional
+        Prior covariance at the first sample; the steady-state predicted covariance when
+        omitted (then the filter is steady from the first sample).
+    steady : SteadyState, optional
+        The model's steady state, if already solved.
+    keep : tuple of {"predicted", "filtered"}
+        Means to keep (the smoother needs "filtered").
+    whiten : bool
+        Also keep ``S_k^-1 e_k`` (:attr:`StateEstimate.whitened`).
+    count_from : int
+        Samples before this index are left out of the likelihood.
+    likelihood_only : bool
+        Only the likelihood, the innovations and the means asked for are needed: after
+        a gap the likelihood is taken from the closed-form sums, and the innovations of
+        those windows are NaN (cheaper; for maximum likelihood).
+
+    Returns
+    -------
+    StateEstimate
+        Without smoothed means.
+    """
+    for name in keep:
+        if name not in ("predicted", "filtered"):
+            raise ParameterError(f"keep entries must be 'predicted' or 'filtered', got {name!r}")
+    Y, U = _inputs(model, Y, U)
+    b, ss, x, P, s = _prepare(model, x0, P0, steady, smoother=False)
+    fwd = _Forward(
+        b,
+        ss,
+        Y,
+        U,
+        keep_predicted="predicted" in keep,
+        keep_filtered="filtered" in keep,
+        whiten=whiten,
+        count_from=int(count_from),
+        likelihood_only=likelihood_only,
+    )
+    with single_thread_blas():
+        fwd.run(x, P)
+    ll = -0.5 * (fwd.logdet + fwd.quad + fwd.n_obs * _LOG2PI)
+    sc = None if model.scale is None else s
+    cov = {} if likelihood_only else {"predicted": fwd.cov_p, "filtered": fwd.cov_f}
+    return StateEstimate(
+        predicted=None if fwd.xp is None else fwd.xp * s[:, None],
+        filtered=None if fwd.xf is None else fwd.xf * s[:, None],
+        smoothed=None,
+        innovations=fwd.e,
+        whitened=fwd.w,
+        loglik=float(ll),
+        quad=fwd.quad,
+        logdet=fwd.logdet,
+        n_obs=fwd.n_obs,
+        steady=ss.scaled(s) if sc is not None else ss,
+        windows=fwd.windows,
+        _scale=sc,
+        _steady_b=ss,
+        _cov=cov,
+        _context={"model": b, "U": U, "xf_b": fwd.xf, "likelihood_only": likelihood_only},
+    )
+
+
+def _backward_lti(J: np.ndarray, Bc: np.ndarray, xs_next: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """``xs[k] = J xs[k+1] + Bc w[k]`` backwards over the columns of W; returns xs (n, L)."""
+    L = W.shape[1]
+    prop = BlockPropagator(Discretization(1.0, "zoh", J, Bc, np.zeros_like(Bc)))
+    Wr = np.zeros((W.shape[0], L + 1))
+    Wr[:, :L] = W[:, ::-1]
+    return prop.run(xs_next, Wr)[:, 1:][:, ::-1]
+
+
+def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> StateEstimate:
+    """RTS smoother over a filter run of :func:`kalman_filter` (with "filtered" kept).
+
+    Parameters
+    ----------
+    estimate : StateEstimate
+        The filter run.
+    covariances : bool
+        Also compute the per-sample smoothed covariances where they differ from the
+        steady one (for :meth:`StateEstimate.variances` and friends); the smoothed means
+        never need them.
+
+    Returns
+    -------
+    StateEstimate
+        The same run with :attr:`~StateEstimate.smoothed` set.
+    """
+    ctx = estimate._context
+    xf = ctx.get("xf_b")
+    if xf is None or ctx.get("likelihood_only"):
+        raise ParameterError("the smoother needs a filter run that kept the filtered means")
+    b: LinearGaussianModel = ctx["model"]
+    U = ctx["U"]
+    ss = estimate._steady_b
+    if ss.J is None:
+        full = steady_state(b, smoother=True)
+        ss = SteadyState(ss.P, ss.K, ss.S, ss.Pf, full.J, full.Ps)
+    F, n, N = b.F, b.n_states, xf.shape[1]
+    G = b.G if b.G is not None else np.zeros((n, 0))
+    J = ss.J
+    Bc = np.hstack([np.eye(n) - J @ F, -J @ G])
+    XU = np.vstack([xf, U])
+    xs = np.empty((n, N))
+    xs[:, N - 1] = xf[:, N - 1]
+    wins = estimate._cov["filtered"]
+    preds = {w.start: w for w in estimate._cov["predicted"]}
+    bounds = [(w.start, w.stop, w) for w in wins]
+    # intervals from the end: steady [stop_i, start_{i+1}) and windows
+    intervals = []
+    prev = N
+    for a, z, w in reversed(bounds):
+        if z < prev:
+            intervals.append((z, prev, None))
+        intervals.append((a, z, w))
+        prev = a
+    if prev > 0:
+        intervals.append((0, prev, None))
+    smoothed_cov: list[Window] = []
+    Ps_next = None  # smoothed covariance at the sample after the current interval
+    Ps_steady = True
+    if covariances:
+        last = [w for w in wins if w.stop == N]
+        Ps_next = last[0].cov[-1] if last else ss.Pf
+        Ps_steady = False
+    with single_thread_blas():
+        for a, z, w in intervals:
+            top = min(z, N - 1)  # samples a .. top-1 get the recursion (N - 1 is xf)
+            if w is None:
+                if top > a:
+                    xs[:, a:top] = _backward_lti(J, Bc, xs[:, top], XU[:, a:top])
+                if covariances and not Ps_steady:
+                    if z == N:  # the last sample: the filtered covariance
+                        smoothed_cov.append(Window(N - 1, N, ss.Pf[None]))
+                    Ps_steady, piece = _steady_transient(ss, J, Ps_next, a, top)
+                    if piece is not None:
+                        smoothed_cov.append(piece)
+                        Ps_next = piece.cov[0]
+                    if Ps_steady:
+                        Ps_next = ss.Ps
+                continue
+            Pf = w.cov
+            Pp = preds[a].cov
+            Pp_next = np.empty_like(Pp)
+            Pp_next[:-1] = Pp[1:]
+            Pp_next[-1] = ss.P  # the sample after a window is steady (or the end)
+            Jk = smoother_gain(Pf, F, Pp_next)
+            if z == N:
+                Jk[-1] = 0.0
+            Ps = np.empty_like(Pf) if covariances else None
+            if covariances and z == N:
+                Ps[-1] = Pf[-1]
+            for k in range(top - 1, a - 1, -1):
+                i = k - a
+                xs[:, k] = xf[:, k] + Jk[i] @ (xs[:, k + 1] - F @ xf[:, k] - G @ U[:, k])
+                if covariances:
+                    nxt = Ps[i + 1] if k + 1 < z else Ps_next
+                    Pk = Pf[i] + Jk[i] @ (nxt - Pp_next[i]) @ Jk[i].T
+                    Ps[i] = 0.5 * (Pk + Pk.T)
+            if covariances:
+                smoothed_cov.append(Window(a, z, Ps))
+                Ps_next = Ps[0]
+                Ps_steady = False
+    s = estimate._scale
+    out = StateEstimate(**{f: getattr(estimate, f) for f in estimate.__dataclass_fields__})
+    out.smoothed = xs if s is None else xs * s[:, None]
+    out._steady_b = ss
+    out.steady = ss if s is None else ss.scaled(s)
+    out._cov = dict(estimate._cov)
+    if covariances:
+        out._cov["smoothed"] = sorted(smoothed_cov, key=lambda v: v.start)
+    return out
+
+
+def _steady_transient(
+    ss: SteadyState, J: np.ndarray, Ps_next: np.ndarray, a: int, top: int
+) -> tuple[bool, Window | None]:
+    """Smoothed covariance on a steady stretch [a, top] backwards from Ps_next at top.
+
+    It differs from ``ss.Ps`` only until it has converged (``Ps_k = Pf + J (Ps_k+1 - P)
+    J'``); returns whether it reached the steady value and the window of the others.
+    """
+    d = np.sqrt(np.abs(np.diag(ss.Ps)))
+    scale = np.outer(d, d)
+    values = []
+    P = Ps_next
+    k = top - 1
+    reached = False
+    while k >= a:
+        P = ss.Pf + J @ (P - ss.P) @ J.T
+        P = 0.5 * (P + P.T)
+        if _close(P, ss.Ps, scale):
+            reached = True
+            break
+        values.append(P)
+        k -= 1
+    if not values:
+        return reached, None
+    cov = np.array(values[::-1])
+    return reached, Window(top - len(values), top, cov)
+
+
+def smooth(
+    model: LinearGaussianModel,
+    Y: object,
+    U: object = None,
+    *,
+    x0: object = None,
+    P0: object = None,
+    steady: SteadyState | None = None,
+    covariances: bool = False,
+    keep: tuple[str, ...] = ("filtered",),
+    whiten: bool = False,
+) -> StateEstimate:
+    """Kalman filter and RTS smoother of a record (see :func:`kalman_filter`).
+
+    Parameters
+    ----------
+    model : LinearGaussianModel
+        The model.
+    Y : array_like, shape (p, N)
+        Measurements (NaN = missing).
+    U : array_like, shape (m, N), optional
+        Known inputs.
+    x0, P0 : array_like, optional
+        Prior mean and covariance at the first sample (see :func:`kalman_filter`).
+    steady : SteadyState, optional
+        The model's steady state, if already solved.
+    covariances : bool
+        Also the per-sample smoothed covariances off the steady state.
+    keep : tuple of str
+        Filter means to keep ("filtered" is always kept).
+    whiten : bool
+        Keep the whitened innovations.
+
+    Returns
+    -------
+    StateEstimate
+    """
+    keep = tuple(sorted(set(keep) | {"filtered"}))
+    est = kalman_filter(model, Y, U, x0=x0, P0=P0, steady=steady, keep=keep, whiten=whiten)
+    return rts_smoother(est, covariances=covariances)
+
+
+def exact_smoother(
+    model: LinearGaussianModel,
+    Y: object,
+    U: object = None,
+    *,
+    x0: object = None,
+    P0: object = None,
+    Q: object = None,
+) -> StateEstimate:
+    """Time-varying Kalman filter and RTS smoother in a plain loop over every sample.
+
+    The reference for the fast path (tens of microseconds per sample); missing
+    measurement rows are dropped from the update.
+
+    Parameters
+    ----------
+    model : LinearGaussianModel
+        The model.
+    Y : array_like, shape (p, N)
+        Measurements (NaN = missing).
+    U : array_like, shape (m, N), optional
+        Known inputs.
+    x0, P0 : array_like, optional
+        Prior mean and covariance (zero and the steady-state covariance by default).
+    Q : array_like, shape (N - 1, n, n), optional
+        A process covariance per interval (``model.Q`` on every interval by default).
+
+    Returns
+    -------
+    StateEstimate
+        Every sample in one window: all covariances kept.
+    """
+    Y, U = _inputs(model, Y, U)
+    n, p, N = model.n_states, model.n_outputs, Y.shape[1]
+    s = np.ones(n) if model.scale is None else model.scale
+    b = model.balanced()
+    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float) / s
+    if P0 is None:
+        ss = steady_state(b, smoother=True)
+        P = ss.P.copy()
+    else:
+        P = np.asarray(P0, dtype=float) / np.outer(s, s)
+        ss = steady_state(b, smoother=True, polish=True)
+    Qs = None
+    if Q is not None:
+        Qs = np.asarray(Q, dtype=float)
+        if Qs.shape != (N - 1, n, n):
+            raise ParameterError(f"Q must have shape ({N - 1}, {n}, {n}), got {Qs.shape}")
+        Qs = Qs / np.outer(s, s)
+    G = b.G if b.G is not None else np.zeros((n, 0))
+    xp, xf = np.empty((n, N)), np.empty((n, N))
+    Pp, Pf = np.empty((N, n, n)), np.empty((N, n, n))
+    e = np.full((p, N), np.nan)
+    w = np.zeros((p, N))
+    quad = logdet = 0.0
+    n_obs = 0
+    for k in range(N):
+        xp[:, k], Pp[k] = x, P
+        ok = ~np.isnan(Y[:, k])
+        if ok.any():
+            Hk = b.H[ok]
+            P, K, S = joseph_update(P, Hk, b.R[np.ix_(ok, ok)])
+            ek = Y[ok, k] - Hk @ x
+            x = x + K @ ek
+            e[ok, k] = ek
+            w[ok, k] = np.linalg.solve(S, ek)
+            quad += float(ek @ w[ok, k])
+            logdet += float(np.linalg.slogdet(S)[1])
+            n_obs += int(ok.sum())
+        xf[:, k], Pf[k] = x, P
+        if k < N - 1:
+            x = b.F @ x + G @ U[:, k]
+            P = b.F @ P @ b.F.T + (b.Q if Qs is None else Qs[k])
+            P = 0.5 * (P + P.T)
+    xs, Ps = xf.copy(), Pf.copy()
+    for k in range(N - 2, -1, -1):
+        Jk = smoother_gain(Pf[k], b.F, Pp[k + 1])
+        xs[:, k] = xf[:, k] + Jk @ (xs[:, k + 1] - xp[:, k + 1])
+        Pk = Pf[k] + Jk @ (Ps[k + 1] - Pp[k + 1]) @ Jk.T
+        Ps[k] = 0.5 * (Pk + Pk.T)
+    sc = None if model.scale is None else s
+    return StateEstimate(
+        predicted=xp * s[:, None],
+        filtered=xf * s[:, None],
+        smoothed=xs * s[:, None],
+        innovations=e,
+        whitened=w,
+        loglik=float(-0.5 * (logdet + quad + n_obs * _LOG2PI)),
+        quad=quad,
+        logdet=logdet,
+        n_obs=n_obs,
+        steady=ss if sc is None else ss.scaled(s),
+        windows=[(0, N)],
+        _scale=sc,
+        _steady_b=ss,
+        _cov={
+            "predicted": [Window(0, N, Pp)],
+            "filtered": [Window(0, N, Pf)],
+            "smoothed": [Window(0, N, Ps)],
+        },
+    )

@@ -1,0 +1,181 @@
+"""The filter after a gap in closed form: the deviation from the steady state.
+
+When the filter leaves a gap its covariance is ``P_ss + D0`` instead of the steady
+``P_ss``. The exact time-varying filter from there equals the steady-state filter started
+from the same mean plus a correction (the augmented, or diffuse, filter of de Jong 1991):
+the steady filter's innovations are ``e~_j = Gamma_j delta + nu_j`` with
+``Gamma_j = H Phi^j``, ``Phi = F (I - K H)``, ``nu`` white of covariance ``S`` and an
+initial error ``delta ~ N(0, D0)``. With ``O_j = sum_{i<j} Gamma_i' S^-1 Gamma_i`` and
+``s_j = sum_{i<j} Gamma_i' S^-1 e~_i``, ``M_j = (I + D0 O_j)^-1 D0``:
+
+* predicted mean ``x_j = x~_j + Phi^j M_j s_j``, covariance ``P_ss + Phi^j M_j Phi^j'``;
+* innovation ``e_j = e~_j - Gamma_j M_j s_j``, covariance ``S + Gamma_j M_j Gamma_j'``;
+Everything is a batched product over the samples of the window, not a loop. The window ends at the first sample whose innovation
+covariance equals the steady one to :data:`TOLERANCE` (whitened): from there the filter
+continues with the steady gains from the exact mean.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["TOLERANCE", "CHUNK", "Plan", "Recovery", "powers"]
+
+#: Largest entry of ``L^-1 (S_j - S) L^-T`` (``S = L L'``) at which the window ends.
+TOLERANCE = 1e-13
+#: Samples processed together.
+CHUNK = 256
+
+
+def powers(A: np.ndarray, count: int) -> np.ndarray:
+    """``A^0 .. A^(count-1)`` as a stack (count, n, n), by blocks of 16 products.
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (n, n)
+    count : int
+
+    Returns
+    -------
+    numpy.ndarray, shape (count, n, n)
+    """
+    n = A.shape[0]
+    B = min(16, count)
+    out = np.empty((count, n, n))
+    out[0] = np.eye(n)
+    for j in range(1, B):
+        out[j] = out[j - 1] @ A
+    done = B
+    while done < count:  # A^(done + j) = A^j A^done
+        m = min(done, count - done)
+        out[done : done + m] = out[:m] @ (out[done - 1] @ A)
+        done += m
+    return out
+
+
+@dataclass
+class Plan:
+    """The data-independent part of one window: where it ends and its matrices.
+
+    Attributes
+    ----------
+    T : int
+        Samples in the window (the steady state holds from sample ``T`` on, when
+        ``converged``).
+    converged : bool
+        Whether the covariance is back at the steady state at sample ``T``.
+    Gam : numpy.ndarray, shape (T, p, n)
+        ``H Phi^j``.
+    O : numpy.ndarray, shape (n, n)
+        ``O_T``.
+    M_end, Phi_end : numpy.ndarray, shape (n, n)
+        ``M_T`` and ``Phi^T``.
+    Pw, M, Sj : numpy.ndarray
+        Per sample ``Phi^j`` (T, n, n), ``M_j`` (T, n, n) and ``S_j`` (T, p, p).
+    """
+
+    T: int
+    converged: bool
+    Gam: np.ndarray
+    O: np.ndarray
+    M_end: np.ndarray
+    Phi_end: np.ndarray
+    Pw: np.ndarray
+    M: np.ndarray
+    Sj: np.ndarray
+
+
+class Recovery:
+    """Closed-form filter over a fully observed stretch that starts off the steady state.
+
+    Parameters
+    ----------
+    F, H : numpy.ndarray
+        Model matrices (balanced).
+    P, K, S : numpy.ndarray
+        Steady predicted covariance, gain and innovation covariance.
+    """
+
+    def __init__(
+        self, F: np.ndarray, H: np.ndarray, P: np.ndarray, K: np.ndarray, S: np.ndarray
+    ) -> None:
+        n = F.shape[0]
+        self.H, self.P, self.S = H, P, S
+        self.Phi = F @ (np.eye(n) - K @ H)
+        self.base = powers(self.Phi, CHUNK + 1)
+        self.Si = np.linalg.inv(S)
+        self.Li = np.linalg.inv(np.linalg.cholesky(S))  # S^-1 = Li' Li
+
+    def _converged(self, Sj: np.ndarray) -> np.ndarray:
+        W = self.Li @ (Sj - self.S) @ self.Li.T
+        return np.abs(W).reshape(W.shape[0], -1).max(axis=1) <= TOLERANCE
+
+    def plan(self, D0: np.ndarray, limit: int) -> Plan:
+        """Find where the window starting with deviation ``D0`` ends (at most ``limit``).
+
+        Parameters
+        ----------
+        D0 : numpy.ndarray, shape (n, n)
+            Deviation of the predicted covariance from the steady one at the start.
+        limit : int
+            Samples available (the fully observed stretch).
+
+        Returns
+        -------
+        Plan
+        """
+        n = D0.shape[0]
+        I = np.eye(n)
+        O = np.zeros((n, n))
+        j_phi = I
+        T = 0
+        gams, pws, ms, sjs = [], [], [], []
+        while T < limit:
+            L = min(CHUNK, limit - T)
+            Pw = self.base[:L] @ j_phi
+            Gam = self.H @ Pw
+            A = np.swapaxes(Gam, 1, 2) @ (self.Si @ Gam)
+            Oj = np.empty((L, n, n))
+            Oj[0] = O
+            if L > 1:
+                np.cumsum(A[:-1], axis=0, out=Oj[1:])
+                Oj[1:] += O
+            M = np.linalg.solve(I + D0 @ Oj, np.broadcast_to(D0, (L, n, n)))
+            Sj = self.S + Gam @ M @ np.swapaxes(Gam, 1, 2)
+            conv = self._converged(Sj)
+            stop = int(np.argmax(conv)) if conv.any() else L
+            gams.append(Gam[:stop])
+            pws.append(Pw[:stop])
+            ms.append(M[:stop])
+            sjs.append(Sj[:stop])
+            T += stop
+            cat = np.concatenate
+            if stop < L:
+                return Plan(
+                    T, True, cat(gams), Oj[stop], M[stop], Pw[stop], cat(pws), cat(ms), cat(sjs)
+                )
+            O = Oj[-1] + A[-1]
+            j_phi = self.base[L] @ j_phi
+        M_end = np.linalg.solve(I + D0 @ O, D0)
+        cat = np.concatenate
+        return Plan(T, False, cat(gams), O, M_end, j_phi, cat(pws), cat(ms), cat(sjs))
+
+    def sums(self, plan: Plan, et: np.ndarray) -> np.ndarray:
+        """Per-sample ``s_j`` (exclusive prefix sums, (T + 1, n)) of ``Gamma_j' S^-1 e~_j``.
+
+        Parameters
+        ----------
+        plan : Plan
+        et : numpy.ndarray, shape (p, T)
+            Innovations of the steady filter over the window.
+
+        Returns
+        -------
+        numpy.ndarray, shape (T + 1, n)
+        """
+        b = np.einsum("tpn,pt->tn", self.Si @ plan.Gam, et)
+        out = np.zeros((plan.T + 1, b.shape[1]))
+        np.cumsum(b, axis=0, out=out[1:])
+        return out
