@@ -28,9 +28,9 @@ from .._blas import single_thread_blas
 from ..discretization import Discretization
 from ..errors import ParameterError
 from ..recursion import BlockPropagator
+from .missing import MAX_ENTRIES, GapFit
 from .model import LinearGaussianModel
-from .missing import ShiftFit
-from .recovery import Recovery
+from .recovery import CHUNK, Recovery, powers
 from .result import StateEstimate, Window
 from .steady import SteadyState, joseph_update, smoother_gain, steady_state
 
@@ -146,7 +146,16 @@ class _Forward:
         self.C = np.vstack([-H, np.eye(n)])
         self.D = np.vstack([np.hstack([np.zeros((p, m)), np.eye(p)]), np.zeros((n, m + p))])
         self.recovery: Recovery | None = None
+        self.gapfit: GapFit | None = None
+        self._powers: np.ndarray | None = None
         self.FT = np.ascontiguousarray(F.T)
+
+    def _base(self) -> np.ndarray:
+        """Powers of the steady closed loop, shared by the gap and recovery routes."""
+        if self._powers is None:
+            n = self.n
+            self._powers = powers(self.b.F @ (np.eye(n) - self.ss.K @ self.b.H), CHUNK + 1)
+        return self._powers
 
     # -- window bookkeeping ------------------------------------------------------------
     def _open(self, k: int) -> None:
@@ -266,10 +275,11 @@ class _Forward:
         """
         if self.recovery is None:
             ss = self.ss
-            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S)
+            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S, self._base())
         rec = self.recovery
         n, p = self.n, self.p
-        plan = rec.plan(D0, k1 - k0)
+        collapsed = self.likelihood_only and k0 >= self.count_from
+        plan = rec.plan_sums(D0, k1 - k0) if collapsed else rec.plan(D0, k1 - k0)
         T = plan.T
         D_end = None
         if not plan.converged:
@@ -279,6 +289,13 @@ class _Forward:
             return k0, x, D_end
         self._open(k0)
         et, xpt, xt_end = self._lti(k0, k0 + T, x, True)
+        if collapsed:  # the likelihood from the sums (module notes of .recovery)
+            self._count(k0, k0 + T, et, self.Si @ et)
+            s_T = rec.total(plan, et)
+            self.logdet += float(np.linalg.slogdet(np.eye(self.n) + D0 @ plan.O)[1])
+            self.quad -= float(s_T @ (plan.M_end @ s_T))
+            self.windows.append((k0, k0 + T))
+            return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s_T), D_end
         s = rec.sums(plan, et)
         Pw, M, Gam, Sj = plan.Pw, plan.M, plan.Gam, plan.Sj
         delta = np.einsum("tij,tj->ti", M, s[:T])
@@ -306,31 +323,61 @@ class _Forward:
             self._piece_f.append(0.5 * (Pf + np.swapaxes(Pf, 1, 2)))
         return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s[T]), D_end
 
-    def _shifts(self, k0: int, x: np.ndarray) -> bool:
-        """Likelihood of samples k0.. (steady state at k0) by the additive-shift route of
-        :mod:`.missing`; False (nothing done) when it does not apply."""
-        miss = np.argwhere(~self.obs[:, k0:].T)  # (sample, row), by sample
-        if miss.size == 0 or miss[0, 0] + k0 < self.count_from:
-            return False
-        miss[:, 0] += k0
-        fit = ShiftFit(self.b.F, self.b.H, self.ss.K, self.ss.S, self.N - k0)
-        keep = self.quad, self.logdet, self.n_obs
-        self.steady_stretch(k0, self.N, x, last=True)  # counts every value as observed
-        corr = fit.correction(miss - [k0, 0], fit.Li @ self.e[:, k0:])
-        if corr is None:
-            self.quad, self.logdet, self.n_obs = keep
-            self.e[:, k0:] = np.nan
-            return False
-        d_quad, d_logdet, _ = corr
-        self.quad += d_quad
-        self.logdet += d_logdet
+    def gap_likelihood(
+        self, g0: int, x: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray | None] | None:
+        """A gap from g0 (filter steady there) and the stretch after it, for the
+        likelihood: the gap by the missing-values-as-shifts route of :mod:`.missing`, the
+        stretch after it by the sums of :mod:`.recovery`, both on one steady pass over the
+        filled data. Returns the next sample, the exact predicted mean and the remaining
+        covariance deviation there (None: steady), or None when the regression would be
+        too large."""
+        if self.gapfit is None:
+            ss = self.ss
+            self.gapfit = GapFit(self.b.F, self.b.H, ss.K, ss.S, self._base())
+            self.recovery = self.recovery or Recovery(
+                self.b.F, self.b.H, ss.P, ss.K, ss.S, self._base()
+            )
+        fit, rec = self.gapfit, self.recovery
+        i = np.searchsorted(self._nonfull_starts, g0, side="right")
+        E = int(self._nonfull_ends[i - 1])  # end of this gap
+        nxt = int(self._nonfull_starts[i]) if i < self._nonfull_starts.size else self.N
+        sel = slice(*np.searchsorted(self._missing[:, 0], [g0, E]))
+        miss = self._missing[sel]
+        if miss.shape[0] * (E - g0) * self.p > MAX_ENTRIES:
+            return None
+        # data-independent: the shifts' regression, the covariance after the gap and the
+        # window after it
+        X, Xi = fit.regression(g0, E, miss)
+        Xf = X.reshape(miss.shape[0], -1)
+        Lc = np.linalg.cholesky(Xf @ Xf.T)
+        V = np.linalg.solve(Lc, Xi.T)  # D = Xi C^-1 Xi' = V' V
+        D = V.T @ V
+        plan = rec.plan_sums(D, nxt - E) if nxt > E else None
+        T = 0 if plan is None else plan.T
+        e, _, x_end = self._lti(g0, E + T, x, True)
+        eg = e[:, : E - g0]
+        u = np.linalg.solve(Lc, Xf @ (fit.Li @ eg).T.reshape(-1))
+        self._count(g0, E, eg, self.Si @ eg)  # every value as observed, then corrected
+        self.quad -= float(u @ u)
+        self.logdet += 2.0 * float(np.sum(np.log(np.diag(Lc))))
         self.n_obs -= miss.shape[0]
-        self.e[~self.obs] = np.nan
-        if self.w is not None:
-            self.w[~self.obs] = 0.0
-        a, z = _runs(~self.full)
-        self.windows = list(zip(a.tolist(), z.tolist(), strict=True))
-        return True
+        dx = -(V.T @ u)  # exact minus steady predicted mean at E
+        self.windows.append((g0, E + T))
+        if plan is None:
+            return E, x_end + dx, D
+        # the window after the gap: the steady pass went on from the uncorrected mean, so
+        # its innovations lack the response -H Phi^j dx to the correction
+        er = e[:, E - g0 :] - np.einsum("tpn,n->pt", plan.Gam, dx)
+        self._count(E, E + T, er, self.Si @ er)
+        s_T = rec.total(plan, er)
+        self.logdet += float(np.linalg.slogdet(np.eye(self.n) + D @ plan.O)[1])
+        self.quad -= float(s_T @ (plan.M_end @ s_T))
+        x_next = x_end + plan.Phi_end @ (dx + plan.M_end @ s_T)
+        if plan.converged:
+            return E + T, x_next, None
+        D_end = plan.Phi_end @ plan.M_end @ plan.Phi_end.T
+        return E + T, x_next, 0.5 * (D_end + D_end.T)
 
     def run(self, x: np.ndarray, P: np.ndarray | None) -> None:
         ss, N = self.ss, self.N
@@ -344,10 +391,10 @@ class _Forward:
                 start = False
         nonfull = np.flatnonzero(~self.full)
         full_idx = np.flatnonzero(self.full)
-        gls = self.likelihood_only and nonfull.size > 0
+        starts_, ends_ = _runs(~self.full)
+        self._nonfull_starts, self._nonfull_ends = starts_, ends_
+        self._missing = np.argwhere(~self.obs.T)  # (sample, row), by sample
         while k < N:
-            if gls and not start and self._shifts(k, x):
-                return
             if start:  # sample-by-sample from a prior far from the steady state
                 x, P = self.loop_step(k, x, P, joseph=True)
                 k += 1
@@ -356,6 +403,13 @@ class _Forward:
                     D = None
                     self._close_window(k)
                 continue
+            if (
+                not self.full[k] and D is None and self.likelihood_only and k >= self.count_from
+            ):  # a gap, likelihood only: missing values as shifts
+                seg = self.gap_likelihood(k, x)
+                if seg is not None:
+                    k, x, D = seg
+                    continue
             if not self.full[k]:  # a gap: the loop through it
                 i = np.searchsorted(full_idx, k)
                 j = int(full_idx[i]) if i < full_idx.size else N

@@ -10,6 +10,10 @@ initial error ``delta ~ N(0, D0)``. With ``O_j = sum_{i<j} Gamma_i' S^-1 Gamma_i
 
 * predicted mean ``x_j = x~_j + Phi^j M_j s_j``, covariance ``P_ss + Phi^j M_j Phi^j'``;
 * innovation ``e_j = e~_j - Gamma_j M_j s_j``, covariance ``S + Gamma_j M_j Gamma_j'``;
+For the likelihood alone the window needs only sums: over ``T`` samples it is the steady
+one of ``e~`` with ``sum e~' S^-1 e~`` reduced by ``s_T' M_T s_T`` and ``sum log det S``
+increased by ``log det(I + D0 O_T)`` (the augmented likelihood).
+
 Everything is a batched product over the samples of the window, not a loop. The window ends at the first sample whose innovation
 covariance equals the steady one to :data:`TOLERANCE` (whitened): from there the filter
 continues with the steady gains from the exact mean.
@@ -96,15 +100,23 @@ class Recovery:
         Model matrices (balanced).
     P, K, S : numpy.ndarray
         Steady predicted covariance, gain and innovation covariance.
+    base : numpy.ndarray, optional
+        ``Phi^0 .. Phi^CHUNK`` (:func:`powers`), if already computed.
     """
 
     def __init__(
-        self, F: np.ndarray, H: np.ndarray, P: np.ndarray, K: np.ndarray, S: np.ndarray
+        self,
+        F: np.ndarray,
+        H: np.ndarray,
+        P: np.ndarray,
+        K: np.ndarray,
+        S: np.ndarray,
+        base: np.ndarray | None = None,
     ) -> None:
         n = F.shape[0]
         self.H, self.P, self.S = H, P, S
         self.Phi = F @ (np.eye(n) - K @ H)
-        self.base = powers(self.Phi, CHUNK + 1)
+        self.base = powers(self.Phi, CHUNK + 1) if base is None else base
         self.Si = np.linalg.inv(S)
         self.Li = np.linalg.inv(np.linalg.cholesky(S))  # S^-1 = Li' Li
 
@@ -179,3 +191,57 @@ class Recovery:
         out = np.zeros((plan.T + 1, b.shape[1]))
         np.cumsum(b, axis=0, out=out[1:])
         return out
+
+    def plan_sums(self, D0: np.ndarray, limit: int) -> Plan:
+        """:meth:`plan` for the likelihood only: ``O`` by chunks, the end at a chunk end.
+
+        Parameters
+        ----------
+        D0 : numpy.ndarray, shape (n, n)
+            Deviation at the start.
+        limit : int
+            Samples available.
+
+        Returns
+        -------
+        Plan
+            Without the per-sample arrays (empty).
+        """
+        n = D0.shape[0]
+        I = np.eye(n)
+        O = np.zeros((n, n))
+        j_phi = I
+        T = 0
+        gams = []
+        converged = False
+        while T < limit and not converged:
+            L = min(CHUNK, limit - T)
+            Gam = (self.H @ j_phi) @ self.base[:L]
+            Gw = (self.Li @ Gam).reshape(-1, n)  # whitened rows
+            O = O + Gw.T @ Gw
+            gams.append(Gam)
+            T += L
+            j_phi = self.base[L] @ j_phi
+            M_end = np.linalg.solve(I + D0 @ O, D0)
+            V = self.Li @ (self.H @ j_phi)
+            converged = bool(np.abs(V @ M_end @ V.T).max() <= TOLERANCE)
+        empty = np.empty((0, n, n))
+        return Plan(T, converged, np.concatenate(gams), O, M_end, j_phi, empty, empty, empty)
+
+    def total(self, plan: Plan, et: np.ndarray) -> np.ndarray:
+        """``s_T``, the sum of ``Gamma_j' S^-1 e~_j`` over the window.
+
+        Parameters
+        ----------
+        plan : Plan
+        et : numpy.ndarray, shape (p, T)
+            Steady innovations over the window.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+        """
+        T, p, n = plan.Gam.shape
+        Gw = (self.Li @ plan.Gam).reshape(T * p, n)
+        ew = (self.Li @ et).T.reshape(T * p)
+        return Gw.T @ ew
