@@ -30,7 +30,7 @@ from ..errors import ParameterError
 from ..recursion import BlockPropagator
 from .missing import MAX_ENTRIES, GapFit
 from .model import LinearGaussianModel
-from .recovery import CHUNK, Recovery, powers
+from .recovery import Recovery
 from .result import StateEstimate, Window
 from .steady import SteadyState, joseph_update, smoother_gain, steady_state
 
@@ -147,15 +147,7 @@ class _Forward:
         self.D = np.vstack([np.hstack([np.zeros((p, m)), np.eye(p)]), np.zeros((n, m + p))])
         self.recovery: Recovery | None = None
         self.gapfit: GapFit | None = None
-        self._powers: np.ndarray | None = None
         self.FT = np.ascontiguousarray(F.T)
-
-    def _base(self) -> np.ndarray:
-        """Powers of the steady closed loop, shared by the gap and recovery routes."""
-        if self._powers is None:
-            n = self.n
-            self._powers = powers(self.b.F @ (np.eye(n) - self.ss.K @ self.b.H), CHUNK + 1)
-        return self._powers
 
     # -- window bookkeeping ------------------------------------------------------------
     def _open(self, k: int) -> None:
@@ -275,9 +267,9 @@ class _Forward:
         """
         if self.recovery is None:
             ss = self.ss
-            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S, self._base())
+            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S, lazy=True)
         rec = self.recovery
-        n, p = self.n, self.p
+        p = self.p
         collapsed = self.likelihood_only and k0 >= self.count_from
         plan = rec.plan_sums(D0, k1 - k0) if collapsed else rec.plan(D0, k1 - k0)
         T = plan.T
@@ -324,20 +316,20 @@ class _Forward:
         return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s[T]), D_end
 
     def gap_likelihood(
-        self, g0: int, x: np.ndarray
+        self, k0: int, g0: int, x: np.ndarray
     ) -> tuple[int, np.ndarray, np.ndarray | None] | None:
         """A gap from g0 (filter steady there) and the stretch after it, for the
         likelihood: the gap by the missing-values-as-shifts route of :mod:`.missing`, the
-        stretch after it by the sums of :mod:`.recovery`, both on one steady pass over the
-        filled data. Returns the next sample, the exact predicted mean and the remaining
+        stretch after it by the sums of :mod:`.recovery`, on one steady pass over the
+        filled data from k0 (steady, x the predicted mean there) on. Returns the next sample, the exact predicted mean and the remaining
         covariance deviation there (None: steady), or None when the regression would be
         too large."""
         if self.gapfit is None:
             ss = self.ss
-            self.gapfit = GapFit(self.b.F, self.b.H, ss.K, ss.S, self._base())
-            self.recovery = self.recovery or Recovery(
-                self.b.F, self.b.H, ss.P, ss.K, ss.S, self._base()
-            )
+            self.gapfit = GapFit(self.b.F, self.b.H, ss.K, ss.S)
+        if self.recovery is None:
+            ss = self.ss
+            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S, lazy=True)
         fit, rec = self.gapfit, self.recovery
         i = np.searchsorted(self._nonfull_starts, g0, side="right")
         E = int(self._nonfull_ends[i - 1])  # end of this gap
@@ -355,7 +347,11 @@ class _Forward:
         D = V.T @ V
         plan = rec.plan_sums(D, nxt - E) if nxt > E else None
         T = 0 if plan is None else plan.T
-        e, _, x_end = self._lti(g0, E + T, x, True)
+        e, _, x_end = self._lti(k0, E + T, x, True)
+        if g0 > k0:  # the fully observed stretch before the gap
+            self._count(k0, g0, e[:, : g0 - k0], self.Si @ e[:, : g0 - k0])
+            self.e[:, k0:g0] = e[:, : g0 - k0]
+            e = e[:, g0 - k0 :]
         eg = e[:, : E - g0]
         u = np.linalg.solve(Lc, Xf @ (fit.Li @ eg).T.reshape(-1))
         self._count(g0, E, eg, self.Si @ eg)  # every value as observed, then corrected
@@ -403,13 +399,14 @@ class _Forward:
                     D = None
                     self._close_window(k)
                 continue
-            if (
-                not self.full[k] and D is None and self.likelihood_only and k >= self.count_from
-            ):  # a gap, likelihood only: missing values as shifts
-                seg = self.gap_likelihood(k, x)
-                if seg is not None:
-                    k, x, D = seg
-                    continue
+            if D is None and self.likelihood_only and k >= self.count_from:
+                # likelihood only, steady: up to and across the next gap in one pass
+                i = np.searchsorted(nonfull, k)
+                if i < nonfull.size:
+                    seg = self.gap_likelihood(k, int(nonfull[i]), x)
+                    if seg is not None:
+                        k, x, D = seg
+                        continue
             if not self.full[k]:  # a gap: the loop through it
                 i = np.searchsorted(full_idx, k)
                 j = int(full_idx[i]) if i < full_idx.size else N

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .recovery import CHUNK, powers
+from .recovery import row_powers
 
 __all__ = ["MAX_ENTRIES", "GapFit"]
 
@@ -43,32 +43,19 @@ class GapFit:
         Model matrices.
     K, S : numpy.ndarray
         Steady-state gain and innovation covariance.
-    base : numpy.ndarray, optional
-        ``Phi^0 .. Phi^CHUNK``, if already computed.
     """
 
-    def __init__(
-        self,
-        F: np.ndarray,
-        H: np.ndarray,
-        K: np.ndarray,
-        S: np.ndarray,
-        base: np.ndarray | None = None,
-    ) -> None:
+    def __init__(self, F: np.ndarray, H: np.ndarray, K: np.ndarray, S: np.ndarray) -> None:
         n = F.shape[0]
         self.H = H
         self.Phi = F @ (np.eye(n) - K @ H)
         self.Li = np.linalg.inv(np.linalg.cholesky(S))  # S^-1 = Li' Li
-        self.base = powers(self.Phi, CHUNK + 1) if base is None else base
-        self.phiFK = (F @ K)[None]  # Phi^m F K, m = 0 ..
-        self._last = self.base[1]  # Phi^(len(phiFK))
+        self.FK = F @ K
+        self.phiFK = self.FK[None]  # Phi^m F K, m = 0 ..
 
     def _grow(self, L: int) -> None:
-        while self.phiFK.shape[0] < L:
-            m = min(CHUNK, L - self.phiFK.shape[0])
-            more = self.base[:m] @ (self._last @ self.phiFK[0])
-            self.phiFK = np.concatenate([self.phiFK, more])
-            self._last = self.base[m] @ self._last
+        if self.phiFK.shape[0] < L:
+            self.phiFK = row_powers(self.FK, self.Phi, L, left=False)
 
     def regression(self, g0: int, E: int, missing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whitened signatures ``X`` (k, E - g0, p) and state responses ``Xi`` (n, k).

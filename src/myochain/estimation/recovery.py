@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TOLERANCE", "CHUNK", "Plan", "Recovery", "powers"]
+__all__ = ["TOLERANCE", "CHUNK", "Plan", "Recovery", "powers", "row_powers"]
 
 #: Largest entry of ``L^-1 (S_j - S) L^-T`` (``S = L L'``) at which the window ends.
 TOLERANCE = 1e-13
@@ -56,6 +56,37 @@ def powers(A: np.ndarray, count: int) -> np.ndarray:
         m = min(done, count - done)
         out[done : done + m] = out[:m] @ (out[done - 1] @ A)
         done += m
+    return out
+
+
+def row_powers(R: np.ndarray, A: np.ndarray, count: int, left: bool = True) -> np.ndarray:
+    """``R A^j`` (or ``A^j R`` with ``left=False``) for ``j = 0 .. count-1`` by doubling.
+
+    ``2 log2(count)`` batched products: the stack filled so far is multiplied by
+    ``A^filled``, which is then squared.
+
+    Parameters
+    ----------
+    R : numpy.ndarray, shape (r, n) (or (n, r) with ``left=False``)
+    A : numpy.ndarray, shape (n, n)
+    count : int
+    left : bool
+        ``R`` on the left of the powers.
+
+    Returns
+    -------
+    numpy.ndarray, shape (count, r, n) (or (count, n, r))
+    """
+    out = np.empty((count,) + R.shape)
+    out[0] = R
+    cur = A
+    filled = 1
+    while filled < count:
+        m = min(filled, count - filled)
+        out[filled : filled + m] = out[:m] @ cur if left else cur @ out[:m]
+        filled += m
+        if filled < count:
+            cur = cur @ cur
     return out
 
 
@@ -102,7 +133,16 @@ class Recovery:
         Steady predicted covariance, gain and innovation covariance.
     base : numpy.ndarray, optional
         ``Phi^0 .. Phi^CHUNK`` (:func:`powers`), if already computed.
+    lazy : bool
+        Compute those powers only when :meth:`plan` needs them.
     """
+
+    @property
+    def base(self) -> np.ndarray:
+        """``Phi^0 .. Phi^CHUNK``."""
+        if self._base is None:
+            self._base = powers(self.Phi, CHUNK + 1)
+        return self._base
 
     def __init__(
         self,
@@ -112,11 +152,14 @@ class Recovery:
         K: np.ndarray,
         S: np.ndarray,
         base: np.ndarray | None = None,
+        lazy: bool = False,
     ) -> None:
         n = F.shape[0]
         self.H, self.P, self.S = H, P, S
         self.Phi = F @ (np.eye(n) - K @ H)
-        self.base = powers(self.Phi, CHUNK + 1) if base is None else base
+        self._base = base
+        if base is None and not lazy:
+            self._base = powers(self.Phi, CHUNK + 1)
         self.Si = np.linalg.inv(S)
         self.Li = np.linalg.inv(np.linalg.cholesky(S))  # S^-1 = Li' Li
 
@@ -193,7 +236,10 @@ class Recovery:
         return out
 
     def plan_sums(self, D0: np.ndarray, limit: int) -> Plan:
-        """:meth:`plan` for the likelihood only: ``O`` by chunks, the end at a chunk end.
+        """:meth:`plan` for the likelihood only: the sums ``O_T`` by doubling the window.
+
+        The window is tried at 256, 512, 1024, ... samples (at most ``limit``) and ends at
+        the first length where the covariance is back at the steady state.
 
         Parameters
         ----------
@@ -209,24 +255,27 @@ class Recovery:
         """
         n = D0.shape[0]
         I = np.eye(n)
-        O = np.zeros((n, n))
-        j_phi = I
-        T = 0
-        gams = []
-        converged = False
-        while T < limit and not converged:
-            L = min(CHUNK, limit - T)
-            Gam = (self.H @ j_phi) @ self.base[:L]
-            Gw = (self.Li @ Gam).reshape(-1, n)  # whitened rows
-            O = O + Gw.T @ Gw
-            gams.append(Gam)
-            T += L
-            j_phi = self.base[L] @ j_phi
+        first = min(limit, CHUNK)
+        Gam = row_powers(self.H, self.Phi, first)
+        Gw = (self.Li @ Gam).reshape(-1, n)
+        O = Gw.T @ Gw
+        T = first
+        cur = np.linalg.matrix_power(self.Phi, T)  # Phi^T
+        while True:
             M_end = np.linalg.solve(I + D0 @ O, D0)
-            V = self.Li @ (self.H @ j_phi)
+            V = self.Li @ (self.H @ cur)
             converged = bool(np.abs(V @ M_end @ V.T).max() <= TOLERANCE)
+            if converged or T >= limit:
+                break
+            m = min(T, limit - T)
+            more = Gam[:m] @ cur
+            Gw = (self.Li @ more).reshape(-1, n)
+            O = O + Gw.T @ Gw
+            Gam = np.concatenate([Gam, more])
+            cur = (cur @ cur) if m == T else np.linalg.matrix_power(self.Phi, m) @ cur
+            T += m
         empty = np.empty((0, n, n))
-        return Plan(T, converged, np.concatenate(gams), O, M_end, j_phi, empty, empty, empty)
+        return Plan(T, converged, Gam, O, M_end, cur, empty, empty, empty)
 
     def total(self, plan: Plan, et: np.ndarray) -> np.ndarray:
         """``s_T``, the sum of ``Gamma_j' S^-1 e~_j`` over the window.

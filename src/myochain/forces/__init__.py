@@ -10,7 +10,7 @@ model with the estimated forces and compares it with the recording and the EMG.
 from .balance import BalanceSpan, BalanceTest, balance_test, imbalance
 from .closures import emg_closure, emg_envelope, least_imbalance
 from .inversion import MODELS, invert
-from .joint import JointEstimate, joint_estimate
+from .joint import JointEstimate, JointOptions, joint_estimate
 from .metrics import nrmse, r_squared, rmse
 from .nodal import (
     BALANCED_MAP,
@@ -30,6 +30,7 @@ __all__ = [
     "EMGComparison",
     "InternalForces",
     "JointEstimate",
+    "JointOptions",
     "MODELS",
     "RankDiagnosis",
     "SignalFit",

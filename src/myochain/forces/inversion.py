@@ -18,6 +18,7 @@ simulation), else from :func:`myochain.kinematics.estimate_kinematics`.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -32,6 +33,7 @@ from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
 from .balance import balance_test
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
+from .joint import JointOptions
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
 from .result import InternalForces
 from .work import is_piecewise, piecewise_nodal_forces
@@ -198,6 +200,25 @@ def _muscle(muscle: object) -> object:
     )
 
 
+def _joint_options(options: object) -> JointOptions:
+    if options is None:
+        return JointOptions()
+    if isinstance(options, JointOptions):
+        return options
+    if isinstance(options, Mapping):
+        warnings.warn(
+            "joint_options as a mapping is deprecated; pass JointOptions(...) "
+            "(myochain.forces.JointOptions)",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        return JointOptions(**dict(options))
+    raise TypeError(
+        f"joint_options must be a JointOptions (myochain.forces.JointOptions), "
+        f"got {type(options).__name__}"
+    )
+
+
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
@@ -210,7 +231,7 @@ def invert(
     alpha: float = 0.01,
     emg_cutoff: float = 6.0,
     kernel_residual: bool = True,
-    joint_options: Mapping[str, Any] | None = None,
+    joint_options: JointOptions | None = None,
 ) -> InternalForces:
     """Recover the internal forces of the muscle from a recording.
 
@@ -244,9 +265,10 @@ def invert(
         Low-pass cut-off of the EMG envelope in Hz.
     kernel_residual : bool
         Evaluate line 1 of eq. 7 with the kernels (unbalanced, joint).
-    joint_options : mapping, optional
-        Keyword arguments of :func:`myochain.forces.joint.joint_estimate` (``basis``,
-        ``intensities``, ``jumps``, ``ml_max_samples``).
+    joint_options : JointOptions, optional
+        Options of the joint model (basis, intensity, step detection, likelihood
+        window); the defaults of :class:`~myochain.forces.joint.JointOptions` when
+        omitted. A mapping of the same names is still accepted but deprecated.
 
     Returns
     -------
@@ -280,8 +302,9 @@ def invert(
             )
         from .joint import joint_estimate
 
+        opts = _joint_options(joint_options)
         est = joint_estimate(
-            muscle, t, markers, P_ext, alpha=alpha, noise_sd=noise_sd, **dict(joint_options or {})
+            muscle, t, markers, P_ext, alpha=alpha, noise_sd=noise_sd, **opts.keywords()
         )
         f = est.forces
         x, v = est.states[:5], est.states[5:]
@@ -292,7 +315,7 @@ def invert(
             sd[n] = np.full(t.size, est.sd[i])
         desc = f"joint Kalman smoother ({est.route}, basis {est.basis!r})"
         notes.append(
-            f"random-walk intensities {np.array2string(est.intensities, precision=3)} N^2/s, "
+            f"random-walk intensities {np.array2string(est.intensity, precision=3)} N^2/s, "
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} steps "
             "detected"
         )

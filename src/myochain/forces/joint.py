@@ -24,9 +24,13 @@ Two choices make the estimator follow the step-shaped forces of real activations
   fitted again by maximum likelihood, so the random walk only has to carry what is not a
   step. Detection and fit are repeated once.
 
-Everything runs on the steady-state filter and smoother in O(N) (:mod:`.kalman`). With
-missing markers (NaN) the exact time-varying filter is used instead (slow) and no jumps
-are detected.
+Filter and smoother are those of :mod:`myochain.estimation`: steady-state gains in O(N)
+on the block recursion, and the exact time-varying recursion only in short windows at
+gaps (a missing marker sample, NaN), so that records with gaps cost about what records
+without them cost, step detection included. The detector reads the filter's whitened
+innovations (the missing rows count as zero) with the signatures of the steady filter;
+inside the windows after a gap, where the filter's gain still differs from the steady one,
+this is an approximation.
 """
 
 from __future__ import annotations
@@ -39,18 +43,19 @@ import scipy.fft
 import scipy.optimize
 import scipy.stats
 
-from .._validation import check_choice
+from .._validation import as_finite_array, check_choice, check_time_grid
 from ..discretization import discretize
 from ..errors import IdentificationError, ParameterError
+from ..estimation import (
+    LinearGaussianModel,
+    StateEstimate,
+    SteadyState,
+    kalman_filter,
+    smooth,
+    steady_state,
+)
 from ..model import Muscle
 from ..signals import NODAL_FORCES
-from .kalman import (
-    SmootherOutput,
-    SteadyState,
-    exact_smoother,
-    steady_state,
-    steady_state_smoother,
-)
 from .nodal import BALANCED_MAP
 
 __all__ = [
@@ -60,6 +65,7 @@ __all__ = [
     "AugmentedModel",
     "augmented_model",
     "JointEstimate",
+    "JointOptions",
     "joint_estimate",
     "detect_jumps",
 ]
@@ -146,6 +152,23 @@ class AugmentedModel:
         """Input matrix of :meth:`inputs`."""
         return np.hstack([self.G, self.Ej])
 
+    def state_space(self, q: np.ndarray, r: float) -> LinearGaussianModel:
+        """The model for the estimation core: intensities ``q`` (N^2/s), noise ``r`` (m^2).
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (4,)
+            Random-walk intensities of ``theta`` in N^2/s.
+        r : float
+            Marker noise variance in m^2.
+
+        Returns
+        -------
+        LinearGaussianModel
+            States ``z``, inputs :meth:`inputs`, measurements ``x0..x4``.
+        """
+        return LinearGaussianModel(self.F, self.H, self.Q(q), float(r) * np.eye(5), self.Gu)
+
 
 def augmented_model(muscle: Muscle, dt: float, basis: Basis = "element") -> AugmentedModel:
     """Build the force-augmented model.
@@ -196,7 +219,7 @@ class JointEstimate:
         Smoothed random-walk components (names :data:`BASIS_NAMES`).
     basis : str
         The basis.
-    intensities : numpy.ndarray, shape (4,)
+    intensity : numpy.ndarray, shape (4,)
         Random-walk intensities of ``theta`` in N^2/s.
     noise_sd : float
         Marker noise standard deviation in m.
@@ -205,7 +228,8 @@ class JointEstimate:
     jumps : list of (float, numpy.ndarray)
         Detected steps: time (s) and size of each ``theta`` component (N).
     route : str
-        ``"steady-state"`` (O(N)) or ``"exact"`` (time-varying loop, for gaps).
+        ``"steady-state"`` (O(N)), or ``"steady-state, exact at gaps"`` when the record has
+        missing markers (the time-varying recursion in windows around them).
     """
 
     forces: np.ndarray
@@ -213,7 +237,7 @@ class JointEstimate:
     states: np.ndarray
     theta: np.ndarray
     basis: str
-    intensities: np.ndarray
+    intensity: np.ndarray
     noise_sd: float
     loglik: float
     jumps: list[tuple[float, np.ndarray]] = field(default_factory=list)
@@ -223,6 +247,48 @@ class JointEstimate:
     def sd(self) -> np.ndarray:
         """Standard deviations of ``f1..f4`` (N)."""
         return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+
+@dataclass(frozen=True)
+class JointOptions:
+    """Options of the joint estimator (:func:`joint_estimate`) for :func:`~myochain.forces.invert`.
+
+    Attributes
+    ----------
+    basis : {"element", "nodal"}
+        Random-walk components (see the module notes).
+    intensity : array_like of 4, optional
+        Random-walk intensities in N^2/s; maximum likelihood when None.
+    jumps : bool
+        Detect steps and treat them as known inputs.
+    ml_max_samples : int
+        Leading samples on which the likelihood is maximised.
+    """
+
+    basis: Basis = "element"
+    intensity: tuple[float, ...] | None = None
+    jumps: bool = True
+    ml_max_samples: int = 5000
+
+    def __post_init__(self) -> None:
+        check_choice(self.basis, "basis", tuple(BASIS_NAMES))
+        if self.intensity is not None:
+            q = np.asarray(self.intensity, dtype=float).reshape(-1)
+            object.__setattr__(self, "intensity", tuple(float(v) for v in q))
+
+    def keywords(self) -> dict:
+        """The keyword arguments of :func:`joint_estimate`.
+
+        Returns
+        -------
+        dict
+        """
+        return {
+            "basis": self.basis,
+            "intensity": self.intensity,
+            "jumps": self.jumps,
+            "ml_max_samples": self.ml_max_samples,
+        }
 
 
 def _noise_guess(Y: np.ndarray) -> float:
@@ -254,7 +320,7 @@ class _Problem:
         self.model = model
         self.Y = Y
         self.P_ext = P_ext
-        self.exact = bool(np.isnan(Y).any())
+        self.gaps = bool(np.isnan(Y).any())
         self.z0 = _initial_state(muscle, model, Y)
         self.r_guess = max(_noise_guess(Y), 1e-9) ** 2
 
@@ -264,20 +330,31 @@ class _Problem:
         r: float,
         jumps: list[tuple[int, np.ndarray]],
         *,
-        smooth: bool,
+        mode: str,
         n: int | None = None,
-    ) -> tuple[SmootherOutput, SteadyState, np.ndarray | None]:
-        """Filter (and smooth) the first ``n`` samples; returns output, gains, covariances."""
+    ) -> tuple[StateEstimate, SteadyState]:
+        """Filter the first ``n`` samples: ``mode`` "likelihood", "detect" (whitened
+        innovations) or "smooth" (smoothed states). The prior covariance is the steady
+        one."""
         m = self.model
         N = self.Y.shape[1] if n is None else n
         U = m.inputs(self.P_ext[:N], [j for j in jumps if j[0] < N])
+        ssm = m.state_space(q, r)
+        ss = steady_state(ssm, smoother=mode == "smooth")
         Y = self.Y[:, :N]
-        R = r * np.eye(5)
-        ss = steady_state(m.F, m.H, m.Q(q), R, smoother=smooth or self.exact)
-        if self.exact:
-            out, Ps = exact_smoother(m.F, m.Gu, m.H, m.Q(q), R, self.z0, ss.P, U, Y)
-            return out, ss, Ps
-        return steady_state_smoother(m.F, m.Gu, m.H, ss, self.z0, U, Y, smooth=smooth), ss, None
+        if mode == "smooth":
+            return smooth(ssm, Y, U, x0=self.z0, steady=ss), ss
+        out = kalman_filter(
+            ssm,
+            Y,
+            U,
+            x0=self.z0,
+            steady=ss,
+            keep=(),
+            whiten=mode == "detect",
+            likelihood_only=mode == "likelihood",
+        )
+        return out, ss
 
     def fit(
         self,
@@ -298,7 +375,7 @@ class _Problem:
         def objective(th: np.ndarray) -> float:
             qt = np.exp(np.clip(th, -80.0, 80.0))
             try:
-                out, _, _ = self.run(qt * scale, scale, jumps, smooth=False, n=n)
+                out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
             except (IdentificationError, np.linalg.LinAlgError, ValueError):
                 return 1e300
             ll = out.loglik if r_fixed is not None else out.profile_loglik()[0]
@@ -313,7 +390,7 @@ class _Problem:
         qt = np.exp(np.clip(opt.x, -80.0, 80.0))
         if r_fixed is not None:
             return qt * r_fixed, r_fixed
-        out, _, _ = self.run(qt * scale, scale, jumps, smooth=False, n=n)
+        out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
         r = scale * out.profile_loglik()[1]
         return qt * r, r
 
@@ -354,7 +431,7 @@ def _correlate(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
 def detect_jumps(
     model: AugmentedModel,
     ss: SteadyState,
-    innovations: np.ndarray,
+    whitened: np.ndarray,
     alpha: float,
 ) -> list[tuple[int, np.ndarray]]:
     """Generalised-likelihood-ratio detection of steps in the force components.
@@ -371,8 +448,9 @@ def detect_jumps(
     ----------
     model, ss : AugmentedModel, SteadyState
         The filter whose innovations are given.
-    innovations : numpy.ndarray, shape (5, N)
-        Innovations of the steady-state filter (m).
+    whitened : numpy.ndarray, shape (5, N)
+        The filter's whitened innovations ``S_k^-1 e_k`` (1/m; zero where a marker is
+        missing), e.g. :attr:`myochain.estimation.StateEstimate.whitened`.
     alpha : float
         Family-wise false-alarm probability over the record (Bonferroni over samples).
 
@@ -382,11 +460,11 @@ def detect_jumps(
         Sample index at which each step is complete and its size per component (N),
         in time order.
     """
-    p, N = innovations.shape
+    p, N = whitened.shape
     Gam = _signatures(model, ss, N)
     L = Gam.shape[0]
     Si = np.linalg.inv(ss.S)
-    W = Si @ innovations
+    W = np.array(whitened, dtype=float)
     d = _correlate(W, Gam)
     GS = np.einsum("cd,jdk->jck", Si, Gam)  # S^-1 Gamma_j
     Ccum = np.concatenate(
@@ -446,6 +524,25 @@ def detect_jumps(
     return sorted(found.items())
 
 
+def _check_record(
+    t: object, markers: object, P_ext: object
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    t, dt = check_time_grid(t, "t", min_samples=10)
+    N = t.size
+    Y = as_finite_array(markers, "markers", allow_nan=True)
+    if Y.shape != (5, N):
+        raise ParameterError(
+            f"markers must have shape (5, {N}) (x0..x4 by the {N} samples of t), got {Y.shape}"
+        )
+    for i, row in enumerate(Y):
+        if not np.isfinite(row).any():
+            raise ParameterError(f"markers row x{i} has no finite sample")
+    P = as_finite_array(P_ext, "P_ext")
+    if P.shape != (N,):
+        raise ParameterError(f"P_ext must have shape ({N},) to match t, got {P.shape}")
+    return t, dt, Y, P
+
+
 def joint_estimate(
     muscle: Muscle,
     t: np.ndarray,
@@ -453,7 +550,7 @@ def joint_estimate(
     P_ext: np.ndarray,
     *,
     basis: Basis = "element",
-    intensities: object = None,
+    intensity: object = None,
     noise_sd: float | None = None,
     jumps: bool = True,
     alpha: float = 0.01,
@@ -473,8 +570,9 @@ def joint_estimate(
         External force in N (no NaN), held over each interval.
     basis : {"element", "nodal"}
         Random-walk components (see the module notes).
-    intensities : array_like of 4, optional
-        Random-walk intensities in N^2/s; maximum likelihood when omitted.
+    intensity : array_like of 4, optional
+        Random-walk intensities of the components in N^2/s; maximum likelihood when
+        omitted.
     noise_sd : float, optional
         Marker noise sd in m; maximum likelihood when omitted.
     jumps : bool
@@ -488,16 +586,23 @@ def joint_estimate(
     Returns
     -------
     JointEstimate
+
+    Raises
+    ------
+    ParameterError
+        If an array has the wrong shape (``markers`` (5, N), ``P_ext`` (N,)), ``P_ext``
+        is not finite, or an option is out of range.
+    TimeGridError
+        If ``t`` is not uniform and increasing.
     """
     check_choice(basis, "basis", tuple(BASIS_NAMES))
     if not (0 < alpha < 1):
         raise ParameterError(f"alpha must lie in (0, 1), got {alpha!r}")
     if int(ml_max_samples) < 50:
         raise ParameterError(f"ml_max_samples must be at least 50, got {ml_max_samples!r}")
-    t = np.asarray(t, dtype=float)
-    dt = float((t[-1] - t[0]) / (t.size - 1))
+    t, dt, Y, P = _check_record(t, markers, P_ext)
     model = augmented_model(muscle, dt, basis)
-    prob = _Problem(muscle, model, np.asarray(markers, dtype=float), np.asarray(P_ext, float))
+    prob = _Problem(muscle, model, Y, P)
     N = t.size
     n_ml = min(N, int(ml_max_samples))
     r_fixed = None
@@ -505,44 +610,42 @@ def joint_estimate(
         if not (np.isfinite(noise_sd) and noise_sd > 0):
             raise ParameterError(f"noise_sd must be finite and positive (m), got {noise_sd!r}")
         r_fixed = float(noise_sd) ** 2
-    detect = jumps and not prob.exact
     found: list[tuple[int, np.ndarray]] = []
-    if intensities is not None:
-        q = np.asarray(intensities, dtype=float)
+    if intensity is not None:
+        q = np.asarray(intensity, dtype=float)
         if q.shape != (_N_F,) or not np.all(np.isfinite(q)) or np.any(q <= 0):
             raise ParameterError(
-                f"intensities must be 4 finite positive values (N^2/s), got {intensities!r}"
+                f"intensity must be 4 finite positive values (N^2/s), got {intensity!r}"
             )
         r = r_fixed if r_fixed is not None else prob.r_guess
-        if detect:
-            out, ss, _ = prob.run(q, r, [], smooth=False)
-            found = detect_jumps(model, ss, out.innovations, alpha)
+        if jumps:
+            out, ss = prob.run(q, r, [], mode="detect")
+            found = detect_jumps(model, ss, out.whitened, alpha)
     else:
         # intensities and steps on the likelihood window, two rounds
         q, r = prob.fit(np.full(_N_F, 1e2), [], r_fixed, n_ml)
         q_det, r_det = q, r
-        for _ in range(2 if detect else 0):
+        for _ in range(2 if jumps else 0):
             q_det, r_det = q, r
-            out, ss, _ = prob.run(q, r, [], smooth=False, n=n_ml)
-            found = detect_jumps(model, ss, out.innovations, alpha)
+            out, ss = prob.run(q, r, [], mode="detect", n=n_ml)
+            found = detect_jumps(model, ss, out.whitened, alpha)
             q, r = prob.fit(q, found, r_fixed, n_ml)
-        if detect and N > n_ml:  # the steps of the whole record, with the same detector
-            out, ss, _ = prob.run(q_det, r_det, [], smooth=False)
-            found = detect_jumps(model, ss, out.innovations, alpha)
-    out, ss, Ps = prob.run(q, r, found, smooth=True)
+        if jumps and N > n_ml:  # the steps of the whole record, with the same detector
+            out, ss = prob.run(q_det, r_det, [], mode="detect")
+            found = detect_jumps(model, ss, out.whitened, alpha)
+    out, ss = prob.run(q, r, found, mode="smooth")
     Tz = np.zeros((_N_F, _N_MUSCLE + _N_F))
     Tz[:, _N_MUSCLE:] = model.T
-    P_theta = ss.Ps if Ps is None else Ps[N // 2]
     theta = out.smoothed[_N_MUSCLE:]
     return JointEstimate(
         forces=model.T @ theta,
-        cov=Tz @ P_theta @ Tz.T,
+        cov=Tz @ out.steady.Ps @ Tz.T,
         states=out.smoothed[:_N_MUSCLE],
         theta=theta,
         basis=basis,
-        intensities=np.asarray(q, dtype=float),
+        intensity=np.asarray(q, dtype=float),
         noise_sd=float(np.sqrt(r)),
         loglik=out.loglik,
         jumps=[(float(t[k]), nu) for k, nu in found],
-        route="exact" if prob.exact else "steady-state",
+        route="steady-state, exact at gaps" if prob.gaps else "steady-state",
     )
