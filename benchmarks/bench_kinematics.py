@@ -7,10 +7,15 @@
     Savitzky-Golay (order 4, window 11) and a 2nd-order Butterworth filter (zero lag)
     with the cut-off of Winter's residual analysis, differentiated by central
     differences (and, as a check of the error pipeline, at the published 3.93 Hz).
-(b) Speed: 5 markers x 1e5 samples at 1 kHz, the steady-state path against filterpy's
-    ``KalmanFilter.batch_filter`` + ``rts_smoother`` with the same model and noise, from
-    the steady-state covariance (same gains: identical estimates) and from the diffuse
-    prior (estimates compared after the first 1000 samples).
+(b) Speed: 5 markers x 1e5 samples at 1 kHz, the estimation core's fast path
+    (:func:`myochain.estimation.smooth`) against filterpy's ``KalmanFilter.batch_filter``
+    + ``rts_smoother`` with the same model and noise, from the steady-state covariance
+    (same gains: identical estimates) and from the diffuse prior (estimates compared
+    after the first 1000 samples).
+(c) Gaps: ``estimate_kinematics`` (noise levels by maximum likelihood, smoother) on 5
+    markers of 1 s and 5 s at 1 kHz, 0.02 mm noise, with and without one 50 ms gap in one
+    marker, side by side: time ratio and acceleration RMSE against the noise-free truth
+    (the gap's marker over the whole record and over the gap).
 
 Run from the repository root: ``python benchmarks/bench_kinematics.py [--quick]``.
 """
@@ -24,8 +29,9 @@ import time
 import numpy as np
 import scipy.signal
 
+from myochain.estimation import smooth, steady_state
 from myochain.kinematics import (
-    SteadyStateSmoother,
+    diffuse_prior,
     estimate_kinematics,
     filterpy_smoother,
     process_model,
@@ -120,26 +126,37 @@ def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b) / np.max(np.abs(b), axis=0)))
 
 
-def speed(n_markers: int, N: int, repeats: int) -> None:
-    dt = 1e-3
-    rng = np.random.default_rng(20100101)
-    # Smooth step-like marker motions (mm) plus 0.02 mm noise.
+def _step_markers(rng: np.random.Generator, n_markers: int, N: int, dt: float) -> np.ndarray:
+    """Smooth step-like marker motions (m): piecewise-constant levels, 10 Hz low-pass."""
     Z = np.empty((n_markers, N))
     for i in range(n_markers):
         steps = np.cumsum(rng.normal(scale=1e-3, size=N // 5000 + 1))
         level = np.repeat(steps, 5000)[:N]
         b, a = scipy.signal.butter(2, 10 * 2 * dt)
-        Z[i] = scipy.signal.lfilter(b, a, level) + rng.normal(scale=2e-5, size=N)
+        Z[i] = scipy.signal.lfilter(b, a, level)
+    return Z
+
+
+def speed(n_markers: int, N: int, repeats: int) -> None:
+    dt = 1e-3
+    rng = np.random.default_rng(20100101)
+    Z = _step_markers(rng, n_markers, N, dt) + rng.normal(scale=2e-5, size=(n_markers, N))
     model = process_model("white-jerk", dt)
     r, q = (2e-5) ** 2, 1e2
-    sm = SteadyStateSmoother(model, r, q)
+    ssm = model.state_space(r, q)
+    P_ss = steady_state(ssm).P
     x0 = np.zeros(model.n_states)
+
+    def ours(z: np.ndarray, start: np.ndarray | None, P0: np.ndarray | None) -> np.ndarray:
+        if start is None:
+            start, P0 = diffuse_prior(model, z, r)
+        return smooth(ssm, z[None, :], x0=start, P0=P0).smoothed.T
 
     def timed(x0: np.ndarray | None, P0: np.ndarray | None) -> tuple[list, float]:
         best = np.inf
         for _ in range(repeats):
             t0 = time.perf_counter()
-            out = [sm.smooth(Z[i], x0, P0) for i in range(n_markers)]
+            out = [ours(Z[i], x0, P0) for i in range(n_markers)]
             best = min(best, time.perf_counter() - t0)
         return out, best
 
@@ -147,17 +164,61 @@ def speed(n_markers: int, N: int, repeats: int) -> None:
         f"(b) {n_markers} markers x {N} samples, white-jerk, dt = {dt:g} s "
         f"(ours: best of {repeats}; filterpy: one run)"
     )
-    for label, start, P0 in (("steady-state start", x0, sm.P_ss), ("diffuse start", None, None)):
-        ours, t_ours = timed(start, P0)
+    for label, start, P0 in (("steady-state start", x0, P_ss), ("diffuse start", None, None)):
+        mine, t_ours = timed(start, P0)
         t0 = time.perf_counter()
-        ref = [filterpy_smoother(Z[i], model, r, q, x0=start, P0=P0) for i in range(n_markers)]
+        ref = [
+            filterpy_smoother(Z[i], model, r, q, x0=start, P0=P0).smoothed.T
+            for i in range(n_markers)
+        ]
         t_fp = time.perf_counter() - t0
-        d_all = max(rel_diff(o.xs, f.xs) for o, f in zip(ours, ref, strict=True))
-        d_1000 = max(rel_diff(o.xs[1000:], f.xs[1000:]) for o, f in zip(ours, ref, strict=True))
+        d_all = max(rel_diff(o, f) for o, f in zip(mine, ref, strict=True))
+        d_1000 = max(rel_diff(o[1000:], f[1000:]) for o, f in zip(mine, ref, strict=True))
         print(
             f"    {label:19s} filterpy {t_fp:6.2f} s, ours {t_ours * 1e3:6.1f} ms, ratio "
             f"{t_fp / t_ours:4.0f}x; max relative difference {d_all:.1e} (all samples), "
             f"{d_1000:.1e} (after 1000)"
+        )
+
+
+def gaps(repeats: int) -> None:
+    """estimate_kinematics with one 50 ms gap in one marker against the same record."""
+    dt = 1e-3
+    print(
+        "(c) one 50 ms gap in marker x2 (5 markers, 0.02 mm noise, ML noise levels), "
+        f"best of {repeats}"
+    )
+    print(
+        f"    {'record':8s} {'no gap [s]':>11s} {'gap [s]':>9s} {'ratio':>6s}   "
+        "acc. RMSE x2 [m/s^2]: no gap, gap (all), gap (in the gap)"
+    )
+    for seconds in (1.0, 5.0):
+        N = int(round(seconds / dt))
+        rng = np.random.default_rng(77)
+        truth = _step_markers(rng, 5, N + 4000, dt)[:, 4000:]  # past the filter's start
+        acc = np.gradient(np.gradient(truth, dt, axis=1), dt, axis=1)
+        t = np.arange(N) * dt
+        Z = truth + rng.normal(scale=2e-5, size=truth.shape)
+        Zg = Z.copy()
+        g0 = N // 2
+        Zg[2, g0 : g0 + 50] = np.nan
+        best = {"no gap": np.inf, "gap": np.inf}
+        res = {}
+        for _ in range(repeats):
+            for name, data in (("no gap", Z), ("gap", Zg)):
+                t0 = time.perf_counter()
+                res[name] = estimate_kinematics(t, data)
+                best[name] = min(best[name], time.perf_counter() - t0)
+        inner = slice(2, N - 2)  # the truth's second differences at the ends are one-sided
+        e0 = res["no gap"].acceleration[2, inner] - acc[2, inner]
+        e1 = res["gap"].acceleration[2, inner] - acc[2, inner]
+        gap = slice(g0 - 2, g0 + 48)
+        e2 = res["gap"].acceleration[2, gap.start + 2 : gap.stop + 2] - acc[2, g0 : g0 + 50]
+        rms = [float(np.sqrt(np.mean(e * e))) for e in (e0, e1, e2)]
+        print(
+            f"    {seconds:4.0f} s   {best['no gap']:11.3f} {best['gap']:9.3f} "
+            f"{best['gap'] / best['no gap']:6.2f}   {rms[0]:.4f}, {rms[1]:.4f} "
+            f"(x{rms[1] / rms[0]:.2f}), {rms[2]:.4f}"
         )
 
 
@@ -167,6 +228,7 @@ def main() -> None:
     args = p.parse_args()
     accuracy()
     speed(5, 10_000 if args.quick else 100_000, repeats=5)
+    gaps(repeats=3)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         rec.t,
         rec,
         model=args.model,
-        measurement_sd=args.measurement_sd,
+        noise_sd=args.measurement_sd,
         intensity=args.intensity,
     )
     ensure_parent(args.out)

@@ -148,6 +148,7 @@ class _Forward:
         self.recovery: Recovery | None = None
         self.gapfit: GapFit | None = None
         self.FT = np.ascontiguousarray(F.T)
+        self._I = np.eye(n)
 
     # -- window bookkeeping ------------------------------------------------------------
     def _open(self, k: int) -> None:
@@ -222,32 +223,48 @@ class _Forward:
             key = ok.tobytes()
             if key not in self._patterns:
                 idx = np.flatnonzero(ok)
-                self._patterns[key] = (
-                    idx,
-                    b.H[idx],
-                    np.ascontiguousarray(b.H[idx].T),
-                    b.R[np.ix_(idx, idx)],
-                )
+                Hk = b.H[idx]
+                self._patterns[key] = (idx, Hk, np.ascontiguousarray(Hk.T), b.R[np.ix_(idx, idx)])
             idx, Hk, HkT, Rk = self._patterns[key]
-            if joseph:
-                P, K, S = joseph_update(P, Hk, Rk)
-                Si = np.linalg.inv(S)
+            if idx.size == 1:  # one measurement: scalars, no linear algebra calls
+                h, r = Hk[0], float(Rk[0, 0])
+                Ph = P @ h
+                S = float(h @ Ph) + r
+                K = Ph / S
+                if joseph:
+                    IKH = self._I - np.outer(K, h)
+                    P = IKH @ P @ IKH.T + (r * K)[:, None] * K[None, :]
+                else:
+                    P = P - K[:, None] * Ph[None, :]
+                e = float(self.Y[idx[0], k] - h @ x)
+                x = x + K * e
+                self.e[idx[0], k] = e
+                if self.w is not None:
+                    self.w[idx[0], k] = e / S
+                if k >= self.count_from:
+                    self.quad += e * e / S
+                    self.logdet += float(np.log(S))
+                    self.n_obs += 1
             else:
-                HP = Hk @ P
-                S = HP @ HkT + Rk
-                Si = np.linalg.inv(S)
-                K = HP.T @ Si
-                P = P - K @ HP
-            e = self.Y[idx, k] - Hk @ x
-            x = x + K @ e
-            self.e[idx, k] = e
-            we = Si @ e
-            if self.w is not None:
-                self.w[idx, k] = we
-            if k >= self.count_from:
-                self.quad += float(e @ we)
-                self.logdet += float(np.linalg.slogdet(S)[1])
-                self.n_obs += idx.size
+                if joseph:
+                    P, K, S = joseph_update(P, Hk, Rk)
+                    Si = np.linalg.inv(S)
+                else:
+                    HP = Hk @ P
+                    S = HP @ HkT + Rk
+                    Si = np.linalg.inv(S)
+                    K = HP.T @ Si
+                    P = P - K @ HP
+                e = self.Y[idx, k] - Hk @ x
+                x = x + K @ e
+                self.e[idx, k] = e
+                we = Si @ e
+                if self.w is not None:
+                    self.w[idx, k] = we
+                if k >= self.count_from:
+                    self.quad += float(e @ we)
+                    self.logdet += float(np.linalg.slogdet(S)[1])
+                    self.n_obs += idx.size
         if self.xf is not None:
             self.xf[:, k] = x
         if not self.likelihood_only:
@@ -256,6 +273,64 @@ class _Forward:
         x = b.F @ x + self.G @ self.U[:, k]
         P = b.F @ P @ self.FT + b.Q
         return x, 0.5 * (P + P.T)
+
+    def start_window(
+        self, x: np.ndarray, P: np.ndarray, scale: np.ndarray
+    ) -> tuple[int, np.ndarray]:
+        """The exact filter from a non-steady prior at sample 0 until its covariance is the
+        steady one (:data:`START_TOLERANCE`); returns the sample reached and the mean.
+
+        A tight loop for the common case of one fully observed measurement row (the
+        kinematics of a marker); other samples go through :meth:`loop_step`.
+        """
+        b, ss, N = self.b, self.ss, self.N
+        F, FT, Q, I = b.F, self.FT, b.Q, self._I
+        P_ss = ss.P
+        one = self.p == 1
+        h = b.H[0]
+        r = float(b.R[0, 0])
+        y = self.Y[0]
+        obs = self.obs[0]
+        keep = not self.likelihood_only
+        xp, xf = self.xp, self.xf
+        count_from = self.count_from
+        self._open(0)
+        k = 0
+        while k < N:
+            if not (one and obs[k]):
+                x, P = self.loop_step(k, x, P, joseph=True)
+            else:
+                if xp is not None:
+                    xp[:, k] = x
+                Pp = P
+                Ph = P @ h
+                S = float(h @ Ph) + r
+                K = Ph / S
+                IKH = I - np.outer(K, h)
+                P = IKH @ P @ IKH.T + (r * K)[:, None] * K[None, :]
+                e = float(y[k] - h @ x)
+                x = x + K * e
+                self.e[0, k] = e
+                if self.w is not None:
+                    self.w[0, k] = e / S
+                if k >= count_from:
+                    self.quad += e * e / S
+                    self.logdet += float(np.log(S))
+                    self.n_obs += 1
+                if xf is not None:
+                    xf[:, k] = x
+                if keep:
+                    self._piece_p.append(Pp[None])
+                    self._piece_f.append(P[None])
+                x = F @ x
+                if self.m:
+                    x = x + self.G @ self.U[:, k]
+                P = F @ P @ FT + Q
+            k += 1
+            if _close(P, P_ss, scale):
+                break
+        self._close_window(k)
+        return k, x
 
     def recover(
         self, k0: int, k1: int, x: np.ndarray, D0: np.ndarray
@@ -390,15 +465,9 @@ class _Forward:
         starts_, ends_ = _runs(~self.full)
         self._nonfull_starts, self._nonfull_ends = starts_, ends_
         self._missing = np.argwhere(~self.obs.T)  # (sample, row), by sample
+        if start:  # sample by sample from a prior far from the steady state
+            k, x = self.start_window(x, P, scale)
         while k < N:
-            if start:  # sample-by-sample from a prior far from the steady state
-                x, P = self.loop_step(k, x, P, joseph=True)
-                k += 1
-                if _close(P, ss.P, scale):
-                    start = False
-                    D = None
-                    self._close_window(k)
-                continue
             if D is None and self.likelihood_only and k >= self.count_from:
                 # likelihood only, steady: up to and across the next gap in one pass
                 i = np.searchsorted(nonfull, k)

@@ -324,7 +324,7 @@ def verify(
             t,
             sim_markers,
             model=kinematics.model if kinematics.model in _FIXED_MODELS else "white-jerk",
-            measurement_sd=kinematics.measurement_sd,
+            noise_sd=kinematics.measurement_sd,
             intensity=kinematics.intensity,
         )
         for i in range(len(POSITIONS)):

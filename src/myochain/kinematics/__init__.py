@@ -2,9 +2,9 @@
 
 :func:`estimate_kinematics` returns, per marker, the smoothed position, velocity and
 acceleration with their standard deviations (:class:`KinematicsResult`). The process
-models are in :mod:`~myochain.kinematics.models`, filterpy's reference filter in
-:mod:`~myochain.kinematics.filter`, the fast steady-state path in
-:mod:`~myochain.kinematics.steady_state` and the maximum-likelihood noise levels in
+models are in :mod:`~myochain.kinematics.models` (each one a model for the estimation
+core, :mod:`myochain.estimation`, which filters and smooths), filterpy's reference filter
+in :mod:`~myochain.kinematics.filter` and the maximum-likelihood noise levels in
 :mod:`~myochain.kinematics.likelihood`.
 """
 
@@ -14,13 +14,11 @@ from .likelihood import NoiseFit, fit_noise, log_likelihood
 from .models import (
     MODELS,
     ProcessModel,
-    SmootherOutput,
     diffuse_prior,
     process_model,
     reversed_model,
 )
 from .result import KinematicsResult, derivative_names
-from .steady_state import SteadyStateSmoother
 
 __all__ = [
     "MIN_OBSERVED",
@@ -28,8 +26,6 @@ __all__ = [
     "KinematicsResult",
     "NoiseFit",
     "ProcessModel",
-    "SmootherOutput",
-    "SteadyStateSmoother",
     "derivative_names",
     "diffuse_prior",
     "estimate_kinematics",

@@ -1,7 +1,13 @@
-"""Velocities and accelerations from noisy marker samples (DESIGN.md section 6)."""
+"""Velocities and accelerations from noisy marker samples.
+
+Each marker is one model handed to the estimation core (:mod:`myochain.estimation`):
+:meth:`~myochain.kinematics.models.ProcessModel.state_space` with its noise levels.
+"""
 
 from __future__ import annotations
 
+import re
+import warnings
 from collections.abc import Mapping
 from typing import Literal
 
@@ -9,13 +15,13 @@ import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import ParameterError
-from ..io.recording import Recording
+from ..estimation import StateEstimate, smooth
+from ..io.recording import Recording, as_recording
 from ..signals import POSITIONS
 from .filter import filterpy_smoother
 from .likelihood import DIFFUSE_SAMPLES, NoiseFit, fit_noise
-from .models import MODELS, ModelChoice, ProcessModel, SmootherOutput, process_model, reversed_model
+from .models import MODELS, ModelChoice, ProcessModel, diffuse_prior, process_model, reversed_model
 from .result import KinematicsResult
-from .steady_state import SteadyStateSmoother
 
 __all__ = ["estimate_kinematics", "model_weights", "MIN_OBSERVED", "WEIGHT_CUTOFF"]
 
@@ -49,6 +55,22 @@ def _markers(markers: object, N: int) -> tuple[tuple[str, ...], np.ndarray]:
     return names, Z
 
 
+_INDEXED = re.compile(r"x\d+")
+
+
+def _split_recording(recording: object) -> tuple[np.ndarray, object]:
+    """``t`` and the markers of a recording given in place of ``t``."""
+    rec = as_recording(recording, "t")
+    if all(n in rec for n in POSITIONS):
+        return rec.t, rec
+    names = [k for k in rec.keys() if k != "t"]
+    indexed = [k for k in names if _INDEXED.fullmatch(k)]
+    names = indexed or names
+    if not names:
+        raise ParameterError(f"the recording has no marker column besides 't'; it has {rec.keys()}")
+    return rec.t, {k: rec[k] for k in names}
+
+
 def _per_marker(value: object, name: str, n: int, square: bool) -> list[float | None]:
     if value is None:
         return [None] * n
@@ -64,12 +86,13 @@ def _per_marker(value: object, name: str, n: int, square: bool) -> list[float | 
 
 def estimate_kinematics(
     t: object,
-    markers: object,
+    markers: object = None,
     *,
     model: ModelChoice = "white-jerk",
-    measurement_sd: object = None,
+    noise_sd: object = None,
     intensity: object = None,
     method: Literal["fast", "filterpy"] = "fast",
+    measurement_sd: object = None,
 ) -> KinematicsResult:
     """Position, velocity and acceleration of each marker by Kalman filter + RTS smoother.
 
@@ -85,12 +108,16 @@ def estimate_kinematics(
 
     Parameters
     ----------
-    t : array_like, shape (N,)
+    t : array_like, shape (N,), or Recording, mapping or pandas.DataFrame
         Uniformly spaced, increasing sample times in s. Non-uniform sampling is refused:
-        put the samples on a uniform grid and mark the absent ones with NaN.
+        put the samples on a uniform grid and mark the absent ones with NaN. A recording
+        (with a ``t`` column) may be given here instead, without ``markers``: its times
+        and markers are used (``estimate_kinematics(rec)``).
     markers : array_like (n, N), mapping of str to array_like (N,), or Recording
         Marker displacements in m (NaN = missing). Arrays give markers ``x0, x1, ...``;
-        for a :class:`~myochain.io.Recording` its columns ``x0..x4`` are used.
+        for a :class:`~myochain.io.Recording` its columns ``x0..x4`` are used; for a
+        recording in place of ``t``, its columns ``x0..x4`` (or every ``x<k>`` column, or
+        else every column but ``t``).
     model : {"white-jerk", "constant-acceleration", "white-snap", "auto"}
         Process model. ``"auto"`` fits every model (noise levels by maximum likelihood as
         below) and averages their smoothed estimates with the posterior model
@@ -102,19 +129,21 @@ def estimate_kinematics(
         instead of decided by a coin flip. ``model_log_likelihood``, ``model_weights``
         and ``best_model`` of the result report the choice; its noise levels are those
         of the best model.
-    measurement_sd : float or array_like (n,), optional
-        Measurement-noise standard deviation in m, per marker or for all; estimated by
+    noise_sd : float or array_like (n,), optional
+        Marker noise standard deviation in m, per marker or for all; estimated by
         maximum likelihood if None.
     intensity : float or array_like (n,), optional
         Process intensity (jerk power spectral density in m^2/s^5 for the white-jerk and
         constant-acceleration models, snap in m^2/s^7 for white-snap); estimated by
         maximum likelihood if None.
     method : {"fast", "filterpy"}
-        ``"fast"``: steady-state gains where the covariance has converged
-        (:class:`~myochain.kinematics.steady_state.SteadyStateSmoother`); ``"filterpy"``:
-        filterpy's time-varying ``KalmanFilter`` and ``rts_smoother`` (slow reference).
-        Both give the same estimates; the noise levels are estimated with the fast
-        filter either way.
+        ``"fast"``: the estimation core, steady-state gains wherever the covariance is
+        the steady one (:func:`myochain.estimation.smooth`); ``"filterpy"``: filterpy's
+        time-varying ``KalmanFilter`` and ``rts_smoother`` (slow reference). Both give
+        the same estimates; the noise levels are estimated with the fast filter either
+        way.
+    measurement_sd : float or array_like (n,), optional
+        Deprecated name of ``noise_sd``.
 
     Returns
     -------
@@ -130,6 +159,21 @@ def estimate_kinematics(
     """
     check_choice(model, "model", (*MODELS, "auto"))
     check_choice(method, "method", ("fast", "filterpy"))
+    if measurement_sd is not None:
+        warnings.warn(
+            "estimate_kinematics(measurement_sd=...) is deprecated; use noise_sd=",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        if noise_sd is None:
+            noise_sd = measurement_sd
+    if markers is None:
+        if not (isinstance(t, Recording) or hasattr(t, "keys")):
+            raise TypeError(
+                "markers is missing: give estimate_kinematics(t, markers) or a recording "
+                "(Recording, mapping or DataFrame with a 't' column) alone"
+            )
+        t, markers = _split_recording(t)
     t, dt = check_time_grid(t, min_samples=MIN_OBSERVED)
     names, Z = _markers(markers, t.size)
     n = Z.shape[0]
@@ -142,7 +186,7 @@ def estimate_kinematics(
             )
     # The likelihood of each marker starts at its first observed sample.
     first = [int(np.flatnonzero(~np.isnan(Z[i]))[0]) for i in range(n)]
-    rs = _per_marker(measurement_sd, "measurement_sd", n, square=True)
+    rs = _per_marker(noise_sd, "noise_sd", n, square=True)
     qs = _per_marker(intensity, "intensity", n, square=False)
     candidates = MODELS if model == "auto" else (model,)
     if model == "auto" and intensity is not None:
@@ -165,9 +209,9 @@ def estimate_kinematics(
         pm = process_model(name, dt)
         mu, var = np.empty((3, n, N)), np.empty((3, n, N))
         for i, f in enumerate(fits[name]):
-            xs, Ps = _smooth_both_ways(Z[i], pm, f, method)
-            mu[:, i] = xs[:, :3].T
-            var[:, i] = np.maximum(np.diagonal(Ps, axis1=1, axis2=2)[:, :3].T, 0.0)
+            xs, vs = _smooth_both_ways(Z[i], pm, f, method)
+            mu[:, i] = xs[:3]
+            var[:, i] = np.maximum(vs[:3], 0.0)
         parts.append((w, mu, var))
     total = sum(w for w, _, _ in parts)
     mean = sum(w * mu for w, mu, _ in parts) / total
@@ -189,7 +233,7 @@ def estimate_kinematics(
         model=model if model == "auto" else best,
         markers=Z,
         log_likelihood=np.array([f.log_likelihood for f in fs]),
-        estimated={"measurement_sd": measurement_sd is None, "intensity": intensity is None},
+        estimated={"measurement_sd": noise_sd is None, "intensity": intensity is None},
         model_log_likelihood=totals,
         model_weights=weights,
         best_model=best,
@@ -197,16 +241,17 @@ def estimate_kinematics(
     )
 
 
-def _smooth_once(z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str) -> SmootherOutput:
+def _smooth_once(z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str) -> StateEstimate:
     if method == "fast":
-        return SteadyStateSmoother(pm, f.r, f.q).smooth(z)
+        x0, P0 = diffuse_prior(pm, z, f.r)
+        return smooth(pm.state_space(f.r, f.q), z[None, :], x0=x0, P0=P0, covariances=True)
     return filterpy_smoother(z, pm, f.r, f.q)
 
 
 def _smooth_both_ways(
     z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str
 ) -> tuple[np.ndarray, np.ndarray]:
-    """RTS estimates that keep their digits at both ends of the record.
+    """RTS means and marginal variances (n, N) that keep their digits at both ends.
 
     An RTS smoother started from a practically diffuse prior loses digits in the
     covariances of its first samples (huge prior terms cancel). So the record is smoothed
@@ -219,9 +264,10 @@ def _smooth_both_ways(
     split = (int(obs[0]) + int(obs[-1]) + 1) // 2
     fwd = _smooth_once(z, pm, f, method)
     bwd = _smooth_once(z[::-1].copy(), reversed_model(pm), f, method)
-    xs = np.concatenate([bwd.xs[::-1][:split], fwd.xs[split:]])
-    Ps = np.concatenate([bwd.Ps[::-1][:split], fwd.Ps[split:]])
-    return xs, Ps
+    xs = np.concatenate([bwd.smoothed[:, ::-1][:, :split], fwd.smoothed[:, split:]], axis=1)
+    vf, vb = fwd.variances("smoothed"), bwd.variances("smoothed")
+    vs = np.concatenate([vb[:, ::-1][:, :split], vf[:, split:]], axis=1)
+    return xs, vs
 
 
 def model_weights(log_likelihoods: dict[str, float]) -> dict[str, float]:

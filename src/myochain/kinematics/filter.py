@@ -4,7 +4,7 @@ A time-varying filter (:class:`filterpy.kalman.KalmanFilter`, ``batch_filter`` w
 update first, so that the prior ``x0, P0`` is that of the first sample) and
 ``rts_smoother``. A missing sample (NaN) is passed to filterpy as ``None``: the update is
 skipped and the prediction carries the estimate across the gap. filterpy loops in Python
-(tens of microseconds per sample); :mod:`myochain.kinematics.steady_state` gives the same
+(tens of microseconds per sample); :func:`myochain.estimation.smooth` gives the same
 estimates hundreds of times faster.
 """
 
@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .models import ProcessModel, SmootherOutput, diffuse_prior
+from ..estimation import StateEstimate, Window, steady_state
+from .models import ProcessModel, diffuse_prior
 
 __all__ = ["filterpy_smoother"]
 
@@ -25,7 +26,7 @@ def filterpy_smoother(
     *,
     x0: np.ndarray | None = None,
     P0: np.ndarray | None = None,
-) -> SmootherOutput:
+) -> StateEstimate:
     """Filter and smooth one marker with filterpy's ``KalmanFilter`` and ``rts_smoother``.
 
     Parameters
@@ -44,12 +45,14 @@ def filterpy_smoother(
 
     Returns
     -------
-    SmootherOutput
+    StateEstimate
+        Filtered and smoothed means (n, N) and every per-sample covariance; the
+        likelihood fields are not filled (zero).
     """
     from filterpy.kalman import KalmanFilter
 
     z = np.asarray(z, dtype=float)
-    n = model.n_states
+    n, N = model.n_states, z.size
     if x0 is None or P0 is None:
         dx0, dP0 = diffuse_prior(model, z, r)
         x0 = dx0 if x0 is None else x0
@@ -64,4 +67,20 @@ def filterpy_smoother(
     zs = [None if np.isnan(v) else np.array([[v]]) for v in z]
     xf, Pf, _, _ = kf.batch_filter(zs, update_first=True)
     xs, Ps, _, _ = kf.rts_smoother(xf, Pf)
-    return SmootherOutput(xs[:, :, 0], Ps, xf[:, :, 0], Pf)
+    e = np.full((1, N), np.nan)
+    ss = steady_state(model.state_space(r, q))
+    return StateEstimate(
+        predicted=None,
+        filtered=xf[:, :, 0].T,
+        smoothed=xs[:, :, 0].T,
+        innovations=e,
+        whitened=None,
+        loglik=0.0,
+        quad=0.0,
+        logdet=0.0,
+        n_obs=0,
+        steady=ss,
+        windows=[(0, N)],
+        _steady_b=ss,
+        _cov={"filtered": [Window(0, N, Pf)], "smoothed": [Window(0, N, Ps)]},
+    )

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from ..estimation import StateEstimate, kalman_filter
 from .models import ProcessModel, diffuse_prior
-from .steady_state import SteadyStateSmoother
 
 __all__ = [
     "NoiseFit",
@@ -73,14 +73,20 @@ class NoiseFit:
     at_bound: bool
 
 
-def _unit_innovations(
-    z: np.ndarray, model: ProcessModel, ratio: float
-) -> tuple[np.ndarray, np.ndarray]:
-    smoother = SteadyStateSmoother(model, 1.0, ratio)
+def _unit_run(z: np.ndarray, model: ProcessModel, ratio: float) -> StateEstimate:
+    """Filter with ``r = 1``, ``q = ratio`` (likelihood only), counting the innovations
+    after the first :data:`DIFFUSE_SAMPLES` observed samples."""
     x0, P0 = diffuse_prior(model, z, 1.0)
-    fwd = smoother.forward(z, x0, P0)
-    used = np.flatnonzero(~np.isnan(z))[DIFFUSE_SAMPLES:]
-    return fwd.innovation[used], fwd.innovation_var[used]
+    observed = np.flatnonzero(~np.isnan(z))
+    return kalman_filter(
+        model.state_space(1.0, ratio),
+        z[None, :],
+        x0=x0,
+        P0=P0,
+        keep=(),
+        count_from=int(observed[DIFFUSE_SAMPLES]),
+        likelihood_only=True,
+    )
 
 
 def rounding_variance(z: np.ndarray) -> float:
@@ -106,13 +112,13 @@ def rounding_variance(z: np.ndarray) -> float:
     return (np.finfo(float).eps * (top if top > 0 else 1.0)) ** 2
 
 
-def _nll(e: np.ndarray, s: np.ndarray, r: float | None, r_min: float = 0.0) -> tuple[float, float]:
+def _nll(run: StateEstimate, r: float | None, r_min: float = 0.0) -> tuple[float, float]:
     """Negative log-likelihood and the ``r`` used (profiled, not below ``r_min``, when
-    ``r`` is None)."""
-    w = e * e / s
+    ``r`` is None) of a run with unit measurement variance."""
     if r is None:
-        r = max(float(np.mean(w)), r_min, np.finfo(float).tiny)
-    return 0.5 * float(np.sum(np.log(2 * np.pi * r * s)) + np.sum(w) / r), r
+        ll, r = run.profile_loglik(r_min)
+        return -ll, r
+    return -run.loglik_at_scale(r), r
 
 
 def log_likelihood(z: np.ndarray, model: ProcessModel, r: float, q: float) -> float:
@@ -135,8 +141,7 @@ def log_likelihood(z: np.ndarray, model: ProcessModel, r: float, q: float) -> fl
         Log-likelihood of the innovations after the first :data:`DIFFUSE_SAMPLES`
         observed samples.
     """
-    e, s = _unit_innovations(np.asarray(z, dtype=float), model, q / r)
-    return -_nll(e, s, r)[0]
+    return -_nll(_unit_run(np.asarray(z, dtype=float), model, q / r), r)[0]
 
 
 def fit_noise(
@@ -174,12 +179,12 @@ def fit_noise(
 
     def objective(theta: float) -> tuple[float, float, float]:
         ratio = 10.0**theta / scale
-        e, s = _unit_innovations(z, model, ratio)
+        run = _unit_run(z, model, ratio)
         if q is None:
-            nll, rr = _nll(e, s, r, r_min)
+            nll, rr = _nll(run, r, r_min)
             return nll, rr, ratio * rr
         rr = q / ratio
-        return _nll(e, s, rr)[0], rr, float(q)
+        return _nll(run, rr)[0], rr, float(q)
 
     lo, hi = THETA_RANGE
     grid = np.arange(lo, hi + 0.5, 2.0)

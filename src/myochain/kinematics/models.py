@@ -14,8 +14,12 @@ white measurement noise of variance ``r`` (m^2):
   noise of intensity ``q`` (m^2/s^7).
 
 ``F`` and ``Q`` are exact for the sampling interval: ``F = expm(A dt)`` and
-``Q = q * integral_0^dt expm(A s) b b' expm(A' s) ds`` (Van Loan's integral, in closed
-form) for the continuous models.
+``Q = q * integral_0^dt expm(A s) b b' expm(A' s) ds`` (Van Loan's integral,
+:func:`myochain.estimation.van_loan`, here in closed form entry by entry so that the tiny
+position entries keep their relative precision) for the continuous models.
+
+:meth:`ProcessModel.state_space` hands a model with its noise levels to the estimation
+core (:mod:`myochain.estimation`), in the balanced units ``x_i dt^i`` (all in m).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import numpy as np
 
 from .._validation import check_choice
 from ..errors import ParameterError
+from ..estimation import LinearGaussianModel
 
 __all__ = [
     "Model",
@@ -37,7 +42,6 @@ __all__ = [
     "process_model",
     "diffuse_prior",
     "reversed_model",
-    "SmootherOutput",
     "DIFFUSE_SCALE",
 ]
 
@@ -93,6 +97,24 @@ class ProcessModel:
     def Q(self, intensity: float) -> np.ndarray:
         """Process-noise covariance over ``dt`` for intensity ``q`` (see ``intensity_unit``)."""
         return float(intensity) * self.Q1
+
+    def state_space(self, r: float, q: float) -> LinearGaussianModel:
+        """The model with measurement variance ``r`` (m^2) and intensity ``q``.
+
+        Parameters
+        ----------
+        r : float
+            Measurement variance in m^2.
+        q : float
+            Process intensity (unit :attr:`intensity_unit`).
+
+        Returns
+        -------
+        LinearGaussianModel
+            With ``scale = dt^-i`` for derivative ``i`` (balanced units: every state in m).
+        """
+        scale = self.dt ** -np.arange(self.n_states, dtype=float)
+        return LinearGaussianModel(self.F, self.H, self.Q(q), [[float(r)]], scale=scale)
 
     def dimensionless(self, ratio: float) -> float:
         """``ratio * dt^(2 n - 1)`` for an intensity-to-measurement-variance ``ratio``."""
@@ -197,21 +219,3 @@ def reversed_model(model: ProcessModel) -> ProcessModel:
     Finv, _ = _integrator_chain(model.n_states, -model.dt)
     Q1 = Finv @ model.Q1 @ Finv.T
     return ProcessModel(model.name, model.dt, Finv, 0.5 * (Q1 + Q1.T), model.intensity_unit)
-
-
-@dataclass
-class SmootherOutput:
-    """Filtered and smoothed means and covariances of one marker.
-
-    Attributes
-    ----------
-    xs, Ps : numpy.ndarray, shapes (N, n) and (N, n, n)
-        Smoothed (RTS) means and covariances.
-    xf, Pf : numpy.ndarray, shapes (N, n) and (N, n, n)
-        Filtered means and covariances (after the update at each sample).
-    """
-
-    xs: np.ndarray
-    Ps: np.ndarray
-    xf: np.ndarray
-    Pf: np.ndarray

@@ -129,6 +129,11 @@ class KinematicsResult:
     best_model: str = ""
     intensity_unit: str = "m^2/s^5"
 
+    @property
+    def noise_sd(self) -> np.ndarray:
+        """Marker noise standard deviation per marker, m (:attr:`measurement_sd`)."""
+        return self.measurement_sd
+
     def _index(self) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
         for i, name in enumerate(self.names):
