@@ -1,7 +1,7 @@
 """Joint input-state estimation (augmented Kalman filter + RTS smoother).
 
 References: the true forces of the figure-C simulation, filterpy's KalmanFilter (an
-independent implementation) and the exact time-varying smoother.
+independent implementation) and the exact time-varying smoother of the estimation core.
 """
 
 import numpy as np
@@ -9,9 +9,9 @@ import pytest
 from _forces_cases import NOISE_SD, figure_c_fine, noisy_recording, nrmse, true_forces
 
 from myochain import Muscle, ParameterError
-from myochain.forces import invert, joint_estimate
+from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
+from myochain.forces import JointOptions, invert, joint_estimate
 from myochain.forces.joint import augmented_model
-from myochain.forces.kalman import exact_smoother, steady_state, steady_state_smoother
 
 NODAL = ("f1", "f2", "f3", "f4")
 
@@ -27,27 +27,31 @@ def truth(fine):
 
 
 @pytest.mark.parametrize("seed", [101, 202])
-def test_figure_c_nodal_forces_within_12_percent(fine, truth, seed):
-    # acceptance: figure C at 1 kHz, 0.02 mm noise; NRMSE = RMSE / (max - min) of the truth
+def test_figure_c_nodal_forces(fine, truth, seed):
+    # figure C at 1 kHz, 0.02 mm noise; NRMSE = RMSE / (max - min) of the truth. Measured
+    # 0.8-2.4 % on these seeds (benchmark, 5 other seeds: 0.8-2.3 % mean, 2.9 % max):
+    # bound 5 %.
     res = invert(Muscle(), noisy_recording(fine, seed), "joint", kernel_residual=False)
     for n in NODAL:
-        assert nrmse(truth[n], res[n]) <= 0.12, (n, nrmse(truth[n], res[n]))
+        assert nrmse(truth[n], res[n]) <= 0.05, (n, nrmse(truth[n], res[n]))
     est = res.joint
-    assert est.noise_sd == pytest.approx(NOISE_SD, rel=0.1)  # the noise the data were made with
+    # the noise the data were made with (measured within 4 %)
+    assert est.noise_sd == pytest.approx(NOISE_SD, rel=0.1)
     times = sorted(t for t, _ in est.jumps)
     assert len(times) == 2 and times[0] <= 0.003 and abs(times[1] - 0.4) <= 0.003
 
 
-def test_nodal_basis_also_within_12_percent(fine, truth):
+def test_nodal_basis(fine, truth):
     res = invert(
         Muscle(),
         noisy_recording(fine, 7),
         "joint",
         kernel_residual=False,
-        joint_options={"basis": "nodal"},
+        joint_options=JointOptions(basis="nodal"),
     )
+    # measured 0.6-3.5 % on this seed (benchmark, 5 seeds: 3.2 % max): bound 6 %
     for n in NODAL:
-        assert nrmse(truth[n], res[n]) <= 0.12, n
+        assert nrmse(truth[n], res[n]) <= 0.06, n
 
 
 def _system(n=300, seed=3):
@@ -58,73 +62,105 @@ def _system(n=300, seed=3):
     U[0] = np.where(np.arange(n) > 100, 30.0, 0.0)
     Y = 1e-3 * rng.standard_normal((5, n)) * 0.02 + 1e-3 * np.linspace(0, 1, n)
     q = np.array([5.0, 20.0, 5.0, 0.1])
-    return model, model.Q(q), NOISE_SD**2 * np.eye(5), U, Y
+    return model, model.state_space(q, NOISE_SD**2), U, Y
 
 
-def test_filter_matches_filterpy():
+def test_exact_loop_matches_filterpy():
     from filterpy.kalman import KalmanFilter
 
-    model, Q, R, U, Y = _system(n=150)
+    model, ssm, U, Y = _system(n=150)
+    Y[1, 40:60] = np.nan  # a gap in one marker: filterpy gets the other four rows
     nz = model.F.shape[0]
     z0 = np.zeros(nz)
-    P0 = steady_state(model.F, model.H, Q, R).P
-    out, _ = exact_smoother(model.F, model.Gu, model.H, Q, R, z0, P0, U, Y)
+    P0 = steady_state(ssm).P
+    out = exact_smoother(ssm, Y, U, x0=z0, P0=P0)
     kf = KalmanFilter(dim_x=nz, dim_z=5, dim_u=5)
-    kf.F, kf.H, kf.Q, kf.R, kf.B = model.F, model.H, Q, R, model.Gu
+    kf.F, kf.Q, kf.B = model.F, ssm.Q, model.Gu
     kf.x, kf.P = z0.copy(), P0.copy()
     ref = np.empty((nz, U.shape[1]))
     for k in range(U.shape[1]):
-        kf.update(Y[:, k])
+        ok = ~np.isnan(Y[:, k])
+        kf.update(Y[ok, k], R=ssm.R[np.ix_(ok, ok)], H=model.H[ok])
         ref[:, k] = kf.x
         kf.predict(u=U[:, k])
+    # filterpy updates with P - K H P (ours: Joseph form) and inverts S explicitly; the
+    # filtered states agree to the rounding of a 14-state update with S of condition
+    # 1e5 (measured 3e-11 relative): bound 3e-10
     for i in range(nz):
         scale = np.abs(ref[i]).max()
-        assert np.abs(out.filtered[i] - ref[i]).max() <= 1e-7 * scale + 1e-15, i
+        assert np.abs(out.filtered[i] - ref[i]).max() <= 3e-10 * scale + 1e-15, i
 
 
-def test_steady_state_route_equals_exact_smoother():
-    model, Q, R, U, Y = _system(n=3000)
-    ss = steady_state(model.F, model.H, Q, R)
+@pytest.mark.parametrize(
+    "gaps",
+    [
+        [(2, 1000, 1050)],  # one marker, middle
+        [(0, 0, 40), (4, 2960, 3000)],  # one marker at the start, another at the end
+        [(1, 700, 720), (3, 710, 760), (0, 1500, 1501), (2, 2000, 2030)],  # several
+        [(r, 1200, 1210) for r in range(5)],  # every marker
+    ],
+    ids=["middle", "start-end", "several", "all-rows"],
+)
+def test_fast_path_equals_exact_loop_with_gaps(gaps):
+    model, ssm, U, Y = _system(n=3000)
+    for row, a, b in gaps:
+        Y[row, a:b] = np.nan
     z0 = np.zeros(model.F.shape[0])
-    fast = steady_state_smoother(model.F, model.Gu, model.H, ss, z0, U, Y, keep=True)
-    loop, Ps = exact_smoother(model.F, model.Gu, model.H, Q, R, z0, ss.P, U, Y)
-    # the smoother gain uses a pseudo-inverse of the predicted covariance (condition ~1e17
-    # along the flushed fast modes), so the smoothed states agree to 1e-5, the filter to 1e-7
-    for name, rtol in (("predicted", 1e-7), ("filtered", 1e-7), ("smoothed", 1e-5)):
+    fast = smooth(ssm, Y, U, x0=z0, keep=("predicted", "filtered"), whiten=True)
+    loop = exact_smoother(ssm, Y, U, x0=z0)
+    # The filter switches to the steady gains when the whitened innovation covariance is
+    # the steady one to 1e-13; the states then agree to rounding times the filter's
+    # condition (measured 1e-13 to 4e-12, relative per state): bound 3e-11; the smoothed
+    # ones, through the pseudo-inverse of the predicted covariance, to 4e-13 to 1.4e-11:
+    # bound 1e-10.
+    for name, rtol in (("predicted", 3e-11), ("filtered", 3e-11), ("smoothed", 1e-10)):
         a, b = getattr(fast, name), getattr(loop, name)
         for i in range(a.shape[0]):
             scale = np.abs(b[i]).max()
-            assert np.abs(a[i] - b[i]).max() <= rtol * scale + 1e-15, (name, i)
-    assert fast.loglik == pytest.approx(loop.loglik, rel=1e-9)
-    # far from the end (the smoother converges backwards) the covariance is the steady one
-    assert np.allclose(Ps[100][10:, 10:], ss.Ps[10:, 10:], rtol=1e-4, atol=1e-12)
+            assert np.abs(a[i] - b[i]).max() <= rtol * scale, (name, i)
+    assert np.array_equal(np.isnan(fast.innovations), np.isnan(Y))
+    # whitened innovations (the step detector's input), measured 4e-12 of their largest
+    w = np.abs(loop.whitened).max()
+    np.testing.assert_allclose(fast.whitened, loop.whitened, rtol=0, atol=3e-11 * w)
+    assert fast.n_obs == loop.n_obs == int(np.isfinite(Y).sum())
+    # the log-likelihood to rounding (measured 4e-13 relative): bound 3e-12; likewise the
+    # likelihood-only route (missing values as shifts, then the augmented sums)
+    assert fast.loglik == pytest.approx(loop.loglik, rel=3e-12)
+    lik = kalman_filter(ssm, Y, U, x0=z0, keep=(), likelihood_only=True)
+    assert lik.loglik == pytest.approx(loop.loglik, rel=3e-12)
+    # the windows are short: most samples run with the steady gains
+    assert sum(b - a for a, b in fast.windows) < 0.6 * Y.shape[1]
 
 
-def test_gaps_use_the_exact_route(fine, truth):
+def test_gap_keeps_steps_and_accuracy(fine, truth):
     rec = noisy_recording(fine, 9)
-    rec.columns["x2"][200:230] = np.nan
-    rec.columns["x4"][50] = np.nan
-    res = invert(
-        Muscle(),
-        rec,
-        "joint",
-        kernel_residual=False,
-        joint_options={"intensities": [80.0, 700.0, 100.0, 2.0], "jumps": False},
-        noise_sd=NOISE_SD,
-    )
-    assert res.joint.route == "exact"
-    assert all(np.isfinite(res[n]).all() for n in NODAL)
+    base = invert(Muscle(), rec, "joint", kernel_residual=False)
+    rec.columns["x2"][200:250] = np.nan  # 50 ms of one marker
+    res = invert(Muscle(), rec, "joint", kernel_residual=False)
+    assert res.joint.route == "steady-state, exact at gaps"
+    assert len(res.joint.jumps) == len(base.joint.jumps) == 2  # step detection on
+    # Acceptance: the NRMSE with the gap within 1.2 times that without (measured 1.00-1.04)
     for n in NODAL:
-        assert nrmse(truth[n], res[n]) <= 0.2, n
+        assert nrmse(truth[n], res[n]) <= 1.2 * nrmse(truth[n], base[n]), n
     assert res.balance is None
 
 
-def test_bad_options(fine):
+def test_bad_options_and_shapes(fine):
     rec = noisy_recording(fine, 1)
     t, Y, P = rec.t, rec.markers, rec.P_ext
-    with pytest.raises(ParameterError, match="intensities"):
-        joint_estimate(Muscle(), t, Y, P, intensities=[1, 2, 3])
-    with pytest.raises(ParameterError, match="noise_sd"):
+    with pytest.raises(ParameterError, match="intensity must be 4 finite positive"):
+        joint_estimate(Muscle(), t, Y, P, intensity=[1, 2, 3])
+    with pytest.raises(ParameterError, match="noise_sd must be finite and positive"):
         joint_estimate(Muscle(), t, Y, P, noise_sd=-1.0)
-    with pytest.raises(ParameterError, match="basis"):
+    with pytest.raises(ParameterError, match="basis must be one of"):
         joint_estimate(Muscle(), t, Y, P, basis="modal")
+    with pytest.raises(ParameterError, match=r"markers must have shape \(5, 501\)"):
+        joint_estimate(Muscle(), t, Y[:4], P)
+    with pytest.raises(ParameterError, match=r"markers must have shape \(5, 501\)"):
+        joint_estimate(Muscle(), t, Y[:, :-1], P)
+    with pytest.raises(ParameterError, match=r"P_ext must have shape \(501,\)"):
+        joint_estimate(Muscle(), t, Y, P[:-1])
+    with pytest.raises(ParameterError, match="basis must be one of"):
+        JointOptions(basis="modal")
+    with pytest.raises(TypeError, match="joint_options must be a JointOptions"):
+        invert(Muscle(), rec, "joint", joint_options=5)

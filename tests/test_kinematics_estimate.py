@@ -77,7 +77,7 @@ def test_gap_is_bridged_with_growing_uncertainty() -> None:
     X = _white_jerk_paths(1, N, seed=21)[0]
     z = X[0] + np.random.default_rng(22).normal(scale=SD_TRUE, size=N)
     z[1500:1550] = np.nan  # 50 missing samples
-    res = estimate_kinematics(np.arange(N) * DT, z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
+    res = estimate_kinematics(np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE)
     sd = res.sd_position[0]
     assert np.all(np.isfinite(res.position)) and np.all(np.isfinite(res.acceleration))
     # The sd grows into the gap and shrinks out of it, peaking mid-gap well above its
@@ -94,11 +94,11 @@ def test_given_noise_levels_are_used_as_given() -> None:
     N = 500
     X = _white_jerk_paths(2, N, seed=31)
     Z = X[:, 0] + np.random.default_rng(32).normal(scale=SD_TRUE, size=(2, N))
-    res = estimate_kinematics(np.arange(N) * DT, Z, measurement_sd=[1e-5, 3e-5], intensity=7.0)
+    res = estimate_kinematics(np.arange(N) * DT, Z, noise_sd=[1e-5, 3e-5], intensity=7.0)
     np.testing.assert_array_equal(res.measurement_sd, [1e-5, 3e-5])
     np.testing.assert_array_equal(res.intensity, [7.0, 7.0])
     assert res.estimated == {"measurement_sd": False, "intensity": False}
-    half = estimate_kinematics(np.arange(N) * DT, Z, measurement_sd=SD_TRUE)
+    half = estimate_kinematics(np.arange(N) * DT, Z, noise_sd=SD_TRUE)
     np.testing.assert_array_equal(half.measurement_sd, [SD_TRUE, SD_TRUE])
     assert half.estimated["intensity"] and np.all(half.intensity > 0)
 
@@ -126,11 +126,26 @@ def test_inputs_mapping_recording_and_names() -> None:
     t = np.arange(N) * DT
     cols = {f"x{k}": Z[k] for k in range(5)}
     rec = Recording(t, {**cols, "P_ext": np.zeros(N)})
-    a = estimate_kinematics(t, Z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
-    b = estimate_kinematics(t, rec, measurement_sd=SD_TRUE, intensity=Q_TRUE)
-    c = estimate_kinematics(t, {"heel": Z[0]}, measurement_sd=SD_TRUE, intensity=Q_TRUE)
-    assert a.names == b.names == ("x0", "x1", "x2", "x3", "x4")
+    a = estimate_kinematics(t, Z, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    b = estimate_kinematics(t, rec, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    c = estimate_kinematics(t, {"heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    # a recording alone: its t and markers (Recording, mapping or DataFrame with t)
+    d = estimate_kinematics(rec, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    e = estimate_kinematics(rec.to_pandas(), noise_sd=SD_TRUE, intensity=Q_TRUE)
+    f = estimate_kinematics({"t": t, "heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    assert a.names == b.names == d.names == e.names == ("x0", "x1", "x2", "x3", "x4")
     np.testing.assert_array_equal(a.velocity, b.velocity)
+    np.testing.assert_array_equal(a.velocity, d.velocity)
+    np.testing.assert_array_equal(a.velocity, e.velocity)
+    assert f.names == ("heel",)
+    np.testing.assert_array_equal(f.velocity[0], a.velocity[0])
+    # the former keyword still works, with a deprecation warning
+    with pytest.warns(DeprecationWarning, match="noise_sd"):
+        old = estimate_kinematics(t, Z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
+    np.testing.assert_array_equal(old.velocity, a.velocity)
+    np.testing.assert_array_equal(a.noise_sd, a.measurement_sd)
+    with pytest.raises(TypeError, match="markers is missing"):
+        estimate_kinematics(t)
     np.testing.assert_array_equal(a["v3"], a.velocity[3])
     np.testing.assert_array_equal(a["a0"], a.acceleration[0])
     np.testing.assert_array_equal(a["sd_v0"], a.sd_velocity[0])
@@ -149,7 +164,7 @@ def test_plot_has_units() -> None:
 
     N = 300
     z = _white_jerk_paths(1, N, seed=61)[0, 0]
-    res = estimate_kinematics(np.arange(N) * DT, z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
+    res = estimate_kinematics(np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE)
     fig = res.plot()
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert labels == ["Position [m]", "Velocity [m/s]", "Acceleration [m/s^2]"]
@@ -174,8 +189,8 @@ def test_bad_input_gives_clear_errors() -> None:
         estimate_kinematics(uneven, z)
     with pytest.raises(ParameterError, match=r"shape \(n_markers, 100\)"):
         estimate_kinematics(t, z[:90])
-    with pytest.raises(ParameterError, match="measurement_sd must be positive"):
-        estimate_kinematics(t, z, measurement_sd=-1.0)
+    with pytest.raises(ParameterError, match="noise_sd must be positive"):
+        estimate_kinematics(t, z, noise_sd=-1.0)
     with pytest.raises(ParameterError, match="model must be one of"):
         estimate_kinematics(t, z, model="kalman")
     with pytest.raises(ParameterError, match="infinite"):
@@ -195,10 +210,8 @@ def test_auto_averages_models_with_the_spread_in_the_sd() -> None:
     X = _white_jerk_paths(1, N, seed=81)
     z = X[0, 0] + np.random.default_rng(82).normal(scale=SD_TRUE, size=N)
     t = np.arange(N) * DT
-    auto = estimate_kinematics(t, z, model="auto", measurement_sd=SD_TRUE)
-    single = {
-        m: estimate_kinematics(t, z, model=m, measurement_sd=SD_TRUE) for m in auto.model_weights
-    }
+    auto = estimate_kinematics(t, z, model="auto", noise_sd=SD_TRUE)
+    single = {m: estimate_kinematics(t, z, model=m, noise_sd=SD_TRUE) for m in auto.model_weights}
     # Reference: the weighted average of the single-model estimates and the law of total
     # variance, computed here from the single-model results; rounding tolerance.
     w = auto.model_weights
@@ -219,7 +232,7 @@ def test_leading_and_trailing_gaps_mirror_under_time_reversal(model: str) -> Non
     z[-45:] = np.nan  # trailing gap: predicted forwards by the filter
     kw = {
         "model": model,
-        "measurement_sd": SD_TRUE,
+        "noise_sd": SD_TRUE,
         "intensity": 1e2 if model == "white-jerk" else 1e6,
     }
     fwd = estimate_kinematics(t, z, **kw)

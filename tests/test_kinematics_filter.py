@@ -1,4 +1,5 @@
-"""The steady-state Kalman/RTS path against filterpy's time-varying filter and smoother."""
+"""The estimation core's fast path on the marker models against filterpy's time-varying
+filter and smoother."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import scipy.linalg
 from filterpy.common import Q_continuous_white_noise, Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
-from myochain.kinematics import SteadyStateSmoother, filterpy_smoother, process_model
+from myochain.estimation import exact_smoother, smooth, steady_state
+from myochain.kinematics import filterpy_smoother, process_model
 
 DT = 1e-3
 R = (2e-5) ** 2
@@ -41,7 +43,8 @@ def _signal(N: int, seed: int) -> np.ndarray:
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.max(np.abs(a - b) / np.max(np.abs(b), axis=0)))
+    """Largest difference per state (rows of (n, N) arrays) relative to its largest value."""
+    return float(np.max(np.abs(a - b) / np.max(np.abs(b), axis=1, keepdims=True)))
 
 
 CASES = [
@@ -57,62 +60,73 @@ def test_fast_path_matches_filterpy_with_gap(name, q, Qref) -> None:  # noqa: AN
     z[1500:1550] = np.nan
     z[2990] = np.nan
     m = process_model(name, DT)
-    sm = SteadyStateSmoother(m, R, q)
     x0 = np.zeros(m.n_states)
     x0[0] = z[0]
     P0 = np.diag([1e4 * R * DT ** (-2 * i) for i in range(m.n_states)])
-    ours = sm.smooth(z, x0, P0)
+    ours = smooth(m.state_space(R, q), z[None], x0=x0, P0=P0, covariances=True)
     xs, Ps, xf = _reference(z, _chain(m.n_states, DT), Qref(), R, x0, P0)
     # Reference: filterpy's time-varying filter from the same prior. After the start-up
     # transient the two agree to the steady-state switch tolerance (1e-12, relative per
-    # state); the acceptance bound is 1e-9 after 1000 samples.
-    assert _rel(ours.xs[1000:], xs[1000:]) < 1e-9
-    assert _rel(ours.xf[1000:], xf[1000:]) < 1e-9
-    sd, sd_ref = np.sqrt(np.diagonal(ours.Ps, 0, 1, 2)), np.sqrt(np.diagonal(Ps, 0, 1, 2))
+    # state; 1e-13 in the whitened innovation variance after the gap) times the growth
+    # of such an error through the filter (measured 1e-12 to 2e-11, the largest for the
+    # 4-state white-snap model): bound 1e-10 after 1000 samples.
+    assert _rel(ours.smoothed[:, 1000:], xs[1000:].T) < 1e-10
+    assert _rel(ours.filtered[:, 1000:], xf[1000:].T) < 1e-10
+    sd = np.sqrt(ours.variances("smoothed"))
+    sd_ref = np.sqrt(np.diagonal(Ps, 0, 1, 2)).T
     # The RTS covariance recursion loses digits after a gap in both implementations
-    # (about 4e-8 relative for the 4-state white-snap model): bound 1e-6.
-    np.testing.assert_allclose(sd[1000:], sd_ref[1000:], rtol=1e-6)
+    # (measured 2e-10, and 3e-8 relative for the 4-state white-snap model): bound 1e-7.
+    np.testing.assert_allclose(sd[:, 1000:], sd_ref[:, 1000:], rtol=1e-7)
     # Most samples go through the constant-gain path.
-    assert sm.forward(z, x0, P0).steady.mean() > 0.8
+    assert sum(b - a for a, b in ours.windows) < 0.2 * z.size
 
 
 def test_steady_state_start_is_the_constant_gain_filter() -> None:
     z = _signal(4000, seed=2)
     m = process_model("white-jerk", DT)
-    sm = SteadyStateSmoother(m, R, 1e2)
-    # Reference: scipy's DARE solver for the predicted covariance (independent route).
+    model = m.state_space(R, 1e2)
+    P_ss = steady_state(model).P
+    # Reference: scipy's DARE solver for the predicted covariance (independent route;
+    # it leaves a residual of about 1e-12 of the solution on this model, hence 1e-7).
     F, Q = _chain(3, DT), Q_continuous_white_noise(3, DT, 1e2)
     P_ref = scipy.linalg.solve_discrete_are(F.T, np.eye(3, 1), Q, np.array([[R]]))
-    np.testing.assert_allclose(sm.P_ss, P_ref, rtol=1e-7)
+    np.testing.assert_allclose(P_ss, P_ref, rtol=1e-7)
     x0 = np.zeros(3)
-    ours = sm.smooth(z, x0, sm.P_ss)
-    xs, _, xf = _reference(z, F, Q, R, x0, sm.P_ss)
+    ours = smooth(model, z[None], x0=x0, P0=P_ss)
+    xs, _, xf = _reference(z, F, Q, R, x0, P_ss)
     # From the steady-state covariance filterpy's gains are ours to rounding: the
     # estimates agree to rounding everywhere (bound 1e-11 relative per state).
-    assert _rel(ours.xf, xf) < 1e-11
-    assert _rel(ours.xs, xs) < 1e-11
-    assert sm.forward(z, x0, sm.P_ss).steady.all()
+    assert _rel(ours.filtered, xf.T) < 1e-11
+    assert _rel(ours.smoothed, xs.T) < 1e-11
+    assert ours.windows == []
 
 
-def test_filterpy_wrapper_is_the_plain_filterpy_call() -> None:
+def test_filterpy_wrapper_matches_the_exact_loop() -> None:
     z = _signal(300, seed=3)
     z[100:110] = np.nan
     m = process_model("white-jerk", DT)
     out = filterpy_smoother(z, m, R, 50.0)
     x0 = np.array([z[0], 0.0, 0.0])
     P0 = np.diag([1e4 * R * DT ** (-2 * i) for i in range(3)])
-    xs, Ps, _ = _reference(z, _chain(3, DT), Q_continuous_white_noise(3, DT, 50.0), R, x0, P0)
-    # Same library, same inputs: identical up to the matrix construction's rounding.
-    assert _rel(out.xs, xs) < 1e-12
-    np.testing.assert_allclose(out.Ps, Ps, rtol=1e-9, atol=0)
+    ref = exact_smoother(m.state_space(R, 50.0), z[None], x0=x0, P0=P0)
+    # Two implementations of the same time-varying recursion (filterpy in the marker's
+    # units, ours in balanced units, Joseph form both) agree to rounding amplified by
+    # the diffuse prior (measured 3e-13 filtered; 4e-14 smoothed and 1e-12 in the
+    # variances after the first 50 samples, whose smoothed values cancel the prior):
+    # bounds 3e-12, 5e-13, 1e-11.
+    assert _rel(out.filtered, ref.filtered) < 3e-12
+    assert _rel(out.smoothed[:, 50:], ref.smoothed[:, 50:]) < 5e-13
+    np.testing.assert_allclose(
+        out.variances("smoothed")[:, 50:], ref.variances("smoothed")[:, 50:], rtol=1e-11
+    )
 
 
 def test_smoother_refuses_non_positive_noise() -> None:
     m = process_model("white-jerk", DT)
     with pytest.raises(ValueError, match="r must be finite and positive"):
-        SteadyStateSmoother(m, 0.0, 1.0)
+        m.state_space(0.0, 1.0)
     with pytest.raises(ValueError, match="q must be finite and positive"):
-        SteadyStateSmoother(m, R, float("nan"))
+        m.state_space(R, float("nan"))
 
 
 def test_log_likelihood_matches_filterpys_per_step_likelihood() -> None:

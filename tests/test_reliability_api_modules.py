@@ -24,7 +24,7 @@ from myochain.analysis import (
     step_analysis,
 )
 from myochain.batch import process_many
-from myochain.forces import invert, verify
+from myochain.forces import JointOptions, invert, verify
 from myochain.identification import (
     IdentificationWarning,
     eq3_stiffness,
@@ -103,7 +103,7 @@ CASES = [
     ("invert alpha", lambda: invert(MUSCLE, REC, alpha=1.5), "alpha"),
     (
         "invert joint option",
-        lambda: invert(MUSCLE, REC, "joint", joint_options={"bogus": 1}),
+        lambda: invert(MUSCLE, REC, "joint", joint_options=JointOptions(bogus=1)),
         "bogus",
     ),
     ("invert kinematics type", lambda: invert(MUSCLE, REC, kinematics=5), "kinematics"),
@@ -115,11 +115,11 @@ CASES = [
     ("kinematics 3-D", lambda: estimate_kinematics(T, X[None]), "markers"),
     ("kinematics inf", lambda: estimate_kinematics(T, X * np.inf), "markers"),
     ("kinematics model", lambda: estimate_kinematics(T, X, model="spline"), "model"),
-    ("kinematics sd", lambda: estimate_kinematics(T, X, measurement_sd=-1), "measurement_sd"),
+    ("kinematics sd", lambda: estimate_kinematics(T, X, noise_sd=-1), "noise_sd"),
     (
         "kinematics sd shape",
-        lambda: estimate_kinematics(T, X, measurement_sd=[1e-5] * 3),
-        "measurement_sd",
+        lambda: estimate_kinematics(T, X, noise_sd=[1e-5] * 3),
+        "noise_sd",
     ),
     ("kinematics intensity", lambda: estimate_kinematics(T, X, intensity=0), "intensity"),
     ("kinematics str", lambda: estimate_kinematics(T, "abc"), "markers"),

@@ -165,9 +165,17 @@ class AugmentedModel:
         Returns
         -------
         LinearGaussianModel
-            States ``z``, inputs :meth:`inputs`, measurements ``x0..x4``.
+            States ``z``, inputs :meth:`inputs`, measurements ``x0..x4``; balanced by
+            the marker noise (positions by ``sqrt(r)``, velocities by ``sqrt(r) / dt``,
+            forces by 1 N), in which the smoother's pseudo-inverse of the predicted
+            covariance (singular along the flushed fast modes) keeps its digits: the
+            fast and the sample-by-sample smoother then agree to 1e-12 instead of 2e-5.
         """
-        return LinearGaussianModel(self.F, self.H, self.Q(q), float(r) * np.eye(5), self.Gu)
+        sd = float(np.sqrt(r))
+        scale = np.concatenate([np.full(5, sd), np.full(5, sd / self.dt), np.ones(_N_F)])
+        return LinearGaussianModel(
+            self.F, self.H, self.Q(q), float(r) * np.eye(5), self.Gu, scale=scale
+        )
 
 
 def augmented_model(muscle: Muscle, dt: float, basis: Basis = "element") -> AugmentedModel:

@@ -112,7 +112,15 @@ class ProcessModel:
         -------
         LinearGaussianModel
             With ``scale = dt^-i`` for derivative ``i`` (balanced units: every state in m).
+
+        Raises
+        ------
+        ParameterError
+            If ``r`` or ``q`` is not finite and positive.
         """
+        for name, value in (("r", r), ("q", q)):
+            if not (np.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} must be finite and positive, got {value!r}")
         scale = self.dt ** -np.arange(self.n_states, dtype=float)
         return LinearGaussianModel(self.F, self.H, self.Q(q), [[float(r)]], scale=scale)
 
