@@ -15,6 +15,12 @@ force, for each method:
 Part 2, speed. The joint estimator on a 1e6-sample record (figure C repeated), with
 maximum likelihood on the first 5000 samples, and with given intensities; filterpy's
 KalmanFilter loop and rts_smoother timed on 2000 samples and scaled to the same length.
+
+Part 3, gaps. The default joint estimate (ML intensities, step detection) of a 1 s and a
+5 s record at 1 kHz (figure-C forces repeated every 0.5 s, 0.02 mm noise) with one 50 ms
+gap in marker x2, side by side with the same record without the gap: time ratio (best of
+3) and nodal-force NRMSE. Before the estimation core, such a gap switched the whole
+record to the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
 """
 
 from __future__ import annotations
@@ -25,7 +31,8 @@ import time
 import numpy as np
 
 from myochain import Muscle, figure_c, simulate
-from myochain.forces import invert, joint_estimate
+from myochain.estimation import steady_state
+from myochain.forces import JointOptions, invert, joint_estimate
 from myochain.forces.joint import augmented_model
 from myochain.inputs import figure_c_inputs
 from myochain.presets import figure_c_recording
@@ -41,16 +48,16 @@ def accuracy(seeds: int) -> None:
     muscle = Muscle()
     fine = figure_c()
     methods = {
-        "joint (element, steps)": ("joint", {}),
-        "joint (nodal, steps)": ("joint", {"basis": "nodal"}),
-        "joint (element, no steps)": ("joint", {"jumps": False}),
-        "joint (nodal, no steps)": ("joint", {"basis": "nodal", "jumps": False}),
+        "joint (element, steps)": ("joint", JointOptions()),
+        "joint (nodal, steps)": ("joint", JointOptions(basis="nodal")),
+        "joint (element, no steps)": ("joint", JointOptions(jumps=False)),
+        "joint (nodal, no steps)": ("joint", JointOptions(basis="nodal", jumps=False)),
         "plain RW q=100 N^2/s": (
             "joint",
-            {"basis": "nodal", "jumps": False, "intensities": [100.0] * 4},
+            JointOptions(basis="nodal", jumps=False, intensity=(100.0,) * 4),
         ),
-        "balanced (eq. 5)": ("balanced", {}),
-        "unbalanced (eq. 7)": ("unbalanced", {}),
+        "balanced (eq. 5)": ("balanced", None),
+        "unbalanced (eq. 7)": ("unbalanced", None),
     }
     table = {m: [] for m in methods}
     times = {m: [] for m in methods}
@@ -97,7 +104,7 @@ def speed(n_samples: int) -> None:
     )
     t0 = time.perf_counter()
     est2 = joint_estimate(
-        muscle, t, Y, P, intensities=est.intensities, noise_sd=est.noise_sd, jumps=False
+        muscle, t, Y, P, intensity=est.intensity, noise_sd=est.noise_sd, jumps=False
     )
     t_fix = time.perf_counter() - t0
     print(f"  given intensities, no step detection (filter + smoother): {t_fix:.2f} s")
@@ -106,11 +113,9 @@ def speed(n_samples: int) -> None:
     from filterpy.kalman import KalmanFilter
 
     model = augmented_model(muscle, dt, "element")
-    from myochain.forces.kalman import steady_state
-
-    Q = model.Q(est.intensities)
+    Q = model.Q(est.intensity)
     R = est.noise_sd**2 * np.eye(5)
-    ss = steady_state(model.F, model.H, Q, R)
+    ss = steady_state(model.state_space(est.intensity, est.noise_sd**2))
     n_ref = 2000
     kf = KalmanFilter(dim_x=14, dim_z=5, dim_u=5)
     kf.F, kf.H, kf.Q, kf.R, kf.B = model.F, model.H, Q, R, model.Gu
@@ -140,13 +145,63 @@ def speed(n_samples: int) -> None:
     )
 
 
+def _repeated_figure_c(muscle: Muscle, seconds: float, seed: int) -> tuple:
+    """Figure-C forces repeated every 0.5 s at 1 kHz: t, noisy markers, P_ext, true f."""
+    dt = 1e-3
+    N = int(round(seconds / dt))
+    t = np.arange(N) * dt
+    base = figure_c_inputs()
+    inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in base.items()}
+    sim = simulate(muscle, t, inputs)
+    rng = np.random.default_rng(seed)
+    Y = sim.y[:5] + 2e-5 * rng.standard_normal((5, N))
+    return t, Y, sim["P_ext"], muscle.nodal_force_matrix @ sim.u
+
+
+def gaps(repeats: int = 3) -> None:
+    muscle = Muscle()
+    print(
+        "\nOne 50 ms gap in marker x2 (default joint estimate: ML intensities, step "
+        f"detection; best of {repeats}):"
+    )
+    print(
+        f"  {'record':7s} {'no gap [s]':>10s} {'gap [s]':>8s} {'ratio':>6s} {'steps':>6s}   "
+        "NRMSE f1..f4 [%] no gap | gap (worst ratio)"
+    )
+    for seconds in (1.0, 5.0):
+        t, Y, P, f_true = _repeated_figure_c(muscle, seconds, seed=11)
+        Yg = Y.copy()
+        N = t.size
+        Yg[2, N // 2 : N // 2 + 50] = np.nan
+        best = {"no gap": np.inf, "gap": np.inf}
+        est = {}
+        for _ in range(repeats):
+            for name, data in (("no gap", Y), ("gap", Yg)):
+                t0 = time.perf_counter()
+                est[name] = joint_estimate(muscle, t, data, P)
+                best[name] = min(best[name], time.perf_counter() - t0)
+        err = {k: [nrmse(f_true[i], e.forces[i]) for i in range(4)] for k, e in est.items()}
+        worst = max(g / b for g, b in zip(err["gap"], err["no gap"], strict=True))
+        steps = f"{len(est['no gap'].jumps)}/{len(est['gap'].jumps)}"
+        print(
+            f"  {seconds:4.0f} s  {best['no gap']:10.2f} {best['gap']:8.2f} "
+            f"{best['gap'] / best['no gap']:6.2f} {steps:>6s}   "
+            + " ".join(f"{100 * e:.2f}" for e in err["no gap"])
+            + " | "
+            + " ".join(f"{100 * e:.2f}" for e in err["gap"])
+            + f" (x{worst:.2f})"
+        )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--samples", type=int, default=1_000_000)
+    p.add_argument("--repeats", type=int, default=3, help="repeats of the gap timings")
     args = p.parse_args()
     accuracy(args.seeds)
     speed(args.samples)
+    gaps(args.repeats)
 
 
 if __name__ == "__main__":

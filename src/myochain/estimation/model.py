@@ -138,13 +138,21 @@ class LinearGaussianModel:
 
 
 def van_loan(
-    A: np.ndarray, L: np.ndarray, Qc: np.ndarray, dt: float
+    A: np.ndarray,
+    L: np.ndarray,
+    Qc: np.ndarray,
+    dt: float,
+    scale: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact transition and process covariance of ``xd = A x + L w``, ``w`` white.
 
     ``F = expm(A dt)`` and ``Q = integral_0^dt expm(A s) L Qc L' expm(A' s) ds`` from one
     matrix exponential (Van Loan 1978): ``expm([[-A, L Qc L'], [0, A']] dt)`` holds
-    ``F'`` in its lower right block and ``F^-1 Q`` in its upper right one.
+    ``F'`` in its lower right block and ``F^-1 Q`` in its upper right one. That block is
+    linear in ``L Qc L'``, which is therefore normalised to O(1) first (left tiny, the
+    scaling and squaring of ``expm`` costs its digits: the position variance of the
+    white-snap chain at 1 kHz came out 0.25 % wrong), and the exponential is taken in the
+    coordinates ``x / scale`` so that entries of very different size keep theirs.
 
     Parameters
     ----------
@@ -156,6 +164,8 @@ def van_loan(
         Power spectral density of ``w`` (unit of ``w`` squared times s).
     dt : float
         Sampling interval in s, positive.
+    scale : numpy.ndarray, shape (n,), optional
+        Characteristic size of each state (ones by default).
 
     Returns
     -------
@@ -166,12 +176,19 @@ def van_loan(
     if not (np.isfinite(dt) and dt > 0):
         raise ParameterError(f"dt must be finite and positive (s), got {dt!r}")
     A = np.asarray(A, dtype=float)
+    L = np.asarray(L, dtype=float)
     n = A.shape[0]
+    s = np.ones(n) if scale is None else np.asarray(scale, dtype=float)
+    A = A / s[:, None] * s[None, :]
+    L = L / s[:, None]
+    W = (L @ np.asarray(Qc, dtype=float) @ L.T) * dt
+    c = float(np.abs(W).max()) or 1.0  # the block enters linearly: exponentiate it at O(1)
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n] = -A * dt
-    M[:n, n:] = (L @ Qc @ L.T) * dt
+    M[:n, n:] = W / c
     M[n:, n:] = A.T * dt
     E = scipy.linalg.expm(M)
     F = E[n:, n:].T.copy()
-    Q = F @ E[:n, n:]
-    return F, 0.5 * (Q + Q.T)
+    Q = c * (F @ E[:n, n:])
+    Q = 0.5 * (Q + Q.T) * np.outer(s, s)
+    return F * s[:, None] / s[None, :], Q

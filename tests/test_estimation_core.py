@@ -1,0 +1,165 @@
+"""The estimation core: discretisation, steady state, and the fast path against the
+exact time-varying loop and filterpy, with gaps in some or all measurement rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from myochain.errors import ParameterError
+from myochain.estimation import (
+    LinearGaussianModel,
+    exact_smoother,
+    kalman_filter,
+    smooth,
+    solve_stein,
+    steady_state,
+    van_loan,
+)
+from myochain.kinematics.models import process_model
+
+
+def _model(seed: int = 0) -> LinearGaussianModel:
+    """A damped oscillator and a random walk, two position-like outputs, one input."""
+    dt = 1e-2
+    A = np.array([[0, 1, 0, 0], [-40.0, -2.0, 1.0, 0], [0, 0, 0, 1], [0, 0, -9.0, -0.5]])
+    B = np.array([[0.0], [1.0], [0.0], [0.3]])
+    F = scipy.linalg.expm(A * dt)
+    G = np.linalg.solve(A, (F - np.eye(4))) @ B
+    L = np.eye(4)[:, [1, 3]]
+    F2, Q = van_loan(A, L, np.diag([0.5, 2.0]), dt)
+    H = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
+    R = np.diag([1e-4, 4e-4])
+    assert np.allclose(F2, F, rtol=1e-13, atol=1e-15)
+    return LinearGaussianModel(F, H, Q, R, G)
+
+
+def _data(model: LinearGaussianModel, N: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    U = np.sin(np.arange(N) * 0.05)[None, :]
+    x = np.zeros(model.n_states)
+    Lq = np.linalg.cholesky(model.Q)
+    Lr = np.linalg.cholesky(model.R)
+    Y = np.empty((model.n_outputs, N))
+    for k in range(N):
+        Y[:, k] = model.H @ x + Lr @ rng.standard_normal(model.n_outputs)
+        x = model.F @ x + model.G @ U[:, k] + Lq @ rng.standard_normal(model.n_states)
+    return Y, U
+
+
+def test_van_loan_equals_the_closed_form_of_the_integrator_chain() -> None:
+    # Reference: the closed-form entries dt^p / ((n-1-i)! (n-1-j)! p) of the white-jerk
+    # and white-snap models (an independent formula); rounding of one expm in balanced
+    # coordinates (measured 1e-15 relative per entry): bound 1e-13.
+    for name, n in (("white-jerk", 3), ("white-snap", 4)):
+        for dt in (1e-3, 2e-2):
+            m = process_model(name, dt)
+            A = np.diag(np.ones(n - 1), 1)
+            scale = dt ** -np.arange(n, dtype=float)
+            F, Q = van_loan(A, np.eye(n)[:, [-1]], np.array([[1.0]]), dt, scale)
+            np.testing.assert_allclose(F, m.F, rtol=1e-13, atol=0)
+            np.testing.assert_allclose(Q, m.Q1, rtol=1e-13, atol=0)
+
+
+def test_steady_state_against_scipy() -> None:
+    m = _model()
+    ss = steady_state(m)
+    # Reference: scipy's Riccati and Lyapunov solvers on this small, well-scaled model
+    # (where they are accurate): the solutions agree to 1e-15 of their largest entry, the
+    # gain J (a pseudo-inverse against an inverse) and Ps to 2e-13 (measured): bounds
+    # 1e-13 and 1e-12 of the largest entry.
+    P = scipy.linalg.solve_discrete_are(m.F.T, m.H.T, m.Q, m.R)
+    np.testing.assert_allclose(ss.P, P, rtol=0, atol=1e-13 * np.abs(P).max())
+    J = ss.Pf @ m.F.T @ np.linalg.inv(ss.P)
+    np.testing.assert_allclose(ss.J, J, rtol=0, atol=1e-12 * np.abs(J).max())
+    Ps = scipy.linalg.solve_discrete_lyapunov(J, ss.Pf - J @ ss.P @ J.T)
+    np.testing.assert_allclose(ss.Ps, Ps, rtol=0, atol=1e-12 * np.abs(Ps).max())
+    X = solve_stein(J, np.eye(4))
+    np.testing.assert_allclose(X, scipy.linalg.solve_discrete_lyapunov(J, np.eye(4)), rtol=1e-12)
+
+
+GAPS = {
+    "none": [],
+    "one row, middle": [(0, 300, 330)],
+    "one row, start and end": [(1, 0, 25), (0, 575, 600)],
+    "several rows": [(0, 150, 200), (1, 180, 190), (1, 350, 351), (0, 450, 470)],
+    "all rows": [(0, 300, 320), (1, 300, 320)],
+}
+
+
+@pytest.mark.parametrize("prior", ["steady", "diffuse"])
+@pytest.mark.parametrize("case", list(GAPS))
+def test_fast_path_equals_exact_loop(case: str, prior: str) -> None:
+    m = _model()
+    Y, U = _data(m, 600, seed=7)
+    for row, a, b in GAPS[case]:
+        Y[row, a:b] = np.nan
+    x0 = np.zeros(4)
+    P0 = None if prior == "steady" else 100.0 * np.eye(4)
+    fast = smooth(m, Y, U, x0=x0, P0=P0, covariances=True, keep=("predicted", "filtered"))
+    loop = exact_smoother(m, Y, U, x0=x0, P0=P0)
+    # Reference: the time-varying recursion on every sample. The fast path leaves it
+    # where the whitened innovation covariance (or, from a non-steady start, each
+    # covariance entry) equals the steady one to 1e-13 (1e-12), and carries a deviation
+    # across gaps closer than its window. Measured over these cases: means 1e-15 to
+    # 6e-12 of their largest value, variances 1e-16 to 1e-10 relative (the smoothed ones
+    # at the first samples after a diffuse prior lose digits in both): bounds 3e-11, 1e-9.
+    for kind in ("predicted", "filtered", "smoothed"):
+        a, b = getattr(fast, kind), getattr(loop, kind)
+        assert np.abs(a - b).max() <= 3e-11 * np.abs(b).max(), kind
+        np.testing.assert_allclose(fast.variances(kind), loop.variances(kind), rtol=1e-9)
+    Ca, Cb = fast.covariances("smoothed"), loop.covariances("smoothed")
+    d = np.sqrt(np.einsum("iik->ik", Cb))
+    assert np.all(np.abs(Ca - Cb) <= 1e-9 * d[:, None, :] * d[None, :, :])
+    assert np.array_equal(np.isnan(fast.innovations), np.isnan(Y))
+    assert fast.n_obs == loop.n_obs == int(np.isfinite(Y).sum())
+    # log-likelihood to rounding (measured 1e-14 to 3e-14 relative): bound 3e-13
+    assert fast.loglik == pytest.approx(loop.loglik, rel=3e-13)
+    lik = kalman_filter(m, Y, U, x0=x0, P0=P0, keep=(), likelihood_only=True)
+    assert lik.loglik == pytest.approx(loop.loglik, rel=3e-13)
+    if case == "none" and prior == "steady":
+        assert fast.windows == []  # no per-sample covariance stored on the fast path
+
+
+def test_exact_loop_with_a_process_covariance_per_interval_matches_filterpy() -> None:
+    from filterpy.kalman import KalmanFilter
+
+    m = _model()
+    Y, U = _data(m, 200, seed=3)
+    Y[0, 50:60] = np.nan
+    scale = 1.0 + 9.0 * (np.arange(199) % 40 == 0)  # bursts of intensity
+    Qs = scale[:, None, None] * m.Q
+    P0 = np.eye(4)
+    out = exact_smoother(m, Y, U, x0=np.zeros(4), P0=P0, Q=Qs)
+    kf = KalmanFilter(dim_x=4, dim_z=2, dim_u=1)
+    kf.F, kf.B, kf.x, kf.P = m.F, m.G, np.zeros(4), P0.copy()
+    ref = np.empty((4, 200))
+    for k in range(200):
+        ok = ~np.isnan(Y[:, k])
+        kf.update(Y[ok, k], R=m.R[np.ix_(ok, ok)], H=m.H[ok])
+        ref[:, k] = kf.x
+        if k < 199:
+            kf.predict(u=U[:, k], Q=Qs[k])
+    # independent implementation of the same recursion; rounding (measured 1e-15): 1e-12
+    np.testing.assert_allclose(out.filtered, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_bad_shapes_are_named() -> None:
+    m = _model()
+    Y, U = _data(m, 50, seed=1)
+    with pytest.raises(ParameterError, match=r"Y must have shape \(2, N\)"):
+        kalman_filter(m, Y[:1], U)
+    with pytest.raises(ParameterError, match=r"U must have shape \(1, 50\)"):
+        kalman_filter(m, Y, U[:, :-1])
+    with pytest.raises(ParameterError, match=r"x0 must be 4 finite values"):
+        kalman_filter(m, Y, U, x0=np.zeros(3))
+    with pytest.raises(ParameterError, match=r"H must have shape \(p, 4\)"):
+        LinearGaussianModel(m.F, np.ones((2, 3)), m.Q, m.R)
+    with pytest.raises(ParameterError, match="scale must be positive"):
+        LinearGaussianModel(m.F, m.H, m.Q, m.R, scale=[1, 1, 0, 1])
+    est = kalman_filter(m, Y, U, likelihood_only=True, keep=())
+    with pytest.raises(ParameterError, match="the smoother needs a filter run"):
+        from myochain.estimation import rts_smoother
+
+        rts_smoother(est)
