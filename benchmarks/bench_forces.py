@@ -18,8 +18,8 @@ KalmanFilter loop and rts_smoother timed on 2000 samples and scaled to the same 
 
 Part 3, gaps. The default joint estimate (ML intensities, step detection) of a 1 s and a
 5 s record at 1 kHz (figure-C forces repeated every 0.5 s, 0.02 mm noise) with one 50 ms
-gap in marker x2, side by side with the same record without the gap: time ratio (best of
-3) and nodal-force NRMSE. Before the estimation core, such a gap switched the whole
+gap in marker x2, between two load steps and starting at one, side by side with the same
+record without the gap: time ratio (best of 3) and nodal-force NRMSE. Before the estimation core, such a gap switched the whole
 record to the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
 """
 
@@ -168,11 +168,16 @@ def gaps(repeats: int = 3) -> None:
         f"  {'record':7s} {'no gap [s]':>10s} {'gap [s]':>8s} {'ratio':>6s} {'steps':>6s}   "
         "NRMSE f1..f4 [%] no gap | gap (worst ratio)"
     )
-    for seconds in (1.0, 5.0):
+    for seconds, start, where in (
+        (1.0, 0.25, "between steps"),
+        (5.0, 2.25, "between steps"),
+        (1.0, 0.5, "at a step"),
+        (5.0, 2.5, "at a step"),
+    ):
         t, Y, P, f_true = _repeated_figure_c(muscle, seconds, seed=11)
         Yg = Y.copy()
-        N = t.size
-        Yg[2, N // 2 : N // 2 + 50] = np.nan
+        g0 = int(round(start / 1e-3))
+        Yg[2, g0 : g0 + 50] = np.nan
         best = {"no gap": np.inf, "gap": np.inf}
         est = {}
         for _ in range(repeats):
@@ -183,6 +188,7 @@ def gaps(repeats: int = 3) -> None:
         err = {k: [nrmse(f_true[i], e.forces[i]) for i in range(4)] for k, e in est.items()}
         worst = max(g / b for g, b in zip(err["gap"], err["no gap"], strict=True))
         steps = f"{len(est['no gap'].jumps)}/{len(est['gap'].jumps)}"
+        print(f"  gap at {start:g} s ({where}):")
         print(
             f"  {seconds:4.0f} s  {best['no gap']:10.2f} {best['gap']:8.2f} "
             f"{best['gap'] / best['no gap']:6.2f} {steps:>6s}   "

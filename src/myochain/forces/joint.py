@@ -165,17 +165,14 @@ class AugmentedModel:
         Returns
         -------
         LinearGaussianModel
-            States ``z``, inputs :meth:`inputs`, measurements ``x0..x4``; balanced by
-            the marker noise (positions by ``sqrt(r)``, velocities by ``sqrt(r) / dt``,
-            forces by 1 N), in which the smoother's pseudo-inverse of the predicted
-            covariance (singular along the flushed fast modes) keeps its digits: the
-            fast and the sample-by-sample smoother then agree to 1e-12 instead of 2e-5.
+            States ``z``, inputs :meth:`inputs`, measurements ``x0..x4``, in SI units.
+            The smoother's pseudo-inverse of the predicted covariance (singular along
+            the flushed fast modes) separates the structural null directions from the
+            smallest real variances in these units (1e-17 against 1e-15 and above,
+            relative); balanced by the marker noise, the two overlap when an intensity
+            collapses, and the smoother gain becomes unstable.
         """
-        sd = float(np.sqrt(r))
-        scale = np.concatenate([np.full(5, sd), np.full(5, sd / self.dt), np.ones(_N_F)])
-        return LinearGaussianModel(
-            self.F, self.H, self.Q(q), float(r) * np.eye(5), self.Gu, scale=scale
-        )
+        return LinearGaussianModel(self.F, self.H, self.Q(q), float(r) * np.eye(5), self.Gu)
 
 
 def augmented_model(muscle: Muscle, dt: float, basis: Basis = "element") -> AugmentedModel:
@@ -441,6 +438,7 @@ def detect_jumps(
     ss: SteadyState,
     whitened: np.ndarray,
     alpha: float,
+    observed: np.ndarray | None = None,
 ) -> list[tuple[int, np.ndarray]]:
     """Generalised-likelihood-ratio detection of steps in the force components.
 
@@ -461,6 +459,11 @@ def detect_jumps(
         missing), e.g. :attr:`myochain.estimation.StateEstimate.whitened`.
     alpha : float
         Family-wise false-alarm probability over the record (Bonferroni over samples).
+    observed : numpy.ndarray of bool, shape (5, N), optional
+        Which marker samples were measured (all when omitted). A missing one carries no
+        innovation: it is left out of the statistic's information ``C(k)`` (with the
+        steady innovation covariance of the rows observed there) and of the removal of a
+        step's signature.
 
     Returns
     -------
@@ -484,19 +487,42 @@ def detect_jumps(
     Gb = scipy.fft.rfft(GS, nfft, axis=0)
     R = scipy.fft.irfft(np.einsum("fci,fck->fik", Ga.conj(), Gb), nfft, axis=0)[:L]
     Cinv_full = np.linalg.pinv(Ccum[L], hermitian=True)
-    tail = max(0, N - L)
-    Cinv_tail = np.linalg.pinv(Ccum[np.minimum(L, N - np.arange(tail, N))], hermitian=True)
+    # samples whose signature is cut by the end of the record or meets a missing marker
+    # get their own information C(k)
+    special = np.zeros(N, dtype=bool)
+    special[max(0, N - L) :] = True
+    gap_t = np.empty(0, dtype=np.intp)
+    if observed is not None and not np.all(observed):
+        gap_t = np.flatnonzero(~np.all(observed, axis=0))
+        for tau in gap_t:
+            special[max(0, tau - L + 1) : tau + 1] = True
+    sp = np.flatnonzero(special)
+    pos = np.full(N, -1, dtype=np.intp)
+    pos[sp] = np.arange(sp.size)
+    C_sp = Ccum[np.minimum(L, N - sp)].copy()
+    psi: dict[bytes, np.ndarray] = {}
+    for tau in gap_t:
+        ok = observed[:, tau]
+        key = ok.tobytes()
+        if key not in psi:  # information the missing rows would have given, per lag
+            M = np.zeros((p, p))
+            if ok.any():
+                M[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
+            psi[key] = np.einsum("jci,cd,jdk->jik", Gam, Si - M, Gam)
+        ks = np.arange(max(0, tau - L + 1), tau + 1)
+        C_sp[pos[ks]] -= psi[key][tau - ks]
+    Cinv_sp = np.linalg.pinv(C_sp, hermitian=True)
+    missing = None if observed is None else ~np.asarray(observed, dtype=bool)
+    gap_mark = np.zeros(N + 1, dtype=np.intp)
+    gap_mark[gap_t + 1] = 1
+    gap_count = np.cumsum(gap_mark)  # gap samples before each index
 
     def statistic(lo: int, hi: int) -> np.ndarray:
-        out = np.empty(hi - lo)
-        a = min(hi, tail)
-        if a > lo:
-            dd = d[:, lo:a]
-            out[: a - lo] = np.sum(dd * (Cinv_full @ dd), axis=0)
-        b = max(lo, tail)
-        if hi > b:
-            dd = d[:, b:hi]
-            out[b - lo :] = np.einsum("ik,kij,jk->k", dd, Cinv_tail[b - tail : hi - tail], dd)
+        dd = d[:, lo:hi]
+        out = np.sum(dd * (Cinv_full @ dd), axis=0)
+        ks = lo + np.flatnonzero(special[lo:hi])
+        if ks.size:
+            out[ks - lo] = np.einsum("ik,kij,jk->k", d[:, ks], Cinv_sp[pos[ks]], d[:, ks])
         return out
 
     stat = statistic(0, N)
@@ -514,11 +540,15 @@ def detect_jumps(
             break
         k = b * B + int(np.argmax(stat[b * B : (b + 1) * B]))
         n = min(L, N - k)
-        nu = Cinv_full @ d[:, k] if n == L else Cinv_tail[k - tail] @ d[:, k]
+        nu = (Cinv_sp[pos[k]] if special[k] else Cinv_full) @ d[:, k]
         found[k] = found.get(k, 0.0) + nu
         lo, hi = max(1, k - L + 1), min(N, k + L)
         W[:, k : k + n] -= (GS[:n] @ nu).T  # remove the step's signature
-        if k + 2 * L - 2 < N:  # signature and every affected sum inside the record
+        if missing is not None:
+            W[:, k : k + n][missing[:, k : k + n]] = 0.0
+        top = min(N, k + 2 * L - 1)
+        if k + 2 * L - 2 < N and gap_count[top] == gap_count[lo]:
+            # signature and every affected sum inside the record, no missing marker
             d[:, k:hi] -= (R[: hi - k] @ nu).T
             if k > lo:
                 d[:, lo:k] -= (nu @ R[1 : k - lo + 1]).T[:, ::-1]
@@ -530,6 +560,58 @@ def detect_jumps(
         for bb in range(lo // B, (hi - 1) // B + 1):
             bmax[bb] = stat[bb * B : (bb + 1) * B].max()
     return sorted(found.items())
+
+
+def _refine_near_gaps(
+    prob: _Problem,
+    q: np.ndarray,
+    r: float,
+    found: list[tuple[int, np.ndarray]],
+    n: int | None = None,
+) -> list[tuple[int, np.ndarray]]:
+    """Step sizes near gaps by exact least squares on the time-varying filter.
+
+    The detector's sizes use the steady filter's signatures, which differ inside the
+    windows around a gap. For the steps in (or just before) such a window, the innovations of
+    the exact filter are linear in their sizes: the signature of each size is the
+    innovation response of the exact filter (same gaps, zero data) to a unit step, and
+    the correction is the weighted least-squares fit of those signatures to the
+    innovations left with the detected sizes.
+    """
+    m = prob.model
+    N = prob.Y.shape[1] if n is None else n
+    Y = prob.Y[:, :N]
+    found = [j for j in found if j[0] < N]
+    out, ss = prob.run(q, r, found, mode="detect", n=N)
+    # the steps inside a time-varying window of the filter, or just before one
+    near = [i for i, (k, _) in enumerate(found) if any(a - 50 <= k < b for a, b in out.windows)]
+    if not near:
+        return found
+    ssm = m.state_space(q, r)
+    zeros = np.where(np.isnan(Y), np.nan, 0.0)
+    cols = []
+    for i in near:
+        k = found[i][0]
+        for c in range(_N_F):
+            U = np.zeros((1 + _N_F, N))
+            U[1 + c, k - 1] = 1.0
+            sig = kalman_filter(
+                ssm, zeros, U, x0=np.zeros(m.F.shape[0]), steady=ss, keep=(), whiten=True
+            )
+            # innovations -X and whitened -S^-1 X of a unit step
+            cols.append((np.nan_to_num(sig.innovations), sig.whitened))
+    e = np.nan_to_num(out.innovations)
+    X = np.array([c[0] for c in cols])  # (4 m, 5, N), minus the signatures
+    WX = np.array([c[1] for c in cols])
+    A = np.einsum("apn,bpn->ab", X, WX)
+    b = np.einsum("apn,pn->a", X, out.whitened)
+    delta = -np.linalg.lstsq(A, b, rcond=None)[0]  # e = e0 + sum X delta, fitted away
+    del e
+    found = list(found)
+    for j, i in enumerate(near):
+        k, nu = found[i]
+        found[i] = (k, nu + delta[_N_F * j : _N_F * (j + 1)])
+    return found
 
 
 def _check_record(
@@ -619,6 +701,11 @@ def joint_estimate(
             raise ParameterError(f"noise_sd must be finite and positive (m), got {noise_sd!r}")
         r_fixed = float(noise_sd) ** 2
     found: list[tuple[int, np.ndarray]] = []
+
+    def detect(q: np.ndarray, r: float, n: int | None = None) -> list[tuple[int, np.ndarray]]:
+        out, ss = prob.run(q, r, [], mode="detect", n=n)
+        return detect_jumps(model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
+
     if intensity is not None:
         q = np.asarray(intensity, dtype=float)
         if q.shape != (_N_F,) or not np.all(np.isfinite(q)) or np.any(q <= 0):
@@ -627,20 +714,19 @@ def joint_estimate(
             )
         r = r_fixed if r_fixed is not None else prob.r_guess
         if jumps:
-            out, ss = prob.run(q, r, [], mode="detect")
-            found = detect_jumps(model, ss, out.whitened, alpha)
+            found = detect(q, r)
     else:
         # intensities and steps on the likelihood window, two rounds
         q, r = prob.fit(np.full(_N_F, 1e2), [], r_fixed, n_ml)
         q_det, r_det = q, r
         for _ in range(2 if jumps else 0):
             q_det, r_det = q, r
-            out, ss = prob.run(q, r, [], mode="detect", n=n_ml)
-            found = detect_jumps(model, ss, out.whitened, alpha)
+            found = detect(q, r, n_ml)
             q, r = prob.fit(q, found, r_fixed, n_ml)
         if jumps and N > n_ml:  # the steps of the whole record, with the same detector
-            out, ss = prob.run(q_det, r_det, [], mode="detect")
-            found = detect_jumps(model, ss, out.whitened, alpha)
+            found = detect(q_det, r_det)
+    if found and prob.gaps:  # exact sizes for the steps next to a gap
+        found = _refine_near_gaps(prob, q, r, found)
     out, ss = prob.run(q, r, found, mode="smooth")
     Tz = np.zeros((_N_F, _N_MUSCLE + _N_F))
     Tz[:, _N_MUSCLE:] = model.T
