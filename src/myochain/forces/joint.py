@@ -572,7 +572,7 @@ def _refine_near_gaps(
     """Step sizes near gaps by exact least squares on the time-varying filter.
 
     The detector's sizes use the steady filter's signatures, which differ inside the
-    windows around a gap. For the steps in (or just before) such a window, the innovations of
+    windows around a gap. For the steps in or next to a gap, the innovations of
     the exact filter are linear in their sizes: the signature of each size is the
     innovation response of the exact filter (same gaps, zero data) to a unit step, and
     the correction is the weighted least-squares fit of those signatures to the
