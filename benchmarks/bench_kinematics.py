@@ -195,20 +195,24 @@ def gaps(repeats: int) -> None:
     for seconds in (1.0, 5.0):
         N = int(round(seconds / dt))
         rng = np.random.default_rng(77)
-        truth = _step_markers(rng, 5, N + 4000, dt)[:, 4000:]  # past the filter's start
+        # smooth random motions (m): integrated white noise through a 3 Hz low-pass
+        b, a = scipy.signal.butter(4, 3 * 2 * dt)
+        walk = np.cumsum(rng.standard_normal((5, N + 2000)), axis=1) * 1e-4
+        truth = scipy.signal.lfilter(b, a, walk, axis=1)[:, 2000:]
         acc = np.gradient(np.gradient(truth, dt, axis=1), dt, axis=1)
         t = np.arange(N) * dt
         Z = truth + rng.normal(scale=2e-5, size=truth.shape)
         Zg = Z.copy()
         g0 = N // 2
         Zg[2, g0 : g0 + 50] = np.nan
-        best = {"no gap": np.inf, "gap": np.inf}
+        timings: dict[str, list[float]] = {"no gap": [], "gap": []}
         res = {}
-        for _ in range(repeats):
+        for _ in range(repeats):  # interleaved, so that both see the same machine load
             for name, data in (("no gap", Z), ("gap", Zg)):
                 t0 = time.perf_counter()
                 res[name] = estimate_kinematics(t, data)
-                best[name] = min(best[name], time.perf_counter() - t0)
+                timings[name].append(time.perf_counter() - t0)
+        best = {name: min(v) for name, v in timings.items()}
         inner = slice(2, N - 2)  # the truth's second differences at the ends are one-sided
         e0 = res["no gap"].acceleration[2, inner] - acc[2, inner]
         e1 = res["gap"].acceleration[2, inner] - acc[2, inner]

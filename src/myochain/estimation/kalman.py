@@ -358,7 +358,7 @@ class _Forward:
         et, xpt, xt_end = self._lti(k0, k0 + T, x, True)
         if collapsed:  # the likelihood from the sums (module notes of .recovery)
             self._count(k0, k0 + T, et, self.Si @ et)
-            s_T = rec.total(plan, et)
+            s_T = rec.total(plan, rec.Li @ et)
             self.logdet += float(np.linalg.slogdet(np.eye(self.n) + D0 @ plan.O)[1])
             self.quad -= float(s_T @ (plan.M_end @ s_T))
             self.windows.append((k0, k0 + T))
@@ -438,10 +438,13 @@ class _Forward:
         if plan is None:
             return E, x_end + dx, D
         # the window after the gap: the steady pass went on from the uncorrected mean, so
-        # its innovations lack the response -H Phi^j dx to the correction
-        er = e[:, E - g0 :] - np.einsum("tpn,n->pt", plan.Gam, dx)
-        self._count(E, E + T, er, self.Si @ er)
-        s_T = rec.total(plan, er)
+        # its innovations lack the response -H Phi^j dx to the correction (whitened here)
+        erw = fit.Li @ e[:, E - g0 :] - np.einsum("tpn,n->pt", plan.Gam, dx)
+        self.quad += float(np.einsum("pt,pt->", erw, erw))
+        c0 = max(E, self.count_from)
+        self.logdet += (E + T - c0) * self.logdetS
+        self.n_obs += (E + T - c0) * self.p
+        s_T = rec.total(plan, erw)
         self.logdet += float(np.linalg.slogdet(np.eye(self.n) + D @ plan.O)[1])
         self.quad -= float(s_T @ (plan.M_end @ s_T))
         x_next = x_end + plan.Phi_end @ (dx + plan.M_end @ s_T)
@@ -756,40 +759,28 @@ def smooth(
     Y: object,
     U: object = None,
     *,
-    x0: object = None,
-    P0: object = None,
-    steady: SteadyState | None = None,
     covariances: bool = False,
-    keep: tuple[str, ...] = ("filtered",),
-    whiten: bool = False,
+    **options: object,
 ) -> StateEstimate:
-    """Kalman filter and RTS smoother of a record (see :func:`kalman_filter`).
+    """Kalman filter and RTS smoother of a record: :func:`kalman_filter`, then
+    :func:`rts_smoother`.
 
     Parameters
     ----------
-    model : LinearGaussianModel
-        The model.
-    Y : array_like, shape (p, N)
-        Measurements (NaN = missing).
-    U : array_like, shape (m, N), optional
-        Known inputs.
-    x0, P0 : array_like, optional
-        Prior mean and covariance at the first sample (see :func:`kalman_filter`).
-    steady : SteadyState, optional
-        The model's steady state, if already solved.
+    model, Y, U
+        As for :func:`kalman_filter`.
     covariances : bool
         Also the per-sample smoothed covariances off the steady state.
-    keep : tuple of str
-        Filter means to keep ("filtered" is always kept).
-    whiten : bool
-        Keep the whitened innovations.
+    **options
+        ``x0``, ``P0``, ``steady``, ``keep`` (the filtered means are always kept) and
+        ``whiten`` of :func:`kalman_filter`.
 
     Returns
     -------
     StateEstimate
     """
-    keep = tuple(sorted(set(keep) | {"filtered"}))
-    est = kalman_filter(model, Y, U, x0=x0, P0=P0, steady=steady, keep=keep, whiten=whiten)
+    keep = tuple(sorted(set(options.pop("keep", ())) | {"filtered"}))
+    est = kalman_filter(model, Y, U, keep=keep, **options)
     return rts_smoother(est, covariances=covariances)
 
 

@@ -235,7 +235,7 @@ class Recovery:
         np.cumsum(b, axis=0, out=out[1:])
         return out
 
-    def plan_sums(self, D0: np.ndarray, limit: int) -> Plan:
+    def plan_sums(self, D0: np.ndarray, limit: int, tolerance: float = TOLERANCE) -> Plan:
         """:meth:`plan` for the likelihood only: the sums ``O_T`` by doubling the window.
 
         The window is tried at 256, 512, 1024, ... samples (at most ``limit``) and ends at
@@ -247,50 +247,52 @@ class Recovery:
             Deviation at the start.
         limit : int
             Samples available.
+        tolerance : float
+            Largest entry of the whitened deviation of the innovation covariance left.
 
         Returns
         -------
         Plan
-            Without the per-sample arrays (empty).
+            ``Gam`` holds the whitened ``L^-1 H Phi^j`` (``S = L L'``); no per-sample
+            arrays (empty).
         """
         n = D0.shape[0]
         I = np.eye(n)
-        first = min(limit, CHUNK)
-        Gam = row_powers(self.H, self.Phi, first)
-        Gw = (self.Li @ Gam).reshape(-1, n)
-        O = Gw.T @ Gw
-        T = first
+        LH = self.Li @ self.H
+        Gw = np.empty((max(1, limit), LH.shape[0], n))
+        T = min(limit, CHUNK)
+        Gw[:T] = row_powers(LH, self.Phi, T)
+        flat = Gw[:T].reshape(-1, n)
+        O = flat.T @ flat
         cur = np.linalg.matrix_power(self.Phi, T)  # Phi^T
         while True:
             M_end = np.linalg.solve(I + D0 @ O, D0)
-            V = self.Li @ (self.H @ cur)
-            converged = bool(np.abs(V @ M_end @ V.T).max() <= TOLERANCE)
+            V = LH @ cur
+            converged = bool(np.abs(V @ M_end @ V.T).max() <= tolerance)
             if converged or T >= limit:
                 break
             m = min(T, limit - T)
-            more = Gam[:m] @ cur
-            Gw = (self.Li @ more).reshape(-1, n)
-            O = O + Gw.T @ Gw
-            Gam = np.concatenate([Gam, more])
+            np.matmul(Gw[:m], cur, out=Gw[T : T + m])
+            flat = Gw[T : T + m].reshape(-1, n)
+            O = O + flat.T @ flat
             cur = (cur @ cur) if m == T else np.linalg.matrix_power(self.Phi, m) @ cur
             T += m
         empty = np.empty((0, n, n))
-        return Plan(T, converged, Gam, O, M_end, cur, empty, empty, empty)
+        return Plan(T, converged, Gw[:T], O, M_end, cur, empty, empty, empty)
 
-    def total(self, plan: Plan, et: np.ndarray) -> np.ndarray:
-        """``s_T``, the sum of ``Gamma_j' S^-1 e~_j`` over the window.
+    def total(self, plan: Plan, ew: np.ndarray) -> np.ndarray:
+        """``s_T``, the sum of ``Gamma_j' S^-1 e~_j`` over the window of :meth:`plan_sums`.
 
         Parameters
         ----------
         plan : Plan
-        et : numpy.ndarray, shape (p, T)
-            Steady innovations over the window.
+            From :meth:`plan_sums` (whitened ``Gam``).
+        ew : numpy.ndarray, shape (p, T)
+            Whitened steady innovations ``L^-1 e~`` over the window.
 
         Returns
         -------
         numpy.ndarray, shape (n,)
         """
         T, p, n = plan.Gam.shape
-        Gw = (self.Li @ plan.Gam).reshape(T * p, n)
-        ew = (self.Li @ et).T.reshape(T * p)
-        return Gw.T @ ew
+        return plan.Gam.reshape(T * p, n).T @ ew.T.reshape(T * p)

@@ -5,7 +5,7 @@ are not stored on the stretches where the filter runs with its steady-state gain
 they equal :attr:`StateEstimate.steady`): only inside the time-varying windows, so that a
 14-state estimate over 1e6 samples does not hold 1.5 GB of covariances.
 :meth:`StateEstimate.variances` gives the marginal variances ``(n, N)``,
-:meth:`StateEstimate.covariances` the full ``(n, n, N)`` array on request.
+:meth:`StateEstimate.covariances` one sample's or the full ``(n, n, N)`` array on request.
 """
 
 from __future__ import annotations
@@ -155,41 +155,26 @@ class StateEstimate:
             out *= (self._scale**2)[:, None]
         return out
 
-    def covariance(self, k: int, kind: str = "smoothed") -> np.ndarray:
-        """State covariance at sample ``k``.
-
-        Parameters
-        ----------
-        k : int
-            Sample index.
-        kind : {"predicted", "filtered", "smoothed"}
-            Which covariance.
-
-        Returns
-        -------
-        numpy.ndarray, shape (n, n)
-        """
-        self._check_kind(kind)
-        k = int(k) % self.n_samples
-        for w in self._cov[kind]:
-            if w.start <= k < w.stop:
-                return self._unscale(w.cov[k - w.start])
-        return self._unscale(self._steady_cov(kind))
-
-    def covariances(self, kind: str = "smoothed") -> np.ndarray:
-        """All per-sample covariances (memory: ``8 n^2 N`` bytes).
+    def covariances(self, kind: str = "smoothed", k: int | None = None) -> np.ndarray:
+        """The covariance at sample ``k``, or all of them (memory: ``8 n^2 N`` bytes).
 
         Parameters
         ----------
         kind : {"predicted", "filtered", "smoothed"}
             Which covariance.
+        k : int, optional
+            One sample.
 
         Returns
         -------
-        numpy.ndarray, shape (n, n, N)
+        numpy.ndarray, shape (n, n, N), or (n, n) for one sample
         """
         self._check_kind(kind)
         steady = self._steady_cov(kind)
+        if k is not None:
+            k = int(k) % self.n_samples
+            inside = [w.cov[k - w.start] for w in self._cov[kind] if w.start <= k < w.stop]
+            return self._unscale(inside[0] if inside else steady)
         out = np.empty((self.n_samples,) + steady.shape)
         out[:] = steady
         for w in self._cov[kind]:

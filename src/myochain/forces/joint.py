@@ -582,11 +582,13 @@ def _refine_near_gaps(
     N = prob.Y.shape[1] if n is None else n
     Y = prob.Y[:, :N]
     found = [j for j in found if j[0] < N]
-    out, ss = prob.run(q, r, found, mode="detect", n=N)
-    # the steps inside a time-varying window of the filter, or just before one
-    near = [i for i, (k, _) in enumerate(found) if any(a - 50 <= k < b for a, b in out.windows)]
+    # the steps in a gap or within 50 samples of one (where the steady signature is
+    # furthest from the filter's)
+    gap_t = np.flatnonzero(np.isnan(Y).any(axis=0))
+    near = [i for i, (k, _) in enumerate(found) if np.any(np.abs(gap_t - k) <= 50)]
     if not near:
         return found
+    out, ss = prob.run(q, r, found, mode="detect", n=N)
     ssm = m.state_space(q, r)
     zeros = np.where(np.isnan(Y), np.nan, 0.0)
     cols = []

@@ -31,14 +31,10 @@ def filterpy_smoother(
 
     Parameters
     ----------
-    z : numpy.ndarray, shape (N,)
-        Marker samples in m; NaN marks a missing sample.
-    model : ProcessModel
-        Process model for the sampling interval.
-    r : float
-        Measurement variance in m^2.
-    q : float
-        Process intensity (unit ``model.intensity_unit``).
+    z, model : numpy.ndarray, ProcessModel
+        Marker samples (N,) in m (NaN = missing) and the process model.
+    r, q : float
+        Measurement variance in m^2 and process intensity (``model.intensity_unit``).
     x0, P0 : numpy.ndarray, optional
         Prior mean (n,) and covariance (n, n) of the state at the first sample; by default
         :func:`myochain.kinematics.models.diffuse_prior`.

@@ -155,14 +155,11 @@ def fit_noise(
 
     Parameters
     ----------
-    z : numpy.ndarray, shape (N,)
-        Marker samples in m; NaN marks a missing sample.
-    model : ProcessModel
-        Process model.
-    r : float, optional
-        Known measurement variance in m^2 (estimated if None).
-    q : float, optional
-        Known process intensity (estimated if None).
+    z, model : numpy.ndarray, ProcessModel
+        Marker samples (N,) in m (NaN = missing) and the process model.
+    r, q : float, optional
+        Known measurement variance in m^2 and process intensity (unit
+        ``model.intensity_unit``); each estimated when None.
 
     Returns
     -------
