@@ -767,8 +767,9 @@ def smooth(
 
     Parameters
     ----------
-    model, Y, U
-        As for :func:`kalman_filter`.
+    model, Y, U : LinearGaussianModel, array_like, array_like
+        The model, the measurements (p, N; NaN = missing) and the inputs (m, N), as for
+        :func:`kalman_filter`.
     covariances : bool
         Also the per-sample smoothed covariances off the steady state.
     **options

@@ -154,6 +154,8 @@ def solve_stein(A: np.ndarray, W: np.ndarray, max_iter: int = 100) -> np.ndarray
         Spectral radius below one.
     W : numpy.ndarray, shape (n, n)
         Symmetric.
+    max_iter : int
+        Largest number of doubling steps.
 
     Returns
     -------
