@@ -204,10 +204,15 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--samples", type=int, default=1_000_000)
     p.add_argument("--repeats", type=int, default=3, help="repeats of the gap timings")
+    p.add_argument("--parts", default="accuracy,speed,gaps", help="comma-separated parts to run")
     args = p.parse_args()
-    accuracy(args.seeds)
-    speed(args.samples)
-    gaps(args.repeats)
+    parts = args.parts.split(",")
+    if "accuracy" in parts:
+        accuracy(args.seeds)
+    if "speed" in parts:
+        speed(args.samples)
+    if "gaps" in parts:
+        gaps(args.repeats)
 
 
 if __name__ == "__main__":

@@ -557,6 +557,9 @@ def detect_jumps(
             d[:, lo:hi] = seg[:, : hi - lo]
         stat[lo:hi] = statistic(lo, hi)
         stat[k] = 0.0
+        close = gap_t[np.abs(gap_t - k) <= 50]
+        if close.size:  # one step per gap: the rest of its signature is not a new step
+            stat[max(0, int(close[0]) - 50) : int(close[-1]) + 51] = 0.0
         for bb in range(lo // B, (hi - 1) // B + 1):
             bmax[bb] = stat[bb * B : (bb + 1) * B].max()
     return sorted(found.items())
@@ -572,8 +575,9 @@ def _refine_near_gaps(
     """Step sizes near gaps by exact least squares on the time-varying filter.
 
     The detector's sizes use the steady filter's signatures, which differ inside the
-    windows around a gap. For the steps in or next to a gap, the innovations of
-    the exact filter are linear in their sizes: the signature of each size is the
+    windows around a gap (the detector takes one step per gap for that reason: the rest
+    of a mismatched signature is not a new step). For the steps in or next to a gap, the
+    innovations of the exact filter are linear in their sizes: the signature of each size is the
     innovation response of the exact filter (same gaps, zero data) to a unit step, and
     the correction is the weighted least-squares fit of those signatures to the
     innovations left with the detected sizes.
@@ -706,7 +710,10 @@ def joint_estimate(
 
     def detect(q: np.ndarray, r: float, n: int | None = None) -> list[tuple[int, np.ndarray]]:
         out, ss = prob.run(q, r, [], mode="detect", n=n)
-        return detect_jumps(model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
+        steps = detect_jumps(model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
+        if steps and prob.gaps:  # exact sizes for the steps next to a gap
+            steps = _refine_near_gaps(prob, q, r, steps, n)
+        return steps
 
     if intensity is not None:
         q = np.asarray(intensity, dtype=float)
@@ -727,8 +734,6 @@ def joint_estimate(
             q, r = prob.fit(q, found, r_fixed, n_ml)
         if jumps and N > n_ml:  # the steps of the whole record, with the same detector
             found = detect(q_det, r_det)
-    if found and prob.gaps:  # exact sizes for the steps next to a gap
-        found = _refine_near_gaps(prob, q, r, found)
     out, ss = prob.run(q, r, found, mode="smooth")
     Tz = np.zeros((_N_F, _N_MUSCLE + _N_F))
     Tz[:, _N_MUSCLE:] = model.T
