@@ -134,20 +134,18 @@ def test_fast_path_equals_exact_loop_with_gaps(gaps):
     assert sum(b - a for a, b in fast.windows) < 0.6 * Y.shape[1]
 
 
-def test_gap_keeps_steps_and_accuracy(fine, truth):
+@pytest.mark.parametrize("start", [200, 400], ids=["between-steps", "at-a-step"])
+def test_gap_keeps_steps_and_accuracy(fine, truth, start):
     rec = noisy_recording(fine, 9)
     base = invert(Muscle(), rec, "joint", kernel_residual=False)
-    rec.columns["x2"][200:250] = np.nan  # 50 ms of one marker
+    rec.columns["x2"][start : start + 50] = np.nan  # 50 ms of one marker
     res = invert(Muscle(), rec, "joint", kernel_residual=False)
     assert res.joint.route == "steady-state, exact at gaps"
     assert len(res.joint.jumps) == len(base.joint.jumps) == 2  # step detection on
-    # Acceptance: the NRMSE with the gap within 1.2 times that without, or within 0.2
-    # points of it where it is below 1 % (measured: f1-f3 1.00-1.05 times; f4 0.51 % against
-    # 0.41 %, which is inside the seed-to-seed spread of f4)
+    # Acceptance: the NRMSE with the gap within 1.2 times that without (measured 0.93-1.06,
+    # the load step at 0.4 s inside the gap included)
     for n in NODAL:
-        assert nrmse(truth[n], res[n]) <= max(
-            1.2 * nrmse(truth[n], base[n]), nrmse(truth[n], base[n]) + 0.002
-        ), n
+        assert nrmse(truth[n], res[n]) <= 1.2 * nrmse(truth[n], base[n]), n
     assert res.balance is None
 
 
