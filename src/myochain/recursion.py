@@ -116,7 +116,8 @@ class BlockPropagator:
         *,
         C: np.ndarray | None = None,
         D: np.ndarray | None = None,
-    ) -> np.ndarray:
+        final: bool = False,
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Outputs ``y[k] = C x[k] + D u[k]`` for ``k = 0..N-1`` (the states by default).
 
         Parameters
@@ -127,11 +128,14 @@ class BlockPropagator:
             Input samples.
         C, D : numpy.ndarray, optional
             Output matrices (p x n and p x m); ``C = I``, ``D = 0`` by default.
+        final : bool
+            Also return the state ``x[N]`` after the last sample (zero-order hold only).
 
         Returns
         -------
         numpy.ndarray, shape (p, N)
-            A Fortran-ordered array (time-major in memory).
+            A Fortran-ordered array (time-major in memory); with ``final``, the tuple of
+            it and ``x[N]`` (n,).
         """
         disc = self.disc
         n = disc.Ad.shape[0]
@@ -144,12 +148,16 @@ class BlockPropagator:
         foh = disc.hold == "foh"
         Dx = D + C @ disc.Bd1 if foh else D
         CDT = np.ascontiguousarray(np.hstack([C, Dx]).T)  # (n + m, p)
+        if final and foh:
+            raise ValueError("final=True needs a zero-order hold")
         out = np.empty((N, p))  # time-major
         with single_thread_blas():
-            self._run(x0, U, CDT, out)
+            last = self._run(x0, U, CDT, out)
+        if final:
+            return out.T, disc.Ad @ last + self._Bf @ U[:, N - 1]
         return out.T
 
-    def _run(self, x0: np.ndarray, U: np.ndarray, CDT: np.ndarray, out: np.ndarray) -> None:
+    def _run(self, x0: np.ndarray, U: np.ndarray, CDT: np.ndarray, out: np.ndarray) -> np.ndarray:
         disc = self.disc
         n = disc.Ad.shape[0]
         m, N = U.shape
@@ -162,7 +170,7 @@ class BlockPropagator:
             steps = min(self.chunk, N - 1 - k0)  # transitions in this chunk
             if steps <= 0:
                 out[k0] = np.concatenate([xi, U[:, k0]]) @ CDT
-                return
+                return xi
             Uc = U[:, k0 : k0 + steps].T
             X = self._chain(0, xi, Uc @ BfT)  # rows k0 .. k0+steps
             oc = out[k0 : k0 + steps]

@@ -168,18 +168,17 @@ class _Forward:
 
     # -- the pieces --------------------------------------------------------------------
     def _lti(
-        self, k0: int, k1: int, x: np.ndarray, need_x: bool
+        self, k0: int, k1: int, x: np.ndarray, need_x: bool, final: bool = True
     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Steady filter on [k0, k1) from the predicted mean x: innovations, predicted
-        means and the next predicted mean (the last two when ``need_x``)."""
+        means (when ``need_x``) and the next predicted mean (when ``final``)."""
         rows = self.p + (self.n if need_x else 0)
-        out = self.prop.run(x, self.UY[:, k0:k1], C=self.C[:rows], D=self.D[:rows])
-        e = out[: self.p]
-        if not need_x:
-            return e, None, None
-        xp = out[self.p :]
-        xf_last = xp[:, -1] + self.ss.K @ e[:, -1]
-        return e, xp, self.b.F @ xf_last + self.G @ self.U[:, k1 - 1]
+        C, D = self.C[:rows], self.D[:rows]
+        if final:
+            out, x_next = self.prop.run(x, self.UY[:, k0:k1], C=C, D=D, final=True)
+        else:
+            out, x_next = self.prop.run(x, self.UY[:, k0:k1], C=C, D=D), None
+        return out[: self.p], (out[self.p :] if need_x else None), x_next
 
     def _count(self, k0: int, k1: int, e: np.ndarray, we: np.ndarray) -> None:
         """Add the steady-gain samples [k0, k1) to the likelihood sums."""
@@ -191,8 +190,8 @@ class _Forward:
 
     def steady_stretch(self, k0: int, k1: int, x: np.ndarray, last: bool) -> np.ndarray | None:
         """Steady filter on [k0, k1) from the predicted mean x; next predicted mean."""
-        need_x = self.xp is not None or self.xf is not None or not last
-        e, xp, x_next = self._lti(k0, k1, x, need_x)
+        need_x = self.xp is not None or self.xf is not None
+        e, xp, x_next = self._lti(k0, k1, x, need_x, final=not last)
         self.e[:, k0:k1] = e
         we = self.Si @ e
         if self.w is not None:
@@ -422,7 +421,7 @@ class _Forward:
         D = V.T @ V
         plan = rec.plan_sums(D, nxt - E) if nxt > E else None
         T = 0 if plan is None else plan.T
-        e, _, x_end = self._lti(k0, E + T, x, True)
+        e, _, x_end = self._lti(k0, E + T, x, False)
         if g0 > k0:  # the fully observed stretch before the gap
             self._count(k0, g0, e[:, : g0 - k0], self.Si @ e[:, : g0 - k0])
             self.e[:, k0:g0] = e[:, : g0 - k0]
