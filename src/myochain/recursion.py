@@ -117,7 +117,8 @@ class BlockPropagator:
         C: np.ndarray | None = None,
         D: np.ndarray | None = None,
         out: np.ndarray | None = None,
-    ) -> np.ndarray:
+        final: bool = False,
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Outputs ``y[k] = C x[k] + D u[k]`` for ``k = 0..N-1`` (the states by default).
 
         Parameters
@@ -131,11 +132,14 @@ class BlockPropagator:
             default, written without a product.
         out : numpy.ndarray, shape (p, N), optional
             Where to write the outputs (any memory layout, e.g. rows of a larger array).
+        final : bool
+            Also return the state ``x[N]`` after the last sample (zero-order hold only).
 
         Returns
         -------
         numpy.ndarray, shape (p, N)
-            ``out`` if given, else a Fortran-ordered array (time-major in memory).
+            ``out`` if given, else a Fortran-ordered array (time-major in memory); with
+            ``final``, the tuple of it and ``x[N]`` (n,).
         """
         disc = self.disc
         n = disc.Ad.shape[0]
@@ -156,8 +160,12 @@ class BlockPropagator:
         Dx = D + C @ disc.Bd1 if foh else D
         CDT = None if states else np.ascontiguousarray(np.hstack([C, Dx]).T)  # (n + m, p)
         DT = np.ascontiguousarray(Dx.T) if foh else None  # states: x = xi + Bd1 u
+        if final and foh:
+            raise ValueError("final=True needs a zero-order hold")
         with single_thread_blas():
-            self._run(x0, U, CDT, DT, out_tm)
+            last = self._run(x0, U, CDT, DT, out_tm)
+        if final:
+            return out_tm.T, disc.Ad @ last + self._Bf @ U[:, N - 1]
         return out_tm.T
 
     def _run(
@@ -167,8 +175,9 @@ class BlockPropagator:
         CDT: np.ndarray | None,
         BxT: np.ndarray | None,
         out: np.ndarray,
-    ) -> None:
-        """Fill ``out`` (N x p): ``[xi, u] @ CDT``, or the states ``xi (+ u @ BxT)``."""
+    ) -> np.ndarray:
+        """Fill ``out`` (N x p): ``[xi, u] @ CDT``, or the states ``xi (+ u @ BxT)``;
+        returns the (shifted) state at the last sample."""
         disc = self.disc
         N = U.shape[1]
         foh = disc.hold == "foh"
@@ -180,7 +189,7 @@ class BlockPropagator:
             if steps <= 0:
                 last = out[k0 : k0 + 1]
                 self._emit(xi[None], U[:, k0 : k0 + 1].T, CDT, BxT, last)
-                return
+                return xi
             Uc = U[:, k0 : k0 + steps].T
             X = self._chain(0, xi, Uc @ BfT)  # rows k0 .. k0+steps
             self._emit(X[:steps], Uc, CDT, BxT, out[k0 : k0 + steps])

@@ -37,7 +37,7 @@ def smooth(rec: Recording, model: str = "white-jerk") -> tuple[Recording, dict[s
         (:func:`~myochain.io.kinematic_columns.smoothed_recording`); the following steps
         take ``v`` and ``a`` as estimates.
     values : dict
-        ``measurement_sd_x<k>`` (m), the noise level used per marker, and ``model``.
+        ``noise_sd_x<k>`` (m), the noise level used per marker, and ``model``.
     """
     from ..io.kinematic_columns import smoothed_recording
     from ..kinematics import estimate_kinematics
@@ -45,8 +45,7 @@ def smooth(rec: Recording, model: str = "white-jerk") -> tuple[Recording, dict[s
     kin = estimate_kinematics(rec.t, rec, model=model)
     out = smoothed_recording(rec, kin, {"smoothed": kin.model})
     values: dict[str, Any] = {
-        f"measurement_sd_{n}": float(sd)
-        for n, sd in zip(kin.names, kin.measurement_sd, strict=True)
+        f"noise_sd_{n}": float(sd) for n, sd in zip(kin.names, kin.noise_sd, strict=True)
     }
     values["model"] = kin.best_model or kin.model
     return out, values

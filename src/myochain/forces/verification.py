@@ -345,7 +345,7 @@ def verify(
     # smoother (same model and noise levels): like with like. Exact derivatives in the
     # recording are compared with the simulated ones directly.
     simulated_derivatives: dict[str, np.ndarray] = {}
-    if v is not None and exact is None and hasattr(kinematics, "measurement_sd"):
+    if v is not None and exact is None and hasattr(kinematics, "noise_sd"):
         from ..kinematics import estimate_kinematics
 
         sim_markers = np.vstack([sim[n] for n in POSITIONS])
@@ -354,7 +354,7 @@ def verify(
             t,
             sim_markers,
             model=kinematics.model if kinematics.model in _FIXED_MODELS else "white-jerk",
-            measurement_sd=kinematics.measurement_sd,
+            noise_sd=kinematics.noise_sd,
             intensity=kinematics.intensity,
         )
         for i in range(len(POSITIONS)):

@@ -2,9 +2,9 @@
 
 :func:`estimate_kinematics` returns, per marker, the smoothed position, velocity and
 acceleration with their standard deviations (:class:`KinematicsResult`). The process
-models are in :mod:`~myochain.kinematics.models`, filterpy's reference filter in
-:mod:`~myochain.kinematics.filter`, the fast steady-state path in
-:mod:`~myochain.kinematics.steady_state` and the maximum-likelihood noise levels in
+models are in :mod:`~myochain.kinematics.models` (each one a model for the estimation
+core, :mod:`myochain.estimation`, which filters and smooths), filterpy's reference filter
+in :mod:`~myochain.kinematics.filter` and the maximum-likelihood noise levels in
 :mod:`~myochain.kinematics.likelihood`.
 """
 
@@ -28,8 +28,6 @@ _EXPORTS = {
     "process_model": ".models",
     "ProcessModel": ".models",
     "reversed_model": ".models",
-    "SmootherOutput": ".models",
-    "SteadyStateSmoother": ".steady_state",
 }
 
 __all__ = [
@@ -38,8 +36,6 @@ __all__ = [
     "KinematicsResult",
     "NoiseFit",
     "ProcessModel",
-    "SmootherOutput",
-    "SteadyStateSmoother",
     "derivative_names",
     "diffuse_prior",
     "estimate_kinematics",

@@ -88,7 +88,7 @@ class KinematicsResult:
         RTS-smoothed estimates in m, m/s and m/s^2 (every sample, also in gaps).
     sd_position, sd_velocity, sd_acceleration : numpy.ndarray, shape (n, N)
         Their posterior standard deviations (same units).
-    measurement_sd : numpy.ndarray, shape (n,)
+    noise_sd : numpy.ndarray, shape (n,)
         Measurement-noise standard deviation used per marker, m (given or estimated).
     intensity : numpy.ndarray, shape (n,)
         Process intensity used per marker (unit :attr:`intensity_unit`).
@@ -100,13 +100,13 @@ class KinematicsResult:
     log_likelihood : numpy.ndarray, shape (n,)
         Log-likelihood of each marker's innovations at the noise levels used.
     estimated : dict of str to bool
-        Which of ``"measurement_sd"`` and ``"intensity"`` were estimated.
+        Which of ``"noise_sd"`` and ``"intensity"`` were estimated.
     model_log_likelihood : dict of str to float
         Total log-likelihood of every model tried (one entry unless ``model="auto"``).
     model_weights : dict of str to float
         Weight of every model tried in the estimates (posterior model probabilities).
     best_model : str
-        The most likely model; :attr:`measurement_sd`, :attr:`intensity` and
+        The most likely model; :attr:`noise_sd`, :attr:`intensity` and
         :attr:`log_likelihood` are its values.
     intensity_unit : str
         Unit of :attr:`intensity`.
@@ -120,7 +120,7 @@ class KinematicsResult:
     sd_position: np.ndarray
     sd_velocity: np.ndarray
     sd_acceleration: np.ndarray
-    measurement_sd: np.ndarray
+    noise_sd: np.ndarray
     intensity: np.ndarray
     model: str
     markers: np.ndarray
@@ -189,7 +189,7 @@ class KinematicsResult:
             out["model weights"] = ", ".join(f"{k} {v:.4g}" for k, v in self.model_weights.items())
             out["best model"] = self.best_model
         return out | {
-            "measurement_sd [m]": " ".join(f"{v:.6g}" for v in self.measurement_sd),
+            "noise_sd [m]": " ".join(f"{v:.6g}" for v in self.noise_sd),
             f"intensity [{self.intensity_unit}]": " ".join(f"{v:.6g}" for v in self.intensity),
             "estimated": ", ".join(k for k, v in self.estimated.items() if v) or "none",
         }
@@ -208,7 +208,7 @@ class KinematicsResult:
             lines.append(f"noise levels below: the best model, {self.best_model}")
         for i, name in enumerate(self.names):
             lines.append(
-                f"{name}: measurement sd {self.measurement_sd[i]:.4g} m, intensity "
+                f"{name}: noise sd {self.noise_sd[i]:.4g} m, intensity "
                 f"{self.intensity[i]:.4g} {self.intensity_unit}, "
                 f"log-likelihood {self.log_likelihood[i]:.3f}"
             )
