@@ -9,7 +9,8 @@ initial error ``delta ~ N(0, D0)``. With ``O_j = sum_{i<j} Gamma_i' S^-1 Gamma_i
 ``s_j = sum_{i<j} Gamma_i' S^-1 e~_i``, ``M_j = (I + D0 O_j)^-1 D0``:
 
 * predicted mean ``x_j = x~_j + Phi^j M_j s_j``, covariance ``P_ss + Phi^j M_j Phi^j'``;
-* innovation ``e_j = e~_j - Gamma_j M_j s_j``, covariance ``S + Gamma_j M_j Gamma_j'``;
+* innovation ``e_j = e~_j - Gamma_j M_j s_j``, covariance ``S + Gamma_j M_j Gamma_j'``.
+
 For the likelihood alone the window needs only sums: over ``T`` samples it is the steady
 one of ``e~`` with ``sum e~' S^-1 e~`` reduced by ``s_T' M_T s_T`` and ``sum log det S``
 increased by ``log det(I + D0 O_T)`` (the augmented likelihood).
@@ -34,7 +35,7 @@ CHUNK = 256
 
 
 def powers(A: np.ndarray, count: int) -> np.ndarray:
-    """``A^0 .. A^(count-1)`` as a stack (count, n, n), by blocks of 16 products.
+    """Powers ``A^j`` for ``j`` from 0 to ``count - 1`` as a stack (count, n, n), by blocks of 16 products.
 
     Parameters
     ----------
@@ -60,7 +61,7 @@ def powers(A: np.ndarray, count: int) -> np.ndarray:
 
 
 def row_powers(R: np.ndarray, A: np.ndarray, count: int, left: bool = True) -> np.ndarray:
-    """``R A^j`` (or ``A^j R`` with ``left=False``) for ``j = 0 .. count-1`` by doubling.
+    """Products ``R A^j`` (or ``A^j R`` with ``left=False``) for ``j`` from 0 to ``count - 1``, by doubling.
 
     ``2 log2(count)`` batched products: the stack filled so far is multiplied by
     ``A^filled``, which is then squared.

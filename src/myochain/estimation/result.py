@@ -24,7 +24,7 @@ _KINDS = ("predicted", "filtered", "smoothed")
 
 @dataclass(frozen=True)
 class Window:
-    """Samples ``start .. stop - 1`` where a covariance differs from its steady value.
+    """Samples from ``start`` to ``stop - 1`` where a covariance differs from its steady value.
 
     Attributes
     ----------
