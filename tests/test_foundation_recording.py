@@ -55,7 +55,9 @@ def test_malformed_files_say_where(tmp_path, text, match):
 def test_required_columns(tmp_path):
     path = tmp_path / "r.csv"
     path.write_text("t,x0\n0,1\n1,2\n")
-    with pytest.raises(RecordingError, match=r"lacks required column\(s\) \['P_ext'\]"):
+    with pytest.raises(
+        RecordingError, match=r"lacks required column\(s\) 'P_ext'; it has 2: 't', 'x0'"
+    ):
         read_recording(path, require=["P_ext"])
 
 

@@ -8,7 +8,7 @@ import ezc3d  # the [test] extra installs it: no skip
 import numpy as np
 import pytest
 
-from myochain.errors import ParameterError, RecordingError
+from myochain.errors import MappingError, ParameterError, RecordingError
 from myochain.io import MarkerMap, read_any, read_c3d
 
 LABELS = ("INS", "B1", "B2", "B3", "B4", "ORI")
@@ -111,7 +111,7 @@ def test_read_any_and_csv_round_trip(c3d_path, tmp_path):
 
 
 def test_errors_name_file_and_field(c3d_path, tmp_path):
-    with pytest.raises(RecordingError, match=r"ANALOG:LABELS: channel\(s\) \['Nope'\]"):
+    with pytest.raises(MappingError, match=r"ANALOG:LABELS: channel\(s\) 'Nope' not in"):
         read_c3d(c3d_path, analog={"P_ext": "Nope"})
     with pytest.raises(
         RecordingError, match=r"ANALOG:UNITS of channel 'EMG1': P_ext needs a force"
@@ -119,7 +119,7 @@ def test_errors_name_file_and_field(c3d_path, tmp_path):
         read_c3d(c3d_path, analog={"P_ext": "EMG1"})
     rec = read_c3d(c3d_path, analog={"P_ext": "Aux"}, analog_scale={"P_ext": 100.0})
     assert rec.P_ext[1] == pytest.approx(100.0 * 0.001 * (RATIO + (RATIO - 1) / 2), rel=1e-6)
-    with pytest.raises(ParameterError, match="analog_scale names 'emg1'"):
+    with pytest.raises(MappingError, match="scale is given for 'emg1', which no analog"):
         read_c3d(c3d_path, analog={"P_ext": "Force"}, analog_scale={"emg1": 2.0})
     with pytest.raises(ParameterError, match="analog must map column names"):
         read_c3d(c3d_path, analog={"x0": "Force"})

@@ -63,7 +63,7 @@ def test_bad_maps_and_shapes():
     assert (m.origin, m.axis, m.reference_frame) == ("O", (1.0, 0.0, 0.0), 2)
     with pytest.raises(RecordingError, match=r"'A' must have shape \(N, 3\)"):
         project_markers({k: np.zeros((3, 2)) for k in "ABCDE"}, MarkerMap(*"ABCDE"))
-    with pytest.raises(RecordingError, match="reference_frame 5 is out of range"):
+    with pytest.raises(RecordingError, match="reference frame 5 is out of range"):
         project_markers(
             {k: np.zeros((3, 3)) for k in "ABCDE"}, MarkerMap(*"ABCDE", reference_frame=5)
         )

@@ -123,5 +123,5 @@ def test_malformed_files_say_where(tmp_path, edit, match):
 
 
 def test_missing_mapped_marker_is_named():
-    with pytest.raises(RecordingError, match=r"marker\(s\) \['NOPE'\]"):
+    with pytest.raises(RecordingError, match=r"marker\(s\) 'NOPE' not in the file"):
         read_trc(TRC, MarkerMap("INS", "B1", "B2", "B3", "NOPE", origin="ORI"))

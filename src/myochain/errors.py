@@ -21,6 +21,7 @@ __all__ = [
     "SignalNameError",
     "TimeGridError",
     "RecordingError",
+    "MappingError",
     "IdentificationError",
     "MyochainWarning",
 ]
@@ -48,6 +49,32 @@ class TimeGridError(MyochainError, ValueError):
 
 class RecordingError(MyochainError, ValueError):
     """A recording (file or table) is malformed or lacks a required column."""
+
+
+class MappingError(RecordingError):
+    """A recording file lacks what its mapping names (a marker, an analog channel), or the
+    mapping cannot apply to it.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, naming the file.
+    field : str
+        The part of the mapping that fixes it: ``"markers"``, ``"axis"``,
+        ``"reference_frame"``, ``"analog"`` or ``"scale"`` (the command line names its
+        option, ``--markers``, ...).
+    """
+
+    def __init__(self, message: str, *, field: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+    def __reduce__(self):  # noqa: ANN204 - keep the field through pickling (worker processes)
+        return (_rebuild_mapping_error, (str(self), self.field))
+
+
+def _rebuild_mapping_error(message: str, field: str) -> MappingError:
+    return MappingError(message, field=field)
 
 
 class IdentificationError(MyochainError, ValueError):

@@ -16,16 +16,29 @@ one line each, naming the option that addresses them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
+from .._messages import one_line
 from ..errors import MyochainError
 
 __all__ = ["main", "build_parser", "COMMANDS", "USER_ERRORS"]
 
 #: Sub-command modules, in the order ``--help`` lists them.
-COMMANDS = ("demo", "simulate", "smooth", "analyze", "batch", "identify", "invert", "verify")
+COMMANDS = (
+    "demo",
+    "simulate",
+    "inspect",
+    "smooth",
+    "analyze",
+    "batch",
+    "identify",
+    "invert",
+    "verify",
+)
 
 #: Exceptions that are the user's mistake (exit status 2): myochain's own refusals of bad
 #: input and files that cannot be read or written. Anything else is a bug (status 1).
@@ -79,12 +92,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         with reported_warnings(command):
             status = args.func(args)
     except USER_ERRORS as exc:
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        print(f"myochain {command}: error: {msg}", file=sys.stderr)
+        msg = str(exc).strip() or type(exc).__name__
+        print(one_line(f"myochain {command}: error: {msg}", paths=_paths(args)), file=sys.stderr)
         return 2
     except MemoryError:
         print(f"myochain {command}: error: not enough memory for this input", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # stdout closed early (``| head``): not an error
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"myochain {command}: interrupted", file=sys.stderr)
         return 130
@@ -92,6 +109,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         report_internal_error(command, exc, debug=args.debug)
         return 1
     return int(status or 0)
+
+
+def _paths(args: argparse.Namespace) -> list[str]:
+    """File names given on the command line (a long one may be shortened in a message)."""
+    values = [v for v in vars(args).values() if isinstance(v, str) and os.sep in v]
+    return sorted(values, key=len, reverse=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,6 +24,7 @@ import warnings
 from collections.abc import Iterator
 from typing import Any
 
+from .._messages import one_line
 from ..errors import MyochainWarning
 
 __all__ = ["reported_warnings", "Progress", "say", "report_internal_error", "warning_text"]
@@ -64,7 +65,7 @@ def reported_warnings(command: str) -> Iterator[list[str]]:
     printed: list[str] = []
 
     def show(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
-        text = f"myochain {command}: warning: {warning_text(message)}"
+        text = one_line(f"myochain {command}: warning: {warning_text(message)}")
         if text not in printed:
             printed.append(text)
             say(text)
@@ -172,7 +173,7 @@ def report_internal_error(command: str, exc: BaseException, *, debug: bool) -> N
         where = path
     except OSError:
         pass
-    msg = " ".join(str(exc).split()) or type(exc).__name__
+    msg = one_line(str(exc), 80) or type(exc).__name__
     if debug:
         print(text, end="", file=sys.stderr)
     print(

@@ -10,6 +10,7 @@ import os
 import sys
 from collections.abc import Iterator
 
+from .._messages import one_line
 from ..batch.builtin import BUILTIN_STEPS
 from ..errors import ParameterError
 from ._common import add_params_option, ensure_parent, load_params
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.update(1)
         if not trial.ok:
-            say(f"myochain batch: {trial.name} FAILED: {trial.error}")
+            say(one_line(f"myochain batch: {trial.name} FAILED: {trial.error}"))
 
     try:
         with _executor(args) as executor:

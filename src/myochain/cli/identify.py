@@ -8,6 +8,7 @@ import json
 from ..errors import ParameterError
 from ._common import check_figure_path, ensure_parent, save_plot
 from ._console import Progress
+from ._recording import add_recording_arguments, read_input
 
 __all__ = ["register", "run"]
 
@@ -17,12 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "identify",
         help="identify K and L from a stepwise lengthening/shortening recording",
         description="Identify the stiffness K (N/m) and damping L (N s/m) of the five parts "
-        "from a recording CSV (t, x0..x4 in m, P_ext in N) of stepwise lengthening and "
+        "from a recording (CSV: t, x0..x4 in m, P_ext in N; or C3D, TRC) of stepwise lengthening and "
         "shortening, by the paper's eqs. 3-4 or by a grey-box maximum-likelihood fit to the "
         "raw markers. Writes a parameter JSON (pooled K, L, m; K_se, L_se for the grey-box "
         "method; per-step and per-work tables).",
     )
-    p.add_argument("recording", metavar="RECORDING.CSV", help="recording in the CSV schema")
+    add_recording_arguments(p)
     p.add_argument("--out", required=True, metavar="PARAMS.JSON", help="output parameter JSON")
     p.add_argument(
         "--method",
@@ -73,14 +74,13 @@ def run(args: argparse.Namespace) -> int:
     check_figure_path(args.report, "--report")
     masses = None if args.masses is None else _masses(args.masses)
     from ..identification import greybox_identify, paper_identify
-    from ..io import read_recording
     from ..io.atomic import atomic_write_text
     from ..parameters import MuscleParameters
     from ..signals import POSITIONS
 
     with Progress("identify", 3, quiet=args.quiet) as progress:
         progress.stage(f"reading {args.recording}")
-        rec = read_recording(args.recording, require=("P_ext", *POSITIONS))
+        rec = read_input(args, require=("P_ext", *POSITIONS))
         base = MuscleParameters.load(args.params) if args.params else None
         if base is not None:
             masses = base.m

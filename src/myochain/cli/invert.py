@@ -13,6 +13,7 @@ from ._common import (
     save_plot,
 )
 from ._console import Progress
+from ._recording import add_recording_arguments, read_input
 
 __all__ = ["register", "run", "muscle_for"]
 
@@ -22,13 +23,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "invert",
         help="recover the internal forces of the parts from a recording",
         description="Recover the nodal forces f1..f4 and the element forces of the balanced "
-        "(eq. 5), unbalanced (eq. 7) or joint Kalman-smoother model from a recording CSV "
-        "(t, x0..x4 in m, P_ext in N; optional v0..v4, a0..a4, emg1..emg3). Derivative "
+        "(eq. 5), unbalanced (eq. 7) or joint Kalman-smoother model from a recording "
+        "(CSV: t, x0..x4 in m, P_ext in N; optional v0..v4, a0..a4, emg1..emg3; or C3D, "
+        "TRC). Derivative "
         "columns without sd_ columns are taken as exact (a simulation); with them (the "
         "output of 'myochain smooth') as estimates with their uncertainty. Writes t, f1..f4, "
         "the element forces and sd_ columns where known (N).",
     )
-    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (SI units)")
+    add_recording_arguments(p)
     add_params_option(p)
     p.add_argument("--out", required=True, metavar="FORCES.CSV", help="output CSV")
     p.add_argument(
@@ -78,12 +80,12 @@ def muscle_for(params: object, model: str) -> object:
 def run(args: argparse.Namespace) -> int:
     check_figure_path(args.plot)
     from ..forces import invert
-    from ..io import read_recording, write_csv
+    from ..io import write_csv
 
     with Progress("invert", 3, quiet=args.quiet) as progress:
         progress.stage(f"reading {args.recording}")
         params = load_params(args.params)
-        rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
+        rec = read_input(args, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
         progress.stage(f"{args.model} model")
         result = invert(
             muscle_for(params, args.model),

@@ -6,6 +6,7 @@ import argparse
 
 from ._common import check_figure_path, ensure_parent, positive_float, save_plot
 from ._console import Progress
+from ._recording import add_recording_arguments, read_input
 
 __all__ = ["register", "run"]
 
@@ -17,15 +18,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "smooth",
         help="Kalman-RTS positions, velocities and accelerations of the markers x0..x4",
-        description="Smooth the markers x0..x4 of a recording CSV (t in s, markers in m, "
-        "empty cell or nan = missing sample) with a Kalman filter and RTS smoother per "
+        description="Smooth the markers x0..x4 of a recording (CSV: t in s, markers in m, "
+        "empty cell or nan = missing sample; or C3D, TRC with a marker mapping) with a Kalman filter and RTS smoother per "
         "marker, noise levels by maximum likelihood unless given. Writes every column of "
         "the recording unchanged (so that invert, identify and verify read the output as "
         "they read the input) and adds the smoothed positions xs0..xs4, the velocities "
         "v0..v4, the accelerations a0..a4 and the standard deviation sd_<name> of each "
         "(SI); the sd_ columns mark v and a as estimates.",
     )
-    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (t, x0..x4; SI units)")
+    add_recording_arguments(p)
     p.add_argument("--out", required=True, metavar="KINEMATICS.CSV", help="output CSV")
     p.add_argument("--plot", metavar="FIG.PNG", help="also save a figure")
     p.add_argument(
@@ -54,14 +55,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_figure_path(args.plot)
-    from ..io import read_recording, write_csv
+    from ..io import write_csv
     from ..io.kinematic_columns import smoothed_recording
     from ..kinematics import estimate_kinematics
     from ..signals import POSITIONS
 
     with Progress("smooth", 3, quiet=args.quiet) as progress:
         progress.stage(f"reading {args.recording}")
-        rec = read_recording(args.recording, require=("t", *POSITIONS))
+        rec = read_input(args, require=POSITIONS)
         progress.stage(f"smoothing {len(POSITIONS)} markers ({args.model})")
         res = estimate_kinematics(
             rec.t,

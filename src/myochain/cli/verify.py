@@ -14,6 +14,7 @@ from ._common import (
     save_plot,
 )
 from ._console import Progress
+from ._recording import add_recording_arguments, read_input
 
 __all__ = ["register", "run"]
 
@@ -29,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "R^2); compare each part's force with "
         "its EMG envelope (correlation and lag) where emg1..emg3 exist.",
     )
-    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (SI units)")
+    add_recording_arguments(p)
     add_params_option(p)
     p.add_argument("--forces", required=True, metavar="FORCES.CSV", help="estimated forces")
     p.add_argument("--json", metavar="OUT.JSON", help="also write the figures as JSON")
@@ -51,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     with Progress("verify", 2, quiet=args.quiet) as progress:
         progress.stage("reading")
         muscle = Muscle(load_params(args.params))
-        rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
+        rec = read_input(args, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
         forces = read_recording(args.forces, require=("f1", "f2", "f3", "f4"))
         if forces.t.shape != rec.t.shape or not np.allclose(forces.t, rec.t, rtol=0, atol=1e-9):
             raise RecordingError(

@@ -14,10 +14,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError, ParameterTypeError, RecordingError
+from .._messages import listing
+from ..errors import MappingError, ParameterError, ParameterTypeError, RecordingError
 from ..signals import POSITIONS
 
-__all__ = ["MarkerMap", "project_markers", "marker_columns", "LENGTH_UNITS", "length_scale"]
+__all__ = [
+    "MarkerMap",
+    "project_markers",
+    "marker_columns",
+    "literal_marker_map",
+    "LENGTH_UNITS",
+    "length_scale",
+]
 
 #: Length units found in marker files, with their factor to metres.
 LENGTH_UNITS: dict[str, float] = {
@@ -59,7 +67,7 @@ def length_scale(unit: str, where: str) -> float:
         return LENGTH_UNITS[key]
     except KeyError:
         raise RecordingError(
-            f"{where}: unknown length unit {unit!r}; expected one of {list(LENGTH_UNITS)}"
+            f"{where}: unknown length unit {unit!r}; expected one of {listing(LENGTH_UNITS, 4)}"
         ) from None
 
 
@@ -201,18 +209,21 @@ def project_markers(
 
     Raises
     ------
+    MappingError
+        If a named marker is absent, the reference frame is out of range or a marker
+        needed there is missing, or the line of action has zero length (its ``field``
+        names the part of the mapping to change).
     RecordingError
-        If a named marker is absent, a trajectory has the wrong shape, the reference frame
-        is out of range or a marker needed there is missing, or the line of action has zero
-        length.
+        If a trajectory has the wrong shape.
     """
     if not isinstance(markers, MarkerMap):
         raise ParameterTypeError(f"markers must be a MarkerMap, got {type(markers).__name__}")
     missing = [lab for lab in markers.labels if lab not in positions]
     if missing:
-        raise RecordingError(
-            f"{source}: marker(s) {missing} named in the marker map are not in the file; "
-            f"it has {sorted(positions)}"
+        raise MappingError(
+            f"{source}: marker(s) {listing(missing, 2)} not in the file (it has "
+            f"{listing(positions, 2)})",
+            field="markers",
         )
     traj: dict[str, np.ndarray] = {}
     for lab in markers.labels:
@@ -225,7 +236,10 @@ def project_markers(
     n = traj[markers.x0].shape[0]
     ref = int(markers.reference_frame)
     if not -n <= ref < n:
-        raise RecordingError(f"{source}: reference_frame {ref} is out of range for {n} frame(s)")
+        raise MappingError(
+            f"{source}: reference frame {ref} is out of range for {n} frame(s)",
+            field="reference_frame",
+        )
     if markers.origin is not None:
         base = traj[markers.origin]
         rel = {lab: traj[lab] - base for lab in markers.labels[:5]}
@@ -233,8 +247,11 @@ def project_markers(
         rel = {lab: traj[lab] for lab in markers.labels[:5]}
     for lab in markers.labels:
         if np.isnan(traj[lab][ref]).any():
-            raise RecordingError(
-                f"{source}, frame {ref}: marker {lab!r} is missing at the reference frame"
+            present = np.flatnonzero(~np.isnan(traj[lab]).any(axis=1))
+            first = f"; its first frame present is {int(present[0])}" if present.size else ""
+            raise MappingError(
+                f"{source}, frame {ref}: marker {lab!r} is missing at the reference frame{first}",
+                field="reference_frame",
             )
     if markers.axis is not None:
         axis = np.asarray(markers.axis, dtype=float)
@@ -244,9 +261,10 @@ def project_markers(
         axis = traj[markers.x4][ref] - traj[markers.x0][ref]
     norm = float(np.linalg.norm(axis))
     if not norm > 0:
-        raise RecordingError(
+        raise MappingError(
             f"{source}, frame {ref}: the line of action has zero length "
-            "(x0 coincides with the origin marker); give MarkerMap.axis"
+            "(x0 coincides with the origin marker); give the axis",
+            field="axis",
         )
     e = axis / norm
     out = {
@@ -254,6 +272,34 @@ def project_markers(
         for name, lab in zip(POSITIONS, markers.labels[:5], strict=True)
     }
     return out, e
+
+
+def literal_marker_map(
+    labels: list[str],
+    *,
+    axis: tuple[float, float, float] | None = None,
+    reference_frame: int = 0,
+) -> MarkerMap | None:
+    """The marker map of a file whose markers are labelled ``x0..x4``, if it is one.
+
+    Parameters
+    ----------
+    labels : list of str
+        The file's marker labels.
+    axis : sequence of 3 floats, optional
+        Line of action (default: from ``x0`` to ``x4`` at the reference frame).
+    reference_frame : int
+        Frame (0-based) of zero displacement.
+
+    Returns
+    -------
+    MarkerMap or None
+        ``MarkerMap("x0", ..., "x4")`` (no origin marker) if every one of ``x0..x4`` is a
+        label, else None.
+    """
+    if not all(name in labels for name in POSITIONS):
+        return None
+    return MarkerMap(*POSITIONS, axis=axis, reference_frame=reference_frame)
 
 
 def marker_columns(
@@ -269,14 +315,15 @@ def marker_columns(
     positions : mapping of str to numpy.ndarray, shape (N, 3)
         Marker label to trajectory in m.
     markers : MarkerMap or None
-        Which markers are ``x0..x4``; without it no displacements are returned.
+        Which markers are ``x0..x4``; without it, the markers labelled ``x0..x4`` if the
+        file has them (:func:`literal_marker_map`), else no displacements.
     source : str
         Name of the recording, for error messages.
 
     Returns
     -------
     displacements : dict of str to numpy.ndarray
-        ``x0..x4`` in m (empty if ``markers`` is None).
+        ``x0..x4`` in m (empty without a marker map).
     coordinates : dict of str to numpy.ndarray
         ``<label>_X``, ``<label>_Y``, ``<label>_Z`` in m (file coordinates) for every
         marker, in file order.
@@ -286,6 +333,8 @@ def marker_columns(
     """
     disp: dict[str, np.ndarray] = {}
     meta: dict[str, object] = {}
+    if markers is None:
+        markers = literal_marker_map(list(positions))
     if markers is not None:
         disp, e = project_markers(positions, markers, source=source)
         meta["marker_map"] = ",".join(

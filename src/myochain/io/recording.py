@@ -23,6 +23,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from .._messages import listing
 from ..errors import ParameterTypeError, RecordingError, SignalNameError
 from ..signals import POSITIONS
 from .atomic import atomic_write, atomic_write_text
@@ -87,7 +88,8 @@ class Recording:
             return self.columns[name]
         except KeyError:
             raise SignalNameError(
-                f"{self._where} has no column {name!r}; it has {['t', *self.columns]}"
+                f"{self._where} has no column {name!r}; it has {len(self.columns) + 1}: "
+                f"{listing(['t', *self.columns])}"
             ) from None
 
     def __contains__(self, name: object) -> bool:
@@ -105,7 +107,8 @@ class Recording:
         missing = [n for n in names if n not in self]
         if missing:
             raise RecordingError(
-                f"{self._where} lacks required column(s) {missing}; it has {self.keys()}"
+                f"{self._where} lacks required column(s) {listing(missing, 5)}; it has "
+                f"{len(self.columns) + 1}: {listing(self.keys())}"
             )
 
     @property
@@ -183,7 +186,7 @@ def as_recording(recording: object, name: str = "recording") -> Recording:
     if hasattr(recording, "keys") and hasattr(recording, "__getitem__"):
         if "t" not in recording.keys():
             raise RecordingError(
-                f"{name} needs a 't' column (s); it has {[str(k) for k in recording.keys()]}"
+                f"{name} needs a 't' column (s); it has {listing(str(k) for k in recording.keys())}"
             )
         return Recording.from_mapping(recording)
     raise ParameterTypeError(
@@ -298,13 +301,25 @@ def read_recording(
 
 def _header(names: list[str], where: str, n0: int) -> list[str]:
     header = [h.strip() for h in names]
+    line = f"{where}, line {n0 + 1}"
     if any(not h for h in header):
-        raise RecordingError(f"{where}, line {n0 + 1}: empty column name in header {header}")
+        k = header.index("")
+        raise RecordingError(
+            f"{line}: empty column name (field {k + 1}) in a header of {len(header)} "
+            f"field(s): {listing(header)}"
+        )
     dupes = sorted({h for h in header if header.count(h) > 1})
     if dupes:
-        raise RecordingError(f"{where}, line {n0 + 1}: duplicated column(s) {dupes}")
+        raise RecordingError(f"{line}: duplicated column(s) {listing(dupes)}")
     if "t" not in header:
-        raise RecordingError(f"{where}, line {n0 + 1}: no 't' column in header {header}")
+        hint = ""
+        if len(header) == 1 and "\t" in header[0]:
+            hint = "; the line is tab-separated: a TRC file? (name it .trc)"
+        elif header[0] == "PathFileType":
+            hint = "; this is a TRC file (name it .trc)"
+        raise RecordingError(
+            f"{line}: no 't' column; header has {len(header)} field(s): {listing(header)}{hint}"
+        )
     return header
 
 
@@ -356,7 +371,7 @@ def _careful_columns(
             continue
         if len(row) != len(header):
             raise RecordingError(
-                f"{where}, line {i}: {len(row)} fields, expected {len(header)} ({header})"
+                f"{where}, line {i}: {len(row)} fields, expected {len(header)} ({listing(header)})"
             )
         rows.append([_parse(c, where, i, h) for c, h in zip(row, header, strict=True)])
     if not rows:

@@ -37,6 +37,7 @@ __all__ = [
     "sidecar_path",
     "sidecar_document",
     "read_sidecar",
+    "read_sidecar_document",
 ]
 
 #: Appended to the CSV file's name: ``sim.csv`` -> ``sim.csv.json``.
@@ -120,6 +121,33 @@ def read_sidecar(
         :class:`SidecarWarning`) when it is unreadable or describes other columns or
         another number of rows.
     """
+    doc = read_sidecar_document(path, columns, rows)
+    if doc is None:
+        return None
+    meta = doc.get("metadata")
+    return dict(meta) if isinstance(meta, dict) else {}
+
+
+def read_sidecar_document(
+    path: str | os.PathLike[str], columns: Sequence[str], rows: int
+) -> dict[str, Any] | None:
+    """The whole sidecar of a CSV file (units too), if it exists and matches the file.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.
+    columns : sequence of str
+        The header read from the file.
+    rows : int
+        The number of data rows read.
+
+    Returns
+    -------
+    dict or None
+        The sidecar's content (``units``, ``metadata``, ...), or None as for
+        :func:`read_sidecar`.
+    """
     side = sidecar_path(path)
     if not os.path.isfile(side):
         return None
@@ -139,8 +167,7 @@ def read_sidecar(
             f"row(s), the file has {len(columns)} and {rows}",
         )
         return None
-    meta = doc.get("metadata")
-    return dict(meta) if isinstance(meta, dict) else {}
+    return doc
 
 
 def _ignored(side: str, why: str) -> None:
@@ -150,5 +177,5 @@ def _ignored(side: str, why: str) -> None:
             hint="delete or rewrite the sidecar",
             cli_hint="delete or rewrite the sidecar",
         ),
-        stacklevel=4,
+        stacklevel=5,
     )

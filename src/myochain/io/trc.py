@@ -19,14 +19,25 @@ from __future__ import annotations
 import math
 import os
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
+from .._messages import listing
 from ..errors import MyochainWarning, RecordingError
 from .projection import MarkerMap, length_scale, marker_columns
 from .recording import Recording
 
-__all__ = ["read_trc", "TRC_HEADER_FIELDS", "TRCWarning", "rebuilt_time", "printed_resolution"]
+__all__ = [
+    "read_trc",
+    "load_trc",
+    "trc_recording",
+    "TRCContents",
+    "TRC_HEADER_FIELDS",
+    "TRCWarning",
+    "rebuilt_time",
+    "printed_resolution",
+]
 
 
 class TRCWarning(MyochainWarning):
@@ -156,7 +167,8 @@ def read_trc(
     markers : MarkerMap, optional
         Which markers are ``x0..x4`` (and the origin); with it the recording has the
         model's displacements ``x0..x4`` in m, projected on the line of action and positive
-        towards the origin (:func:`~myochain.io.projection.project_markers`).
+        towards the origin (:func:`~myochain.io.projection.project_markers`). Without it,
+        markers labelled ``x0..x4`` are used if the file has them.
     require : tuple of str
         Columns that must be present.
 
@@ -178,6 +190,60 @@ def read_trc(
         is read, with a :class:`TRCWarning`), a row has the wrong number of fields,
         a cell is not a number, or the unit is not a length; the message gives the file,
         line and field.
+    """
+    return trc_recording(load_trc(path), markers, require=require)
+
+
+@dataclass(frozen=True)
+class TRCContents:
+    """What a TRC file holds, before any marker map.
+
+    Attributes
+    ----------
+    source : str
+        The file.
+    t : numpy.ndarray
+        Sample times, s (rebuilt from the frame numbers when printed rounded).
+    frames : numpy.ndarray
+        The ``Frame#`` column.
+    labels : list of str
+        Marker labels in file order.
+    positions : dict of str to numpy.ndarray
+        Label to trajectory, shape (N, 3), in m (NaN where a cell is empty).
+    rate : float
+        ``DataRate``, Hz.
+    units : str
+        The file's length unit.
+    metadata : dict
+        Every header field (``trc.<field>``), ``markers``, ``units``, ``rate_hz``.
+    """
+
+    source: str
+    t: np.ndarray
+    frames: np.ndarray
+    labels: list[str]
+    positions: dict[str, np.ndarray]
+    rate: float
+    units: str
+    metadata: dict[str, object]
+
+
+def load_trc(path: str | os.PathLike[str]) -> TRCContents:
+    """Read a TRC file's header, times and marker trajectories (in m).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.trc`` file.
+
+    Returns
+    -------
+    TRCContents
+
+    Raises
+    ------
+    RecordingError
+        As :func:`read_trc`.
     """
     where = os.fspath(path)
     try:
@@ -206,10 +272,14 @@ def read_trc(
     values = _split(lines[2], delimiter)[: len(names)]
     missing = [f for f in ("DataRate", "NumFrames", "NumMarkers", "Units") if f not in names]
     if missing:
-        raise RecordingError(f"{where}, line 2: header field(s) {missing} missing; found {names}")
+        raise RecordingError(
+            f"{where}, line 2: header field(s) {listing(missing)} missing; "
+            f"it has {len(names)} field(s): {listing(names)}"
+        )
     if len(values) < len(names):
         raise RecordingError(
-            f"{where}, line 3: {len(values)} header value(s) for {len(names)} field(s) {names}"
+            f"{where}, line 3: {len(values)} header value(s) for {len(names)} field(s): "
+            f"{listing(names)}"
         )
     header = dict(zip(names, values, strict=True))
     for key, value in header.items():
@@ -224,7 +294,7 @@ def read_trc(
     labels_row = _split(lines[3], delimiter)
     if labels_row[:2] != ["Frame#", "Time"]:
         raise RecordingError(
-            f"{where}, line 4: expected 'Frame#' and 'Time' first, got {labels_row[:2]}"
+            f"{where}, line 4: expected 'Frame#' and 'Time' first, got {listing(labels_row[:2])}"
         )
     labels = [c for c in labels_row[2:] if c]
     if len(labels) != n_markers:
@@ -233,7 +303,7 @@ def read_trc(
         )
     dupes = sorted({lab for lab in labels if labels.count(lab) > 1})
     if dupes:
-        raise RecordingError(f"{where}, line 4: duplicated marker label(s) {dupes}")
+        raise RecordingError(f"{where}, line 4: duplicated marker label(s) {listing(dupes)}")
     for j, lab in enumerate(labels):
         pos = 2 + 3 * j
         if pos >= len(labels_row) or labels_row[pos] != lab:
@@ -291,13 +361,35 @@ def read_trc(
     if note:
         metadata["time"] = note
     positions = {lab: scale * data[:, 2 + 3 * j : 5 + 3 * j] for j, lab in enumerate(labels)}
-    columns, coords, meta = marker_columns(positions, markers, source=where)
-    columns["frame"] = data[:, 0]
-    columns.update(coords)
-    metadata.update(meta)
     metadata.update(
         {"markers": ",".join(labels), "units": header["Units"], "rate_hz": rate, "length_unit": "m"}
     )
-    rec = Recording(t, columns, metadata=metadata, source=where)
+    return TRCContents(where, t, data[:, 0], labels, positions, rate, header["Units"], metadata)
+
+
+def trc_recording(
+    contents: TRCContents, markers: MarkerMap | None = None, *, require: tuple[str, ...] = ()
+) -> Recording:
+    """The recording of a TRC file's contents, with a marker map.
+
+    Parameters
+    ----------
+    contents : TRCContents
+        From :func:`load_trc`.
+    markers : MarkerMap, optional
+        As for :func:`read_trc`.
+    require : tuple of str
+        Columns that must be present.
+
+    Returns
+    -------
+    Recording
+        As :func:`read_trc` returns it.
+    """
+    columns, coords, meta = marker_columns(contents.positions, markers, source=contents.source)
+    columns["frame"] = contents.frames
+    columns.update(coords)
+    metadata = {**contents.metadata, **meta}
+    rec = Recording(contents.t, columns, metadata=metadata, source=contents.source)
     rec.require(require)
     return rec
