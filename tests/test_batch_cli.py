@@ -27,7 +27,7 @@ def test_batch_writes_results_and_reports_failures(folder, capsys):
     )
     assert status == 1  # one trial failed
     text = capsys.readouterr().out
-    assert "FAILED other: read: RecordingError" in text
+    assert "FAILED other: read: MappingError" in text
     df = pd.read_csv(out).set_index("name")
     assert list(df.index) == ["good", "other"]
     assert bool(df.loc["good", "ok"]) and not bool(df.loc["other", "ok"])

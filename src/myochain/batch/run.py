@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ParameterError, ParameterTypeError
+from ..io.mapping import RecordingMapping
 from ..io.projection import MarkerMap
 from ..io.recording import Recording, as_recording
 from .result import BatchResult, TrialResult
@@ -39,6 +40,9 @@ class Trial:
         Analog channel map for C3D files.
     reader : callable or None
         Reads ``item`` if it is a path (default :func:`~myochain.io.read_any`).
+    mapping : RecordingMapping or None
+        The study's mapping of TRC and C3D files (``markers`` and ``analog`` replace its
+        entries).
     """
 
     name: str
@@ -47,6 +51,7 @@ class Trial:
     markers: MarkerMap | None = None
     analog: Mapping[str, str] | None = None
     reader: Reader | None = None
+    mapping: RecordingMapping | None = None
 
 
 def run_trial(trial: Trial) -> TrialResult:
@@ -74,7 +79,9 @@ def run_trial(trial: Trial) -> TrialResult:
         else:
             from ..io.readers import read_any
 
-            rec = read_any(trial.item, markers=trial.markers, analog=trial.analog)
+            rec = read_any(
+                trial.item, trial.mapping, markers=trial.markers, analog=trial.analog
+            )
         for step in trial.steps:
             stage = step_name(step)
             out = resolve_step(step)(rec)
@@ -136,6 +143,7 @@ def process_many(
     analog: Mapping[str, str] | None = None,
     reader: Reader | None = None,
     progress: Callable[[TrialResult, int, int], None] | None = None,
+    mapping: RecordingMapping | Mapping[str, Any] | str | os.PathLike[str] | None = None,
 ) -> BatchResult:
     """Run the same steps on many recordings, serially or on any executor.
 
@@ -165,6 +173,11 @@ def process_many(
         :func:`~myochain.io.read_any`.
     progress : callable, optional
         Called as ``progress(trial_result, done, total)`` as each trial finishes.
+    mapping : RecordingMapping, dict or path-like, optional
+        The study's mapping of TRC and C3D files (which markers are ``x0..x4``, which
+        channels ``P_ext`` and ``emg1..emg3``, their scales), used for every trial;
+        ``markers`` and ``analog`` replace its entries. See
+        :class:`~myochain.io.mapping.RecordingMapping`.
 
     Returns
     -------
@@ -212,8 +225,9 @@ def process_many(
             f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}"
         )
     trial_names = _names(items, names)
+    study = None if mapping is None else RecordingMapping.coerce(mapping)
     trials = [
-        Trial(n, item, checked, markers, dict(analog) if analog else None, reader)
+        Trial(n, item, checked, markers, dict(analog) if analog else None, reader, study)
         for n, item in zip(trial_names, items, strict=True)
     ]
     total = len(trials)

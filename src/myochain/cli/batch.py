@@ -15,6 +15,7 @@ from ..batch.builtin import BUILTIN_STEPS
 from ..errors import ParameterError
 from ._common import add_params_option, ensure_parent, load_params
 from ._console import say
+from ._recording import add_mapping_options, check_options_apply, input_mapping
 
 __all__ = ["register", "run"]
 
@@ -24,8 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "batch",
         help="run steps on every recording in a folder, locally or on a cluster",
         description="Read every recording (CSV, TRC, C3D) in DIR that matches --pattern, run "
-        "the steps on each, and write one row of results per trial. A trial that fails is "
-        "reported by name and the others go on; the exit status is 1 if any failed.",
+        "the steps on each, and write one row of results per trial. TRC and C3D trials are "
+        "mapped by one --mapping file for the study (and the options that override it). A "
+        "trial that fails is reported by name and the others go on; the exit status is 1 if "
+        "any failed.",
     )
     p.add_argument("dir", metavar="DIR", help="folder with the recordings")
     p.add_argument(
@@ -55,17 +58,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run on a Dask cluster (scheduler address, or 'local' for a local cluster); "
         "needs the dask extra",
     )
-    p.add_argument(
-        "--markers",
-        metavar="MAP",
-        help="for TRC/C3D: x0=LABEL,x1=...,x4=LABEL[,origin=LABEL][,axis=ax:ay:az]",
-    )
-    p.add_argument(
-        "--analog",
-        metavar="MAP",
-        help="for C3D: column=channel pairs, e.g. P_ext=Force,emg1=EMG1",
-    )
     add_params_option(p)
+    add_mapping_options(p)
     p.add_argument("--out", metavar="RESULTS.CSV", help="write the results table to this CSV")
     p.add_argument(
         "--quiet",
@@ -74,18 +68,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="no progress bar (failed trials are still named)",
     )
     p.set_defaults(func=run)
-
-
-def _analog(text: str | None) -> dict[str, str] | None:
-    if text is None:
-        return None
-    out: dict[str, str] = {}
-    for item in text.split(","):
-        key, sep, value = (s.strip() for s in item.partition("="))
-        if not sep or not key or not value:
-            raise ParameterError(f"--analog item {item!r} must look like P_ext=CHANNEL")
-        out[key] = value
-    return out
 
 
 @contextlib.contextmanager
@@ -128,7 +110,10 @@ def run(args: argparse.Namespace) -> int:
     if not paths:
         raise ParameterError(f"{args.dir}: no file matches {args.pattern!r}")
     from ..batch import identify, invert_forces, process_many, simulate_check
-    from ..io.projection import MarkerMap
+
+    for path in paths:
+        check_options_apply(args, path)
+    mapping = input_mapping(args)
 
     steps: list[object] = [s.strip() for s in args.steps.split(",") if s.strip()]
     if args.params is not None:  # the built-in steps that use coefficients get them
@@ -139,7 +124,6 @@ def run(args: argparse.Namespace) -> int:
             "identify": functools.partial(identify, masses=params.m),
         }
         steps = [(s, given[s]) if s in given else s for s in steps]
-    markers = MarkerMap.from_string(args.markers) if args.markers else None
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -158,8 +142,7 @@ def run(args: argparse.Namespace) -> int:
                 paths,
                 steps,
                 executor,  # type: ignore[arg-type]
-                markers=markers,
-                analog=_analog(args.analog),
+                mapping=mapping,
                 progress=progress,
             )
     finally:
