@@ -111,7 +111,7 @@ def test_read_any_and_csv_round_trip(c3d_path, tmp_path):
 
 
 def test_errors_name_file_and_field(c3d_path, tmp_path):
-    with pytest.raises(MappingError, match=r"ANALOG:LABELS: channel\(s\) 'Nope' not in"):
+    with pytest.raises(MappingError, match=r"trial.c3d: analog channel\(s\) 'Nope' not in"):
         read_c3d(c3d_path, analog={"P_ext": "Nope"})
     with pytest.raises(
         RecordingError, match=r"ANALOG:UNITS of channel 'EMG1': P_ext needs a force"

@@ -79,9 +79,7 @@ def run_trial(trial: Trial) -> TrialResult:
         else:
             from ..io.readers import read_any
 
-            rec = read_any(
-                trial.item, trial.mapping, markers=trial.markers, analog=trial.analog
-            )
+            rec = read_any(trial.item, trial.mapping, markers=trial.markers, analog=trial.analog)
         for step in trial.steps:
             stage = step_name(step)
             out = resolve_step(step)(rec)

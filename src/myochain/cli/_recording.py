@@ -227,7 +227,7 @@ def fix_hint(exc: MappingError, path: str, mapping_file: str | None = None) -> s
     option = MAPPING_OPTIONS.get(exc.field)
     if option is None:
         return f"see `myochain inspect {path}`"
-    where = f" (or {exc.field!r} in {os.path.basename(mapping_file)})" if mapping_file else ""
+    where = f" (or in {os.path.basename(mapping_file)})" if mapping_file else ""
     if exc.field in ("markers", "analog"):
         return f"see `myochain inspect {path}`, set {option}{where}"
     return f"set {option}{where}"

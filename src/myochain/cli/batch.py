@@ -134,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.update(1)
         if not trial.ok:
-            say(one_line(f"myochain batch: {trial.name} FAILED: {trial.error}"))
+            line = f"myochain batch: {trial.name} FAILED: {trial.error}"
+            say(one_line(line, paths=[trial.source] if trial.source else []))
 
     try:
         with _executor(args) as executor:

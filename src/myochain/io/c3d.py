@@ -382,8 +382,8 @@ def c3d_recording(
     missing = [lab for lab in mapping.values() if lab not in alabels]
     if missing:
         raise MappingError(
-            f"{where}, ANALOG:LABELS: channel(s) {listing(missing, 2)} not in the file (it "
-            f"has {listing(alabels, 2)})",
+            f"{where}: analog channel(s) {listing(missing, 2)} not in the file (it has "
+            f"{listing(alabels, 2)})",
             field="analog",
         )
     by_label = {lab: j for j, lab in enumerate(alabels)}
