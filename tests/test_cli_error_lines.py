@@ -27,9 +27,7 @@ def files(tmp_path_factory):
     names = ",".join(["PathFileType", "4", "(X/Y/Z)"] + [f"Marker{k}/X" for k in range(150)])
     (d / "huge.csv").write_text(names + "\n" + ",".join(["1"] * 153) + "\n")
     out["huge.csv"] = d / "huge.csv"
-    trc = (d.parent.parent / "x").parent  # placeholder, replaced below
-    del trc
-    opensim = __import__("pathlib").Path(__file__).parent / "data" / "opensim-init100.trc"
+    opensim = pathlib.Path(__file__).parent / "data" / "opensim-init100.trc"
     (d / "trc_as.csv").write_text(opensim.read_text())
     out["trc_as.csv"] = d / "trc_as.csv"
     lines = opensim.read_text().splitlines()
