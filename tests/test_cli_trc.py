@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import pathlib
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -113,3 +115,17 @@ def test_commands_that_need_a_force_say_a_trc_file_has_none(command, tmp_path, c
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and len(err.rstrip("\n")) <= 200, err
     assert "a TRC file holds markers only, no 'P_ext'" in err and "C3D" in err
+
+
+def test_inspect_imports_no_model_library():
+    # inspect only reads: python-control, scipy and matplotlib stay out (the C3D reader's
+    # ezc3d and numpy are all a C3D file needs; the TRC reader needs numpy alone).
+    heavy = ("control", "scipy", "matplotlib", "pandas")
+    path = FILES["opensim"][0]
+    code = (
+        "import sys; from myochain.cli import main; "
+        f"status = main(['inspect', {str(path)!r}]); "
+        f"print(status, ','.join(m for m in {heavy!r} if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "0", out.stdout[-300:]

@@ -91,6 +91,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with reported_warnings(command):
             status = args.func(args)
+    except BrokenPipeError:  # stdout closed early (``| head``): not an error
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except USER_ERRORS as exc:
         msg = str(exc).strip() or type(exc).__name__
         print(one_line(f"myochain {command}: error: {msg}", paths=_paths(args)), file=sys.stderr)
@@ -98,10 +102,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MemoryError:
         print(f"myochain {command}: error: not enough memory for this input", file=sys.stderr)
         return 2
-    except BrokenPipeError:  # stdout closed early (``| head``): not an error
-        with contextlib.suppress(OSError):
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
     except KeyboardInterrupt:
         print(f"myochain {command}: interrupted", file=sys.stderr)
         return 130

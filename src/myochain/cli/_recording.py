@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import os
 
-from ..errors import MappingError
+from .._messages import listing
+from ..errors import MappingError, ParameterError
+from ..signals import POSITIONS
 
 __all__ = [
     "add_recording_arguments",
@@ -133,7 +135,15 @@ def input_mapping(args: argparse.Namespace):  # noqa: ANN201 - RecordingMapping,
     from ..io.mapping import RecordingMapping
 
     base = RecordingMapping.load(args.mapping) if args.mapping else RecordingMapping()
-    return base.updated(_options(args))
+    mapping = base.updated(_options(args))
+    missing = [n for n in POSITIONS if n not in mapping.markers]
+    if mapping.markers and missing:
+        given = "--markers" + (f" with {os.path.basename(args.mapping)}" if args.mapping else "")
+        raise ParameterError(
+            f"{given} names {listing(mapping.markers)} but not {listing(missing, 5)}: "
+            "x0..x4 are all needed"
+        )
+    return mapping
 
 
 def _options(args: argparse.Namespace):  # noqa: ANN202
@@ -199,8 +209,8 @@ def read_input(args: argparse.Namespace, path: str | None = None, *, require: tu
     from ..io.readers import read_any
 
     path = args.recording if path is None else path
-    check_options_apply(args, path)
     mapping = input_mapping(args)
+    check_options_apply(args, path)
     try:
         return read_any(path, mapping, require=require)
     except MappingError as exc:

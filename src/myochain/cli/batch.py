@@ -111,9 +111,9 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"{args.dir}: no file matches {args.pattern!r}")
     from ..batch import identify, invert_forces, process_many, simulate_check
 
+    mapping = input_mapping(args)
     for path in paths:
         check_options_apply(args, path)
-    mapping = input_mapping(args)
 
     steps: list[object] = [s.strip() for s in args.steps.split(",") if s.strip()]
     if args.params is not None:  # the built-in steps that use coefficients get them

@@ -8,6 +8,8 @@ from .._lazy import lazy_exports
 _EXPORTS = {
     "as_recording": ".recording",
     "atomic_write_text": ".atomic",
+    "FileContents": ".contents",
+    "inspect_file": ".contents",
     "MarkerMap": ".projection",
     "project_markers": ".projection",
     "read_any": ".readers",
@@ -17,6 +19,7 @@ _EXPORTS = {
     "read_recording": ".recording",
     "read_trc": ".trc",
     "Recording": ".recording",
+    "RecordingMapping": ".mapping",
     "to_jsonable": ".jsonio",
     "write_csv": ".recording",
     "write_json": ".jsonio",
@@ -24,6 +27,9 @@ _EXPORTS = {
 
 __all__ = [
     "atomic_write_text",
+    "FileContents",
+    "inspect_file",
+    "RecordingMapping",
     "MarkerMap",
     "project_markers",
     "Recording",

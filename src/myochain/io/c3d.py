@@ -347,8 +347,16 @@ def c3d_recording(
     ----------
     contents : C3DContents
         From :func:`load_c3d`.
-    markers, analog, rate, analog_scale, require
+    markers : MarkerMap, optional
         As for :func:`read_c3d`.
+    analog : mapping of str to str, optional
+        As for :func:`read_c3d`.
+    rate : {"points", "analog"}
+        As for :func:`read_c3d`.
+    analog_scale : mapping of str to float, optional
+        As for :func:`read_c3d`.
+    require : tuple of str
+        Columns that must be present.
 
     Returns
     -------
