@@ -15,6 +15,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from _trc_text import split_trc
 
 from myochain.cli import main
 
@@ -34,21 +35,6 @@ FILES = {
 MASSES = "5e-5,0.01187,0.076,0.01187,1.1e-4"
 
 
-def _raw(path: pathlib.Path) -> dict:
-    """Header fields, marker labels and coordinates (mm), split by hand from the text."""
-    lines = path.read_text().splitlines()
-    sep = "\t" if "\t" in lines[0] else ","
-    names = [c for c in lines[1].split(sep) if c]
-    header = dict(zip(names, lines[2].split(sep)[: len(names)], strict=True))
-    labels = [c for c in lines[3].split(sep)[2:] if c]
-    rows = [line.split(sep) for line in lines[5:] if line.strip(sep + " \t")]
-    xyz = {
-        lab: np.array([[float(r[2 + 3 * j + a]) for a in range(3)] for r in rows])
-        for j, lab in enumerate(labels)
-    }
-    return {"header": header, "labels": labels, "xyz": xyz, "frames": len(rows)}
-
-
 def _projected(raw: dict, markers: dict) -> np.ndarray:
     """x0..x4 (m): positions relative to the origin marker, projected on the unit vector
     from x0 to the origin marker at frame 0, from frame 0."""
@@ -66,7 +52,7 @@ def _mapping(markers: dict) -> str:
 @pytest.mark.parametrize("name", list(FILES))
 def test_inspect_agrees_with_the_header(name, capsys):
     path, _ = FILES[name]
-    raw = _raw(path)
+    raw = split_trc(path)
     assert main(["inspect", str(path), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["format"] == "TRC"
@@ -91,7 +77,7 @@ def test_smooth_projects_the_named_markers(name, tmp_path, capsys):
             "--noise-sd", "5e-4", "--intensity", "10", "--quiet"]  # fmt: skip
     assert main(argv) == 0
     frame = pd.read_csv(out)
-    want = _projected(_raw(path), markers)
+    want = _projected(split_trc(path), markers)
     for k in range(5):
         # The same arithmetic in double, in another order, on coordinates below 2 m
         # (1 ulp = 2.2e-16 m): within 2 ulp (measured: 1.7e-16 m at most).

@@ -11,6 +11,7 @@ import pathlib
 
 import numpy as np
 import pytest
+from _trc_text import split_trc
 
 from myochain.io import read_trc
 from myochain.io.trc import TRCWarning
@@ -18,17 +19,6 @@ from myochain.io.trc import TRCWarning
 DATA = pathlib.Path(__file__).parent / "data"
 OPENSIM = DATA / "opensim-init100.trc"
 PYOMECA = DATA / "pyomeca-markers.trc"
-
-
-def _raw(path: pathlib.Path) -> dict:
-    """Header fields, marker labels and data rows, split by hand."""
-    lines = path.read_text().splitlines()
-    sep = "\t" if "\t" in lines[0] else ","
-    names = [c for c in lines[1].split(sep) if c]
-    header = dict(zip(names, lines[2].split(sep)[: len(names)], strict=True))
-    labels = [c for c in lines[3].split(sep)[2:] if c]
-    rows = [line.split(sep) for line in lines[5:] if line.strip(sep + " \t")]
-    return {"header": header, "labels": labels, "rows": rows}
 
 
 def _read(path):
@@ -40,7 +30,7 @@ def _read(path):
 
 @pytest.mark.parametrize("path", [OPENSIM, PYOMECA], ids=["opensim", "pyomeca"])
 def test_header_and_values_agree_with_the_file(path):
-    raw = _raw(path)
+    raw = split_trc(path)
     rec = _read(path)
     labels = rec.metadata["markers"].split(",")
     assert labels == raw["labels"]
@@ -63,7 +53,7 @@ def test_header_and_values_agree_with_the_file(path):
 
 
 def test_rounded_times_are_rebuilt_from_frames_and_rate():
-    raw = _raw(OPENSIM)
+    raw = split_trc(OPENSIM)
     rec = read_trc(OPENSIM)
     printed = np.array([float(r[1]) for r in raw["rows"]])
     frames = np.array([float(r[0]) for r in raw["rows"]])
@@ -78,7 +68,7 @@ def test_rounded_times_are_rebuilt_from_frames_and_rate():
 
 def test_exact_times_are_kept_as_printed():
     rec = _read(PYOMECA)  # 100 Hz printed as 0, 0.01, ...: already exact to rounding
-    raw = _raw(PYOMECA)
+    raw = split_trc(PYOMECA)
     np.testing.assert_array_equal(rec.t, [float(r[1]) for r in raw["rows"]])
 
 
