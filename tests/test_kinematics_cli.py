@@ -55,10 +55,10 @@ def test_smooth_with_given_noise_and_model(recording, tmp_path) -> None:  # noqa
     path, _ = recording
     out = tmp_path / "kin.csv"
     args = ["smooth", str(path), "--out", str(out), "--model", "constant-acceleration"]
-    assert main([*args, "--measurement-sd", "2e-5", "--intensity", "10"]) == 0
+    assert main([*args, "--noise-sd", "2e-5", "--intensity", "10"]) == 0
     meta = read_recording(out).metadata
     assert meta["model"] == "constant-acceleration"
-    assert meta["measurement_sd [m]"].split() == ["2e-05"] * 5
+    assert meta["noise_sd [m]"].split() == ["2e-05"] * 5
     assert meta["estimated"] == "none"
 
 

@@ -10,7 +10,13 @@ from filterpy.common import Q_continuous_white_noise
 
 from myochain.errors import ParameterError, SignalNameError, TimeGridError
 from myochain.io import Recording
-from myochain.kinematics import KinematicsResult, estimate_kinematics, model_weights
+from myochain.kinematics import (
+    KinematicsResult,
+    estimate_kinematics,
+    log_likelihood,
+    model_weights,
+    process_model,
+)
 
 matplotlib.use("Agg")
 
@@ -61,15 +67,21 @@ def test_two_sigma_coverage(simulated) -> None:  # noqa: ANN001
 
 
 def test_ml_recovers_intensity_and_noise(simulated) -> None:  # noqa: ANN001
-    _, _, _, res = simulated
-    # Reference: the intensity and noise the data were simulated with; acceptance 30 %
-    # for the intensity, 5 % for the noise sd, for every marker.
-    np.testing.assert_allclose(res.intensity, Q_TRUE, rtol=0.30)
-    np.testing.assert_allclose(res.measurement_sd, SD_TRUE, rtol=0.05)
-    assert res.model == "white-jerk" and res.estimated == {
-        "measurement_sd": True,
-        "intensity": True,
-    }
+    """Reference: the intensity and noise the data were simulated with. Tolerances from
+    the estimates' own sampling spread: for the intensity, 3 sd of log q from the
+    likelihood's curvature at the estimate (r held at its estimate: a lower bound of the
+    sd; about 0.073 here, measured |z| <= 1.5); for the noise sd, 3.5 / sqrt(2 N) (the
+    relative sd of a variance estimated from N residuals; measured <= 2 %)."""
+    t, _, Z, res = simulated
+    pm = process_model("white-jerk", DT)
+    h = 0.05
+    for i in range(Z.shape[0]):
+        q, r = res.intensity[i], res.noise_sd[i] ** 2
+        ll = [log_likelihood(Z[i], pm, r, q * np.exp(d)) for d in (-h, 0.0, h)]
+        sd_log_q = 1.0 / np.sqrt(-(ll[0] - 2 * ll[1] + ll[2]) / h**2)
+        assert abs(np.log(q / Q_TRUE)) <= 3.0 * sd_log_q, (i, q, sd_log_q)
+    np.testing.assert_allclose(res.noise_sd, SD_TRUE, rtol=3.5 / np.sqrt(2 * t.size))
+    assert res.model == "white-jerk" and res.estimated == {"noise_sd": True, "intensity": True}
 
 
 def test_gap_is_bridged_with_growing_uncertainty() -> None:
@@ -77,7 +89,7 @@ def test_gap_is_bridged_with_growing_uncertainty() -> None:
     X = _white_jerk_paths(1, N, seed=21)[0]
     z = X[0] + np.random.default_rng(22).normal(scale=SD_TRUE, size=N)
     z[1500:1550] = np.nan  # 50 missing samples
-    res = estimate_kinematics(np.arange(N) * DT, z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
+    res = estimate_kinematics(np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE)
     sd = res.sd_position[0]
     assert np.all(np.isfinite(res.position)) and np.all(np.isfinite(res.acceleration))
     # The sd grows into the gap and shrinks out of it, peaking mid-gap well above its
@@ -94,12 +106,12 @@ def test_given_noise_levels_are_used_as_given() -> None:
     N = 500
     X = _white_jerk_paths(2, N, seed=31)
     Z = X[:, 0] + np.random.default_rng(32).normal(scale=SD_TRUE, size=(2, N))
-    res = estimate_kinematics(np.arange(N) * DT, Z, measurement_sd=[1e-5, 3e-5], intensity=7.0)
-    np.testing.assert_array_equal(res.measurement_sd, [1e-5, 3e-5])
+    res = estimate_kinematics(np.arange(N) * DT, Z, noise_sd=[1e-5, 3e-5], intensity=7.0)
+    np.testing.assert_array_equal(res.noise_sd, [1e-5, 3e-5])
     np.testing.assert_array_equal(res.intensity, [7.0, 7.0])
-    assert res.estimated == {"measurement_sd": False, "intensity": False}
-    half = estimate_kinematics(np.arange(N) * DT, Z, measurement_sd=SD_TRUE)
-    np.testing.assert_array_equal(half.measurement_sd, [SD_TRUE, SD_TRUE])
+    assert res.estimated == {"noise_sd": False, "intensity": False}
+    half = estimate_kinematics(np.arange(N) * DT, Z, noise_sd=SD_TRUE)
+    np.testing.assert_array_equal(half.noise_sd, [SD_TRUE, SD_TRUE])
     assert half.estimated["intensity"] and np.all(half.intensity > 0)
 
 
@@ -126,15 +138,27 @@ def test_inputs_mapping_recording_and_names() -> None:
     t = np.arange(N) * DT
     cols = {f"x{k}": Z[k] for k in range(5)}
     rec = Recording(t, {**cols, "P_ext": np.zeros(N)})
-    a = estimate_kinematics(t, Z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
-    b = estimate_kinematics(t, rec, measurement_sd=SD_TRUE, intensity=Q_TRUE)
-    c = estimate_kinematics(t, {"heel": Z[0]}, measurement_sd=SD_TRUE, intensity=Q_TRUE)
-    assert a.names == b.names == ("x0", "x1", "x2", "x3", "x4")
+    a = estimate_kinematics(t, Z, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    b = estimate_kinematics(t, rec, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    c = estimate_kinematics(t, {"heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    # a recording alone: its t and markers (Recording, mapping or DataFrame with t)
+    d = estimate_kinematics(rec, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    e = estimate_kinematics(rec.to_pandas(), noise_sd=SD_TRUE, intensity=Q_TRUE)
+    f = estimate_kinematics({"t": t, "heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    assert a.names == b.names == d.names == e.names == ("x0", "x1", "x2", "x3", "x4")
     np.testing.assert_array_equal(a.velocity, b.velocity)
-    np.testing.assert_array_equal(a["v3"], a.velocity[3])
-    np.testing.assert_array_equal(a["a0"], a.acceleration[0])
-    np.testing.assert_array_equal(a["sd_v0"], a.sd_velocity[0])
-    np.testing.assert_array_equal(c["v_heel"], a.velocity[0])
+    np.testing.assert_array_equal(a.velocity, d.velocity)
+    np.testing.assert_array_equal(a.velocity, e.velocity)
+    assert f.names == ("heel",)
+    np.testing.assert_array_equal(f.velocity[0], a.velocity[0])
+    with pytest.raises(TypeError, match="markers is missing"):
+        estimate_kinematics(t)
+    # named access against separate estimates of single markers (markers are smoothed
+    # independently, so the values must be identical)
+    g = estimate_kinematics(t, {"m3": Z[3]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    np.testing.assert_array_equal(a["v3"], g["v_m3"])
+    np.testing.assert_array_equal(a["a0"], c["a_heel"])
+    np.testing.assert_array_equal(a["sd_v0"], c["sd_v_heel"])
     df = a.to_pandas()
     expected = ["t", *cols, *(f"v{k}" for k in range(5)), *(f"a{k}" for k in range(5))]
     expected += [f"sd_{c}" for c in expected[1:]]
@@ -149,7 +173,7 @@ def test_plot_has_units() -> None:
 
     N = 300
     z = _white_jerk_paths(1, N, seed=61)[0, 0]
-    res = estimate_kinematics(np.arange(N) * DT, z, measurement_sd=SD_TRUE, intensity=Q_TRUE)
+    res = estimate_kinematics(np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE)
     fig = res.plot().figure
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert labels == ["Position [m]", "Velocity [m/s]", "Acceleration [m/s^2]"]
@@ -174,8 +198,8 @@ def test_bad_input_gives_clear_errors() -> None:
         estimate_kinematics(uneven, z)
     with pytest.raises(ParameterError, match=r"shape \(n_markers, 100\)"):
         estimate_kinematics(t, z[:90])
-    with pytest.raises(ParameterError, match="measurement_sd must be positive"):
-        estimate_kinematics(t, z, measurement_sd=-1.0)
+    with pytest.raises(ParameterError, match="noise_sd must be positive"):
+        estimate_kinematics(t, z, noise_sd=-1.0)
     with pytest.raises(ParameterError, match="model must be one of"):
         estimate_kinematics(t, z, model="kalman")
     with pytest.raises(ParameterError, match="infinite"):
@@ -195,10 +219,8 @@ def test_auto_averages_models_with_the_spread_in_the_sd() -> None:
     X = _white_jerk_paths(1, N, seed=81)
     z = X[0, 0] + np.random.default_rng(82).normal(scale=SD_TRUE, size=N)
     t = np.arange(N) * DT
-    auto = estimate_kinematics(t, z, model="auto", measurement_sd=SD_TRUE)
-    single = {
-        m: estimate_kinematics(t, z, model=m, measurement_sd=SD_TRUE) for m in auto.model_weights
-    }
+    auto = estimate_kinematics(t, z, model="auto", noise_sd=SD_TRUE)
+    single = {m: estimate_kinematics(t, z, model=m, noise_sd=SD_TRUE) for m in auto.model_weights}
     # Reference: the weighted average of the single-model estimates and the law of total
     # variance, computed here from the single-model results; rounding tolerance.
     w = auto.model_weights
@@ -219,7 +241,7 @@ def test_leading_and_trailing_gaps_mirror_under_time_reversal(model: str) -> Non
     z[-45:] = np.nan  # trailing gap: predicted forwards by the filter
     kw = {
         "model": model,
-        "measurement_sd": SD_TRUE,
+        "noise_sd": SD_TRUE,
         "intensity": 1e2 if model == "white-jerk" else 1e6,
     }
     fwd = estimate_kinematics(t, z, **kw)

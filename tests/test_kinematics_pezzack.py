@@ -42,7 +42,7 @@ def test_automatic_model_choice_beats_published_figures(pezzack) -> None:  # noq
     # The estimated noise sd is that of the added noise: Noisy - Raw has sd 0.0063 rad
     # (computed from the file's own columns); 10 % tolerance.
     d = np.loadtxt(DATA, skiprows=6)
-    np.testing.assert_allclose(res.measurement_sd[0], np.std(d[:, 2] - d[:, 1]), rtol=0.10)
+    np.testing.assert_allclose(res.noise_sd[0], np.std(d[:, 2] - d[:, 1]), rtol=0.10)
 
 
 def test_white_jerk_reproduces_the_published_rts_figure(pezzack) -> None:  # noqa: ANN001

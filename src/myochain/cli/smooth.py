@@ -38,7 +38,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--noise-sd",
-        "--measurement-sd",
         dest="noise_sd",
         type=positive_float,
         metavar="M",
@@ -68,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
             rec.t,
             rec,
             model=args.model,
-            measurement_sd=args.noise_sd,
+            noise_sd=args.noise_sd,
             intensity=args.intensity,
         )
         progress.stage(f"writing {args.out}")

@@ -64,7 +64,7 @@ def kinematics_section(ctx: DemoContext) -> DemoSection:
     for i, name in enumerate(res.names):
         row: dict[str, object] = {
             "marker": name,
-            "noise sd est. [mm]": round(1e3 * float(res.measurement_sd[i]), 5),
+            "noise sd est. [mm]": round(1e3 * float(res.noise_sd[i]), 5),
             "intensity [m^2/s^5]": float(f"{res.intensity[i]:.4g}"),
         }
         for key, est, sd in (

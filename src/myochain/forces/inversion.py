@@ -26,7 +26,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validation import check_choice, check_time_grid
-from ..errors import ParameterError, RecordingError
+from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..io.kinematic_columns import (
     EstimatedKinematics,
     derivatives_estimated,
@@ -39,6 +39,7 @@ from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
 from .balance import balance_test
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
+from .joint import JointOptions
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
 from .result import InternalForces
 from .work import piecewise_nodal_forces
@@ -203,6 +204,17 @@ def _closure_sd(
     return {n: np.sqrt(np.clip(v, 0.0, None)) for n, v in zip(names, var, strict=True)}
 
 
+def _joint_options(options: object) -> JointOptions:
+    if options is None:
+        return JointOptions()
+    if isinstance(options, JointOptions):
+        return options
+    raise ParameterTypeError(
+        f"joint_options must be a JointOptions (myochain.forces.JointOptions), "
+        f"got {type(options).__name__}"
+    )
+
+
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
@@ -215,7 +227,7 @@ def invert(
     alpha: float = 0.01,
     emg_cutoff: float = 6.0,
     kernel_residual: bool = True,
-    joint_options: Mapping[str, Any] | None = None,
+    joint_options: JointOptions | None = None,
 ) -> InternalForces:
     """Recover the internal forces of the muscle from a recording.
 
@@ -249,9 +261,10 @@ def invert(
         Low-pass cut-off of the EMG envelope in Hz.
     kernel_residual : bool
         Evaluate line 1 of eq. 7 with the kernels (unbalanced, joint).
-    joint_options : mapping, optional
-        Keyword arguments of :func:`myochain.forces.joint.joint_estimate` (``basis``,
-        ``intensities``, ``jumps``, ``ml_max_samples``).
+    joint_options : JointOptions, optional
+        Options of the joint model (basis, intensity, step detection, likelihood
+        window); the defaults of :class:`~myochain.forces.joint.JointOptions` when
+        omitted. A mapping of the same names is still accepted but deprecated.
 
     Returns
     -------
@@ -285,8 +298,9 @@ def invert(
             )
         from .joint import joint_estimate
 
+        opts = _joint_options(joint_options)
         est = joint_estimate(
-            muscle, t, markers, P_ext, alpha=alpha, noise_sd=noise_sd, **dict(joint_options or {})
+            muscle, t, markers, P_ext, alpha=alpha, noise_sd=noise_sd, **opts.keywords()
         )
         f = est.forces
         x, v = est.states[:5], est.states[5:]
@@ -297,7 +311,7 @@ def invert(
             sd[n] = np.full(t.size, est.sd[i])
         desc = f"joint Kalman smoother ({est.route}, basis {est.basis!r})"
         notes.append(
-            f"random-walk intensities {np.array2string(est.intensities, precision=3)} N^2/s, "
+            f"random-walk intensities {np.array2string(est.intensity, precision=3)} N^2/s, "
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} steps "
             "detected"
         )
