@@ -64,7 +64,7 @@ class ClampedMatrices:
         Parameters
         ----------
         muscle : Muscle or MuscleParameters
-            The model.
+            The muscle; its origin node x0 becomes a prescribed input.
 
         Returns
         -------
@@ -106,7 +106,7 @@ def clamped_system(muscle: Muscle | MuscleParameters) -> control.StateSpace:
     Parameters
     ----------
     muscle : Muscle or MuscleParameters
-        The model.
+        The muscle whose origin x0 is prescribed (clamped or moved by the caller).
 
     Returns
     -------

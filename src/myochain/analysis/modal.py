@@ -78,7 +78,7 @@ def modes(muscle: Muscle | MuscleParameters) -> ModalAnalysis:
     Parameters
     ----------
     muscle : Muscle or MuscleParameters
-        The model.
+        The muscle whose poles (eigenvalues of its state matrix) are analysed.
 
     Returns
     -------

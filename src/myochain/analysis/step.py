@@ -36,7 +36,7 @@ def default_step_times(muscle: Muscle | MuscleParameters) -> np.ndarray:
     Parameters
     ----------
     muscle : Muscle or MuscleParameters
-        The model.
+        The muscle whose slowest and fastest poles set the time grid.
 
     Returns
     -------

@@ -1,8 +1,8 @@
 """The ``myochain`` command line.
 
-Each sub-command lives in its own module of this package with two functions:
-``register(subparsers)``, which adds its parser, and ``run(args)``, which carries it out
-and returns the exit status. The modules import only the standard library and
+Each sub-command lives in its own module of this package, which declares its ``HELP``
+line and ``DESCRIPTION``, adds its options in ``add_arguments(parser)`` and carries itself
+out in ``run(args)``, returning the exit status; :func:`build_parser` assembles them. The modules import only the standard library and
 :mod:`myochain`'s light modules at the top; the capabilities they run are imported inside
 ``run``, so that ``myochain --help`` starts at once.
 
@@ -61,7 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:
-        importlib.import_module(f"{__name__}.{name}").register(sub)
+        command = importlib.import_module(f"{__name__}.{name}")
+        p = sub.add_parser(name, help=command.HELP, description=command.DESCRIPTION)
+        command.add_arguments(p)
+        p.set_defaults(func=command.run)
     for p in sub.choices.values():
         _add_common(p, default=argparse.SUPPRESS)
     return parser

@@ -8,17 +8,19 @@ import json
 from ._common import add_params_option, check_figure_path, ensure_parent, load_params, save_plot
 from ._console import Progress
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "analyze",
-        help="modes, static gains, Bode plot and convolution kernels of the muscle",
-        description="Analyse the muscle as a linear system: poles, natural frequencies and "
-        "damping ratios, DC gains of output:input pairs, a Bode plot, and the kernels "
-        "A0, A1, A2, s_i, B_i, D_ij of eqs. 8-9. SI units.",
-    )
+HELP = "modes, static gains, Bode plot and convolution kernels of the muscle"
+DESCRIPTION = (
+    "Analyse the muscle as a linear system: poles, natural frequencies and "
+    "damping ratios, DC gains of output:input pairs, a Bode plot, and the kernels "
+    "A0, A1, A2, s_i, B_i, D_ij of eqs. 8-9. SI units."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     add_params_option(p)
     p.add_argument(
         "--pairs",
@@ -28,7 +30,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--json", metavar="OUT.JSON", help="write poles, modes, dc_gain and kernels")
     p.add_argument("--bode", metavar="FIG.PNG", help="save a Bode plot of the pairs")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,19 +17,21 @@ from ._common import add_params_option, ensure_parent, load_params
 from ._console import say
 from ._recording import add_mapping_options, check_options_apply, input_mapping
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "batch",
-        help="run steps on every recording in a folder, locally or on a cluster",
-        description="Read every recording (CSV, TRC, C3D) in DIR that matches --pattern, run "
-        "the steps on each, and write one row of results per trial. TRC and C3D trials are "
-        "mapped by one --mapping file for the study (and the options that override it). A "
-        "trial that fails is reported by name and the others go on; the exit status is 1 if "
-        "any failed.",
-    )
+HELP = "run steps on every recording in a folder, locally or on a cluster"
+DESCRIPTION = (
+    "Read every recording (CSV, TRC, C3D) in DIR that matches --pattern, run "
+    "the steps on each, and write one row of results per trial. TRC and C3D trials are "
+    "mapped by one --mapping file for the study (and the options that override it). A "
+    "trial that fails is reported by name and the others go on; the exit status is 1 if "
+    "any failed."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     p.add_argument("dir", metavar="DIR", help="folder with the recordings")
     p.add_argument(
         "--pattern",
@@ -67,7 +69,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=argparse.SUPPRESS,  # the top-level --quiet's default holds
         help="no progress bar (failed trials are still named)",
     )
-    p.set_defaults(func=run)
 
 
 @contextlib.contextmanager

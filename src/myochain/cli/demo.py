@@ -7,17 +7,19 @@ import argparse
 from ..demo import STEP_NAMES
 from ._common import add_params_option, load_params
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "demo",
-        help="run the main job on the paper's model and write a report",
-        description="Run every capability on the built-in paper model (figure C, analysis, "
-        "identification, kinematics, internal forces, verification); print a summary and "
-        "write report.html with its figures.",
-    )
+HELP = "run the main job on the paper's model and write a report"
+DESCRIPTION = (
+    "Run every capability on the built-in paper model (figure C, analysis, "
+    "identification, kinematics, internal forces, verification); print a summary and "
+    "write report.html with its figures."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     p.add_argument(
         "--out",
         default="myochain-demo",
@@ -31,7 +33,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="comma-separated subset of steps: " + ", ".join(STEP_NAMES),
     )
     add_params_option(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

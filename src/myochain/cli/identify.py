@@ -10,19 +10,21 @@ from ._common import check_figure_path, ensure_parent, save_plot
 from ._console import Progress
 from ._recording import add_recording_arguments, read_input
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "identify",
-        help="identify K and L from a stepwise lengthening/shortening recording",
-        description="Identify the stiffness K (N/m) and damping L (N s/m) of the five parts "
-        "from a recording (CSV: t, x0..x4 in m, P_ext in N; or C3D, TRC) of stepwise lengthening and "
-        "shortening, by the paper's eqs. 3-4 or by a grey-box maximum-likelihood fit to the "
-        "raw markers. Writes a parameter JSON (pooled K, L, m; K_se, L_se for the grey-box "
-        "method; per-step and per-work tables).",
-    )
+HELP = "identify K and L from a stepwise lengthening/shortening recording"
+DESCRIPTION = (
+    "Identify the stiffness K (N/m) and damping L (N s/m) of the five parts "
+    "from a recording (CSV: t, x0..x4 in m, P_ext in N; or C3D, TRC) of stepwise lengthening and "
+    "shortening, by the paper's eqs. 3-4 or by a grey-box maximum-likelihood fit to the "
+    "raw markers. Writes a parameter JSON (pooled K, L, m; K_se, L_se for the grey-box "
+    "method; per-step and per-work tables)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     add_recording_arguments(p)
     p.add_argument("--out", required=True, metavar="PARAMS.JSON", help="output parameter JSON")
     p.add_argument(
@@ -55,7 +57,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "'work', 'step'; 'none' for the pooled fit only (default work,step)",
     )
     p.add_argument("--report", metavar="FIG.PNG", help="save a figure of the estimates")
-    p.set_defaults(func=run)
 
 
 def _masses(text: str) -> list[float]:

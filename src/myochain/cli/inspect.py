@@ -4,27 +4,28 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "inspect",
-        help="list the markers, analog channels, rates and gaps of a CSV, C3D or TRC file",
-        description="List what a recording file holds: for C3D and TRC the marker labels "
-        "with their gaps (frames missing: empty, NaN, or marked invalid by a negative C3D "
-        "residual; the longest gap; the first frame present), the analog channels of a C3D "
-        "file with units, rate and range, the marker rate, frame count and duration; for "
-        "CSV the columns with their units (from the sidecar). With that, write the "
-        "--markers/--analog/--scale options or a --mapping file of the other commands.",
-    )
+HELP = "list the markers, analog channels, rates and gaps of a CSV, C3D or TRC file"
+DESCRIPTION = (
+    "List what a recording file holds: for C3D and TRC the marker labels "
+    "with their gaps (frames missing: empty, NaN, or marked invalid by a negative C3D "
+    "residual; the longest gap; the first frame present), the analog channels of a C3D "
+    "file with units, rate and range, the marker rate, frame count and duration; for "
+    "CSV the columns with their units (from the sidecar). With that, write the "
+    "--markers/--analog/--scale options or a --mapping file of the other commands."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     p.add_argument("file", metavar="FILE", help=".csv, .c3d or .trc file")
     p.add_argument(
         "--json",
         action="store_true",
         help="print the contents as JSON on stdout (for scripts) instead of the tables",
     )
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

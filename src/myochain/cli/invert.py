@@ -15,21 +15,23 @@ from ._common import (
 from ._console import Progress
 from ._recording import add_recording_arguments, read_input
 
-__all__ = ["register", "run", "muscle_for"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "muscle_for"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "invert",
-        help="recover the internal forces of the parts from a recording",
-        description="Recover the nodal forces f1..f4 and the element forces of the balanced "
-        "(eq. 5), unbalanced (eq. 7) or joint Kalman-smoother model from a recording "
-        "(CSV: t, x0..x4 in m, P_ext in N; optional v0..v4, a0..a4, emg1..emg3; or C3D, "
-        "TRC). Derivative "
-        "columns without sd_ columns are taken as exact (a simulation); with them (the "
-        "output of 'myochain smooth') as estimates with their uncertainty. Writes t, f1..f4, "
-        "the element forces and sd_ columns where known (N).",
-    )
+HELP = "recover the internal forces of the parts from a recording"
+DESCRIPTION = (
+    "Recover the nodal forces f1..f4 and the element forces of the balanced "
+    "(eq. 5), unbalanced (eq. 7) or joint Kalman-smoother model from a recording "
+    "(CSV: t, x0..x4 in m, P_ext in N; optional v0..v4, a0..a4, emg1..emg3; or C3D, "
+    "TRC). Derivative "
+    "columns without sd_ columns are taken as exact (a simulation); with them (the "
+    "output of 'myochain smooth') as estimates with their uncertainty. Writes t, f1..f4, "
+    "the element forces and sd_ columns where known (N)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     add_recording_arguments(p)
     add_params_option(p)
     p.add_argument("--out", required=True, metavar="FORCES.CSV", help="output CSV")
@@ -62,7 +64,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--alpha", type=positive_float, default=0.01, help="significance level (default 0.01)"
     )
     p.add_argument("--plot", metavar="FIG.PNG", help="also save a plot of the forces")
-    p.set_defaults(func=run)
 
 
 def muscle_for(params: object, model: str) -> object:

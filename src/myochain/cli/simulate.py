@@ -15,7 +15,7 @@ from ._common import (
 )
 from ._console import Progress
 
-__all__ = ["register", "run", "MAX_SAMPLES", "PRESETS"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "MAX_SAMPLES", "PRESETS"]
 
 #: Longest record the command simulates (samples): beyond it the CSV alone would need
 #: tens of GB, so the command refuses before allocating anything.
@@ -38,17 +38,19 @@ STEPWISE_DURATION = 1.0
 FIGURE_C_END = 0.5
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "simulate",
-        help="simulate the muscle and write every input and output to CSV",
-        description="Simulate the muscle exactly (zero- or first-order hold) and write a CSV "
-        "with a t column (s) and one column per named input and output (SI). With "
-        "--noise-sd the file is a marker recording instead: x0..x4 carry white Gaussian "
-        "noise, and every noise-free output is kept as true_<name>. Presets: "
-        + "; ".join(f"{k}: {v[0]} (default --dt {v[1]:g})" for k, v in PRESETS.items())
-        + ".",
-    )
+HELP = "simulate the muscle and write every input and output to CSV"
+DESCRIPTION = (
+    "Simulate the muscle exactly (zero- or first-order hold) and write a CSV "
+    "with a t column (s) and one column per named input and output (SI). With "
+    "--noise-sd the file is a marker recording instead: x0..x4 carry white Gaussian "
+    "noise, and every noise-free output is kept as true_<name>. Presets: "
+    + "; ".join(f"{k}: {v[0]} (default --dt {v[1]:g})" for k, v in PRESETS.items())
+    + "."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     p.add_argument("--preset", choices=tuple(PRESETS), help="input scenario")
     p.add_argument(
         "--inputs",
@@ -101,7 +103,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_params_option(p)
     p.add_argument("--out", required=True, metavar="SIM.CSV", help="output CSV")
     p.add_argument("--plot", metavar="FIG.PNG", help="also save a figure-C style plot")
-    p.set_defaults(func=run)
 
 
 def _levels(text: str) -> list[float]:

@@ -8,24 +8,26 @@ from ._common import check_figure_path, ensure_parent, positive_float, save_plot
 from ._console import Progress
 from ._recording import add_recording_arguments, read_input
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 #: Process models of the kinematics estimator, and "auto" (their likelihood average).
 MODEL_CHOICES = ("white-jerk", "constant-acceleration", "white-snap", "auto")
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "smooth",
-        help="Kalman-RTS positions, velocities and accelerations of the markers x0..x4",
-        description="Smooth the markers x0..x4 of a recording (CSV: t in s, markers in m, "
-        "empty cell or nan = missing sample; or C3D, TRC with a marker mapping) with a Kalman filter and RTS smoother per "
-        "marker, noise levels by maximum likelihood unless given. Writes every column of "
-        "the recording unchanged (so that invert, identify and verify read the output as "
-        "they read the input) and adds the smoothed positions xs0..xs4, the velocities "
-        "v0..v4, the accelerations a0..a4 and the standard deviation sd_<name> of each "
-        "(SI); the sd_ columns mark v and a as estimates.",
-    )
+HELP = "Kalman-RTS positions, velocities and accelerations of the markers x0..x4"
+DESCRIPTION = (
+    "Smooth the markers x0..x4 of a recording (CSV: t in s, markers in m, "
+    "empty cell or nan = missing sample; or C3D, TRC with a marker mapping) with a Kalman filter and RTS smoother per "
+    "marker, noise levels by maximum likelihood unless given. Writes every column of "
+    "the recording unchanged (so that invert, identify and verify read the output as "
+    "they read the input) and adds the smoothed positions xs0..xs4, the velocities "
+    "v0..v4, the accelerations a0..a4 and the standard deviation sd_<name> of each "
+    "(SI); the sd_ columns mark v and a as estimates."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     add_recording_arguments(p)
     p.add_argument("--out", required=True, metavar="KINEMATICS.CSV", help="output CSV")
     p.add_argument("--plot", metavar="FIG.PNG", help="also save a figure")
@@ -49,7 +51,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="Q",
         help="process intensity, m^2/s^5 (m^2/s^7 for white-snap) (default: maximum likelihood)",
     )
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -16,20 +16,22 @@ from ._common import (
 from ._console import Progress
 from ._recording import add_recording_arguments, read_input
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "verify",
-        help="simulate with estimated forces and compare with the recording and EMG",
-        description="Simulate the muscle with the recorded P_ext and the forces of FORCES.CSV "
-        "(columns t, f1..f4 in N, e.g. from 'myochain invert') and compare markers, "
-        "velocities, accelerations and the tendon forces of eqs. 10-11 with the recording "
-        "(RMSE, NRMSE = RMSE / range of the reference between its 1st and 99th percentiles, "
-        "R^2); compare each part's force with "
-        "its EMG envelope (correlation and lag) where emg1..emg3 exist.",
-    )
+HELP = "simulate with estimated forces and compare with the recording and EMG"
+DESCRIPTION = (
+    "Simulate the muscle with the recorded P_ext and the forces of FORCES.CSV "
+    "(columns t, f1..f4 in N, e.g. from 'myochain invert') and compare markers, "
+    "velocities, accelerations and the tendon forces of eqs. 10-11 with the recording "
+    "(RMSE, NRMSE = RMSE / range of the reference between its 1st and 99th percentiles, "
+    "R^2); compare each part's force with "
+    "its EMG envelope (correlation and lag) where emg1..emg3 exist."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     add_recording_arguments(p)
     add_params_option(p)
     p.add_argument("--forces", required=True, metavar="FORCES.CSV", help="estimated forces")
@@ -38,7 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-lag", type=positive_float, default=0.2, help="largest EMG lag in s (default 0.2)"
     )
     p.add_argument("--plot", metavar="FIG.PNG", help="also save simulated vs recorded signals")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

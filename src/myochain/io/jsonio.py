@@ -156,7 +156,7 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     Parameters
     ----------
     path : path-like
-        The file.
+        The JSON file to read (UTF-8).
 
     Returns
     -------

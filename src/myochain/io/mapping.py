@@ -317,7 +317,7 @@ class RecordingMapping:
         Parameters
         ----------
         path : path-like
-            The file.
+            The mapping file of the study (``.json``, or ``.toml``).
 
         Returns
         -------

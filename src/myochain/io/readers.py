@@ -25,7 +25,7 @@ def recording_format(path: str | os.PathLike[str]) -> str:
     Parameters
     ----------
     path : path-like
-        The file.
+        The recording file; only its extension is looked at.
 
     Returns
     -------

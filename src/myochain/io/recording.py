@@ -289,11 +289,11 @@ def read_recording(
         if np.isinf(values).any():
             k = int(np.argmax(np.isinf(values)))
             raise RecordingError(f"{where}, data row {k + 1}, column {name!r}: infinite value")
-    from .sidecar import read_sidecar
+    from .sidecar import read_sidecar_document
 
-    side = read_sidecar(path, header, int(t.size))
-    if side is not None:
-        metadata.update(side)
+    side = read_sidecar_document(path, header, int(t.size))
+    if side is not None and isinstance(side.get("metadata"), dict):
+        metadata.update(side["metadata"])
     rec = Recording(t, cols, metadata=metadata, source=where)
     rec.require(require)
     return rec

@@ -36,7 +36,6 @@ __all__ = [
     "SidecarWarning",
     "sidecar_path",
     "sidecar_document",
-    "read_sidecar",
     "read_sidecar_document",
 ]
 
@@ -100,34 +99,6 @@ def sidecar_document(
     return json.dumps(doc, indent=2, allow_nan=True) + "\n"
 
 
-def read_sidecar(
-    path: str | os.PathLike[str], columns: Sequence[str], rows: int
-) -> dict[str, Any] | None:
-    """The metadata of a CSV file's sidecar, if it exists and matches the file.
-
-    Parameters
-    ----------
-    path : path-like
-        The CSV file.
-    columns : sequence of str
-        The header read from the file.
-    rows : int
-        The number of data rows read.
-
-    Returns
-    -------
-    dict or None
-        The ``metadata`` of the sidecar; None without a sidecar, or (with a
-        :class:`SidecarWarning`) when it is unreadable or describes other columns or
-        another number of rows.
-    """
-    doc = read_sidecar_document(path, columns, rows)
-    if doc is None:
-        return None
-    meta = doc.get("metadata")
-    return dict(meta) if isinstance(meta, dict) else {}
-
-
 def read_sidecar_document(
     path: str | os.PathLike[str], columns: Sequence[str], rows: int
 ) -> dict[str, Any] | None:
@@ -145,8 +116,9 @@ def read_sidecar_document(
     Returns
     -------
     dict or None
-        The sidecar's content (``units``, ``metadata``, ...), or None as for
-        :func:`read_sidecar`.
+        The sidecar's content (``units``, ``metadata``, ...); None without a sidecar,
+        or (with a :class:`SidecarWarning`) when it is unreadable or describes other
+        columns or another number of rows.
     """
     side = sidecar_path(path)
     if not os.path.isfile(side):
