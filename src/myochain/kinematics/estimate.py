@@ -13,14 +13,25 @@ from typing import Literal
 import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
-from ..errors import ParameterError, ParameterTypeError
+from ..errors import ParameterError, ParameterTypeError, TimeGridError
 from ..estimation import StateEstimate, smooth
+from ..estimation.adaptive import adaptive_smooth
 from ..io.recording import Recording, as_recording
 from ..signals import POSITIONS
 from .filter import filterpy_smoother
 from .likelihood import DIFFUSE_SAMPLES, NoiseFit, fit_noise
-from .models import MODELS, ModelChoice, ProcessModel, diffuse_prior, process_model, reversed_model
+from .models import (
+    ADAPTIVE_ORDER,
+    ADAPTIVE_UNIT,
+    MODELS,
+    ModelChoice,
+    ProcessModel,
+    diffuse_prior,
+    process_model,
+    reversed_model,
+)
 from .result import KinematicsResult
+from .selection import CANDIDATES, held_out_log_density
 
 __all__ = ["estimate_kinematics", "model_weights", "MIN_OBSERVED", "WEIGHT_CUTOFF"]
 
@@ -83,11 +94,27 @@ def _per_marker(value: object, name: str, n: int, square: bool) -> list[float | 
     return [float(v * v if square else v) for v in arr]
 
 
+def _time_grid(t: object, model: str) -> tuple[np.ndarray, float, bool]:
+    """Times, sampling interval (the median one) and whether the grid is uniform."""
+    try:
+        t, dt = check_time_grid(t, min_samples=MIN_OBSERVED)
+        return t, dt, True
+    except TimeGridError as exc:
+        arr = as_finite_array(t, "t", ndim=1)
+        if model not in ("adaptive", "select") or arr.size < MIN_OBSERVED:
+            raise TimeGridError(
+                f"{exc}; model='adaptive' (or the default 'select') takes any spacing"
+            ) from None
+        if np.any(np.diff(arr) <= 0):
+            raise
+        return arr, float(np.median(np.diff(arr))), False
+
+
 def estimate_kinematics(
     t: object,
     markers: object = None,
     *,
-    model: ModelChoice = "white-jerk",
+    model: ModelChoice = "select",
     noise_sd: object = None,
     intensity: object = None,
     method: Literal["fast", "filterpy"] = "fast",
@@ -107,39 +134,43 @@ def estimate_kinematics(
     Parameters
     ----------
     t : array_like, shape (N,), or Recording, mapping or pandas.DataFrame
-        Uniformly spaced, increasing sample times in s. Non-uniform sampling is refused:
-        put the samples on a uniform grid and mark the absent ones with NaN. A recording
-        (with a ``t`` column) may be given here instead, without ``markers``: its times
-        and markers are used (``estimate_kinematics(rec)``).
+        Increasing sample times in s: uniformly spaced for the stationary models; any
+        spacing (rounded or jittered time stamps) for ``"adaptive"`` and ``"select"``,
+        which then uses the adaptive model. A recording (with a ``t`` column) may be
+        given here instead, without ``markers``: its times and markers are used
+        (``estimate_kinematics(rec)``).
     markers : array_like (n, N), mapping of str to array_like (N,), or Recording
         Marker displacements in m (NaN = missing). Arrays give markers ``x0, x1, ...``;
         for a :class:`~myochain.io.Recording` its columns ``x0..x4`` are used; for a
         recording in place of ``t``, its columns ``x0..x4`` (or every ``x<k>`` column, or
         else every column but ``t``).
-    model : {"white-jerk", "constant-acceleration", "white-snap", "auto"}
-        Process model. ``"auto"`` fits every model (noise levels by maximum likelihood as
-        below) and averages their smoothed estimates with the posterior model
-        probabilities (:func:`model_weights`) computed from the total log-likelihood of
-        the innovations over all markers; every model has the same two noise
-        parameters, so these are also Akaike weights. The variance of the average adds
-        the spread between the models. A clear winner (a log-likelihood ahead by more
-        than a few units) takes practically all the weight; a near tie is averaged
-        instead of decided by a coin flip. ``model_log_likelihood``, ``model_weights``
-        and ``best_model`` of the result report the choice; its noise levels are those
-        of the best model.
+    model : {"select", "white-jerk", "constant-acceleration", "white-snap", "adaptive", \
+"auto"}
+        Process model. ``"select"`` (the default) fits every model of
+        :data:`~myochain.kinematics.selection.CANDIDATES` and keeps the one that best
+        predicts held-out samples (every other sample from the rest, both ways:
+        :mod:`myochain.kinematics.selection`); ``selection`` of the result gives every
+        score. ``"adaptive"`` is the white-snap chain with an intensity fitted for every
+        sampling interval (:mod:`myochain.estimation.adaptive`): it follows impacts and
+        bursts. ``"auto"`` fits the three stationary models (noise levels by maximum
+        likelihood as below) and averages their smoothed estimates with the posterior
+        model probabilities (:func:`model_weights`) computed from the total
+        log-likelihood of the innovations over all markers; the variance of the average
+        adds the spread between the models; ``model_log_likelihood``, ``model_weights``
+        and ``best_model`` of the result report it.
     noise_sd : float or array_like (n,), optional
         Marker noise standard deviation in m, per marker or for all; estimated by
         maximum likelihood if None.
     intensity : float or array_like (n,), optional
         Process intensity (jerk power spectral density in m^2/s^5 for the white-jerk and
         constant-acceleration models, snap in m^2/s^7 for white-snap); estimated by
-        maximum likelihood if None.
+        maximum likelihood if None. Only for a stationary model.
     method : {"fast", "filterpy"}
         ``"fast"``: the estimation core, steady-state gains wherever the covariance is
         the steady one (:func:`myochain.estimation.smooth`); ``"filterpy"``: filterpy's
-        time-varying ``KalmanFilter`` and ``rts_smoother`` (slow reference). Both give
-        the same estimates; the noise levels are estimated with the fast filter either
-        way.
+        time-varying ``KalmanFilter`` and ``rts_smoother`` (slow reference) for the
+        stationary models. Both give the same estimates; the noise levels are estimated
+        with the fast filter either way.
 
     Returns
     -------
@@ -148,12 +179,12 @@ def estimate_kinematics(
     Raises
     ------
     TimeGridError
-        If ``t`` is not uniform and increasing, or too short.
+        If ``t`` is not increasing, or too short, or not uniform for a stationary model.
     ParameterError
         If the markers have the wrong shape, an infinite value, fewer than
         :data:`MIN_OBSERVED` observed samples, or a noise level is not positive.
     """
-    check_choice(model, "model", (*MODELS, "auto"))
+    check_choice(model, "model", (*MODELS, "adaptive", "auto", "select"))
     check_choice(method, "method", ("fast", "filterpy"))
     if markers is None:
         if not (isinstance(t, Recording) or hasattr(t, "keys")):
@@ -162,7 +193,7 @@ def estimate_kinematics(
                 "(Recording, mapping or DataFrame with a 't' column) alone"
             )
         t, markers = _split_recording(t)
-    t, dt = check_time_grid(t, min_samples=MIN_OBSERVED)
+    t, dt, uniform = _time_grid(t, model)
     names, Z = _markers(markers, t.size)
     n = Z.shape[0]
     observed = np.sum(~np.isnan(Z), axis=1)
@@ -172,41 +203,76 @@ def estimate_kinematics(
                 f"marker {names[i]!r} has {int(observed[i])} observed (non-NaN) sample(s); "
                 f"at least {MIN_OBSERVED} are needed"
             )
-    # The likelihood of each marker starts at its first observed sample.
-    first = [int(np.flatnonzero(~np.isnan(Z[i]))[0]) for i in range(n)]
     rs = _per_marker(noise_sd, "noise_sd", n, square=True)
     qs = _per_marker(intensity, "intensity", n, square=False)
-    candidates = MODELS if model == "auto" else (model,)
-    if model == "auto" and intensity is not None:
+    if model in ("auto", "adaptive", "select") and intensity is not None:
         raise ParameterError(
-            "model='auto' needs intensity=None: intensities of different models are not "
-            "comparable (give a model, or let the intensity be estimated)"
+            f"model={model!r} needs intensity=None: its intensities are fitted (give a "
+            "stationary model to set one)"
         )
+    selection: dict[str, float] = {}
+    if model == "select":
+        candidates = CANDIDATES if uniform else ("adaptive",)
+        if len(candidates) > 1 and np.all(observed >= 2 * MIN_OBSERVED + 1):
+            for name in candidates:
+                selection[name] = sum(
+                    held_out_log_density(Z[i], _predictor(name, t, dt, Z[i], rs[i]))
+                    for i in range(n)
+                )
+            weights = model_weights(selection)
+        else:
+            weights = {candidates[-1] if not uniform else "white-jerk": 1.0}
+    elif model == "auto":
+        weights = dict.fromkeys(MODELS, 1.0)
+    else:
+        weights = {model: 1.0}
+    used = [m for m, w in weights.items() if w >= WEIGHT_CUTOFF]
+    first = [int(np.flatnonzero(~np.isnan(Z[i]))[0]) for i in range(n)]
     fits: dict[str, list[NoiseFit]] = {}
-    for name in candidates:
-        pm = process_model(name, dt)
-        fits[name] = [fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]) for i in range(n)]
+    for name in used:
+        if name != "adaptive":
+            pm = process_model(name, dt)
+            fits[name] = [fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]) for i in range(n)]
     totals = {name: float(sum(f.log_likelihood for f in fs)) for name, fs in fits.items()}
-    weights = model_weights(totals)
-    best = max(totals, key=totals.__getitem__)
+    if model == "auto":
+        weights = model_weights(totals)
     N = t.size
     parts = []  # (weight, means (3, n, N), variances (3, n, N)) per model used
-    for name, w in weights.items():
+    adaptive = None
+    for name in used:
+        w = weights[name]
         if w < WEIGHT_CUTOFF:
             continue
-        pm = process_model(name, dt)
         mu, var = np.empty((3, n, N)), np.empty((3, n, N))
-        for i, f in enumerate(fits[name]):
-            xs, vs = _smooth_both_ways(Z[i], pm, f, method)
-            mu[:, i] = xs[:3]
-            var[:, i] = np.maximum(vs[:3], 0.0)
+        if name == "adaptive":
+            adaptive = [
+                adaptive_smooth(t, Z[i], order=ADAPTIVE_ORDER, noise_var=rs[i]) for i in range(n)
+            ]
+            for i, f in enumerate(adaptive):
+                mu[:, i], var[:, i] = f.mean[:3], f.variance[:3]
+        else:
+            pm = process_model(name, dt)
+            for i, f in enumerate(fits[name]):
+                xs, vs = _smooth_both_ways(Z[i], pm, f, method)
+                mu[:, i] = xs[:3]
+                var[:, i] = np.maximum(vs[:3], 0.0)
         parts.append((w, mu, var))
     total = sum(w for w, _, _ in parts)
     mean = sum(w * mu for w, mu, _ in parts) / total
     # Law of total variance: within-model variance plus the spread between the models.
     variance = sum(w * (var + (mu - mean) ** 2) for w, mu, var in parts) / total
     sd = np.sqrt(variance)
-    fs = fits[best]
+    best = max(weights, key=weights.__getitem__)
+    if best == "adaptive":
+        noise = np.sqrt([f.noise_var for f in adaptive])
+        q = np.array([float(np.median(f.intensity)) for f in adaptive])
+        ll = np.array([f.log_likelihood for f in adaptive])
+        unit = ADAPTIVE_UNIT
+    else:
+        fs = fits[best]
+        noise, q = np.sqrt([f.r for f in fs]), np.array([f.q for f in fs])
+        ll = np.array([f.log_likelihood for f in fs])
+        unit = process_model(best, dt).intensity_unit
     return KinematicsResult(
         t=t,
         names=names,
@@ -216,17 +282,44 @@ def estimate_kinematics(
         sd_position=sd[0],
         sd_velocity=sd[1],
         sd_acceleration=sd[2],
-        noise_sd=np.sqrt([f.r for f in fs]),
-        intensity=np.array([f.q for f in fs]),
-        model=model if model == "auto" else best,
+        noise_sd=noise,
+        intensity=q,
+        model=model if model in ("auto", "select") else best,
         markers=Z,
-        log_likelihood=np.array([f.log_likelihood for f in fs]),
+        log_likelihood=ll,
         estimated={"noise_sd": noise_sd is None, "intensity": intensity is None},
         model_log_likelihood=totals,
         model_weights=weights,
         best_model=best,
-        intensity_unit=process_model(best, dt).intensity_unit,
+        intensity_unit=unit,
+        selection=selection,
+        interval_intensity=None if adaptive is None else np.stack([f.intensity for f in adaptive]),
     )
+
+
+def _predictor(name: str, t: np.ndarray, dt: float, z: np.ndarray, r: float | None):  # noqa: ANN202
+    """``fit(z_half) -> (position mean, position variance, r)`` of one model (selection).
+
+    The adaptive model fits its interval intensities and noise to ``z_half``; a
+    stationary model keeps the two noise levels fitted to all of ``z`` (two numbers: their
+    fit to the held-out samples gains them about one nat, against the adaptive model).
+    """
+    if name == "adaptive":
+
+        def fit_adaptive(zh: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+            a = adaptive_smooth(t, zh, order=ADAPTIVE_ORDER, noise_var=r)
+            return a.mean[0], a.variance[0], a.noise_var
+
+        return fit_adaptive
+    pm = process_model(name, dt)
+    first = int(np.flatnonzero(~np.isnan(z))[0])
+    f = fit_noise(z[first:], pm, r=r)
+
+    def fit_stationary(zh: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        xs, vs = _smooth_both_ways(zh, pm, f, "fast")
+        return xs[0], np.maximum(vs[0], 0.0), f.r
+
+    return fit_stationary
 
 
 def _smooth_once(z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str) -> StateEstimate:

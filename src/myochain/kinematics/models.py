@@ -12,6 +12,10 @@ white measurement noise of variance ``r`` (m^2):
   (``q`` in m^2/s^5, the jerk intensity of the same random walk).
 * ``"white-snap"`` (one more integrator): states position to jerk; the snap is white
   noise of intensity ``q`` (m^2/s^7).
+* ``"adaptive"``: the white-snap chain with an intensity ``q_k`` of its own for every
+  sampling interval, all fitted by type-II maximum likelihood
+  (:mod:`myochain.estimation.adaptive`): it follows impacts and bursts and stays smooth
+  elsewhere.
 
 ``F`` and ``Q`` are exact for the sampling interval: ``F = expm(A dt)`` and
 ``Q = q * integral_0^dt expm(A s) b b' expm(A' s) ds`` (Van Loan's integral,
@@ -43,12 +47,20 @@ __all__ = [
     "diffuse_prior",
     "reversed_model",
     "DIFFUSE_SCALE",
+    "ADAPTIVE_ORDER",
+    "ADAPTIVE_UNIT",
 ]
 
 Model = Literal["white-jerk", "constant-acceleration", "white-snap"]
-ModelChoice = Literal["white-jerk", "constant-acceleration", "white-snap", "auto"]
-#: The process models, in the order ``model="auto"`` tries them.
+ModelChoice = Literal[
+    "white-jerk", "constant-acceleration", "white-snap", "adaptive", "auto", "select"
+]
+#: The stationary process models, in the order ``model="auto"`` tries them.
 MODELS: tuple[str, ...] = ("white-jerk", "constant-acceleration", "white-snap")
+#: States of the ``"adaptive"`` chain (white snap: position to jerk).
+ADAPTIVE_ORDER = 4
+#: Unit of the adaptive model's interval intensities (snap power spectral density).
+ADAPTIVE_UNIT = "m^2/s^7"
 
 #: Prior variance of the initial state, in units of the measurement variance scaled by
 #: ``dt^(-2 i)`` for derivative ``i``: a practically diffuse start (prior standard

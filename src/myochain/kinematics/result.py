@@ -110,6 +110,12 @@ class KinematicsResult:
         :attr:`log_likelihood` are its values.
     intensity_unit : str
         Unit of :attr:`intensity`.
+    selection : dict of str to float
+        With ``model="select"``: every candidate's held-out log predictive density in nats
+        (:mod:`myochain.kinematics.selection`); the largest was chosen. Empty otherwise.
+    interval_intensity : numpy.ndarray, shape (n, N - 1), optional
+        With the adaptive model: the intensity of every sampling interval
+        (m^2/s^7); :attr:`intensity` is then their median.
     """
 
     t: np.ndarray
@@ -130,6 +136,8 @@ class KinematicsResult:
     model_weights: dict[str, float] = field(default_factory=dict)
     best_model: str = ""
     intensity_unit: str = "m^2/s^5"
+    selection: dict[str, float] = field(default_factory=dict)
+    interval_intensity: np.ndarray | None = None
 
     def _index(self) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
@@ -185,6 +193,10 @@ class KinematicsResult:
     def metadata(self) -> dict[str, str]:
         """The model and noise levels used, as text (written into CSV headers)."""
         out = {"model": self.model}
+        if self.selection:
+            out["selected by"] = "held-out log density [nats]: " + ", ".join(
+                f"{k} {v:.6g}" for k, v in self.selection.items()
+            )
         if len(self.model_weights) > 1:
             out["model weights"] = ", ".join(f"{k} {v:.4g}" for k, v in self.model_weights.items())
             out["best model"] = self.best_model
@@ -197,6 +209,13 @@ class KinematicsResult:
     def summary(self) -> str:
         """A few lines: model, and per marker the noise levels and log-likelihood."""
         lines = [f"process model: {self.model}"]
+        if self.selection:
+            ranked = sorted(self.selection, key=self.selection.__getitem__, reverse=True)
+            lines.append(
+                "chosen because it predicts held-out samples best (every other sample "
+                "from the rest, log density in nats): "
+                + ", ".join(f"{k} {self.selection[k]:.2f}" for k in ranked)
+            )
         if len(self.model_log_likelihood) > 1:
             lines.append(
                 "log-likelihood (weight) by model: "
