@@ -10,8 +10,9 @@ from ._recording import add_recording_arguments, read_input
 
 __all__ = ["register", "run"]
 
-#: Process models of the kinematics estimator, and "auto" (their likelihood average).
-MODEL_CHOICES = ("white-jerk", "constant-acceleration", "white-snap", "auto")
+#: Process models of the kinematics estimator: the stationary ones, "adaptive", "auto"
+#: (the stationary ones averaged by likelihood) and "select" (all weighed by prediction).
+MODEL_CHOICES = ("select", "white-jerk", "constant-acceleration", "white-snap", "adaptive", "auto")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,9 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--model",
         choices=MODEL_CHOICES,
-        default="white-jerk",
-        help="process model (default white-jerk; auto: the three averaged with their "
-        "likelihood weights)",
+        default="select",
+        help="process model (default select: every model below weighed by how well it "
+        "predicts every other sample from the rest, reported; adaptive: white-snap with "
+        "an intensity fitted for every sampling interval, for impacts and bursts; auto: "
+        "the three stationary models averaged with their likelihood weights)",
     )
     p.add_argument(
         "--noise-sd",
@@ -47,7 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--intensity",
         type=positive_float,
         metavar="Q",
-        help="process intensity, m^2/s^5 (m^2/s^7 for white-snap) (default: maximum likelihood)",
+        help="process intensity, m^2/s^5 (m^2/s^7 for white-snap) of a stationary model "
+        "(default: maximum likelihood)",
     )
     p.set_defaults(func=run)
 

@@ -1,18 +1,20 @@
-"""The criterion ``model="select"`` chooses a process model by: held-out prediction.
+"""The criterion of ``model="select"``: held-out prediction.
 
-Every candidate model is fitted (noise levels, and for ``"adaptive"`` every interval's
-intensity, by its own maximum-likelihood rule) twice per marker: once to the even-indexed
-samples with the odd ones removed (set missing), once to the odd-indexed samples with the
-even ones removed. Each fit predicts the samples it did not see, as the Gaussian
-``N(m_k, v_k + r)`` with ``m_k, v_k`` the smoothed position mean and variance at the
-removed sample and ``r`` the fitted measurement variance. The score of a model is the
-sum of the log predictive densities of all removed samples over both halves and all
-markers (in nats); the model with the highest score is chosen.
+Every candidate model is fitted twice per marker: once to the even-indexed samples with
+the odd ones removed (set missing), once to the odd-indexed samples with the even ones
+removed. Each fit predicts the samples it did not see, as the Gaussian ``N(m_k, v_k + r)``
+with ``m_k, v_k`` the smoothed position mean and variance at the removed sample and ``r``
+the measurement variance. The score of a model is the sum of the log predictive
+densities of all removed samples over both halves and all markers (in nats). The adaptive
+model fits its interval intensities and its noise to each half anew (they never see the
+samples they are judged on); a stationary model keeps the two noise levels fitted to the
+whole record (fitting two numbers to the held-out samples too gains it about a nat).
 
-A model that follows noise, or one that blurs a burst, predicts the removed neighbours
-badly, and the fitted intensities of a model never see the samples they are judged on;
-the maximised likelihood, by contrast, rewards the per-interval intensities of the
-adaptive model for their number. The rule is fixed: no threshold, no setting.
+The estimate is the average of the models with weights ``exp(score - max score)``
+(normalised; pseudo Bayesian model averaging): a model ahead by a few nats takes
+practically all the weight, a near tie is averaged, and the spread between the models
+enters the variance. A model that follows noise, or one that blurs a burst, predicts the
+removed neighbours badly. The rule has no threshold and no setting.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 
 __all__ = ["held_out_log_density", "CANDIDATES"]
 
-#: The models ``model="select"`` compares, in this order (a tie goes to the first).
+#: The models ``model="select"`` compares.
 CANDIDATES: tuple[str, ...] = ("white-jerk", "constant-acceleration", "white-snap", "adaptive")
 
 

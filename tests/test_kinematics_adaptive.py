@@ -1,0 +1,185 @@
+"""The adaptive smoother (per-interval intensities) and the default ``model="select"``."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+from _transients import KINDS, pct_rmse, transient
+
+from myochain.errors import ParameterError, TimeGridError
+from myochain.estimation.adaptive import _Chain, adaptive_smooth, integrator_chain
+from myochain.kinematics import estimate_kinematics
+
+STATIONARY = ("white-jerk", "constant-acceleration", "white-snap", "auto")
+LOW, HIGH = 1e-3, 1e-2  # noise sd as a fraction of the displacement range
+GRID = [(k, fs, noise) for k in KINDS for fs in (200, 500) for noise in (LOW, HIGH)]
+FAST = {(k, 200, LOW) for k in KINDS}
+
+
+@functools.cache
+def _case(kind: str, fs: int, noise: float) -> dict:
+    t, z, _, a = transient(kind, fs, noise)
+    res = estimate_kinematics(t, z)
+    stationary = {
+        m: pct_rmse(estimate_kinematics(t, z, model=m).acceleration[0], a) for m in STATIONARY
+    }
+    inside = np.abs(res.acceleration[0] - a) <= 2 * res.sd_acceleration[0]
+    return {
+        "default": pct_rmse(res.acceleration[0], a),
+        "stationary": min(stationary.values()),
+        "inside": inside,
+        "result": res,
+    }
+
+
+def _marks(case: tuple[str, int, float]):  # noqa: ANN202
+    return () if case in FAST else (pytest.mark.slow,)
+
+
+def test_banded_posterior_is_the_kalman_rts_posterior() -> None:
+    # Independent route: the Kalman filter + RTS smoother of the estimation core (steady
+    # gains, practically diffuse prior) for the same white-snap model and noise levels.
+    # The banded posterior has an exactly flat prior; measured differences: 7e-6 of the
+    # acceleration's spread in the mean, 3e-8 relative in the sd away from the ends.
+    rng = np.random.default_rng(3)
+    t = np.arange(400) * 0.01
+    y = np.sin(2 * np.pi * 1.3 * t) + 0.01 * rng.standard_normal(t.size)
+    ref = estimate_kinematics(t, y, model="white-snap", noise_sd=0.01, intensity=2e3)
+    chain = _Chain(t, y, 4)
+    sol = chain.solve(np.full(t.size - 1, 2e3 * chain.h**7), 1e-4)
+    acc = sol["mu"][:, 2] / chain.h**2
+    sd = np.sqrt(sol["S"][:, 2, 2]) / chain.h**2
+    assert np.max(np.abs(acc - ref.acceleration[0])) < 1e-4 * np.std(ref.acceleration[0])
+    np.testing.assert_allclose(sd[10:-10], ref.sd_acceleration[0, 10:-10], rtol=1e-6)
+
+
+def test_selected_inverse_is_the_inverse() -> None:
+    # Independent route: the dense precision assembled entry by entry and inverted by
+    # LAPACK; intensities spread over four decades, a missing sample. Rounding tolerance.
+    rng = np.random.default_rng(5)
+    N, n = 30, 4
+    t = np.cumsum(rng.uniform(0.5, 1.5, N)) * 0.01
+    y = rng.standard_normal(N)
+    y[7] = np.nan
+    lam = 10.0 ** rng.uniform(-4, 0, N - 1)
+    chain = _Chain(t, y, n)
+    S = chain.solve(lam, 0.3)["S"]
+    F, C = integrator_chain(n, np.diff(t) / chain.h)
+    J = np.zeros((N * n, N * n))
+    for k in range(N - 1):
+        D = np.hstack([-F[k], np.eye(n)])
+        blk = slice(k * n, (k + 2) * n)
+        J[blk, blk] += D.T @ np.linalg.inv(lam[k] * C[k]) @ D
+    for k in np.flatnonzero(~np.isnan(y)):
+        J[k * n, k * n] += 1 / 0.3
+    Sd = np.linalg.inv(J)
+    for k in range(N):
+        blk = slice(k * n, (k + 1) * n)
+        np.testing.assert_allclose(S[k], Sd[blk, blk], rtol=1e-8, atol=1e-12 * np.abs(Sd).max())
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=_marks(c)) for c in GRID])
+def test_default_follows_transients(case: tuple[str, int, float]) -> None:
+    # Truth from an independent route per kind (tests/_transients.py). Reference: the
+    # best stationary model for that record (white-jerk, constant-acceleration,
+    # white-snap or their likelihood average, whichever is best in hindsight).
+    # Measured margins of the default: at the low noise 1.1 to 12.7 points better on
+    # every record; at the high noise the held-out criterion often picks a stationary
+    # model and the default then equals it (margin 0 to 4 points).
+    c = _case(*case)
+    assert c["default"] <= c["stationary"] + 0.5
+    if case[2] == LOW:
+        assert c["default"] <= c["stationary"] - 0.8
+
+
+@pytest.mark.slow
+def test_acceleration_band_covers_at_its_rate_on_the_test_set() -> None:
+    # +-2 sd is a 95 % band; pooled over the twelve records (several thousand samples,
+    # strongly correlated) the share inside must lie in 90-99 %; measured about 95 %.
+    inside = np.concatenate([_case(*c)["inside"] for c in GRID])
+    assert 0.90 <= inside.mean() <= 0.99
+    # No record far off: the worst measured about 0.86 (a stationary pick at high noise).
+    assert min(_case(*c)["inside"].mean() for c in GRID) >= 0.80
+
+
+def test_band_covers_on_the_fast_records() -> None:
+    # Same band on the three fast records (measured 0.975 to 0.994); 90-99.6 % each.
+    for c in sorted(FAST):
+        assert 0.90 <= _case(*c)["inside"].mean() <= 0.996
+
+
+def test_default_reports_what_it_chose_and_why() -> None:
+    c = _case("impact", 200, LOW)["result"]
+    assert c.model == "select" and set(c.selection) == {
+        "white-jerk",
+        "constant-acceleration",
+        "white-snap",
+        "adaptive",
+    }
+    # The weights follow from the scores (exp(score - max), normalised).
+    top = max(c.selection.values())
+    raw = {k: np.exp(v - top) for k, v in c.selection.items()}
+    for k, v in raw.items():
+        assert c.model_weights[k] == pytest.approx(v / sum(raw.values()), rel=1e-12)
+    assert c.best_model == "adaptive" and c.interval_intensity.shape == (1, c.t.size - 1)
+    text = c.summary()
+    assert "held-out" in text and "adaptive" in text.splitlines()[1]
+    assert "selected by" in c.metadata()
+
+
+def test_slow_sinusoid_loses_nothing() -> None:
+    # A smooth record: the default must be within 1 point of the best stationary model
+    # (measured: the criterion gives white-snap practically all the weight, 3.2 % vs 3.1 %).
+    rng = np.random.default_rng(2)
+    t = np.arange(0, 3, 0.005)
+    w = 2 * np.pi * 0.7
+    z = 0.05 * np.sin(w * t) + 1e-3 * rng.standard_normal(t.size)
+    a = -0.05 * w * w * np.sin(w * t)
+    best = min(pct_rmse(estimate_kinematics(t, z, model=m).acceleration[0], a) for m in STATIONARY)
+    assert pct_rmse(estimate_kinematics(t, z).acceleration[0], a) <= best + 1.0
+
+
+def test_edges_are_clean() -> None:
+    # A flat prior on the first state and the end intervals at the stationary intensity:
+    # at the first and last samples the error stays within 3 sd and below the RMS of the
+    # acceleration (a diffuse start gave errors of ten times the signal there).
+    t, z, _, a = transient("release", 500, LOW)
+    res = estimate_kinematics(t, z, model="adaptive")
+    err = np.abs(res.acceleration[0] - a)
+    rms = np.sqrt(np.mean(a**2))
+    for k in (0, 1, -2, -1):
+        assert err[k] <= 3 * res.sd_acceleration[0, k] and err[k] < rms
+
+
+def test_rounded_time_stamps_and_gaps() -> None:
+    # Time stamps rounded to 0.1 ms (2.5 % of the interval at 500 Hz) and 10 % of the
+    # samples missing plus a gap of 8: the stationary models refuse the grid, the default
+    # uses the adaptive model with the stamps as given. Reference: the adaptive model on
+    # the exact uniform stamps and complete data (measured 12.3 %); within 3 points.
+    t, z, _, a = transient("release", 500, LOW)
+    rng = np.random.default_rng(11)
+    zg = z.copy()
+    zg[rng.random(z.size) < 0.1] = np.nan
+    zg[200:208] = np.nan
+    tr = np.round(t, 4)
+    with pytest.raises(TimeGridError, match="model='adaptive'"):
+        estimate_kinematics(tr, zg, model="white-jerk")
+    res = estimate_kinematics(tr, zg)
+    assert res.best_model == "adaptive" and not res.selection
+    ref = pct_rmse(estimate_kinematics(t, z, model="adaptive").acceleration[0], a)
+    assert pct_rmse(res.acceleration[0], a) <= ref + 3.0
+    # In the gap the band widens (the bridge is less certain than its ends).
+    sd = res.sd_acceleration[0]
+    assert sd[204] > sd[195] and sd[204] > sd[215]
+
+
+def test_bad_input_is_named() -> None:
+    t = np.arange(50) * 0.01
+    with pytest.raises(ParameterError, match="intensity=None"):
+        estimate_kinematics(t, np.sin(t), model="adaptive", intensity=1.0)
+    with pytest.raises(ParameterError, match="order"):
+        adaptive_smooth(t, np.sin(t), order=9)
+    with pytest.raises(ParameterError, match="strictly increasing"):
+        adaptive_smooth(t[::-1], np.sin(t))
