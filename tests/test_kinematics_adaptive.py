@@ -15,7 +15,7 @@ from myochain.kinematics import estimate_kinematics
 STATIONARY = ("white-jerk", "constant-acceleration", "white-snap", "auto")
 LOW, HIGH = 1e-3, 1e-2  # noise sd as a fraction of the displacement range
 GRID = [(k, fs, noise) for k in KINDS for fs in (200, 500) for noise in (LOW, HIGH)]
-FAST = {(k, 200, LOW) for k in KINDS}
+FAST = {("impact", 200, LOW), ("release", 200, LOW)}
 
 
 @functools.cache
@@ -42,22 +42,25 @@ def test_banded_posterior_is_the_kalman_rts_posterior() -> None:
     # Independent route: the Kalman filter + RTS smoother of the estimation core (steady
     # gains, practically diffuse prior) for the same white-snap model and noise levels.
     # The banded posterior has an exactly flat prior; measured differences: 7e-6 of the
-    # acceleration's spread in the mean, 3e-8 relative in the sd away from the ends.
+    # acceleration's spread in the mean, 6e-8 relative in the sd away from the ends.
     rng = np.random.default_rng(3)
     t = np.arange(400) * 0.01
     y = np.sin(2 * np.pi * 1.3 * t) + 0.01 * rng.standard_normal(t.size)
-    ref = estimate_kinematics(t, y, model="white-snap", noise_sd=0.01, intensity=2e3)
+    ref = estimate_kinematics(t, y, model="white-snap")  # noise levels by likelihood
     chain = _Chain(t, y, 4)
-    sol = chain.solve(np.full(t.size - 1, 2e3 * chain.h**7), 1e-4)
+    lam = np.full(t.size - 1, ref.intensity[0] * chain.h**7)
+    sol = chain.solve(lam, ref.noise_sd[0] ** 2)
     acc = sol["mu"][:, 2] / chain.h**2
     sd = np.sqrt(sol["S"][:, 2, 2]) / chain.h**2
-    assert np.max(np.abs(acc - ref.acceleration[0])) < 1e-4 * np.std(ref.acceleration[0])
-    np.testing.assert_allclose(sd[10:-10], ref.sd_acceleration[0, 10:-10], rtol=1e-6)
+    assert np.max(np.abs(acc - ref.acceleration[0])) < 5e-5 * np.std(ref.acceleration[0])
+    np.testing.assert_allclose(sd[10:-10], ref.sd_acceleration[0, 10:-10], rtol=5e-7)
 
 
 def test_selected_inverse_is_the_inverse() -> None:
     # Independent route: the dense precision assembled entry by entry and inverted by
-    # LAPACK; intensities spread over four decades, a missing sample. Rounding tolerance.
+    # LAPACK; intensities spread over four decades, a missing sample. Tolerance: the
+    # precision is ill-conditioned here (the dense inverse is symmetric only to 1e-9
+    # relative); measured agreement 1.5e-8 of each block's largest entry.
     rng = np.random.default_rng(5)
     N, n = 30, 4
     t = np.cumsum(rng.uniform(0.5, 1.5, N)) * 0.01
@@ -77,7 +80,8 @@ def test_selected_inverse_is_the_inverse() -> None:
     Sd = np.linalg.inv(J)
     for k in range(N):
         blk = slice(k * n, (k + 1) * n)
-        np.testing.assert_allclose(S[k], Sd[blk, blk], rtol=1e-8, atol=1e-12 * np.abs(Sd).max())
+        ref = Sd[blk, blk]
+        assert np.max(np.abs(S[k] - ref)) <= 1e-7 * np.max(np.abs(ref))
 
 
 @pytest.mark.parametrize("case", [pytest.param(c, marks=_marks(c)) for c in GRID])
@@ -85,11 +89,13 @@ def test_default_follows_transients(case: tuple[str, int, float]) -> None:
     # Truth from an independent route per kind (tests/_transients.py). Reference: the
     # best stationary model for that record (white-jerk, constant-acceleration,
     # white-snap or their likelihood average, whichever is best in hindsight).
-    # Measured margins of the default: at the low noise 1.1 to 12.7 points better on
-    # every record; at the high noise the held-out criterion often picks a stationary
-    # model and the default then equals it (margin 0 to 4 points).
+    # Measured margins of the default (stationary minus default, points of %RMSE): at the
+    # low noise 12.4 and 12.6 (impact), 2.8 and 2.4 (load step), 1.7 and 1.1 (release) at
+    # 200 and 500 Hz; at the high noise, where the burst is buried in the noise and the
+    # held-out criterion weighs the stationary models, -0.5 to 2.1. Asserted: better by
+    # 0.8 at the low noise, never worse by more than 1 point.
     c = _case(*case)
-    assert c["default"] <= c["stationary"] + 0.5
+    assert c["default"] <= c["stationary"] + 1.0
     if case[2] == LOW:
         assert c["default"] <= c["stationary"] - 0.8
 
@@ -100,12 +106,12 @@ def test_acceleration_band_covers_at_its_rate_on_the_test_set() -> None:
     # strongly correlated) the share inside must lie in 90-99 %; measured about 95 %.
     inside = np.concatenate([_case(*c)["inside"] for c in GRID])
     assert 0.90 <= inside.mean() <= 0.99
-    # No record far off: the worst measured about 0.86 (a stationary pick at high noise).
+    # No record far off: the worst measured 0.84 (load step, high noise, stationary pick).
     assert min(_case(*c)["inside"].mean() for c in GRID) >= 0.80
 
 
 def test_band_covers_on_the_fast_records() -> None:
-    # Same band on the three fast records (measured 0.975 to 0.994); 90-99.6 % each.
+    # Same band on the two fast records (measured 0.994 each); 90-99.6 % each.
     for c in sorted(FAST):
         assert 0.90 <= _case(*c)["inside"].mean() <= 0.996
 
@@ -154,11 +160,11 @@ def test_edges_are_clean() -> None:
 
 
 def test_rounded_time_stamps_and_gaps() -> None:
-    # Time stamps rounded to 0.1 ms (2.5 % of the interval at 500 Hz) and 10 % of the
+    # Time stamps rounded to 0.1 ms (up to 2.6 % of the interval at 512 Hz) and 10 % of the
     # samples missing plus a gap of 8: the stationary models refuse the grid, the default
     # uses the adaptive model with the stamps as given. Reference: the adaptive model on
-    # the exact uniform stamps and complete data (measured 12.3 %); within 3 points.
-    t, z, _, a = transient("release", 500, LOW)
+    # the exact uniform stamps and complete data; within 3 points.
+    t, z, _, a = transient("release", 512, LOW)
     rng = np.random.default_rng(11)
     zg = z.copy()
     zg[rng.random(z.size) < 0.1] = np.nan

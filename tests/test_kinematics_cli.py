@@ -33,7 +33,9 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     status = main(["smooth", str(path), "--out", str(out), "--plot", str(fig)])
     assert status == 0
     assert fig.stat().st_size > 0
-    assert "process model: white-jerk" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    # The default weighs the models by held-out prediction and says so.
+    assert "process model: select" in printed and "held-out" in printed
     rec = read_recording(out)
     given = read_recording(path)
     names = [f"{p}{k}" for p in ("xs", "v", "a") for k in range(5)]
@@ -41,7 +43,8 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     assert rec.keys() == [*given.keys(), *names, *(f"sd_{n}" for n in names)]
     for name in given.keys():
         np.testing.assert_array_equal(rec[name], given[name])
-    assert rec.metadata["model"] == "white-jerk" and rec.metadata["derivatives"] == "estimated"
+    assert rec.metadata["model"] == "select" and rec.metadata["derivatives"] == "estimated"
+    assert "held-out log density" in rec.metadata["selected by"]
     # Reference: the closed-form derivative of the sine, 2 pi 3 c cos(2 pi 3 t); the
     # smoothed velocity is within 5 % of its amplitude away from the ends.
     v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)
@@ -60,6 +63,18 @@ def test_smooth_with_given_noise_and_model(recording, tmp_path) -> None:  # noqa
     assert meta["model"] == "constant-acceleration"
     assert meta["noise_sd [m]"].split() == ["2e-05"] * 5
     assert meta["estimated"] == "none"
+
+
+def test_smooth_adaptive(recording, tmp_path) -> None:  # noqa: ANN001
+    path, t = recording
+    out = tmp_path / "kin.csv"
+    assert main(["smooth", str(path), "--out", str(out), "--model", "adaptive"]) == 0
+    rec = read_recording(out)
+    assert rec.metadata["model"] == "adaptive"
+    # Reference: the closed-form velocity of the sine, within 5 % of its amplitude away
+    # from the ends, as for the default.
+    v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)
+    assert np.max(np.abs(rec["v0"][50:-50] - v_true[50:-50])) < 0.05 * np.max(np.abs(v_true))
 
 
 def test_smooth_reports_missing_markers(tmp_path, capsys) -> None:  # noqa: ANN001

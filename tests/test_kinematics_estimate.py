@@ -49,7 +49,7 @@ def simulated() -> tuple[np.ndarray, np.ndarray, np.ndarray, KinematicsResult]:
     rng = np.random.default_rng(12)
     Z = X[:, 0] + rng.normal(scale=SD_TRUE, size=(5, N))
     t = np.arange(N) * DT
-    return t, X, Z, estimate_kinematics(t, Z)
+    return t, X, Z, estimate_kinematics(t, Z, model="white-jerk")
 
 
 def test_two_sigma_coverage(simulated) -> None:  # noqa: ANN001
@@ -89,7 +89,9 @@ def test_gap_is_bridged_with_growing_uncertainty() -> None:
     X = _white_jerk_paths(1, N, seed=21)[0]
     z = X[0] + np.random.default_rng(22).normal(scale=SD_TRUE, size=N)
     z[1500:1550] = np.nan  # 50 missing samples
-    res = estimate_kinematics(np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    res = estimate_kinematics(
+        np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk"
+    )
     sd = res.sd_position[0]
     assert np.all(np.isfinite(res.position)) and np.all(np.isfinite(res.acceleration))
     # The sd grows into the gap and shrinks out of it, peaking mid-gap well above its
@@ -106,11 +108,13 @@ def test_given_noise_levels_are_used_as_given() -> None:
     N = 500
     X = _white_jerk_paths(2, N, seed=31)
     Z = X[:, 0] + np.random.default_rng(32).normal(scale=SD_TRUE, size=(2, N))
-    res = estimate_kinematics(np.arange(N) * DT, Z, noise_sd=[1e-5, 3e-5], intensity=7.0)
+    res = estimate_kinematics(
+        np.arange(N) * DT, Z, noise_sd=[1e-5, 3e-5], intensity=7.0, model="white-jerk"
+    )
     np.testing.assert_array_equal(res.noise_sd, [1e-5, 3e-5])
     np.testing.assert_array_equal(res.intensity, [7.0, 7.0])
     assert res.estimated == {"noise_sd": False, "intensity": False}
-    half = estimate_kinematics(np.arange(N) * DT, Z, noise_sd=SD_TRUE)
+    half = estimate_kinematics(np.arange(N) * DT, Z, noise_sd=SD_TRUE, model="white-jerk")
     np.testing.assert_array_equal(half.noise_sd, [SD_TRUE, SD_TRUE])
     assert half.estimated["intensity"] and np.all(half.intensity > 0)
 
@@ -121,8 +125,8 @@ def test_fast_and_filterpy_methods_agree() -> None:
     z = X[0, 0] + np.random.default_rng(42).normal(scale=SD_TRUE, size=N)
     z[700:720] = np.nan
     t = np.arange(N) * DT
-    fast = estimate_kinematics(t, z)
-    ref = estimate_kinematics(t, z, method="filterpy")
+    fast = estimate_kinematics(t, z, model="white-jerk")
+    ref = estimate_kinematics(t, z, method="filterpy", model="white-jerk")
     # Reference: filterpy's time-varying KalmanFilter + rts_smoother at the same noise
     # levels and prior; bound 1e-9 relative to each quantity's range.
     for key in ("position", "velocity", "acceleration"):
@@ -138,13 +142,17 @@ def test_inputs_mapping_recording_and_names() -> None:
     t = np.arange(N) * DT
     cols = {f"x{k}": Z[k] for k in range(5)}
     rec = Recording(t, {**cols, "P_ext": np.zeros(N)})
-    a = estimate_kinematics(t, Z, noise_sd=SD_TRUE, intensity=Q_TRUE)
-    b = estimate_kinematics(t, rec, noise_sd=SD_TRUE, intensity=Q_TRUE)
-    c = estimate_kinematics(t, {"heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    a = estimate_kinematics(t, Z, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk")
+    b = estimate_kinematics(t, rec, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk")
+    c = estimate_kinematics(
+        t, {"heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk"
+    )
     # a recording alone: its t and markers (Recording, mapping or DataFrame with t)
-    d = estimate_kinematics(rec, noise_sd=SD_TRUE, intensity=Q_TRUE)
-    e = estimate_kinematics(rec.to_pandas(), noise_sd=SD_TRUE, intensity=Q_TRUE)
-    f = estimate_kinematics({"t": t, "heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    d = estimate_kinematics(rec, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk")
+    e = estimate_kinematics(rec.to_pandas(), noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk")
+    f = estimate_kinematics(
+        {"t": t, "heel": Z[0]}, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk"
+    )
     assert a.names == b.names == d.names == e.names == ("x0", "x1", "x2", "x3", "x4")
     np.testing.assert_array_equal(a.velocity, b.velocity)
     np.testing.assert_array_equal(a.velocity, d.velocity)
@@ -155,7 +163,7 @@ def test_inputs_mapping_recording_and_names() -> None:
         estimate_kinematics(t)
     # named access against separate estimates of single markers (markers are smoothed
     # independently, so the values must be identical)
-    g = estimate_kinematics(t, {"m3": Z[3]}, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    g = estimate_kinematics(t, {"m3": Z[3]}, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk")
     np.testing.assert_array_equal(a["v3"], g["v_m3"])
     np.testing.assert_array_equal(a["a0"], c["a_heel"])
     np.testing.assert_array_equal(a["sd_v0"], c["sd_v_heel"])
@@ -173,7 +181,9 @@ def test_plot_has_units() -> None:
 
     N = 300
     z = _white_jerk_paths(1, N, seed=61)[0, 0]
-    res = estimate_kinematics(np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE)
+    res = estimate_kinematics(
+        np.arange(N) * DT, z, noise_sd=SD_TRUE, intensity=Q_TRUE, model="white-jerk"
+    )
     fig = res.plot().figure
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert labels == ["Position [m]", "Velocity [m/s]", "Acceleration [m/s^2]"]
@@ -195,7 +205,7 @@ def test_bad_input_gives_clear_errors() -> None:
     uneven = t.copy()
     uneven[50] += 0.3 * DT
     with pytest.raises(TimeGridError, match="uniformly sampled"):
-        estimate_kinematics(uneven, z)
+        estimate_kinematics(uneven, z, model="white-jerk")
     with pytest.raises(ParameterError, match=r"shape \(n_markers, 100\)"):
         estimate_kinematics(t, z[:90])
     with pytest.raises(ParameterError, match="noise_sd must be positive"):

@@ -173,8 +173,8 @@ class _Chain:
             for j in range(n):
                 if n + i - j < 2 * n:
                     B[:, i, j] = c3[n + i - j, :-1, j]
-        Li = np.linalg.inv(L)
-        W = np.einsum("kji,kjl->kil", Li, Li)
+        Li = _lower_inverse(L)
+        W = np.swapaxes(Li, 1, 2) @ Li
         M = np.zeros((N, n, n))
         M[:-1] = B @ Li[:-1]
         S = _suffix_scan(W, M)
@@ -185,7 +185,7 @@ class _Chain:
         a = np.einsum("ki,kij,kj->k", w, self.Ci, w)
         FS = self.F @ np.swapaxes(S10, 1, 2)  # F_k S_{k,k+1}
         covw = S[1:] - FS - np.swapaxes(FS, 1, 2) + self.F @ S[:-1] @ np.swapaxes(self.F, 1, 2)
-        tr = np.einsum("kij,kji->k", self.Ci, covw)
+        tr = np.sum(self.Ci * np.swapaxes(covw, 1, 2), axis=(1, 2))
         res = np.where(self.obs, self.y - mu[:, 0], 0.0)
         quad = float(np.sum(res**2) / r + np.sum(a / lam))
         ll = -0.5 * (
@@ -196,6 +196,21 @@ class _Chain:
             + quad
         )
         return {"mu": mu, "S": S, "a": a, "tr": tr, "res2": res**2, "ll": ll}
+
+
+def _lower_inverse(L: np.ndarray) -> np.ndarray:
+    """Inverses of a stack of lower-triangular matrices ``(K, n, n)`` by substitution."""
+    n = L.shape[1]
+    Li = np.zeros_like(L)
+    d = 1.0 / np.einsum("kii->ki", L)
+    for i in range(n):
+        Li[:, i, i] = d[:, i]
+        for j in range(i):
+            acc = np.zeros(L.shape[0])
+            for k in range(j, i):
+                acc += L[:, i, k] * Li[:, k, j]
+            Li[:, i, j] = -acc * d[:, i]
+    return Li
 
 
 def _solve(chain: _Chain, lam: np.ndarray, r: float) -> tuple[dict, np.ndarray]:

@@ -29,7 +29,6 @@ core (:mod:`myochain.estimation`), in the balanced units ``x_i dt^i`` (all in m)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import factorial
 from typing import Literal
 
 import numpy as np
@@ -37,6 +36,7 @@ import numpy as np
 from .._validation import check_choice
 from ..errors import ParameterError
 from ..estimation import LinearGaussianModel
+from ..estimation.adaptive import integrator_chain
 
 __all__ = [
     "Model",
@@ -142,21 +142,14 @@ class ProcessModel:
 
 
 def _integrator_chain(n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ``F`` and unit-intensity ``Q`` of an ``n``-state integrator chain.
+    """Exact ``F`` and unit-intensity ``Q`` of an ``n``-state integrator chain over ``dt``.
 
-    Closed forms of ``expm(A dt)`` and of Van Loan's integral, entry by entry
-    (``Q[i, j] = dt^p / ((n-1-i)! (n-1-j)! p)`` with ``p = 2 n - 1 - i - j``), so that the
-    tiny position entries keep their relative precision.
+    The closed forms of :func:`myochain.estimation.adaptive.integrator_chain` (entry by
+    entry, so that the tiny position entries keep their relative precision) with the
+    reference interval 1 s.
     """
-    F = np.zeros((n, n))
-    Q = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            if j >= i:
-                F[i, j] = dt ** (j - i) / factorial(j - i)
-            p = 2 * n - 1 - i - j
-            Q[i, j] = dt**p / (factorial(n - 1 - i) * factorial(n - 1 - j) * p)
-    return F, Q
+    F, Q = integrator_chain(n, np.array([float(dt)]))
+    return F[0], Q[0]
 
 
 def process_model(name: str, dt: float) -> ProcessModel:
