@@ -23,18 +23,21 @@ the factor by the selected-inverse (Takahashi) recursion
 steps instead of a loop over the samples.
 
 The ``q_k`` and ``r`` are set by type-II maximum likelihood (sparse Bayesian learning, or
-automatic relevance determination): with ``a_k = E[w_k]' Q1_k^-1 E[w_k]`` and
-``g_k = n - tr(Q1_k^-1 Cov w_k) / q_k`` (the number of the ``n`` noise directions of
-interval ``k`` the data determine), MacKay's fixed point ``q_k <- a_k / g_k``; for the
-measurement variance ``r <- sum (y_k - E x_0[k])^2 / (N_obs - sum Var x_0[k] / r)``.
-The iteration starts from one intensity for all intervals, fitted the same way (the
-stationary model), and stops when the estimate of the highest derivative modelled as
-smooth (the state ``n - 2``) changes by less than ``tol`` relative to its RMS.
-Intervals the data do not need get ``q_k`` pruned towards the floor; intervals with a
-burst keep a large one.
+automatic relevance determination). First one intensity for all intervals (the
+stationary model) by MacKay's fixed point ``q <- sum a_k / sum g_k``, with
+``a_k = E[w_k]' Q1_k^-1 E[w_k]`` and ``g_k = n - tr(Q1_k^-1 Cov w_k) / q`` (the number of
+the ``n`` noise directions of interval ``k`` the data determine); then each interval on
+its own by expectation-maximisation, ``q_k <- (a_k + tr(Q1_k^-1 Cov w_k)) / n``, which
+never lowers the likelihood (the fixed point per interval is unstable where ``g_k`` is
+tiny). The measurement variance follows
+``r <- sum (y_k - E x_0[k])^2 / (N_obs - sum Var x_0[k] / r)`` throughout. Each stage
+stops when the estimate of the state ``n - 2`` (the acceleration of white snap) changes
+by less than ``tol`` relative to its RMS. Intervals the data do not need fall towards
+the floor; intervals with a burst keep a large intensity.
 
-The marginal variances are those of the posterior at the fitted ``q_k`` (an empirical
-Bayes band: the uncertainty of the ``q_k`` themselves is not included).
+The marginal variances returned are those of the posterior with every ``q_k`` raised to
+the largest within ``n`` intervals (a margin for the uncertainty of where a burst
+starts; the uncertainty of the ``q_k`` is not otherwise included).
 """
 
 from __future__ import annotations
@@ -47,7 +50,13 @@ import scipy.linalg
 
 from ..errors import ParameterError
 
-__all__ = ["AdaptiveFit", "adaptive_smooth", "integrator_chain", "MIN_ORDER", "MAX_ORDER"]
+__all__ = [
+    "AdaptiveFit",
+    "adaptive_smooth",
+    "integrator_chain",
+    "MIN_ORDER",
+    "MAX_ORDER",
+]
 
 #: Smallest and largest number of states of the chain (white jerk: 3, white snap: 4).
 MIN_ORDER, MAX_ORDER = 2, 6
@@ -265,7 +274,7 @@ def adaptive_smooth(
     noise_var: float | None = None,
     max_iter: int = 30,
     tol: float = 1e-3,
-    update: str = "em",
+    start: tuple[float, float] | None = None,
 ) -> AdaptiveFit:
     """Smooth one signal with per-interval process intensities fitted by type-II likelihood.
 
@@ -284,6 +293,10 @@ def adaptive_smooth(
     tol : float
         Stop when the estimate of state ``order - 2`` changes by less than ``tol`` times
         its RMS (dimensionless).
+    start : tuple of float, optional
+        ``(q, r)``: a starting intensity (m^2/s^(2 order - 1)) and measurement variance
+        (m^2) for the stationary stage, e.g. a stationary maximum-likelihood fit; a crude
+        start from the fourth differences when None.
 
     Returns
     -------
@@ -315,6 +328,12 @@ def adaptive_smooth(
     spread = float(np.var(obs_y)) or 1.0
     r = float(noise_var) if noise_var is not None else _initial_noise(obs_y, spread)
     lam = np.full(K, r * 1e-3)
+    if start is not None:
+        q0, r0 = (float(v) for v in start)
+        if not (np.isfinite(q0) and q0 > 0 and np.isfinite(r0) and r0 > 0):
+            raise ParameterError(f"start must be two positive numbers (q, r), got {start!r}")
+        lam = np.full(K, q0 * chain.h ** (2 * n - 1))
+        r = float(noise_var) if noise_var is not None else r0
     sol = None
     iterations, converged = 0, False
     target = max(n - 2, 0)
@@ -330,7 +349,7 @@ def adaptive_smooth(
                 lam = _constrain(np.full(K, float(np.sum(a) / np.sum(g))), n, None)
                 edge = float(lam[0])
             else:
-                lam = _constrain(a / g if update == "mackay" else (a + tr) / n, n, edge)
+                lam = _constrain((a + tr) / n, n, edge)
             if noise_var is None:
                 var0 = sol["S"][chain.obs, 0, 0]
                 dof = chain.n_obs - float(np.sum(var0)) / r

@@ -304,16 +304,16 @@ def _predictor(name: str, t: np.ndarray, dt: float, z: np.ndarray, r: float | No
     stationary model keeps the two noise levels fitted to all of ``z`` (two numbers: their
     fit to the held-out samples gains them about one nat, against the adaptive model).
     """
+    first = int(np.flatnonzero(~np.isnan(z))[0])
+    pm = process_model("white-snap" if name == "adaptive" else name, dt)
+    f = fit_noise(z[first:], pm, r=r)
     if name == "adaptive":
 
         def fit_adaptive(zh: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-            a = adaptive_smooth(t, zh, order=ADAPTIVE_ORDER, noise_var=r)
+            a = adaptive_smooth(t, zh, order=ADAPTIVE_ORDER, noise_var=r, start=(f.q, f.r))
             return a.mean[0], a.variance[0], a.noise_var
 
         return fit_adaptive
-    pm = process_model(name, dt)
-    first = int(np.flatnonzero(~np.isnan(z))[0])
-    f = fit_noise(z[first:], pm, r=r)
 
     def fit_stationary(zh: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         xs, vs = _smooth_both_ways(zh, pm, f, "fast")
