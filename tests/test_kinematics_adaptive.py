@@ -58,15 +58,16 @@ def test_banded_posterior_is_the_kalman_rts_posterior() -> None:
 
 def test_selected_inverse_is_the_inverse() -> None:
     # Independent route: the dense precision assembled entry by entry and inverted by
-    # LAPACK; intensities spread over four decades, a missing sample. Tolerance: the
-    # precision is ill-conditioned here (the dense inverse is symmetric only to 1e-9
-    # relative); measured agreement 1.5e-8 of each block's largest entry.
+    # LAPACK; uneven intervals, intensities spread over two decades, a missing sample.
+    # Tolerance: the precision has condition number about 7e9 (either inverse may carry
+    # relative errors up to cond * eps = 1.5e-6); measured agreement 1.4e-8 of each
+    # block's largest entry; asserted 1e-7.
     rng = np.random.default_rng(5)
     N, n = 30, 4
     t = np.cumsum(rng.uniform(0.5, 1.5, N)) * 0.01
     y = rng.standard_normal(N)
     y[7] = np.nan
-    lam = 10.0 ** rng.uniform(-4, 0, N - 1)
+    lam = 10.0 ** rng.uniform(-2, 0, N - 1)
     chain = _Chain(t, y, n)
     S = chain.solve(lam, 0.3)["S"]
     F, C = integrator_chain(n, np.diff(t) / chain.h)
@@ -78,10 +79,12 @@ def test_selected_inverse_is_the_inverse() -> None:
     for k in np.flatnonzero(~np.isnan(y)):
         J[k * n, k * n] += 1 / 0.3
     Sd = np.linalg.inv(J)
+    err = 0.0
     for k in range(N):
         blk = slice(k * n, (k + 1) * n)
         ref = Sd[blk, blk]
-        assert np.max(np.abs(S[k] - ref)) <= 1e-7 * np.max(np.abs(ref))
+        err = max(err, np.max(np.abs(S[k] - ref)) / np.max(np.abs(ref)))
+    assert err <= 1e-7
 
 
 @pytest.mark.parametrize("case", [pytest.param(c, marks=_marks(c)) for c in GRID])
