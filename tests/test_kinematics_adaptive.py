@@ -1,4 +1,4 @@
-"""The adaptive smoother (per-interval intensities) and the default ``model="select"``."""
+"""The adaptive smoother (per-interval intensities) and ``model="select"`` (the CLI default)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ FAST = {("impact", 200, LOW), ("release", 200, LOW)}
 @functools.cache
 def _case(kind: str, fs: int, noise: float) -> dict:
     t, z, _, a = transient(kind, fs, noise)
-    res = estimate_kinematics(t, z)
+    res = estimate_kinematics(t, z, model="select")
     stationary = {
         m: pct_rmse(estimate_kinematics(t, z, model=m).acceleration[0], a) for m in STATIONARY
     }
@@ -88,7 +88,7 @@ def test_selected_inverse_is_the_inverse() -> None:
 
 
 @pytest.mark.parametrize("case", [pytest.param(c, marks=_marks(c)) for c in GRID])
-def test_default_follows_transients(case: tuple[str, int, float]) -> None:
+def test_selection_follows_transients(case: tuple[str, int, float]) -> None:
     # Truth from an independent route per kind (tests/_transients.py). Reference: the
     # best stationary model for that record (white-jerk, constant-acceleration,
     # white-snap or their likelihood average, whichever is best in hindsight).
@@ -119,7 +119,7 @@ def test_band_covers_on_the_fast_records() -> None:
         assert 0.90 <= _case(*c)["inside"].mean() <= 0.996
 
 
-def test_default_reports_what_it_chose_and_why() -> None:
+def test_selection_reports_what_it_chose_and_why() -> None:
     c = _case("impact", 200, LOW)["result"]
     assert c.model == "select" and set(c.selection) == {
         "white-jerk",
@@ -147,7 +147,7 @@ def test_slow_sinusoid_loses_nothing() -> None:
     z = 0.05 * np.sin(w * t) + 1e-3 * rng.standard_normal(t.size)
     a = -0.05 * w * w * np.sin(w * t)
     best = min(pct_rmse(estimate_kinematics(t, z, model=m).acceleration[0], a) for m in STATIONARY)
-    assert pct_rmse(estimate_kinematics(t, z).acceleration[0], a) <= best + 1.0
+    assert pct_rmse(estimate_kinematics(t, z, model="select").acceleration[0], a) <= best + 1.0
 
 
 def test_edges_are_clean() -> None:
@@ -164,7 +164,7 @@ def test_edges_are_clean() -> None:
 
 def test_rounded_time_stamps_and_gaps() -> None:
     # Time stamps rounded to 0.1 ms (up to 2.6 % of the interval at 512 Hz) and 10 % of the
-    # samples missing plus a gap of 8: the stationary models refuse the grid, the default
+    # samples missing plus a gap of 8: the stationary models refuse the grid, "select"
     # uses the adaptive model with the stamps as given. Reference: the adaptive model on
     # the exact uniform stamps and complete data; within 3 points.
     t, z, _, a = transient("release", 512, LOW)
@@ -175,7 +175,7 @@ def test_rounded_time_stamps_and_gaps() -> None:
     tr = np.round(t, 4)
     with pytest.raises(TimeGridError, match="model='adaptive'"):
         estimate_kinematics(tr, zg, model="white-jerk")
-    res = estimate_kinematics(tr, zg)
+    res = estimate_kinematics(tr, zg, model="select")
     assert res.best_model == "adaptive" and not res.selection
     ref = pct_rmse(estimate_kinematics(t, z, model="adaptive").acceleration[0], a)
     assert pct_rmse(res.acceleration[0], a) <= ref + 3.0

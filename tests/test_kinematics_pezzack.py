@@ -48,10 +48,10 @@ def test_automatic_model_choice_beats_published_figures(pezzack) -> None:  # noq
     np.testing.assert_allclose(res.noise_sd[0], np.std(d[:, 2] - d[:, 1]), rtol=0.10)
 
 
-def test_default_beats_published_figures_and_loses_nothing(pezzack) -> None:  # noqa: ANN001
+def test_selection_beats_published_figures_and_loses_nothing(pezzack) -> None:  # noqa: ANN001
     t, z, acc = pezzack
-    res = estimate_kinematics(t, z)
-    # Acceptance: the default (model="select") at most 17 % and within 1 point of the best
+    res = estimate_kinematics(t, z, model="select")
+    # Acceptance: model="select" (the default of myochain smooth) at most 17 % and within 1 point of the best
     # stationary model on this smooth record (measured 16.3 %; best stationary, the
     # likelihood average "auto", 16.9 %). Nothing is set for this file.
     pct = _pct_rmse(res.acceleration[0], acc)

@@ -103,7 +103,7 @@ def _time_grid(t: object, model: str) -> tuple[np.ndarray, float, bool]:
         arr = as_finite_array(t, "t", ndim=1)
         if model not in ("adaptive", "select") or arr.size < MIN_OBSERVED:
             raise TimeGridError(
-                f"{exc}; model='adaptive' (or the default 'select') takes any spacing"
+                f"{exc}; model='adaptive' (or 'select') takes any spacing"
             ) from None
         if np.any(np.diff(arr) <= 0):
             raise
@@ -114,7 +114,7 @@ def estimate_kinematics(
     t: object,
     markers: object = None,
     *,
-    model: ModelChoice = "select",
+    model: ModelChoice = "white-jerk",
     noise_sd: object = None,
     intensity: object = None,
     method: Literal["fast", "filterpy"] = "fast",
@@ -146,7 +146,8 @@ def estimate_kinematics(
         else every column but ``t``).
     model : {"select", "white-jerk", "constant-acceleration", "white-snap", "adaptive", \
 "auto"}
-        Process model. ``"select"`` (the default) fits every model of
+        Process model (default ``"white-jerk"``; ``myochain smooth`` defaults to
+        ``"select"``, recommended for records with transients). ``"select"`` fits every model of
         :data:`~myochain.kinematics.selection.CANDIDATES` and keeps the one that best
         predicts held-out samples (every other sample from the rest, both ways:
         :mod:`myochain.kinematics.selection`); ``selection`` of the result gives every
