@@ -33,9 +33,7 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     status = main(["smooth", str(path), "--out", str(out), "--plot", str(fig)])
     assert status == 0
     assert fig.stat().st_size > 0
-    printed = capsys.readouterr().out
-    # The default weighs the models by held-out prediction and says so.
-    assert "process model: select" in printed and "held-out" in printed
+    assert "process model: white-jerk" in capsys.readouterr().out
     rec = read_recording(out)
     given = read_recording(path)
     names = [f"{p}{k}" for p in ("xs", "v", "a") for k in range(5)]
@@ -43,16 +41,14 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     assert rec.keys() == [*given.keys(), *names, *(f"sd_{n}" for n in names)]
     for name in given.keys():
         np.testing.assert_array_equal(rec[name], given[name])
-    assert rec.metadata["model"] == "select" and rec.metadata["derivatives"] == "estimated"
-    assert "held-out log density" in rec.metadata["selected by"]
+    assert rec.metadata["model"] == "white-jerk" and rec.metadata["derivatives"] == "estimated"
     # Reference: the closed-form derivative of the sine, 2 pi 3 c cos(2 pi 3 t); the
     # smoothed velocity is within 5 % of its amplitude away from the ends.
     v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)
     inner = slice(50, -50)
     assert np.max(np.abs(rec["v0"][inner] - v_true[inner])) < 0.05 * np.max(np.abs(v_true))
     assert np.all(np.isfinite(rec["xs1"]))  # the 20-sample gap is bridged
-    # and its sd grows there (measured 1.44 times the sd away from the gap by default)
-    assert rec["sd_xs1"][110] > 1.3 * rec["sd_xs1"][300]
+    assert rec["sd_xs1"][110] > 1.5 * rec["sd_xs1"][300]  # and its sd grows there
 
 
 def test_smooth_with_given_noise_and_model(recording, tmp_path) -> None:  # noqa: ANN001

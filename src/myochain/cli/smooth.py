@@ -12,7 +12,7 @@ __all__ = ["register", "run"]
 
 #: Process models of the kinematics estimator: the stationary ones, "adaptive", "auto"
 #: (the stationary ones averaged by likelihood) and "select" (all weighed by prediction).
-MODEL_CHOICES = ("select", "white-jerk", "constant-acceleration", "white-snap", "adaptive", "auto")
+MODEL_CHOICES = ("white-jerk", "constant-acceleration", "white-snap", "adaptive", "auto", "select")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,11 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--model",
         choices=MODEL_CHOICES,
-        default="select",
-        help="process model (default select: every model below weighed by how well it "
-        "predicts every other sample from the rest, reported; adaptive: white-snap with "
-        "an intensity fitted for every sampling interval, for impacts and bursts; auto: "
-        "the three stationary models averaged with their likelihood weights)",
+        default="white-jerk",
+        help="process model (default white-jerk; select: every model weighed by how well "
+        "it predicts every other sample from the rest, reported, for records with impacts "
+        "or bursts, several times slower; adaptive: white-snap with an intensity fitted "
+        "for every sampling interval; auto: the three stationary models averaged with "
+        "their likelihood weights)",
     )
     p.add_argument(
         "--noise-sd",
