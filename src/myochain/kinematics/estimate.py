@@ -144,21 +144,21 @@ def estimate_kinematics(
         for a :class:`~myochain.io.Recording` its columns ``x0..x4`` are used; for a
         recording in place of ``t``, its columns ``x0..x4`` (or every ``x<k>`` column, or
         else every column but ``t``).
-    model : {"select", "white-jerk", "constant-acceleration", "white-snap", "adaptive", \
-"auto"}
-        Process model (default ``"white-jerk"``; ``myochain smooth`` defaults to
-        ``"select"``, recommended for records with transients). ``"select"`` fits every model of
-        :data:`~myochain.kinematics.selection.CANDIDATES` and keeps the one that best
-        predicts held-out samples (every other sample from the rest, both ways:
-        :mod:`myochain.kinematics.selection`); ``selection`` of the result gives every
-        score. ``"adaptive"`` is the white-snap chain with an intensity fitted for every
-        sampling interval (:mod:`myochain.estimation.adaptive`): it follows impacts and
-        bursts. ``"auto"`` fits the three stationary models (noise levels by maximum
-        likelihood as below) and averages their smoothed estimates with the posterior
-        model probabilities (:func:`model_weights`) computed from the total
-        log-likelihood of the innovations over all markers; the variance of the average
-        adds the spread between the models; ``model_log_likelihood``, ``model_weights``
-        and ``best_model`` of the result report it.
+    model : str
+        Process model: ``"white-jerk"`` (default), ``"constant-acceleration"``,
+        ``"white-snap"``, ``"adaptive"``, ``"auto"`` or ``"select"`` (recommended for
+        records with impacts, steps or releases; several times slower). ``"select"``
+        fits every model of :data:`~myochain.kinematics.selection.CANDIDATES` to every
+        other sample and scores how well it predicts the rest, both ways
+        (:mod:`myochain.kinematics.selection`), then averages the models with weights
+        ``exp(score - max score)``; ``selection`` of the result gives every score,
+        ``model_weights`` the weights. ``"adaptive"`` is the white-snap chain with an
+        intensity fitted for every sampling interval (:mod:`myochain.estimation.adaptive`):
+        it follows impacts and bursts. ``"auto"`` fits the three stationary models (noise
+        levels by maximum likelihood as below) and averages their smoothed estimates with
+        the posterior model probabilities (:func:`model_weights`) computed from the total
+        log-likelihood of the innovations over all markers. For both averages the
+        variance adds the spread between the models; ``best_model`` is the heaviest.
     noise_sd : float or array_like (n,), optional
         Marker noise standard deviation in m, per marker or for all; estimated by
         maximum likelihood if None.
