@@ -138,9 +138,11 @@ def test_selection_reports_what_it_chose_and_why() -> None:
     assert "selected by" in c.metadata()
 
 
+@pytest.mark.slow
 def test_slow_sinusoid_loses_nothing() -> None:
     # A smooth record: the default must be within 1 point of the best stationary model
-    # (measured: the criterion gives white-snap practically all the weight, 3.2 % vs 3.1 %).
+    # (measured on 4 s of it: 3.8 % against 3.1 % for white snap, the weight shared
+    # between white snap and the adaptive model, which tie within a nat).
     rng = np.random.default_rng(2)
     t = np.arange(0, 3, 0.005)
     w = 2 * np.pi * 0.7
