@@ -141,8 +141,7 @@ def test_selection_reports_what_it_chose_and_why() -> None:
 @pytest.mark.slow
 def test_slow_sinusoid_loses_nothing() -> None:
     # A smooth record: the default must be within 1 point of the best stationary model
-    # (measured on 4 s of it: 3.8 % against 3.1 % for white snap, the weight shared
-    # between white snap and the adaptive model, which tie within a nat).
+    # (measured: 3.52 % against 3.51 % for white snap, which takes 98 % of the weight).
     rng = np.random.default_rng(2)
     t = np.arange(0, 3, 0.005)
     w = 2 * np.pi * 0.7
