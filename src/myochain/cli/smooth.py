@@ -10,8 +10,9 @@ from ._recording import add_recording_arguments, read_input
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
-#: Process models of the kinematics estimator, and "auto" (their likelihood average).
-MODEL_CHOICES = ("white-jerk", "constant-acceleration", "white-snap", "auto")
+#: Process models of the kinematics estimator: the stationary ones, "adaptive", "auto"
+#: (the stationary ones averaged by likelihood) and "select" (all weighed by prediction).
+MODEL_CHOICES = ("white-jerk", "constant-acceleration", "white-snap", "adaptive", "auto", "select")
 
 
 HELP = "Kalman-RTS positions, velocities and accelerations of the markers x0..x4"
@@ -35,8 +36,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--model",
         choices=MODEL_CHOICES,
         default="white-jerk",
-        help="process model (default white-jerk; auto: the three averaged with their "
-        "likelihood weights)",
+        help="process model (default white-jerk; select: every model weighed by how well "
+        "it predicts every other sample from the rest, reported, for records with impacts "
+        "or bursts, several times slower; adaptive: white-snap with an intensity fitted "
+        "for every sampling interval; auto: the three stationary models averaged with "
+        "their likelihood weights)",
     )
     p.add_argument(
         "--noise-sd",
@@ -49,7 +53,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--intensity",
         type=positive_float,
         metavar="Q",
-        help="process intensity, m^2/s^5 (m^2/s^7 for white-snap) (default: maximum likelihood)",
+        help="process intensity, m^2/s^5 (m^2/s^7 for white-snap) of a stationary model "
+        "(default: maximum likelihood)",
     )
 
 

@@ -12,6 +12,10 @@ white measurement noise of variance ``r`` (m^2):
   (``q`` in m^2/s^5, the jerk intensity of the same random walk).
 * ``"white-snap"`` (one more integrator): states position to jerk; the snap is white
   noise of intensity ``q`` (m^2/s^7).
+* ``"adaptive"``: the white-snap chain with an intensity ``q_k`` of its own for every
+  sampling interval, all fitted by type-II maximum likelihood
+  (:mod:`myochain.estimation.adaptive`): it follows impacts and bursts and stays smooth
+  elsewhere.
 
 ``F`` and ``Q`` are exact for the sampling interval: ``F = expm(A dt)`` and
 ``Q = q * integral_0^dt expm(A s) b b' expm(A' s) ds`` (Van Loan's integral,
@@ -25,7 +29,6 @@ core (:mod:`myochain.estimation`), in the balanced units ``x_i dt^i`` (all in m)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import factorial
 from typing import Literal
 
 import numpy as np
@@ -33,6 +36,7 @@ import numpy as np
 from .._validation import check_choice
 from ..errors import ParameterError
 from ..estimation import LinearGaussianModel
+from ..estimation.adaptive import integrator_chain
 
 __all__ = [
     "Model",
@@ -43,12 +47,20 @@ __all__ = [
     "diffuse_prior",
     "reversed_model",
     "DIFFUSE_SCALE",
+    "ADAPTIVE_ORDER",
+    "ADAPTIVE_UNIT",
 ]
 
 Model = Literal["white-jerk", "constant-acceleration", "white-snap"]
-ModelChoice = Literal["white-jerk", "constant-acceleration", "white-snap", "auto"]
-#: The process models, in the order ``model="auto"`` tries them.
+ModelChoice = Literal[
+    "white-jerk", "constant-acceleration", "white-snap", "adaptive", "auto", "select"
+]
+#: The stationary process models, in the order ``model="auto"`` tries them.
 MODELS: tuple[str, ...] = ("white-jerk", "constant-acceleration", "white-snap")
+#: States of the ``"adaptive"`` chain (white snap: position to jerk).
+ADAPTIVE_ORDER = 4
+#: Unit of the adaptive model's interval intensities (snap power spectral density).
+ADAPTIVE_UNIT = "m^2/s^7"
 
 #: Prior variance of the initial state, in units of the measurement variance scaled by
 #: ``dt^(-2 i)`` for derivative ``i``: a practically diffuse start (prior standard
@@ -130,21 +142,14 @@ class ProcessModel:
 
 
 def _integrator_chain(n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ``F`` and unit-intensity ``Q`` of an ``n``-state integrator chain.
+    """Exact ``F`` and unit-intensity ``Q`` of an ``n``-state integrator chain over ``dt``.
 
-    Closed forms of ``expm(A dt)`` and of Van Loan's integral, entry by entry
-    (``Q[i, j] = dt^p / ((n-1-i)! (n-1-j)! p)`` with ``p = 2 n - 1 - i - j``), so that the
-    tiny position entries keep their relative precision.
+    The closed forms of :func:`myochain.estimation.adaptive.integrator_chain` (entry by
+    entry, so that the tiny position entries keep their relative precision) with the
+    reference interval 1 s.
     """
-    F = np.zeros((n, n))
-    Q = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            if j >= i:
-                F[i, j] = dt ** (j - i) / factorial(j - i)
-            p = 2 * n - 1 - i - j
-            Q[i, j] = dt**p / (factorial(n - 1 - i) * factorial(n - 1 - j) * p)
-    return F, Q
+    F, Q = integrator_chain(n, np.array([float(dt)]))
+    return F[0], Q[0]
 
 
 def process_model(name: str, dt: float) -> ProcessModel:
