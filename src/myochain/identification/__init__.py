@@ -25,7 +25,7 @@ _EXPORTS = {
     "estimates_to_json": ".tables",
     "greybox_identify": ".greybox",
     "GreyboxResult": ".greybox",
-    "IdentificationWarning": ".paper",
+    "IdentificationWarning": ".diagnostics",
     "Kinematics": ".paper",
     "marker_model": ".greybox",
     "paper_identify": ".paper",

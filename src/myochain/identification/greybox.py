@@ -1,44 +1,42 @@
 """Grey-box identification: maximum-likelihood output-error fit of K and L to raw markers.
 
-The muscle model (eq. 6, masses given) is simulated exactly for the recorded ``P_ext``
-(zero-order hold, :class:`myochain.recursion.BlockPropagator`, only the five marker outputs)
-and ``log K``, ``log L`` are fitted with :func:`scipy.optimize.least_squares` to the raw
-markers, no derivatives needed. The residuals are ``(simulated - measured) / sigma_j`` per
-marker ``j``; each marker's unknown zero is a nuisance offset, profiled out (its optimum is
-the mean residual). With ``noise_model="per-marker"`` the fit is repeated once with each marker's
-sigma estimated from the first fit's residuals (Gaussian maximum likelihood with unknown
-per-marker variances); ``"common"`` uses one sigma. Standard errors come from
-``(J^T J)^-1 s^2`` of the weighted residuals (``s^2`` their reduced chi-square), with the
-Jacobian ``J`` in ``log K``, ``log L`` by central differences at the optimum, mapped back
-to K and L by the delta method (``se(K) = K se(log K)``).
+The muscle model (eq. 6, masses given) is simulated exactly for the recorded load
+(:mod:`myochain.identification.response`) and ``log K``, ``log L`` of the five parts are
+fitted to the raw markers, no derivative needed, with what a laboratory recording adds as
+nuisance terms projected out (:mod:`myochain.identification.nuisance`): per-marker
+offsets always; a linear drift of each marker; the initial state (rest, equilibrium under
+the first load, or free); the load's behaviour between samples (zero- or first-order
+hold); the load as recorded or smoothed on its plateaus when the dynamometer is noisy
+(:mod:`myochain.identification.loads`). Internal forces ``P11..P32`` given as columns of
+the recording act as known inputs. The nuisance terms are chosen by the Bayesian
+information criterion unless fixed (:mod:`myochain.identification.selection`); the
+choice is reported.
 
-The whole protocol gives the pooled coefficients. Per kind of work (``per="work"``) and
-per step, i.e. per length range (``per="step"``), the model is fitted to the motion of the
-steps of that kind (or of that step) about their starting equilibria: each step is the
-response, from rest, to the load change ``P_ext - P_before`` plus an offset. These are
-incremental (tangent) coefficients of the length range. Fits start from the paper's
-estimates (:func:`paper_identify`, with the recording's derivative columns or
-:func:`myochain.kinematics.estimate_kinematics`) or, when that cannot run or
-``start="quick"``, from eq. 3 with ``L = K tau``, ``tau`` the 63 % rise time of ``x0`` in
-the first step. Each coefficient is searched within a factor 100 of its start; stopping at
-that bound is warned about. So is a fit whose residuals are far above the noise level of
-the markers (more than three times the robust scale of their sample-to-sample
-differences, and above 1e-6 of their range): a wrong local minimum, a model that does not
-describe the data, or strongly correlated noise. The pooled fit of a work-dependent muscle
-misses the data by design when the fits per kind of work or per step describe them; then
-only its row's note says so. The recording must begin at rest (the model starts at the
-equilibrium of the first load sample).
+The fit starts from the massless series chain (:mod:`myochain.identification.start`, a
+global search needing no segmentation), from the given parameters if any, and, when the
+result leaves residuals above the noise level, from dispersed starts too; the spread of
+the optima is reported. Each marker's noise level is estimated (Gaussian maximum
+likelihood, one sigma per marker, or one for all with ``noise_model="common"``).
+Standard errors come from the Jacobian of the projected residuals (the nuisance terms
+estimated): ``(J^T J)^-1`` when the residuals are white, the Newey-West sandwich when they
+are serially correlated (:func:`~myochain.identification.noise.hac_covariance`); the
+result says which.
+
+The whole recording gives the pooled coefficients (the ones written). Per kind of work and
+per step (length range) the steps are fitted separately
+(:mod:`myochain.identification.windows`); their consistency with each other is tested.
+The diagnostics (:mod:`myochain.identification.diagnostics`) check the numbers written
+against the noise level, the whiteness of the residuals, the standard errors, the given
+masses and the consistency of the steps, give a verdict, and warn once per problem.
 """
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-import scipy.optimize
 
 from .._blas import single_thread_blas
 from .._plotting import plot_doc
@@ -49,26 +47,42 @@ from ..io.recording import Recording, as_recording
 from ..model import Muscle, as_muscle
 from ..parameters import N_PARTS, MuscleParameters
 from ..recursion import BlockPropagator
-from .paper import IdentificationWarning, paper_identify, reference_markers, resolve_masses
+from ..signals import INPUTS, POSITIONS
+from .diagnostics import (
+    FAILED_RATIO,
+    PRECISION,
+    TEST_LEVEL,
+    Diagnostics,
+    IdentificationWarning,
+    Problem,
+    coloured,
+    residual_threshold,
+)
+from .loads import load_is_noisy, smoothed_load
+from .noise import difference_noise_level, hac_covariance, whiteness
+from .nuisance import NUISANCE_CHOICES
+from .outputerror import FitOutcome, OutputErrorProblem, params_of, theta_of
+from .paper import paper_identify, reference_markers, resolve_masses
+from .response import InputRecord
 from .segmentation import Segmentation, segment_recording
+from .selection import PooledFit, StartOutcome, dispersed_starts, fit_pooled, residual_sd
+from .start import chain_start
 from .tables import Estimate, estimates_frame, estimates_to_json, plot_estimates
+from .windows import WindowFit, fit_windows, model_states, step_heterogeneity, work_consistency
 
 __all__ = ["GreyboxResult", "greybox_identify", "marker_model"]
 
 NoiseModel = Literal["per-marker", "common"]
-#: Search range of each fitted coefficient: a factor e^_SPAN (100) either side of its start.
-_SPAN = float(np.log(100.0))
-#: A fit is flagged as inadequate when a marker's residual standard deviation exceeds
-#: this factor times its noise level seen in the sample-to-sample differences (a reduced
-#: chi-square of about the square of it) ...
-_ADEQUACY_FACTOR = 3.0
-#: ... and this fraction of the marker's range (the accuracy a fit of noise-free data
-#: reaches is far below it).
-_ADEQUACY_FLOOR = 1e-6
+Choice = Literal["auto"] | str
+
+#: Distinct optima: a cost within this (chi-square, 10 coefficients) of the best ...
+_OPTIMA_COST = 25.0
+#: ... and coefficients more than this many standard errors from it.
+_OPTIMA_SE = 5.0
 
 
 def marker_model(
-    params: MuscleParameters | Muscle, dt: float
+    params: MuscleParameters | Muscle, dt: float, hold: str = "zoh"
 ) -> tuple[BlockPropagator, np.ndarray, np.ndarray, np.ndarray]:
     """Propagator and matrices of the muscle with input ``P_ext`` and the 5 marker outputs.
 
@@ -77,7 +91,9 @@ def marker_model(
     params : MuscleParameters or Muscle
         The model (SI coefficients).
     dt : float
-        Sampling interval in s (exact zero-order-hold discretisation).
+        Sampling interval in s (exact discretisation).
+    hold : {"zoh", "foh"}
+        Inter-sample behaviour of the load.
 
     Returns
     -------
@@ -87,238 +103,58 @@ def marker_model(
     """
     mu = as_muscle(params, "params")
     B = mu.B[:, :1]
-    prop = BlockPropagator(discretize(mu.A, B, dt, "zoh"))
+    prop = BlockPropagator(discretize(mu.A, B, dt, hold))
     static = np.concatenate(
         [np.linalg.solve(mu.stiffness_matrix, mu.force_matrix[:, 0]), np.zeros(N_PARTS)]
     )
     return prop, mu.C[:N_PARTS], mu.D[:N_PARTS, :1], static
 
 
-@dataclass
-class _Segment:
-    """A stretch of data fitted with one parameter set: input, markers, mask."""
+def recording_inputs(rec: Recording) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The inputs acting in a recording: ``P_ext`` and any non-zero internal force.
 
-    U: np.ndarray  # (1, n) input in N
-    Y: np.ndarray  # (5, n) markers in m (NaN = missing)
-    u_init: float  # load of the initial equilibrium, N
-    mask: np.ndarray = field(init=False)
+    Internal forces with identical samples share one row (figure C's ``P11 = P12 = P31 =
+    P32``).
 
-    def __post_init__(self) -> None:
-        self.mask = np.isfinite(self.Y)
+    Parameters
+    ----------
+    rec : Recording
+        With ``P_ext`` (N) and optionally ``P11..P32`` (N).
 
-
-def _simulate(theta: np.ndarray, m: np.ndarray, dt: float, segs: list[_Segment]) -> list:
-    K, L = np.exp(theta[:N_PARTS]), np.exp(theta[N_PARTS:])
-    prop, C, D, static = marker_model(MuscleParameters(K, L, m), dt)
-    with np.errstate(over="ignore", invalid="ignore"):
-        return [prop.run(static * s.u_init, s.U, C=C, D=D) for s in segs]
-
-
-def _residual(sims: list, segs: list[_Segment], sigma: np.ndarray) -> np.ndarray:
-    parts = []
-    for S, s in zip(sims, segs, strict=True):
-        for j in range(N_PARTS):
-            ok = s.mask[j]
-            r = S[j, ok] - s.Y[j, ok]
-            parts.append((r - r.mean()) / sigma[j])  # profiled offset
-    out = np.concatenate(parts)
-    if not np.all(np.isfinite(out)):  # far outside the physical range: a large penalty
-        out = np.full(out.size, 1e6)
-    return out
-
-
-def _inadequacy(segs: list[_Segment], residual_sd: np.ndarray, noise_sd: np.ndarray) -> str | None:
-    """Why the residuals are far above the noise level of the markers, or None.
-
-    ``noise_sd`` is the robust scale of the sample-to-sample differences of each marker
-    (white noise of sd ``sigma`` gives ``sigma``; the motion only adds to it). A fit that
-    describes the data leaves residuals at that level; residuals many times larger mean a
-    wrong local minimum, a model that does not describe the data, or strongly correlated
-    noise. In each case the estimates and their standard errors cannot be trusted.
+    Returns
+    -------
+    U : numpy.ndarray, shape (m, N)
+        Input rows, N.
+    T : numpy.ndarray, shape (7, m)
+        Their map onto ``P_ext, P11..P32``.
+    names : list of str
+        The inputs acting, e.g. ``["P_ext", "P11+P12+P31+P32", "P21+P22"]``.
     """
-    span = np.array(
-        [
-            max(float(np.ptp(s.Y[j][s.mask[j]])) if s.mask[j].any() else 0.0 for s in segs)
-            for j in range(N_PARTS)
-        ]
-    )
-    level = np.maximum(noise_sd, _ADEQUACY_FLOOR * span)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(level > 0, residual_sd / level, np.inf)
-    bad = np.flatnonzero(~(ratio <= _ADEQUACY_FACTOR))
-    if not bad.size:
-        return None
-    j = int(bad[np.argmax(np.nan_to_num(ratio[bad], nan=np.inf))])
-    return (
-        f"the residuals are far above the noise level of the markers (x{j}: residual sd "
-        f"{residual_sd[j]:.3g} m, {ratio[j]:.3g} times the noise level {level[j]:.3g} m seen "
-        "in the sample-to-sample differences)"
-    )
-
-
-def _warn_inadequate(what: str, why: str, pooled: bool = False) -> None:
-    extra = ", the coefficients differ between lengthening and shortening" if pooled else ""
-    message = (
-        f"{what}: {why}; the fit stopped in a wrong local minimum or the model does not "
-        f"describe the data{extra} (or the noise is strongly correlated), so K, L and their "
-        "standard errors are not reliable"
-    )
-    warnings.warn(
-        IdentificationWarning(
-            message,
-            hint=("fit per=('work',), or " if pooled else "")
-            + "try other starting values (start='paper' or MuscleParameters)",
-            cli_hint=("fit per kind of work (--per work), or " if pooled else "")
-            + "try other starting values (--params BASE.JSON)",
-        ),
-        stacklevel=4,
-    )
-
-
-def _jacobian(fun, theta: np.ndarray, h: float = 1e-5) -> np.ndarray:
-    cols = []
-    for i in range(theta.size):
-        e = np.zeros_like(theta)
-        e[i] = h
-        cols.append((fun(theta + e) - fun(theta - e)) / (2 * h))
-    return np.column_stack(cols)
-
-
-@dataclass
-class _Fit:
-    theta: np.ndarray
-    cov: np.ndarray
-    sigma: np.ndarray
-    residuals: list  # per segment (5, n) in m, NaN where missing
-    simulated: list
-    nfev: int
-    success: bool
-    message: str
-    inadequate: str | None = None  # why the residuals are far above the noise, if they are
-
-
-def _fit(
-    segs: list[_Segment],
-    m: np.ndarray,
-    dt: float,
-    start: MuscleParameters,
-    noise: str,
-    max_nfev: int,
-    what: str,
-) -> _Fit:
-    theta0 = np.log(np.concatenate([start.K, start.L]))
-    sigma = np.ones(N_PARTS)
-    n_obs = np.array([sum(int(s.mask[j].sum()) for s in segs) for j in range(N_PARTS)])
-    if np.any(n_obs < 3 * len(segs)):
-        raise IdentificationError(f"{what}: too few marker samples to fit")
-    # first noise guess: robust (median) scale of the sample-to-sample differences
-    diffs = [np.concatenate([np.diff(s.Y[j][s.mask[j]]) for s in segs]) for j in range(N_PARTS)]
-    scale = np.array([np.median(np.abs(d)) / 0.6745 / np.sqrt(2.0) for d in diffs])
-    floor = 1e-12 * max(float(np.nanmax(np.abs(s.Y))) for s in segs) + 1e-300
-    sigma = np.maximum(scale, floor)
-    if noise == "common":
-        sigma = np.full(N_PARTS, float(np.mean(sigma)))
-    nfev = 0
-    passes = 2 if noise == "per-marker" else 1
-    theta = theta0
-    for _ in range(passes):
-
-        def fun(th: np.ndarray, sigma: np.ndarray = sigma) -> np.ndarray:
-            return _residual(_simulate(th, m, dt, segs), segs, sigma)
-
-        res = scipy.optimize.least_squares(
-            fun,
-            theta,
-            method="trf",
-            bounds=(theta0 - _SPAN, theta0 + _SPAN),
-            xtol=1e-10,
-            ftol=1e-12,
-            gtol=1e-12,
-            max_nfev=max_nfev,
-        )
-        theta, nfev = res.x, nfev + res.nfev
-        sims = _simulate(theta, m, dt, segs)
-        raw = _residual(sims, segs, np.ones(N_PARTS))
-        # per-marker residual sums of squares (the residual vector is marker-major per segment)
-        rss = np.zeros(N_PARTS)
-        pos = 0
-        for s in segs:
-            for j in range(N_PARTS):
-                n = int(s.mask[j].sum())
-                rss[j] += float(raw[pos : pos + n] @ raw[pos : pos + n])
-                pos += n
-        dof_j = n_obs - len(segs) - 2  # offsets, and 10 coefficients shared by 5 markers
-        if noise == "per-marker":
-            sigma = np.maximum(np.sqrt(rss / dof_j), floor)
+    rows = [rec["P_ext"]]
+    maps = [[0]]
+    for i, name in enumerate(INPUTS[1:], start=1):
+        if name not in rec:
+            continue
+        x = rec[name]
+        if not np.all(np.isfinite(x)):
+            raise IdentificationError(
+                f"{name} has missing samples: an internal force given in the recording must "
+                "be known throughout (or leave the column out)"
+            )
+        if not np.any(x):
+            continue
+        for r, row in enumerate(rows[1:], start=1):
+            if np.array_equal(row, x):
+                maps[r].append(i)
+                break
         else:
-            sigma = np.full(N_PARTS, max(np.sqrt(rss.sum() / dof_j.sum()), floor))
-    inadequate = _inadequacy(segs, np.sqrt(rss / dof_j), scale)
-    if not res.success:
-        warnings.warn(
-            f"{what}: least_squares did not converge ({res.message})",
-            IdentificationWarning,
-            stacklevel=3,
-        )
-    at_bound = np.flatnonzero(np.abs(np.abs(theta - theta0) - _SPAN) < 1e-6)
-    if at_bound.size:
-        names = [f"{'KL'[i // N_PARTS]}{i % N_PARTS}" for i in at_bound]
-        warnings.warn(
-            IdentificationWarning(
-                f"{what}: {names} stopped at a factor {np.exp(_SPAN):g} from the starting "
-                "values; the model does not describe these data or the start is poor",
-                hint="try other starting values (start=MuscleParameters)",
-                cli_hint="try other starting values (--params BASE.JSON)",
-            ),
-            stacklevel=3,
-        )
-
-    def fun_final(th: np.ndarray) -> np.ndarray:
-        return _residual(_simulate(th, m, dt, segs), segs, sigma)
-
-    r = fun_final(theta)
-    J = _jacobian(fun_final, theta)
-    dof = r.size - theta.size - N_PARTS * len(segs)
-    s2 = float(r @ r) / dof
-    JTJ = J.T @ J
-    cond = np.linalg.cond(JTJ)
-    if not (np.isfinite(cond) and cond < 1e14):
-        raise IdentificationError(
-            f"{what}: K and L are not identifiable from the data (condition number of "
-            f"J^T J {cond:.3g})"
-        )
-    cov = np.linalg.inv(JTJ) * s2
-    residuals = []
-    for S, s in zip(sims, segs, strict=True):
-        R = S - s.Y
-        off = np.nanmean(R, axis=1, keepdims=True)
-        residuals.append(np.where(s.mask, R - off, np.nan))
-    return _Fit(
-        theta,
-        cov,
-        sigma,
-        residuals,
-        sims,
-        nfev + 2 * theta.size,
-        res.success,
-        res.message,
-        inadequate,
-    )
-
-
-def _fallback_start(rec: Recording, seg: Segmentation, m: np.ndarray) -> MuscleParameters:
-    """Eq. 3 on the first step and L = K tau (63 % rise time of x0)."""
-    from .paper import eq3_stiffness
-
-    X = reference_markers(rec, seg)
-    step = seg.steps[0]
-    before = np.nanmean(X[:, slice(*seg.reference_window)], axis=1)
-    after = np.nanmean(X[:, step.steady], axis=1)
-    K = np.abs(eq3_stiffness(step.load_after - step.load_before, after - before))
-    x0 = X[0, step.start : step.stop]
-    frac = (x0 - before[0]) / (after[0] - before[0])
-    k = int(np.argmax(np.nan_to_num(frac) >= 1 - np.exp(-1)))
-    tau = max(k, 1) * (rec.t[1] - rec.t[0])
-    return MuscleParameters(K, K * tau, m)
+            rows.append(x)
+            maps.append([i])
+    T = np.zeros((len(INPUTS), len(rows)))
+    for r, cols in enumerate(maps):
+        T[cols, r] = 1.0
+    names = ["+".join(INPUTS[c] for c in cols) for cols in maps]
+    return np.vstack(rows), T, names
 
 
 @dataclass
@@ -328,25 +164,38 @@ class GreyboxResult:
     Attributes
     ----------
     params : MuscleParameters
-        Pooled estimate (whole protocol), with the given masses.
+        Pooled estimate (whole recording), with the given masses.
     K_se, L_se : numpy.ndarray
         Standard errors of the pooled K (N/m) and L (N s/m).
     covariance : numpy.ndarray
-        Covariance of ``(log K, log L)``, 10 x 10.
+        Covariance of ``(log K, log L)``, 10 x 10 (``covariance_method`` says how).
     noise_sd : numpy.ndarray
         Estimated marker noise standard deviations, m (one per marker).
     residuals : numpy.ndarray
-        Fit residuals (simulated - measured, offsets removed), (5, N) in m; NaN = missing.
+        Fit residuals (simulated - measured), (5, N) in m; NaN = missing.
     simulated : numpy.ndarray
-        Simulated markers of the pooled fit, (5, N) in m (from the unloaded state).
+        Simulated markers of the pooled fit with its offsets, drift and initial state,
+        (5, N) in m.
+    t : numpy.ndarray
+        Sample times, s.
     pooled : Estimate
         The pooled row.
     works, steps : list of Estimate
         Per kind of work and per step (length range), if requested.
     start : MuscleParameters
-        Starting values of the pooled fit.
+        Starting values of the pooled fit that reached the optimum.
     nfev : int
-        Model simulations of the pooled fit.
+        Model simulations, all fits.
+    segmentation : Segmentation or None
+        The load steps (None when the recording has none).
+    choices : dict
+        The nuisance terms used and why (``initial_state``, ``hold``, ``drift``, ``load``,
+        ``inputs``, ``covariance``, ``start``), JSON-ready.
+    diagnostics : Diagnostics
+        The checks of the numbers written and their verdict.
+    covariance_method : str
+        ``"plain"`` (``(J^T J)^-1 s^2``) or ``"hac"`` (Newey-West, serially correlated
+        residuals).
     """
 
     params: MuscleParameters
@@ -362,22 +211,35 @@ class GreyboxResult:
     steps: list[Estimate]
     start: MuscleParameters
     nfev: int
-    segmentation: Segmentation
+    segmentation: Segmentation | None
+    choices: dict[str, Any] = field(default_factory=dict)
+    diagnostics: Diagnostics = field(default_factory=Diagnostics)
+    covariance_method: str = "plain"
 
     method = "greybox"
+
+    @property
+    def verdict(self) -> str:
+        """The diagnostics' verdict: ``"ok"``, ``"suspect"`` or ``"failed"``."""
+        return self.diagnostics.verdict
 
     def to_pandas(self):  # noqa: ANN201
         """Pooled, per-work and per-step rows as a DataFrame (SI units)."""
         return estimates_frame([self.pooled, *self.works, *self.steps])
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict: ``K``, ``L``, ``m``, ``K_se``, ``L_se``, ``noise_sd`` and the tables (SI)."""
+        """JSON-ready dict: ``K``, ``L``, ``m``, ``K_se``, ``L_se``, ``covariance``,
+        ``noise_sd``, ``choices``, ``diagnostics`` and the tables (SI)."""
         out = self.params.to_dict()
         out.update(
             method="greybox",
             K_se=[float(v) for v in self.K_se],
             L_se=[float(v) for v in self.L_se],
+            covariance=[[float(v) for v in row] for row in self.covariance],
+            covariance_parameters="log K0..K4, log L0..L4",
             noise_sd=[float(v) for v in self.noise_sd],
+            choices=self.choices,
+            diagnostics=self.diagnostics.to_dict(),
             per_step=estimates_to_json(self.steps),
             per_work=estimates_to_json(self.works),
         )
@@ -427,59 +289,61 @@ class GreyboxResult:
         return p.done(title, default)
 
 
-def _estimate(label: str, work: str, steps: tuple, el: tuple, fit: _Fit, note: str) -> Estimate:
-    K, L = np.exp(fit.theta[:N_PARTS]), np.exp(fit.theta[N_PARTS:])
-    se = np.sqrt(np.diag(fit.cov))
-    if fit.inadequate:
-        note = f"{note}; {fit.inadequate}" if note else fit.inadequate
-    return Estimate(
-        label,
-        work,
-        steps,
-        el,
-        K,
-        L,
-        K * se[:N_PARTS],
-        L * se[N_PARTS:],
-        valid=True,
-        note=note,
-        info={"nfev": fit.nfev},
-    )
+def _option(value: str, name: str, choices: tuple[str, ...]) -> tuple[str, ...]:
+    """The allowed values of a nuisance option: all for ``"auto"``, else the one given."""
+    check_choice(value, name, ("auto", *choices))
+    return choices if value == "auto" else (value,)
 
 
 def greybox_identify(
     recording: Recording | Any,
     masses: object = None,
     *,
-    start: MuscleParameters | Muscle | Literal["paper", "quick"] = "paper",
+    start: MuscleParameters | Muscle | Literal["auto", "paper", "quick"] = "auto",
     segmentation: Segmentation | None = None,
+    steps: Iterable[float] | None = None,
     per: Iterable[Literal["work", "step"]] = (),
     noise_model: NoiseModel = "per-marker",
-    max_nfev: int = 200,
+    initial_state: Literal["auto", "rest", "equilibrium", "free"] = "auto",
+    hold: Literal["auto", "zoh", "foh"] = "auto",
+    drift: Literal["auto", "none", "linear"] = "auto",
+    load: Literal["auto", "recorded", "smoothed"] = "auto",
+    max_iter: int = 30,
 ) -> GreyboxResult:
     """Fit K and L to the raw markers by maximum-likelihood output error.
 
     Parameters
     ----------
     recording : Recording, mapping of str to array_like, or pandas.DataFrame
-        Markers ``x0..x4`` (m, NaN = missing) and ``P_ext`` (N, complete), with ``t`` (s).
+        Markers ``x0..x4`` (m, NaN = missing) and ``P_ext`` (N, complete), with ``t`` (s);
+        internal forces ``P11..P32`` (N) if any act.
     masses : array_like of 5, MuscleParameters or Muscle, optional
         Masses m0..m4 in kg; taken from ``start`` when not given.
-    start : MuscleParameters, Muscle or {"paper", "quick"}
-        Starting values (and masses, if ``masses`` is not given). ``"paper"``: the paper's
-        estimates on the same data (:func:`paper_identify`; this estimates the marker
-        derivatives first unless the recording has them, which can take longer than the
-        fit); ``"quick"``: eq. 3 on the first step with ``L = K tau`` from the rise time of
-        ``x0``. The paper's method falls back to ``"quick"`` when it cannot run.
+    start : MuscleParameters, Muscle or {"auto", "paper", "quick"}
+        Starting values besides the massless series chain (which is always tried):
+        ``"auto"`` and ``"quick"`` add none; ``"paper"`` adds the paper's estimates
+        (:func:`paper_identify`, which estimates the marker derivatives first); parameters
+        are added as given (and give the masses if ``masses`` is not given).
     segmentation : Segmentation, optional
-        Steps for the per-work and per-step fits and for the starting values.
+        Steps for the per-work and per-step fits and the smoothed load (default:
+        :func:`segment_recording`; the pooled fit needs none).
+    steps : iterable of float, optional
+        Onset times of the steps in s, given by hand (for the default segmentation).
     per : iterable of {"work", "step"}
         Also fit separate coefficients per kind of work and/or per step (length range).
     noise_model : {"per-marker", "common"}
-        One noise level per marker (estimated) or one for all; the estimates are
-        :attr:`GreyboxResult.noise_sd`.
-    max_nfev : int
-        Limit of model simulations per least-squares pass.
+        One noise level per marker (estimated) or one for all.
+    initial_state : {"auto", "rest", "equilibrium", "free"}
+        Initial state of the muscle: at rest (zero) at the first sample, in equilibrium
+        under the first load, or free; ``"auto"`` chooses by likelihood.
+    hold : {"auto", "zoh", "foh"}
+        Load between samples: constant (zero-order hold) or linear (first-order hold).
+    drift : {"auto", "none", "linear"}
+        Marker drift model (offsets are always fitted).
+    load : {"auto", "recorded", "smoothed"}
+        The load as recorded or smoothed on its plateaus (a noisy dynamometer).
+    max_iter : int
+        Limit of Jacobian evaluations per fit.
 
     Returns
     -------
@@ -488,22 +352,22 @@ def greybox_identify(
     Warns
     -----
     IdentificationWarning
-        If a fit did not converge, stopped at its search bound, or left residuals far
-        above the noise level of the markers (see the module docstring).
+        Once per failed check of the diagnostics (:mod:`myochain.identification.diagnostics`).
 
     Raises
     ------
     IdentificationError
-        Missing masses, no steps, or unidentifiable coefficients.
+        Missing masses, too few samples, no load variation, or unidentifiable
+        coefficients.
     """
     recording = as_recording(recording)
     if isinstance(start, str):
-        check_choice(start, "start", ("paper", "quick"))
+        check_choice(start, "start", ("auto", "paper", "quick"))
     elif isinstance(start, (Muscle, MuscleParameters)):
         start = as_muscle(start, "start").params
     else:
         raise ParameterTypeError(
-            f"start must be MuscleParameters, a Muscle, 'paper' or 'quick', got {start!r}"
+            f"start must be MuscleParameters, a Muscle, 'auto', 'paper' or 'quick', got {start!r}"
         )
     if masses is None and isinstance(start, MuscleParameters):
         masses = start
@@ -512,117 +376,646 @@ def greybox_identify(
     per = tuple(per)
     for p in per:
         check_choice(p, "per", ("work", "step"))
+    options = {
+        "initial_state": _option(initial_state, "initial_state", NUISANCE_CHOICES["initial_state"]),
+        "hold": _option(hold, "hold", ("zoh", "foh")),
+        "drift": _option(drift, "drift", NUISANCE_CHOICES["drift"]),
+        "load": _option(load, "load", ("recorded", "smoothed")),
+    }
+    fixed = {
+        k: v
+        for k, v in (
+            ("initial_state", initial_state),
+            ("hold", hold),
+            ("drift", drift),
+            ("load", load),
+        )
+        if v != "auto"
+    }
+    recording.require(("P_ext", *POSITIONS))
     t, dt = check_time_grid(recording.t, "recording.t")
-    seg = segment_recording(recording) if segmentation is None else segmentation
-    start, by_work = _starting_values(recording, seg, m, start)
     with single_thread_blas():
-        return _greybox(recording, m, start, by_work, seg, per, noise_model, max_nfev, t, dt)
+        return _identify(
+            recording,
+            m,
+            start,
+            segmentation,
+            steps,
+            per,
+            noise_model,
+            options,
+            fixed,
+            max_iter,
+            t,
+            dt,
+        )
 
 
-def _starting_values(
-    recording: Recording, seg: Segmentation, m: np.ndarray, start: MuscleParameters | str
-) -> tuple[MuscleParameters, dict]:
-    """Pooled starting values and, from the paper's method, those per kind of work."""
-    if start == "quick":
-        start, by_work = _fallback_start(recording, seg, m), {}
-    elif start == "paper":
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", IdentificationWarning)
-                paper = paper_identify(recording, m, segmentation=seg)
-            start = paper.params
-            by_work = {e.work: e for e in paper.works}
-        except IdentificationError:
-            start = _fallback_start(recording, seg, m)
-            by_work = {}
-    else:
-        start = MuscleParameters(start.K, start.L, m)
-        by_work = {}
-    return start, by_work
+def _segmentation(
+    recording: Recording, segmentation: Segmentation | None, steps
+) -> tuple[Segmentation | None, str | None]:
+    if segmentation is not None:
+        if not isinstance(segmentation, Segmentation):
+            raise ParameterTypeError(
+                f"segmentation must be a Segmentation, got {type(segmentation).__name__}"
+            )
+        return segmentation, None
+    try:
+        return segment_recording(recording, steps=None if steps is None else list(steps)), None
+    except IdentificationError as exc:
+        if steps is not None:
+            raise
+        return None, str(exc)
 
 
-def _greybox(
+def _identify(
     recording: Recording,
     m: np.ndarray,
-    start: MuscleParameters,
-    by_work: dict,
-    seg: Segmentation,
+    start: MuscleParameters | str,
+    segmentation: Segmentation | None,
+    steps,
     per: tuple,
-    noise: str,
-    max_nfev: int,
+    noise_model: str,
+    options: dict,
+    fixed: dict,
+    max_iter: int,
     t: np.ndarray,
     dt: float,
 ) -> GreyboxResult:
-    P = recording["P_ext"]
     Y = recording.markers
-    fit = _fit([_Segment(P[None, :], Y, float(P[0]))], m, dt, start, noise, max_nfev, "pooled fit")
-    X = reference_markers(recording, seg)
-    el_all = [float(-np.nanmean(X[0, s.steady])) for s in seg.steps]
-    pooled = _estimate(
-        "all",
-        "both",
-        tuple(s.number for s in seg.steps),
-        (0.0, max(el_all)),
-        fit,
-        "whole protocol",
-    )
-    params = MuscleParameters(pooled.K, pooled.L, m)
-
-    def step_segment(s) -> _Segment:
-        return _Segment((P[s.start : s.stop] - s.load_before)[None, :], Y[:, s.start : s.stop], 0.0)
-
-    def elong(s) -> tuple[float, float]:
-        before = np.nanmean(X[0, seg.previous_window(s)])
-        return (float(-before), float(-np.nanmean(X[0, s.steady])))
-
-    per_fits: list[tuple[str, _Fit]] = []
-    works: list[Estimate] = []
-    if "work" in per:
-        for work in ("lengthening", "shortening"):
-            group = [s for s in seg.steps if s.work == work]
-            if not group:
-                continue
-            st = by_work.get(work)
-            st = start if st is None else MuscleParameters(st.K, st.L, m)
-            f = _fit([step_segment(s) for s in group], m, dt, st, noise, max_nfev, f"{work} fit")
-            per_fits.append((f"{work} fit", f))
-            ranges = [v for s in group for v in elong(s)]
-            el = (min(ranges), max(ranges)) if work == "lengthening" else (max(ranges), min(ranges))
-            works.append(
-                _estimate(work, work, tuple(s.number for s in group), el, f, f"{len(group)} steps")
+    mask = np.isfinite(Y)
+    for j, name in enumerate(POSITIONS):
+        if mask[j].sum() < 20:
+            raise IdentificationError(
+                f"marker {name} has {int(mask[j].sum())} observed samples: too few to fit"
             )
-    steps: list[Estimate] = []
-    if "step" in per:
-        fitted = {w.work: MuscleParameters(w.K, w.L, m) for w in works}
-        for s in seg.steps:
-            st = fitted.get(s.work) or (
-                MuscleParameters(by_work[s.work].K, by_work[s.work].L, m)
-                if s.work in by_work
-                else start
-            )
-            f = _fit([step_segment(s)], m, dt, st, noise, max_nfev, f"step {s.number} fit")
-            per_fits.append((f"step {s.number} fit", f))
-            steps.append(_estimate(f"step {s.number}", s.work, (s.number,), elong(s), f, ""))
-    for what, f in per_fits:
-        if f.inadequate:
-            _warn_inadequate(what, f.inadequate)
-    # A pooled fit that misses the data while the separate fits per kind of work or per
-    # step describe them is the expected compromise (its row says so), not a failure.
-    if fit.inadequate and not (per_fits and not any(f.inadequate for _, f in per_fits)):
-        _warn_inadequate("pooled fit", fit.inadequate, pooled="work" not in per)
-    return GreyboxResult(
-        params,
-        pooled.K_se,
-        pooled.L_se,
-        fit.cov,
-        fit.sigma,
-        fit.residuals[0],
-        fit.simulated[0],
+    P = recording["P_ext"]
+    if not np.all(np.isfinite(P)):
+        k = int(np.argmax(~np.isfinite(P)))
+        raise IdentificationError(
+            f"P_ext has a missing sample at t = {t[k]:.6g} s; the load must be known throughout"
+        )
+    U, T, input_names = recording_inputs(recording)
+    if not np.any(np.ptp(U, axis=1) > 0):
+        raise IdentificationError(
+            "the load does not vary (P_ext is constant and no internal force acts): K and L "
+            "cannot be identified from a recording without a load change"
+        )
+    seg, seg_error = _segmentation(recording, segmentation, steps)
+    diag = Diagnostics()
+    if seg is None:
+        diag.notes.append(
+            "not a stepwise protocol ("
+            + seg_error.split(":", 1)[-1].strip().split(";")[0]
+            + "): the per-step and per-work checks and the smoothed load are not available"
+        )
+    noise = difference_noise_level(Y, mask)
+    scale = max(float(np.nanmax(np.abs(Y))), 1e-300)
+    sigma0 = np.maximum(noise.sd, 1e-10 * scale)
+    if noise_model == "common":
+        sigma0 = np.full(N_PARTS, float(np.mean(sigma0)))
+    loads = {}
+    if "recorded" in options["load"]:
+        loads["recorded"] = InputRecord(U, T, dt)
+    noisy_load = seg is not None and load_is_noisy(seg.force_noise, P)
+    if "smoothed" in options["load"]:
+        if seg is None:
+            if options["load"] == ("smoothed",):
+                raise IdentificationError(
+                    "load='smoothed' needs the plateaus of a stepwise protocol; " + seg_error
+                )
+        elif noisy_load or options["load"] == ("smoothed",):
+            Us = U.copy()
+            Us[0] = smoothed_load(P, seg.plateaus, dt)
+            loads["smoothed"] = InputRecord(Us, T, dt)
+    starts = _starts(recording, seg, m, start, t, Y, next(iter(loads.values())))
+    pooled = fit_pooled(
         t,
-        pooled,
+        Y,
+        loads,
+        m,
+        sigma0,
+        starts,
+        holds=options["hold"],
+        initial_states=options["initial_state"],
+        drifts=options["drift"],
+        max_iter=max_iter,
+    )
+    nfev = pooled.problem.nfev
+    problem, fit = pooled.problem, pooled.outcome
+    # final noise levels (maximum likelihood) and a refit if they changed the weights
+    sigma = _noise_levels(problem, fit, noise_model, sigma0)
+    if np.max(np.abs(sigma / problem.sigma - 1.0)) > 0.05:
+        problem = OutputErrorProblem(t, Y, problem.inputs, m, sigma, problem.windows, problem.hold)
+        fit = problem.fit(fit.theta, max_iter=max_iter)
+        nfev += problem.nfev
+        sigma = _noise_levels(problem, fit, noise_model, sigma0)
+    ratio = residual_sd(problem, fit) / sigma0
+    inadequate = bool(np.any(ratio > residual_threshold(noise.rel_se)))
+    if inadequate and not isinstance(start, MuscleParameters) and start != "quick":
+        # the global check: other starts on the chosen model
+        extra = dispersed_starts(starts[0][1])
+        for label, st in extra:
+            f2 = problem.fit(theta_of(st), max_iter=max_iter)
+            pooled.starts.append(StartOutcome(label, st, f2.theta, f2.evaluation.cost))
+            if f2.evaluation.cost < fit.evaluation.cost - 1.0:
+                fit = f2
+        nfev += problem.nfev
+    white = _whiteness(problem, fit)
+    cov, method, s2 = _covariance(problem, fit, white)
+    theta = fit.theta[: 2 * N_PARTS]
+    K, L = np.exp(theta[:N_PARTS]), np.exp(theta[N_PARTS:])
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    params = MuscleParameters(K, L, m)
+    projection = fit.evaluation.projections[0]
+    simulated = (
+        fit.evaluation.models[0] + projection.offsets[:, None] + projection.drift[:, None] * t
+    )
+    residuals = np.where(mask, simulated - Y, np.nan)
+    chosen = pooled.chosen
+    choices = _choices(pooled, fixed, input_names, method, starts)
+    # -- diagnostics of the pooled estimate
+    _check_residuals(diag, ratio, noise, white, fixed, chosen, sigma0, residual_sd(problem, fit))
+    _check_precision(diag, theta, se, dt)
+    _check_convergence(diag, fit, pooled, cov)
+    mass = _mass_test(problem, fit, cov, s2)
+    diag.figures["mass_scale"] = mass
+    if mass["p_value"] < TEST_LEVEL:
+        lo, hi = mass["interval"]
+        diag.add(
+            Problem(
+                "masses_contradicted",
+                f"the data contradict the given masses: their best common scale is "
+                f"{mass['scale']:.3g} (95 % interval {lo:.3g} to {hi:.3g}, p = "
+                f"{mass['p_value']:.2g}), so K and L, fitted with the masses as given, may be "
+                "biased",
+                "wrong masses",
+                "--masses (or the masses in --params)",
+                "check the masses given (masses=)",
+            )
+        )
+    diag.figures["residual_sd"] = [float(v) for v in residual_sd(problem, fit)]
+    diag.figures["noise_level"] = [float(v) for v in noise.sd]
+    diag.figures["residual_noise_ratio"] = [float(v) for v in ratio]
+    diag.figures["relative_se"] = {n: float(v) for n, v in zip(_NAMES, se, strict=True)}
+    # -- per work and per step
+    drift_free = Y - projection.drift[:, None] * t
+    pooled_row = _estimate(
+        "all", "both", seg, None, K, L, K * se[:N_PARTS], L * se[N_PARTS:], "whole recording"
+    )
+    works: list[Estimate] = []
+    steps_rows: list[Estimate] = []
+    if per and seg is not None:
+        x_init = _initial_state(problem, fit)
+        states = model_states(fit.theta, m, problem.inputs, problem.hold, x_init)
+
+        def window_cov(pb: OutputErrorProblem, f: FitOutcome):
+            w = _whiteness(pb, f)
+            c, _, _ = _covariance(pb, f, w, force="hac" if method == "hac" else None)
+            r = residual_sd(pb, f) / sigma0
+            return c, bool(np.any(r > residual_threshold(noise.rel_se)))
+
+        groups_w, groups_s = [], []
+        if "work" in per:
+            for work in ("lengthening", "shortening"):
+                g = [s for s in seg.steps if s.work == work]
+                if g:
+                    groups_w.append((work, g))
+        if "step" in per:
+            groups_s = [(f"step {s.number}", [s]) for s in seg.steps]
+        wf = fit_windows(
+            groups_w,
+            t,
+            drift_free,
+            problem.inputs,
+            m,
+            sigma,
+            problem.hold,
+            fit.theta,
+            states,
+            window_cov,
+        )
+        sf = fit_windows(
+            groups_s,
+            t,
+            drift_free,
+            problem.inputs,
+            m,
+            sigma,
+            problem.hold,
+            fit.theta,
+            states,
+            window_cov,
+        )
+        X = reference_markers(recording, seg)
+        works = [_window_estimate(f, seg, X) for f in wf]
+        steps_rows = [_window_estimate(f, seg, X) for f in sf]
+        nfev += sum(f.outcome.nfev for f in wf + sf)
+        _check_consistency(diag, wf, sf)
+    elif per:
+        diag.notes.append("per-work and per-step fits not run: no load steps")
+    start_used = next(
+        (so.start for so in pooled.starts if np.allclose(so.theta, fit.theta, rtol=0, atol=1e-6)),
+        starts[0][1],
+    )
+    result = GreyboxResult(
+        params,
+        K * se[:N_PARTS],
+        L * se[N_PARTS:],
+        cov,
+        sigma,
+        residuals,
+        simulated,
+        t,
+        pooled_row,
         works,
-        steps,
-        start,
-        fit.nfev,
+        steps_rows,
+        start_used,
+        nfev,
         seg,
+        choices,
+        diag,
+        method,
+    )
+    diag.warn(stacklevel=4)
+    return result
+
+
+_NAMES = [f"K{k}" for k in range(N_PARTS)] + [f"L{k}" for k in range(N_PARTS)]
+
+
+def _starts(
+    recording, seg, m, start, t, Y, inputs: InputRecord
+) -> list[tuple[str, MuscleParameters]]:
+    """The starting values: the massless chain, then the given or the paper's ones."""
+    out = []
+    chain = chain_start(Muscle(MuscleParameters([1.0] * 5, [1.0] * 5, m)), t, Y, inputs.U, inputs.T)
+    if chain is not None:
+        out.append(("series chain", chain))
+    if isinstance(start, MuscleParameters):
+        out.append(("given", MuscleParameters(start.K, start.L, m)))
+    elif start == "paper" and seg is not None:
+        import warnings
+
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", IdentificationWarning)
+                out.append(("paper", paper_identify(recording, m, segmentation=seg).params))
+        except IdentificationError:
+            pass
+    if not out:  # no usable start: log-spaced generic ones
+        for tau in (0.01, 0.1, 1.0):
+            out.append(
+                (f"generic (tau {tau:g} s)", MuscleParameters([1e4] * 5, [1e4 * tau] * 5, m))
+            )
+    return out
+
+
+def _noise_levels(
+    problem: OutputErrorProblem, fit: FitOutcome, noise_model: str, sigma0: np.ndarray
+) -> np.ndarray:
+    sd = residual_sd(problem, fit)
+    floor = 1e-3 * sigma0
+    if noise_model == "common":
+        n = problem.mask.sum(axis=1)
+        sd = np.full(N_PARTS, float(np.sqrt(np.sum(n * sd**2) / np.sum(n))))
+    return np.maximum(sd, floor)
+
+
+def _whiteness(problem: OutputErrorProblem, fit: FitOutcome):
+    """Whiteness of the residuals of every window together (the first window's mask)."""
+    res = []
+    masks = []
+    for pr, w in zip(fit.evaluation.projections, problem.windows, strict=True):
+        res.append(pr.residual)
+        masks.append(problem.mask[:, w.start : w.stop])
+    R = np.concatenate(res, axis=1)
+    M = np.concatenate(masks, axis=1)
+    wh = whiteness(R, M)
+    return wh
+
+
+def _max_correlation(problem: OutputErrorProblem, fit: FitOutcome, lags: int = 20) -> np.ndarray:
+    R = np.concatenate([pr.residual for pr in fit.evaluation.projections], axis=1)
+    out = np.zeros(R.shape[0])
+    for j in range(R.shape[0]):
+        x = R[j] - R[j].mean()
+        c0 = float(x @ x)
+        if c0 > 0:
+            out[j] = max(abs(float(x[k:] @ x[:-k])) / c0 for k in range(1, lags + 1))
+    return out
+
+
+def _covariance(problem: OutputErrorProblem, fit: FitOutcome, white, force: str | None = None):
+    """Covariance of theta: plain for white residuals, Newey-West for coloured ones."""
+    J, r = fit.jacobian, fit.evaluation.vector
+    dof = max(r.size - J.shape[1] - fit.evaluation.n_nuisance, 1)
+    s2 = float(r @ r) / dof
+    JTJ = J.T @ J
+    cond = np.linalg.cond(JTJ)
+    if not (np.isfinite(cond) and cond < 1e14):
+        raise IdentificationError(
+            f"K and L are not identifiable from the data (condition number of J^T J {cond:.3g})"
+        )
+    plain = np.linalg.inv(JTJ) * s2
+    corr = _max_correlation(problem, fit)
+    use_hac = force == "hac" or (force is None and bool(np.any(coloured(white.p_value, corr))))
+    if not use_hac:
+        return plain, "plain", s2
+    hac, _ = hac_covariance(J, r, _time_index(problem), problem.t.size)
+    return hac, "hac", s2
+
+
+def _time_index(problem: OutputErrorProblem) -> np.ndarray:
+    """Sample index of each entry of the residual vector (marker-major per window)."""
+    parts = []
+    for w in problem.windows:
+        idx = np.broadcast_to(np.arange(w.start, w.stop), (N_PARTS, w.stop - w.start))
+        parts.append(idx[problem.mask[:, w.start : w.stop]])
+    return np.concatenate(parts)
+
+
+def _initial_state(problem: OutputErrorProblem, fit: FitOutcome) -> np.ndarray:
+    """The pooled fit's initial state (m, m/s)."""
+    w = problem.windows[0]
+    nu = w.nuisance
+    mu = Muscle(params_of(fit.theta, problem.masses))
+    from .response import static_state
+
+    if nu.initial_state == "free":
+        x = fit.evaluation.projections[0].x0
+        return np.zeros(2 * N_PARTS) if x is None else x
+    if nu.initial_state == "equilibrium":
+        return static_state(mu, problem.inputs.T) @ problem.inputs.U[:, 0]
+    return np.zeros(2 * N_PARTS)
+
+
+def _mass_test(problem: OutputErrorProblem, fit: FitOutcome, cov: np.ndarray, s2: float) -> dict:
+    """Score test of a common scale of the masses (one Gauss-Newton step in its log)."""
+    from .outputerror import _FD_STEP
+
+    theta = np.append(fit.theta[: 2 * N_PARTS], 0.0)
+    th = theta.copy()
+    th[-1] = _FD_STEP
+    states = [pr.x0 for pr in fit.evaluation.projections]
+    resp = problem.responses(th, free=False, states=states)
+    parts = []
+    for k, (w, rr) in enumerate(zip(problem.windows, resp, strict=True)):
+        model = problem._model(rr, w.nuisance, extra=states[k] is not None)
+        dm = (model - fit.evaluation.models[k]) / _FD_STEP
+        col, _, _ = fit.evaluation.projections[k].projector.apply(dm)
+        parts.append(-col[problem.mask[:, w.start : w.stop]])
+    js = np.concatenate(parts)
+    J = fit.jacobian
+    r = fit.evaluation.vector
+    # project the mass column off the coefficients' columns
+    coef = np.linalg.lstsq(J, js, rcond=1e-12)[0]
+    jp = js - J @ coef
+    info = float(jp @ jp)
+    if info <= 0:
+        return {"scale": 1.0, "interval": [0.0, float("inf")], "statistic": 0.0, "p_value": 1.0}
+    delta = -float(jp @ r) / info
+    var = s2 / info
+    stat = delta**2 / var
+    import scipy.stats
+
+    p = float(scipy.stats.chi2.sf(stat, 1))
+    sd = np.sqrt(var)
+    return {
+        "scale": float(np.exp(delta)),
+        "interval": [float(np.exp(delta - 1.96 * sd)), float(np.exp(delta + 1.96 * sd))],
+        "statistic": float(stat),
+        "p_value": p,
+    }
+
+
+def _choices(pooled: PooledFit, fixed: dict, input_names: list[str], method: str, starts) -> dict:
+    c = pooled.chosen
+    cands = pooled.candidates
+    out: dict[str, Any] = {}
+    for key, value in (
+        ("initial_state", c.nuisance.initial_state),
+        ("hold", c.hold),
+        ("drift", c.nuisance.drift),
+        ("load", c.load),
+    ):
+        if key in fixed:
+            out[key] = {"value": value, "why": "given"}
+            continue
+        same = [x for x in cands if x.refined and getattr_key(x, key) != value]
+        rivals = [x for x in cands if getattr_key(x, key) != value]
+        if not rivals:
+            why = "the only candidate"
+        else:
+            best_rival = min(rivals, key=lambda x: x.bic)
+            why = (
+                f"smallest BIC; the best alternative ({getattr_key(best_rival, key)}) has BIC "
+                f"larger by {best_rival.bic - c.bic:.1f}"
+                + ("" if best_rival.refined or same else " (predicted by one Gauss-Newton step)")
+            )
+        out[key] = {"value": value, "why": why}
+    out["inputs"] = {"value": input_names, "why": "the forces acting in the recording"}
+    out["covariance"] = {
+        "value": method,
+        "why": "residuals white"
+        if method == "plain"
+        else "residuals serially correlated: Newey-West sandwich",
+    }
+    out["start"] = {
+        "value": [s.label for s in pooled.starts],
+        "costs": [float(s.cost) for s in pooled.starts],
+        "spread": [float(np.max(np.abs(s.theta - pooled.outcome.theta))) for s in pooled.starts],
+    }
+    out["candidates"] = [x.describe() for x in cands]
+    return out
+
+
+def getattr_key(c, key: str) -> str:
+    """The value of a choice in a candidate."""
+    if key in ("initial_state", "drift"):
+        return getattr(c.nuisance, key)
+    return getattr(c, key)
+
+
+def _check_residuals(diag: Diagnostics, ratio, noise, white, fixed, chosen, sigma0, res_sd) -> None:
+    limit = residual_threshold(noise.rel_se)
+    diag.figures["whiteness"] = {
+        "lag1": [float(v) for v in white.lag1],
+        "band99": [float(v) for v in white.band],
+        "ljung_box": [float(v) for v in white.q],
+        "p_value": [float(v) for v in white.p_value],
+        "lags": white.lags,
+    }
+    bad = np.flatnonzero(ratio > limit)
+    if fixed:
+        opts = ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in fixed.items())
+        cause = f"the options fixed ({opts}) do not describe the recording, or unmodelled dynamics"
+        cli = "--" + next(iter(fixed)).replace("_", "-") + " auto"
+    else:
+        cause = (
+            "unmodelled dynamics (an active muscle, a load not applied at x0, nonlinear parts) "
+            "or wrong masses"
+        )
+        cli = None
+    if bad.size:
+        j = int(bad[np.argmax(ratio[bad])])
+        failed = bool(np.max(ratio) > FAILED_RATIO)
+        diag.add(
+            Problem(
+                "residuals_above_noise",
+                f"the fit leaves residuals above the marker noise level (x{j}: residual sd "
+                f"{res_sd[j]:.3g} m, {ratio[j]:.3g} times the noise level {sigma0[j]:.3g} m of "
+                "its third differences), so K and L and their standard errors are not reliable",
+                cause,
+                cli,
+                "check the recording and the options fixed",
+                "failed" if failed else "suspect",
+            )
+        )
+
+
+def _check_precision(diag: Diagnostics, theta, se, dt) -> None:
+    bad = [(n, float(v)) for n, v in zip(_NAMES, se, strict=True) if v > PRECISION]
+    if not bad:
+        return
+    listing = ", ".join(f"{n} ({100 * v:.2g} %)" for n, v in bad)
+    cause = "too little information in the recording"
+    L0_bad = any(n == "L0" for n, _ in bad)
+    if L0_bad:
+        tau0 = float(np.exp(theta[N_PARTS] - theta[0]))
+        cause = (
+            f"the insertion tendon's time constant L0/K0 = {tau0:.3g} s spans only "
+            f"{tau0 / dt:.3g} samples"
+            if tau0 / dt < 50
+            else cause
+        )
+    diag.add(
+        Problem(
+            "poorly_determined",
+            f"the data determine {listing} only poorly (standard error above "
+            f"{100 * PRECISION:g} %)",
+            cause,
+            None,
+            None,
+        )
+    )
+
+
+def _check_convergence(diag: Diagnostics, fit: FitOutcome, pooled: PooledFit, cov) -> None:
+    if not fit.success:
+        diag.add(
+            Problem(
+                "not_converged",
+                f"the fit did not converge ({fit.message})",
+                "a poor start or a model that does not describe the data",
+                "--params BASE.JSON",
+                "give other starting values (start=MuscleParameters)",
+                "failed",
+            )
+        )
+    if fit.at_bound:
+        names = ", ".join(_NAMES[i] for i in fit.at_bound if i < len(_NAMES))
+        diag.add(
+            Problem(
+                "at_bound",
+                f"{names} stopped at a factor 1000 from the start",
+                "a model that does not describe the data, or a poor start",
+                "--params BASE.JSON",
+                "give other starting values (start=MuscleParameters)",
+                "failed",
+            )
+        )
+    se = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+    best = fit.evaluation.cost
+    spread = []
+    for so in pooled.starts:
+        far = np.max(np.abs(so.theta[: 2 * N_PARTS] - fit.theta[: 2 * N_PARTS]) / se)
+        spread.append(float(far))
+        if so.cost - best < _OPTIMA_COST and far > _OPTIMA_SE:
+            diag.add(
+                Problem(
+                    "multiple_optima",
+                    f"the start '{so.label}' reached other coefficients ({far:.3g} standard "
+                    f"errors away) that describe the markers about as well (cost difference "
+                    f"{so.cost - best:.3g})",
+                    "the data do not single out one solution",
+                    None,
+                    None,
+                )
+            )
+    diag.figures["start_spread_se"] = spread
+
+
+def _check_consistency(diag: Diagnostics, works: list[WindowFit], steps: list[WindowFit]) -> None:
+    by = {w.label: w for w in works}
+    if "lengthening" in by and "shortening" in by:
+        test = work_consistency(by["lengthening"], by["shortening"])
+        diag.figures["work_consistency"] = test
+        if test["p_value"] < TEST_LEVEL:
+            diag.add(
+                Problem(
+                    "work_dependent",
+                    f"the coefficients differ between lengthening and shortening (Wald "
+                    f"chi-square {test['statistic']:.3g} on {test['dof']} degrees of freedom, "
+                    f"p = {test['p_value']:.2g}), so the pooled K and L are a compromise",
+                    "work-dependent coefficients",
+                    "--per work (the per_work table of the JSON)",
+                    "use the per-work estimates (per=('work',))",
+                )
+            )
+    if len(steps) >= 2:
+        test = step_heterogeneity(steps)
+        diag.figures["step_heterogeneity"] = test
+        level = TEST_LEVEL / (2 * N_PARTS)
+        bad = [n for n, p in test["p_value"].items() if p < level]
+        if bad:
+            diag.add(
+                Problem(
+                    "length_dependent",
+                    f"{', '.join(bad)} vary between the steps more than their standard errors "
+                    f"allow (Cochran's Q, p < {level:.2g}), so the pooled values are a "
+                    "compromise between length ranges",
+                    "coefficients that depend on the length range (nonlinear parts)",
+                    "--per step (the per_step table of the JSON)",
+                    "use the per-step estimates (per=('step',))",
+                )
+            )
+
+
+def _estimate(label, work, seg, steps, K, L, K_se, L_se, note) -> Estimate:
+    numbers = tuple(s.number for s in seg.steps) if seg is not None else ()
+    return Estimate(label, work, numbers, (0.0, 0.0), K, L, K_se, L_se, valid=True, note=note)
+
+
+def _window_estimate(f: WindowFit, seg: Segmentation, X: np.ndarray) -> Estimate:
+    from .segmentation import window_mean
+
+    th = f.outcome.theta[: 2 * N_PARTS]
+    K, L = np.exp(th[:N_PARTS]), np.exp(th[N_PARTS:])
+    se = np.sqrt(np.maximum(np.diag(f.covariance), 0.0))
+    ranges = []
+    for s in f.steps:
+        before = window_mean(X, seg.previous_window(s))[0]
+        after = window_mean(X, s.steady)[0]
+        ranges += [float(-before), float(-after)]
+    work = f.steps[0].work if len({s.work for s in f.steps}) == 1 else "both"
+    if work == "shortening":
+        el = (max(ranges), min(ranges))
+    else:
+        el = (min(ranges), max(ranges))
+    note = f"{len(f.steps)} steps" if len(f.steps) > 1 else ""
+    if f.inadequate:
+        note = (note + "; " if note else "") + "residuals above the noise level"
+    return Estimate(
+        f.label,
+        work,
+        tuple(s.number for s in f.steps),
+        el,
+        K,
+        L,
+        K * se[:N_PARTS],
+        L * se[N_PARTS:],
+        valid=True,
+        note=note,
+        info={"nfev": f.outcome.nfev},
     )

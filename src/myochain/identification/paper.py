@@ -39,12 +39,13 @@ import numpy as np
 
 from .._plotting import plot_doc
 from .._validation import as_finite_array, check_choice
-from ..errors import IdentificationError, MyochainWarning, ParameterError, ParameterTypeError
+from ..errors import IdentificationError, ParameterError, ParameterTypeError
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
 from ..model import Muscle, as_muscle
 from ..parameters import N_PARTS, MuscleParameters
 from ..signals import ACCELERATIONS, VELOCITIES
+from .diagnostics import IdentificationWarning
 from .segmentation import Segmentation, Step, segment_recording, window_mean
 from .tables import Estimate, estimates_frame, estimates_to_json, plot_estimates, pool_parameters
 
@@ -58,10 +59,6 @@ __all__ = [
     "resolve_masses",
     "reference_markers",
 ]
-
-
-class IdentificationWarning(MyochainWarning):
-    """A step could not be used (not settled, zero denominator); the message names it."""
 
 
 #: Relative size below which a denominator of eq. 3 (against the largest displacement of

@@ -1,7 +1,16 @@
 """Segmentation of a recording into load steps and their steady-state windows.
 
-A step begins where ``P_ext`` changes; it ends where the next one begins. Its steady-state
-window is the final part of the step (``steady_fraction`` of it by default). The step has
+The load of a stepwise protocol is held at *plateaus* joined by transitions: sharp steps,
+ramps of any length, or a dynamometer's overshoot. The plateaus are found on the load
+smoothed by a running median (about 10 ms), as maximal runs that stay within a band of
+their running mean (``force_tol``, by default five times the load's noise level, robustly
+estimated from its third differences, or 1e-3 of its range) and are flat (the change of a
+straight line fitted over the run is within half the band; a slice of a ramp is not), at
+least 10 samples and 20 ms long; neighbouring plateaus at the same level are merged, and
+each plateau is extended over the raw samples that stay in the band. A step begins where a
+plateau ends (its onset) and ends where the next one begins; the transition ends where the
+new plateau begins. Its steady-state window is the final part of the step
+(``steady_fraction`` of it by default) and must lie on the plateau. The step has
 *settled* when the marker velocity over that window is negligible: for every marker, the
 drift over the window (fitted slope times window length) is below ``settle_tol`` of the
 marker's displacement change in the step, or not distinguishable from noise (below three
@@ -16,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+import scipy.ndimage
 
 from .._plotting import plot_doc
 from .._validation import check_time_grid
@@ -50,6 +60,9 @@ class Step:
     drift : float
         Largest relative marker drift over the window (drift / displacement change) among
         the markers whose slope is significant; 0 if none is.
+    ramp_stop : int
+        First sample of the new plateau (the end of the transition; ``start`` for a sharp
+        step or steps given by hand).
     """
 
     number: int
@@ -62,6 +75,11 @@ class Step:
     work: str
     settled: bool
     drift: float
+    ramp_stop: int = -1
+
+    def __post_init__(self) -> None:
+        if self.ramp_stop < 0:
+            object.__setattr__(self, "ramp_stop", self.start)
 
     @property
     def steady(self) -> slice:
@@ -85,7 +103,13 @@ class Segmentation:
     reference_load : float
         Load held before the first step, N.
     force_tol : float
-        Threshold on sample-to-sample changes of ``P_ext`` used to find the steps, N.
+        Tolerance of a held load used to find the plateaus, N.
+    reference_window : tuple of int
+        Sample range of the steady window before the first step.
+    plateaus : list of (int, int, float)
+        The plateaus of the load: sample range and mean level (N).
+    force_noise : float
+        Noise level of ``P_ext`` seen in its third differences, N.
     """
 
     t: np.ndarray
@@ -94,6 +118,8 @@ class Segmentation:
     reference_load: float
     force_tol: float
     reference_window: tuple[int, int] = field(default=(0, 0))
+    plateaus: list[tuple[int, int, float]] = field(default_factory=list)
+    force_noise: float = 0.0
 
     @property
     def unsettled(self) -> list[Step]:
@@ -122,6 +148,7 @@ class Segmentation:
                 "t_steady": t[s.steady_start],
                 "load_before": s.load_before,
                 "load_after": s.load_after,
+                "t_ramp_stop": t[min(s.ramp_stop, s.stop - 1)],
                 "settled": s.settled,
                 "drift": s.drift,
             }
@@ -190,19 +217,119 @@ def window_mean(X: np.ndarray, window: slice | tuple[int, int]) -> np.ndarray:
     return np.where(n > 0, total / np.maximum(n, 1), np.nan)
 
 
-def _find_onsets(P: np.ndarray, force_tol: float | None) -> tuple[np.ndarray, float]:
-    d = np.diff(P)
+#: Shortest plateau: samples and seconds.
+_MIN_PLATEAU = (10, 0.02)
+#: Plateaus shorter than this fraction of the median plateau belong to a transition
+#: (an overshoot's crest).
+_TRANSITIONAL = 0.25
+#: Width of the running median, s (and its largest number of samples).
+_SMOOTH = (0.01, 25)
+
+
+def _plateaus(P: np.ndarray, dt: float, force_tol: float | None) -> tuple[list, float, float]:
+    """Plateaus ``(start, stop, level)`` of the load, the band half-width and the noise."""
+    from .noise import difference_noise_level
+
+    N = P.size
+    sigma = float(difference_noise_level(P[None]).sd[0])
+    span = float(np.ptp(P))
+    h = int(min(_SMOOTH[1], max(1, round(_SMOOTH[0] / dt))))
+    h += 1 - h % 2  # odd
     if force_tol is None:
-        noise = 1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0)
-        force_tol = max(1e-3 * float(np.ptp(P)), 10.0 * noise)
+        tol = max(5.0 * sigma, 1e-3 * span, 1e-12 * float(np.max(np.abs(P))))
     elif not (np.isfinite(force_tol) and force_tol > 0):
         raise ParameterError(f"force_tol must be finite and positive (N), got {force_tol!r}")
-    idx = np.flatnonzero(np.abs(d) > force_tol) + 1
-    if idx.size == 0:
-        return idx, float(force_tol)
-    # Changes on consecutive samples form one (ramped) step: keep the first of each run.
-    keep = np.concatenate([[True], np.diff(idx) > 1])
-    return idx[keep], float(force_tol)
+    else:
+        tol = float(force_tol)
+    if tol <= 0:  # a constant zero load
+        return [], 0.0, sigma
+    Ps = scipy.ndimage.median_filter(P, size=h, mode="nearest") if h > 1 and sigma > 0 else P
+    # band of the smoothed load: its noise is about sigma sqrt(pi / 2h)
+    band = tol if force_tol is not None else max(tol * np.sqrt(np.pi / (2 * h)), 1e-3 * span)
+    band = max(band, 1e-12 * float(np.max(np.abs(P))))
+    runs = []
+    i = 0
+    while i < N:
+        j, total = i, float(Ps[i])
+        while j + 1 < N and abs(Ps[j + 1] - total / (j - i + 1)) <= band:
+            j += 1
+            total += float(Ps[j])
+        runs.append((i, j + 1))
+        i = j + 1
+    min_len = max(_MIN_PLATEAU[0], int(np.ceil(_MIN_PLATEAU[1] / dt)))
+    flat = []
+    for a, b in runs:
+        if b - a < min_len:
+            continue
+        # the core of the run near its median level (a run may begin on the end of a ramp)
+        near = np.flatnonzero(np.abs(Ps[a:b] - np.median(Ps[a:b])) <= 0.5 * band)
+        a, b = a + int(near[0]), a + int(near[-1]) + 1
+        if b - a < min_len:
+            continue
+        x = np.arange(b - a, dtype=float)
+        x -= x.mean()
+        slope = float(x @ (P[a:b] - P[a:b].mean())) / float(x @ x)
+        if abs(slope) * (b - a) <= 0.5 * band:
+            flat.append([a, b, float(np.mean(P[a:b]))])
+    if flat:  # plateaus much shorter than the typical one are part of a transition
+        typical = float(np.median([b - a for a, b, _ in flat]))
+        flat = [p for p in flat if p[1] - p[0] >= _TRANSITIONAL * typical]
+    merged: list[list] = []
+    for a, b, level in flat:
+        if merged and abs(level - merged[-1][2]) <= band:
+            pa, _, _ = merged[-1]
+            merged[-1] = [pa, b, float(np.mean(P[pa:b]))]
+        else:
+            merged.append([a, b, level])
+    # extend each plateau over the smoothed samples within the band of its level
+    for k, p in enumerate(merged):
+        lo = merged[k - 1][1] if k else 0
+        hi = merged[k + 1][0] if k + 1 < len(merged) else N
+        while p[0] > lo and abs(Ps[p[0] - 1] - p[2]) <= band:
+            p[0] -= 1
+        while p[1] < hi and abs(Ps[p[1]] - p[2]) <= band:
+            p[1] += 1
+    # a transition that spans samples: its corners where a line through its middle meets
+    # the two levels (a ramp's ends; exact for a linear ramp)
+    for k in range(len(merged) - 1):
+        a, b = merged[k][1], merged[k + 1][0]
+        if b - a < 3:
+            continue
+        lv0, lv1 = merged[k][2], merged[k + 1][2]
+        frac = (Ps[a:b] - lv0) / (lv1 - lv0)
+        mid = np.flatnonzero((frac > 0.2) & (frac < 0.8)) + a
+        if mid.size < 2:
+            continue
+        slope, icpt = np.polyfit(mid.astype(float), Ps[mid], 1)
+        if slope == 0 or not np.isfinite(slope):
+            continue
+        on = int(np.ceil((lv0 - icpt) / slope - 1e-9))
+        end = int(np.ceil((lv1 - icpt) / slope - 1e-9))
+        merged[k][1] = int(np.clip(on, merged[k][0] + 1, a))
+        merged[k + 1][0] = int(np.clip(end, b, merged[k + 1][1] - 1))
+    return [(a, b, float(np.mean(P[a:b]))) for a, b, _ in merged], tol, sigma
+
+
+def _onsets_from_plateaus(plateaus: list, t: np.ndarray, P: np.ndarray, tol: float, sigma: float):
+    """Onsets and transition ends of the steps between plateaus, or a clear error."""
+    if len(plateaus) < 2:
+        found = (
+            "no plateau"
+            if not plateaus
+            else f"1 plateau (load {plateaus[0][2]:.4g} N from {t[plateaus[0][0]]:.4g} s to "
+            f"{t[plateaus[0][1] - 1]:.4g} s)"
+        )
+        raise IdentificationError(
+            f"no load steps found in P_ext: found {found}, and a load step needs two "
+            f"plateaus at different levels (P_ext range {float(np.ptp(P)):.4g} N, noise level "
+            f"{sigma:.3g} N, tolerance of a held load {tol:.3g} N); the identification "
+            "protocol needs stepwise loading (the load held at two or more levels, each "
+            "for at least 20 ms); if it has it, give the onset times of the steps by hand "
+            "(steps / --steps)"
+        )
+    onsets = np.array([p[1] for p in plateaus[:-1]])
+    ramp_stops = np.array([p[0] for p in plateaus[1:]])
+    return onsets, ramp_stops
 
 
 def _drift(X: np.ndarray, t: np.ndarray, window: slice, change: np.ndarray) -> float:
@@ -245,7 +372,8 @@ def segment_recording(
         With columns ``t`` (s), ``x0..x4`` (m) and ``P_ext`` (N).
     steps : sequence of float, optional
         Onset times of the steps in s, given by hand (each is rounded to the first sample
-        at or after it); by default found from the changes of ``P_ext``.
+        at or after it); by default found from the plateaus of ``P_ext`` (module
+        docstring).
     steady : sequence of (float, float), optional
         Steady-state windows ``(t_begin, t_end)`` in s, one per step, given by hand; by
         default the last ``steady_fraction`` of each step.
@@ -255,8 +383,8 @@ def segment_recording(
         Largest admissible marker drift over the window, relative to the marker's
         displacement change in the step.
     force_tol : float, optional
-        Threshold on sample-to-sample changes of ``P_ext`` in N; default: 1e-3 of its range
-        or ten times its noise level, whichever is larger.
+        Tolerance of a held load in N (half-width of the band of a plateau); default: five
+        times the noise level of ``P_ext`` or 1e-3 of its range, whichever is larger.
 
     Returns
     -------
@@ -291,7 +419,8 @@ def segment_recording(
         raise ParameterError(f"steady_fraction must lie in (0, 1), got {steady_fraction!r}")
     if not (np.isfinite(settle_tol) and settle_tol > 0):
         raise ParameterError(f"settle_tol must be finite and positive, got {settle_tol!r}")
-    onsets, tol = _find_onsets(P, force_tol)
+    dt = float(t[1] - t[0])
+    plateaus, tol, sigma = _plateaus(P, dt, force_tol)
     if steps is not None:
         times = np.asarray(steps, dtype=float)
         if times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times)):
@@ -303,19 +432,17 @@ def segment_recording(
                 f"steps must be increasing onset times inside ({t[0]:.6g}, {t[-1]:.6g}) s, "
                 f"got {times.tolist()}"
             )
-        onsets = np.searchsorted(t, times - 1e-9 * (t[1] - t[0]))
-    if onsets.size == 0:
-        raise IdentificationError(
-            f"no load steps found in P_ext (range {float(np.ptp(P))!r} N, threshold "
-            f"{float(tol)!r} N); the identification protocol needs stepwise loading"
-        )
+        onsets = np.searchsorted(t, times - 1e-9 * dt)
+        ramp_stops = onsets.copy()
+    else:
+        onsets, ramp_stops = _onsets_from_plateaus(plateaus, t, P, tol, sigma)
     if steady is not None and len(steady) != onsets.size:
         raise IdentificationError(
             f"steady must give one window per step: {onsets.size} steps, {len(steady)} windows"
         )
     bounds = np.concatenate([onsets, [t.size]])
 
-    def window(k: int, a: int, b: int) -> tuple[int, int]:
+    def window(k: int, a: int, b: int, settle: int) -> tuple[int, int]:
         if steady is not None and k >= 0:
             lo, hi = steady[k]
             i0, i1 = int(np.searchsorted(t, lo)), int(np.searchsorted(t, hi, side="right"))
@@ -327,22 +454,24 @@ def segment_recording(
             return i0, i1
         n = b - a
         w = int(round(steady_fraction * n))
-        if w < 3:
+        start = max(b - w, settle)
+        if b - start < 3:
             what = "the rest before step 1" if k < 0 else f"step {k + 1}"
+            on_plateau = "" if settle <= a else f", {b - settle} of them on its plateau"
             raise IdentificationError(
-                f"{what} has only {n} samples: too short for a steady-state window "
-                f"(steady_fraction {steady_fraction})"
+                f"{what} has only {n} samples{on_plateau}: too short for a steady-state "
+                f"window (steady_fraction {steady_fraction})"
             )
-        return b - w, b
+        return start, b
 
-    ref0, ref1 = window(-1, 0, int(onsets[0]))
+    ref0, ref1 = window(-1, 0, int(onsets[0]), 0)
     ref_load = float(np.median(P[ref0:ref1]))
     prev_mean = window_mean(X, slice(ref0, ref1))
     prev_load = ref_load
     out: list[Step] = []
     for k in range(onsets.size):
         a, b = int(bounds[k]), int(bounds[k + 1])
-        s0, s1 = window(k, a, b)
+        s0, s1 = window(k, a, b, int(ramp_stops[k]))
         load = float(np.median(P[s0:s1]))
         mean = window_mean(X, slice(s0, s1))
         drift = _drift(X, t, slice(s0, s1), mean - prev_mean)
@@ -352,8 +481,20 @@ def segment_recording(
                 f"step {k + 1} at t = {t[a]:.6g} s does not change the held load ({load:.6g} N)"
             )
         out.append(
-            Step(k + 1, a, b, s0, s1, prev_load, load, work, bool(drift <= settle_tol), drift)
+            Step(
+                k + 1,
+                a,
+                b,
+                s0,
+                s1,
+                prev_load,
+                load,
+                work,
+                bool(drift <= settle_tol),
+                drift,
+                int(ramp_stops[k]),
+            )
         )
         prev_mean, prev_load = mean, load
     reference = slice(ref0, ref1) if abs(ref_load) <= tol else None
-    return Segmentation(t, out, reference, ref_load, tol, (ref0, ref1))
+    return Segmentation(t, out, reference, ref_load, tol, (ref0, ref1), plateaus, sigma)
