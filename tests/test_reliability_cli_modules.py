@@ -160,7 +160,7 @@ def test_verify_bad_recordings(files, capsys, monkeypatch, rec, needle) -> None:
         (["verify", "good.csv", "--forces", "absent.csv", "--json", "o_v.json"], "absent"),
         (["verify", "good.csv", "--forces", "forces.csv", "--max-lag", "-1"], "--max-lag"),
         (["smooth", "x2nan.csv", "--out", "o_s.csv"], "x2"),
-        (["smooth", "good.csv", "--measurement-sd", "0", "--out", "o_s.csv"], "--measurement-sd"),
+        (["smooth", "good.csv", "--noise-sd", "0", "--out", "o_s.csv"], "--noise-sd"),
         (["smooth", "good.csv", "--intensity", "nan", "--out", "o_s.csv"], "--intensity"),
         (["smooth", "good.csv", "--model", "spline", "--out", "o_s.csv"], "--model"),
         (["analyze", "--pairs", "x9:P_ext", "--json", "o_a.json"], "x9"),
