@@ -1,89 +1,155 @@
-"""Runtime and accuracy of the two identification methods on the acceptance protocol.
+"""Runtime and accuracy of ``myochain identify`` (the command line, default options).
 
-Protocol: the paper's muscle, 6 load levels of 5 N up and back down, 1 s per step, 1 kHz,
-marker noise 0.02 mm (seeded). Prints, per method, the largest relative errors of K and L
-against the true parameters, the coverage of the grey-box standard errors, and runtimes.
+Three parts:
 
-Run: ``python benchmarks/bench_identify.py [--seeds 5]``
+* **speed** (default): the command line's default on a 12-step, 1 kHz, 18 s protocol
+  (1.5 s per step after a rest segment, 0.02 mm marker noise), best of ``--repeat`` runs,
+  beside the same fit with ``--per work,step`` and the paper method (eqs. 3-4), measured
+  side by side in one run, with the ratios;
+* **battery** (``--battery``): recordings with a laboratory's imperfections (a start
+  already loaded, a load linear between samples at 250 and 100 Hz, ramps, overshoot, 2 %
+  dynamometer noise, marker drift, masses given 2x too large), two muscles, the seeds
+  given; prints case, worst K and L error, whether the command warned, its verdict and
+  the time;
+* **calibration** (``--calibration N``): over N seeds of the clean recording, the share of
+  the 10 coefficients within 2 standard errors of the truth (target >= 90 %).
+
+Run: ``python benchmarks/bench_identify.py [--repeat 3] [--battery --seeds 0,1]
+[--calibration 20]``
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import json
+import sys
+import tempfile
 import time
-import warnings
+from pathlib import Path
 
 import numpy as np
 
-from myochain import Muscle, MuscleParameters
-from myochain.identification import (
-    IdentificationWarning,
-    greybox_identify,
-    paper_identify,
-    simulate_protocol,
-    stepwise_protocol,
-)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _lab_recordings import CASES, MUSCLE_A, MUSCLE_B, lab_recording  # noqa: E402
+
+from myochain import Muscle  # noqa: E402
+from myochain.cli import main as cli  # noqa: E402
+from myochain.identification import simulate_protocol, stepwise_protocol  # noqa: E402
+
+
+def run(argv: list[str]) -> tuple[int, float, str]:
+    """Exit status, wall time (s) and standard error of one command."""
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            status = cli(argv)
+        except SystemExit as exc:
+            status = int(exc.code or 0)
+    return status, time.perf_counter() - t0, err.getvalue()
+
+
+def identify(tmp: Path, rec, masses, *extra: str) -> tuple[int, float, str, dict | None]:
+    """Run ``myochain identify`` on ``rec``: status, time, stderr, the JSON written."""
+    path, out = tmp / "rec.csv", tmp / "p.json"
+    rec.write_csv(path)
+    out.unlink(missing_ok=True)
+    m = ",".join(repr(float(v)) for v in masses)
+    status, dt, err = run(["identify", str(path), "--out", str(out), "--masses", m, *extra])
+    data = json.loads(out.read_text()) if status == 0 and out.exists() else None
+    return status, dt, err, data
+
+
+def errors(data: dict, truth) -> tuple[float, float]:
+    """Worst relative K and L errors, %."""
+    eK = 100 * np.max(np.abs(np.array(data["K"]) / truth.K - 1))
+    eL = 100 * np.max(np.abs(np.array(data["L"]) / truth.L - 1))
+    return float(eK), float(eL)
+
+
+def speed(tmp: Path, repeat: int) -> None:
+    truth = MUSCLE_A
+    rec = simulate_protocol(
+        Muscle(truth), stepwise_protocol(step_duration=1.5), noise_sd=2e-5, rng=0
+    )
+    print(f"protocol: {rec.t.size} samples, {rec.t[-1]:.1f} s, 12 steps, 1 kHz")
+    rows = {}
+    for label, extra in (
+        ("default", ()),
+        ("--per work,step", ("--per", "work,step")),
+        ("--method paper", ("--method", "paper")),
+    ):
+        best = np.inf
+        for _ in range(repeat):
+            status, dt, _, data = identify(tmp, rec, truth.m, *extra)
+            best = min(best, dt)
+        eK, eL = errors(data, truth) if data else (np.nan, np.nan)
+        rows[label] = best
+        print(f"  {label:<18} {best:6.2f} s (best of {repeat})  worst K {eK:.3f} %, L {eL:.3f} %")
+    base = rows["default"]
+    for label, dt in rows.items():
+        print(f"  ratio {label} / default: {dt / base:.2f}")
+
+
+def battery(tmp: Path, seeds: list[int]) -> None:
+    print(f"{'muscle':<6} {'case':<20} {'seed':>4} {'K %':>7} {'L %':>7} {'warned':>6} "
+          f"{'verdict':>8} {'time s':>7}")  # fmt: skip
+    for name, truth in (("A", MUSCLE_A), ("B", MUSCLE_B)):
+        cases = [(case, kw, truth.m) for case, kw in CASES.items()]
+        cases.append(("masses 2x", {}, 2 * truth.m))
+        for case, kw, masses in cases:
+            for seed in seeds:
+                rec = lab_recording(truth, seed=seed, **kw)
+                status, dt, err, data = identify(tmp, rec, masses)
+                warned = sum("warning" in line for line in err.splitlines())
+                if data is None:
+                    line = err.strip().splitlines()[-1][:70] if err.strip() else ""
+                    print(f"{name:<6} {case:<20} {seed:>4} refused ({status}) {dt:6.1f} s {line}")
+                    continue
+                eK, eL = errors(data, truth)
+                verdict = data["diagnostics"]["verdict"]
+                print(f"{name:<6} {case:<20} {seed:>4} {eK:7.3f} {eL:7.2f} {warned:>6} "
+                      f"{verdict:>8} {dt:7.1f}", flush=True)  # fmt: skip
+                for w in err.splitlines():
+                    if "warning" in w:
+                        print(f"       {w[:150]}")
+
+
+def calibration(tmp: Path, n: int) -> None:
+    for name, truth in (("A", MUSCLE_A), ("B", MUSCLE_B)):
+        inside = total = 0
+        for seed in range(100, 100 + n):
+            rec = lab_recording(truth, seed=seed)
+            _, _, _, data = identify(tmp, rec, truth.m, "--per", "none")
+            z = np.concatenate(
+                [
+                    (np.array(data["K"]) - truth.K) / np.array(data["K_se"]),
+                    (np.array(data["L"]) - truth.L) / np.array(data["L_se"]),
+                ]
+            )
+            inside += int(np.sum(np.abs(z) <= 2))
+            total += z.size
+        print(f"muscle {name}: {inside}/{total} = {100 * inside / total:.1f} % within 2 SE "
+              f"over {n} seeds (target >= 90 %)")  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=3, help="number of noise realisations")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per timing (best is shown)")
+    ap.add_argument("--battery", action="store_true", help="run the imperfection battery")
+    ap.add_argument("--seeds", default="0", help="battery seeds, comma-separated")
+    ap.add_argument("--calibration", type=int, default=0, help="seeds of the SE calibration")
+    ap.add_argument("--no-speed", action="store_true", help="skip the timing")
     args = ap.parse_args()
-    truth = MuscleParameters.paper()
-    muscle = Muscle(truth)
-    protocol = stepwise_protocol()
-
-    # Paper's method on settled noise-free data with exact derivatives (2 s steps).
-    clean = simulate_protocol(
-        muscle, stepwise_protocol(step_duration=2.0), noise_sd=0.0, derivatives=True
-    )
-    t0 = time.perf_counter()
-    res = paper_identify(clean, truth.m)
-    dt_clean = time.perf_counter() - t0
-    print(
-        f"paper, noise-free settled, exact derivatives: max |dK/K| = "
-        f"{np.max(np.abs(res.params.K / truth.K - 1)):.2e}, max |dL/L| = "
-        f"{np.max(np.abs(res.params.L / truth.L - 1)):.2e}  ({dt_clean:.2f} s)"
-    )
-    print()
-    header = f"{'seed':>4} {'method':<24} {'max dK/K %':>10} {'max dL/L %':>10} {'in 3 SE':>8} {'time s':>7}"
-    print(header)
-    for seed in range(args.seeds):
-        rec = simulate_protocol(muscle, protocol, noise_sd=2e-5, rng=seed)
-        t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", IdentificationWarning)
-            paper = paper_identify(rec, truth.m)
-        t_paper = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        grey = greybox_identify(rec, truth.m, start=paper.params)
-        t_grey = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        quick = greybox_identify(rec, truth.m, start="quick")
-        t_quick = time.perf_counter() - t0
-        for name, r, tt, se in (
-            ("paper (smoothed deriv.)", paper, t_paper, False),
-            ("grey-box from paper", grey, t_grey, True),
-            ("grey-box, quick start", quick, t_quick, True),
-        ):
-            eK = 100 * np.max(np.abs(r.params.K / truth.K - 1))
-            eL = 100 * np.max(np.abs(r.params.L / truth.L - 1))
-            cover = "-"
-            if se:
-                z = np.abs(
-                    np.concatenate(
-                        [(r.params.K - truth.K) / r.K_se, (r.params.L - truth.L) / r.L_se]
-                    )
-                )
-                cover = f"{int((z <= 3).sum())}/10"
-            print(f"{seed:>4} {name:<24} {eK:>10.3f} {eL:>10.3f} {cover:>8} {tt:>7.2f}")
-    t0 = time.perf_counter()
-    full = greybox_identify(rec, truth.m, start=paper.params, per=("work", "step"))
-    print(
-        f"\ngrey-box pooled + per work (2 fits) + per step ({len(full.steps)} fits): "
-        f"{time.perf_counter() - t0:.2f} s"
-    )
-    print("acceptance: grey-box K within 0.5 %, L within 3 %, fit under 10 s")
+    with tempfile.TemporaryDirectory() as tmp:
+        if not args.no_speed:
+            speed(Path(tmp), args.repeat)
+        if args.battery:
+            battery(Path(tmp), [int(s) for s in args.seeds.split(",")])
+        if args.calibration:
+            calibration(Path(tmp), args.calibration)
 
 
 if __name__ == "__main__":

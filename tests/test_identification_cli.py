@@ -87,7 +87,7 @@ def test_recording_without_steps(tmp_path, capsys):
     write_csv(path, table)
     status = main(["identify", str(path), "--out", str(tmp_path / "p.json"), "--masses", MASSES])
     assert status == 2
-    assert "no load steps found" in capsys.readouterr().err
+    assert "the load does not vary" in capsys.readouterr().err
     assert not (tmp_path / "p.json").exists()
 
 

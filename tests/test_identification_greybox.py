@@ -13,6 +13,7 @@ import pytest  # noqa: E402
 from myochain import IdentificationError, Muscle, MuscleParameters, Recording  # noqa: E402
 from myochain.identification import (  # noqa: E402
     Estimate,
+    IdentificationWarning,
     PiecewiseMuscle,
     greybox_identify,
     simulate_protocol,
@@ -84,7 +85,11 @@ def test_work_dependent_truth_is_recovered_per_work_and_step():
     rng = np.random.default_rng(5)
     cols = {f"x{k}": sim.x[k] + rng.normal(0, 2e-5, pr.t.size) for k in range(5)}
     cols["P_ext"] = pr.P_ext
-    res = greybox_identify(Recording(pr.t, cols), PAPER.m, start="quick", per=("work", "step"))
+    # The pooled fit (one K, L for both kinds of work) cannot describe these markers: it
+    # says so (residuals ~5x the noise level here), however well the per-work fits do.
+    with pytest.warns(IdentificationWarning, match="residuals above the marker noise"):
+        res = greybox_identify(Recording(pr.t, cols), PAPER.m, start="quick", per=("work", "step"))
+    assert res.verdict != "ok"
     works = {w.work: w for w in res.works}
     # Reference: the coefficients of the switched muscle that generated the data; 4 SE.
     for work, K, L in (("lengthening", Kw, Lw), ("shortening", Ks, Ls)):

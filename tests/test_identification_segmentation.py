@@ -93,8 +93,12 @@ def test_too_short_a_step_for_a_window():
     P = np.where(t >= 0.098, 5.0, 0.0)
     cols = {f"x{k}": np.zeros(t.size) for k in range(5)}
     cols["P_ext"] = P
-    with pytest.raises(IdentificationError, match="step 1 has only 2 samples"):
+    # found automatically, a 2-sample level is not a plateau (at least 20 ms): no step
+    with pytest.raises(IdentificationError, match="no load steps found.*at least 20 ms"):
         segment_recording(Recording(t, cols))
+    # given by hand, the step is too short for its steady window
+    with pytest.raises(IdentificationError, match="step 1 has only 2 samples"):
+        segment_recording(Recording(t, cols), steps=[0.098])
 
 
 def test_plots_have_labelled_axes(noisy):

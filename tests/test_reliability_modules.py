@@ -16,7 +16,7 @@ from _reliability_strategies import coefficients, muscles, seeds
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from myochain import IdentificationError, Muscle, MuscleParameters, Recording, simulate
+from myochain import Muscle, MuscleParameters, Recording, simulate
 from myochain.analysis import ConvolutionKernels, KernelAccuracyWarning
 from myochain.forces import invert
 from myochain.identification import (
@@ -195,8 +195,10 @@ def test_greybox_recovers_parameters_noise_free(muscle: Muscle) -> None:
 
 @pytest.mark.slow
 def test_greybox_quick_start_never_returns_a_wrong_fit_silently() -> None:
-    """Reference: the true parameters (noise-free data). Either the fit recovers them to
-    1e-3, or it says that it failed (IdentificationWarning or IdentificationError)."""
+    """Reference: the true parameters (noise-free data, so an exact fit recovers them to
+    rounding; 1e-3 leaves room for the optimiser's stopping rule). The fit either recovers
+    them to 1e-3 without a warning, or warns and says in its verdict that the numbers are
+    not to be trusted: a wrong fit with verdict "ok" and no warning fails."""
     p = MuscleParameters(
         K=[
             40738.57629496691,
@@ -224,12 +226,15 @@ def test_greybox_quick_start_never_returns_a_wrong_fit_silently() -> None:
     rec = simulate_protocol(
         muscle, stepwise_protocol(step_duration=11.7, rate=1000.0), noise_sd=0.0, derivatives=True
     )
-    try:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         result = greybox_identify(rec, p, start="quick")
-    except (IdentificationWarning, IdentificationError):
-        return  # refused with a reason: acceptable
-    np.testing.assert_allclose(result.params.K, p.K, rtol=1e-3)
-    np.testing.assert_allclose(result.params.L, p.L, rtol=1e-3)
+    said = [w for w in caught if issubclass(w.category, IdentificationWarning)]
+    err = max(np.max(np.abs(result.params.K / p.K - 1)), np.max(np.abs(result.params.L / p.L - 1)))
+    if err > 1e-3:
+        assert said and result.verdict != "ok", (err, result.verdict)
+    else:
+        assert not said, [str(w.message) for w in said]
 
 
 # -- inversion -------------------------------------------------------------------------------

@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("paper", "greybox"),
         default="greybox",
         help="paper: eq. 3 at the steady states, eq. 4 in the transients; greybox: "
-        "output-error fit started from the paper's estimates (default)",
+        "maximum-likelihood output-error fit to the raw markers (default)",
     )
     group = p.add_mutually_exclusive_group(required=True)
     group.add_argument(
@@ -48,11 +48,41 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="form of eq. 3 for the paper method (default: secant, as written)",
     )
     p.add_argument(
+        "--hold",
+        choices=("auto", "zoh", "foh"),
+        default="auto",
+        help="grey-box: the load between samples, constant (zoh) or linear (foh); auto "
+        "chooses by likelihood (default)",
+    )
+    p.add_argument(
+        "--drift",
+        choices=("auto", "none", "linear"),
+        default="auto",
+        help="grey-box: a linear drift of each marker besides its offset; auto chooses by "
+        "likelihood (default)",
+    )
+    p.add_argument(
+        "--initial-state",
+        choices=("auto", "rest", "equilibrium", "free"),
+        default="auto",
+        help="grey-box: the muscle at the first sample: at rest, in equilibrium under the "
+        "first load, or free (a recording that starts during a transient); auto chooses by "
+        "likelihood (default)",
+    )
+    p.add_argument(
+        "--steps",
+        metavar="TIMES|STEPS.CSV",
+        help="the load steps given by hand: onset times in s separated by commas, or a CSV "
+        "with a column 'onset' (s) and optionally 'steady_begin', 'steady_end' (s), one row "
+        "per step (default: found from the plateaus of P_ext)",
+    )
+    p.add_argument(
         "--per",
-        default="work,step",
+        default="none",
         metavar="WHAT",
         help="grey-box: also fit per kind of work and/or per step, comma-separated from "
-        "'work', 'step'; 'none' for the pooled fit only (default work,step)",
+        "'work', 'step', and test their consistency with each other (default none: the "
+        "pooled fit only)",
     )
     p.add_argument("--report", metavar="FIG.PNG", help="save a figure of the estimates")
     p.set_defaults(func=run)
@@ -70,10 +100,44 @@ def _masses(text: str) -> list[float]:
     return values
 
 
+def _steps(text: str) -> tuple[list[float], list[tuple[float, float]] | None]:
+    """Onset times (s) and optional steady windows (s) from ``--steps``."""
+    from pathlib import Path
+
+    if Path(text).is_file():
+        import pandas as pd
+
+        try:
+            table = pd.read_csv(text)
+        except (ValueError, OSError) as exc:
+            raise ParameterError(f"--steps: cannot read {text} as CSV ({exc})") from None
+        if "onset" not in table.columns:
+            raise ParameterError(
+                f"--steps: {text} needs a column 'onset' (s), found {list(table.columns)}"
+            )
+        onsets = [float(v) for v in table["onset"]]
+        steady = None
+        if {"steady_begin", "steady_end"} <= set(table.columns):
+            steady = [
+                (float(a), float(b))
+                for a, b in zip(table["steady_begin"], table["steady_end"], strict=True)
+            ]
+        return onsets, steady
+    try:
+        onsets = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ParameterError(
+            f"--steps must be onset times in s separated by commas or a CSV file, got {text!r}"
+        ) from None
+    if not onsets:
+        raise ParameterError("--steps needs at least one onset time in s")
+    return onsets, None
+
+
 def run(args: argparse.Namespace) -> int:
     check_figure_path(args.report, "--report")
     masses = None if args.masses is None else _masses(args.masses)
-    from ..identification import greybox_identify, paper_identify
+    from ..identification import greybox_identify, paper_identify, segment_recording
     from ..io.atomic import atomic_write_text
     from ..parameters import MuscleParameters
     from ..signals import POSITIONS
@@ -84,9 +148,15 @@ def run(args: argparse.Namespace) -> int:
         base = MuscleParameters.load(args.params) if args.params else None
         if base is not None:
             masses = base.m
+        segmentation = None
+        if args.steps is not None:
+            onsets, steady = _steps(args.steps)
+            segmentation = segment_recording(rec, steps=onsets, steady=steady)
         if args.method == "paper":
             progress.stage("eqs. 3-4 per step")
-            result = paper_identify(rec, masses, stiffness=args.stiffness)
+            result = paper_identify(
+                rec, masses, stiffness=args.stiffness, segmentation=segmentation
+            )
         else:
             per = (
                 []
@@ -95,14 +165,28 @@ def run(args: argparse.Namespace) -> int:
             )
             fits = ", ".join(["pooled", *(f"per {w}" for w in per)])
             progress.stage(f"grey-box fit ({fits})")
-            result = greybox_identify(rec, masses, start=base or "paper", per=per)
+            result = greybox_identify(
+                rec,
+                masses,
+                start=base or "auto",
+                segmentation=segmentation,
+                per=per,
+                hold=args.hold,
+                drift=args.drift,
+                initial_state=args.initial_state,
+            )
         progress.stage(f"writing {args.out}")
         data = result.to_dict()
         data["recording"] = args.recording
         ensure_parent(args.out)
         atomic_write_text(args.out, json.dumps(data, indent=2, allow_nan=False) + "\n")
         MuscleParameters.load(args.out)  # the file must load as parameters
-    print(f"method: {args.method}; {len(result.segmentation.steps)} steps")
+    n_steps = 0 if result.segmentation is None else len(result.segmentation.steps)
+    line = f"method: {args.method}; {n_steps} steps"
+    verdict = data.get("diagnostics", {}).get("verdict")
+    if verdict is not None:
+        line += f"; diagnostics: {verdict}"
+    print(line)
     se = data.get("K_se"), data.get("L_se")
     for k in range(5):
         line = f"  part {k}: K = {result.params.K[k]:.6g} N/m, L = {result.params.L[k]:.6g} N s/m"

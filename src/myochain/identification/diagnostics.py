@@ -49,6 +49,7 @@ __all__ = [
     "PRECISION",
     "WHITENESS_LEVEL",
     "TEST_LEVEL",
+    "MIN_DIFFERENCE",
     "residual_threshold",
     "coloured",
 ]
@@ -66,6 +67,10 @@ PRECISION = 0.025
 WHITENESS_LEVEL = 1e-3 / 5
 #: Smallest autocorrelation reported as a colour of the residuals.
 MIN_CORRELATION = 0.05
+#: Smallest relative difference of a coefficient between kinds of work or steps reported
+#: (a difference too small to matter is not, however significant: a noise-free recording
+#: makes any rounding significant).
+MIN_DIFFERENCE = 0.01
 #: Level of the mass and consistency tests.
 TEST_LEVEL = 1e-3
 #: A residual sd this many times the noise level means the fit failed.

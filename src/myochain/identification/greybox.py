@@ -50,6 +50,7 @@ from ..recursion import BlockPropagator
 from ..signals import INPUTS, POSITIONS
 from .diagnostics import (
     FAILED_RATIO,
+    MIN_DIFFERENCE,
     PRECISION,
     TEST_LEVEL,
     Diagnostics,
@@ -229,7 +230,8 @@ class GreyboxResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: ``K``, ``L``, ``m``, ``K_se``, ``L_se``, ``covariance``,
-        ``noise_sd``, ``choices``, ``diagnostics`` and the tables (SI)."""
+        ``noise_sd``, ``choices``, ``diagnostics``, the tables and the load steps found
+        (``segmentation``; SI)."""
         out = self.params.to_dict()
         out.update(
             method="greybox",
@@ -242,6 +244,12 @@ class GreyboxResult:
             diagnostics=self.diagnostics.to_dict(),
             per_step=estimates_to_json(self.steps),
             per_work=estimates_to_json(self.works),
+            segmentation=[]
+            if self.segmentation is None
+            else [
+                {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+                for row in self.segmentation.to_pandas().to_dict("records")
+            ],
         )
         return out
 
@@ -517,7 +525,9 @@ def _identify(
         extra = dispersed_starts(starts[0][1])
         for label, st in extra:
             f2 = problem.fit(theta_of(st), max_iter=max_iter)
-            pooled.starts.append(StartOutcome(label, st, f2.theta, f2.evaluation.cost))
+            pooled.starts.append(
+                StartOutcome(label, st, f2.theta, f2.evaluation.cost, stage="final")
+            )
             if f2.evaluation.cost < fit.evaluation.cost - 1.0:
                 fit = f2
         nfev += problem.nfev
@@ -926,12 +936,19 @@ def _check_convergence(diag: Diagnostics, fit: FitOutcome, pooled: PooledFit, co
             )
         )
     se = np.sqrt(np.maximum(np.diag(cov), 1e-300))
-    best = fit.evaluation.cost
     spread = []
+    # an optimum is compared with the best one of the same problem only: the global
+    # starts share the most general model, the dispersed ones the chosen model
+    glob = [so for so in pooled.starts if so.stage == "global"]
+    ref_global = min(glob, key=lambda so: so.cost) if glob else None
     for so in pooled.starts:
-        far = np.max(np.abs(so.theta[: 2 * N_PARTS] - fit.theta[: 2 * N_PARTS]) / se)
+        if so.stage == "global":
+            best, ref = ref_global.cost, ref_global.theta
+        else:
+            best, ref = fit.evaluation.cost, fit.theta
+        far = np.max(np.abs(so.theta[: 2 * N_PARTS] - ref[: 2 * N_PARTS]) / se)
         spread.append(float(far))
-        if so.cost - best < _OPTIMA_COST and far > _OPTIMA_SE:
+        if abs(so.cost - best) < _OPTIMA_COST and far > _OPTIMA_SE:
             diag.add(
                 Problem(
                     "multiple_optima",
@@ -951,7 +968,9 @@ def _check_consistency(diag: Diagnostics, works: list[WindowFit], steps: list[Wi
     if "lengthening" in by and "shortening" in by:
         test = work_consistency(by["lengthening"], by["shortening"])
         diag.figures["work_consistency"] = test
-        if test["p_value"] < TEST_LEVEL:
+        d = by["lengthening"].outcome.theta - by["shortening"].outcome.theta
+        relevant = float(np.max(np.abs(d[: 2 * N_PARTS]))) >= MIN_DIFFERENCE
+        if test["p_value"] < TEST_LEVEL and relevant:
             diag.add(
                 Problem(
                     "work_dependent",
@@ -967,7 +986,13 @@ def _check_consistency(diag: Diagnostics, works: list[WindowFit], steps: list[Wi
         test = step_heterogeneity(steps)
         diag.figures["step_heterogeneity"] = test
         level = TEST_LEVEL / (2 * N_PARTS)
-        bad = [n for n, p in test["p_value"].items() if p < level]
+        th = np.array([f.outcome.theta[: 2 * N_PARTS] for f in steps])
+        spread = np.ptp(th, axis=0) >= MIN_DIFFERENCE
+        bad = [
+            n
+            for (n, p), big in zip(test["p_value"].items(), spread, strict=True)
+            if p < level and big
+        ]
         if bad:
             diag.add(
                 Problem(

@@ -16,7 +16,8 @@ of the most general model: a term enters only if it improves the likelihood by m
    kept; how far the others ended from it is reported.
 2. **Screening.** At that optimum each candidate's residuals and Jacobian are computed from
    the same simulations, and its optimum cost predicted by one Gauss-Newton step.
-3. **Refinement.** The candidate of smallest predicted BIC, and any within 10 of it, are
+3. **Refinement.** The candidate of smallest predicted BIC, and any within 10 of it (or
+   of the best BIC fitted so far, when a prediction proved optimistic; four at most), are
    fitted in full; the smallest BIC wins.
 """
 
@@ -109,12 +110,16 @@ class StartOutcome:
         The optimum reached (log K, log L).
     cost : float
         Its weighted cost.
+    stage : {"global", "final"}
+        The problem it was fitted on: the most general model of the global start, or the
+        chosen model (the dispersed starts); costs compare only within one stage.
     """
 
     label: str
     start: MuscleParameters
     theta: np.ndarray
     cost: float
+    stage: str = "global"
 
 
 @dataclass
@@ -149,6 +154,10 @@ def residual_sd(problem: OutputErrorProblem, outcome: FitOutcome) -> np.ndarray:
         out += np.sum((pr.residual * problem.sigma[:, None]) ** 2, axis=1)
     n = problem.mask.sum(axis=1)
     return np.sqrt(out / np.maximum(n, 1))
+
+
+#: Most candidates fitted in full.
+_MAX_REFINED = 4
 
 
 def fit_pooled(
@@ -238,8 +247,12 @@ def fit_pooled(
     # 3. refinement
     top = candidates[0].bic
     refined: list[tuple[Candidate, OutputErrorProblem, FitOutcome]] = []
+    best_refined = -np.inf
     for c in candidates:
-        if refined and c.bic > top + _BIC_MARGIN:
+        # a prediction that proved optimistic lets the next candidates in, up to a few
+        if refined and (
+            c.bic > max(top, best_refined) + _BIC_MARGIN or len(refined) >= _MAX_REFINED
+        ):
             break
         pb = problem(c.hold, c.load, sigma, c.nuisance)
         fit = pb.fit(steps[id(c)], max_iter=max_iter, bounds_around=best.theta)
@@ -248,6 +261,7 @@ def fit_pooled(
         c.bic = c.cost + c.n_params * log_n
         c.refined = True
         refined.append((c, pb, fit))
+        best_refined = min(x[0].bic for x in refined)
     chosen, pb, fit = min(refined, key=lambda x: x[0].bic)
     candidates.sort(key=lambda c: c.bic)
     return PooledFit(pb, fit, chosen, candidates, outcomes)
