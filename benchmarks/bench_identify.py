@@ -3,7 +3,9 @@
 Three parts:
 
 * **speed** (default): the command line's default on a 12-step, 1 kHz, 18 s protocol
-  (1.5 s per step after a rest segment, 0.02 mm marker noise), best of ``--repeat`` runs,
+  (1.5 s per step after a rest segment, 0.02 mm marker noise), best of ``--repeat`` runs
+  (wall time, and the process's CPU time, which a machine shared with other jobs
+  inflates less),
   beside the same fit with ``--per work,step`` and the paper method (eqs. 3-4), measured
   side by side in one run, with the ratios;
 * **battery** (``--battery``): recordings with a laboratory's imperfections (a start
@@ -81,13 +83,15 @@ def speed(tmp: Path, repeat: int) -> None:
         ("--per work,step", ("--per", "work,step")),
         ("--method paper", ("--method", "paper")),
     ):
-        best = np.inf
+        best = cpu = np.inf
         for _ in range(repeat):
+            c0 = time.process_time()
             status, dt, _, data = identify(tmp, rec, truth.m, *extra)
-            best = min(best, dt)
+            best, cpu = min(best, dt), min(cpu, time.process_time() - c0)
         eK, eL = errors(data, truth) if data else (np.nan, np.nan)
         rows[label] = best
-        print(f"  {label:<18} {best:6.2f} s (best of {repeat})  worst K {eK:.3f} %, L {eL:.3f} %")
+        print(f"  {label:<18} {best:6.2f} s wall, {cpu:6.2f} s CPU (best of {repeat})  "
+              f"worst K {eK:.3f} %, L {eL:.3f} %")  # fmt: skip
     base = rows["default"]
     for label, dt in rows.items():
         print(f"  ratio {label} / default: {dt / base:.2f}")

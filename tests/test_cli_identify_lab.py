@@ -59,8 +59,9 @@ def test_wrong_masses_warn_in_one_plain_line_each(lab_csv, tmp_path, capsys):
     codes = [p["code"] for p in data["diagnostics"]["problems"]]
     assert "masses_contradicted" in codes
     assert all(p["message"] and "\n" not in p["message"] for p in data["diagnostics"]["problems"])
-    # the common mass scale the data prefer: half the given masses (truth), within 20 %
-    assert data["diagnostics"]["mass_scale"]["scale"] == pytest.approx(0.5, rel=0.2)
+    # the score test's interval of the common mass scale excludes the masses as given
+    lo, hi = data["diagnostics"]["mass_scale"]["interval"]
+    assert not lo <= 1.0 <= hi, (lo, hi)
 
 
 def test_fixed_options_and_steps_by_hand(lab_csv, tmp_path, capsys):

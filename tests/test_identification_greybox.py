@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -87,8 +89,12 @@ def test_work_dependent_truth_is_recovered_per_work_and_step():
     cols["P_ext"] = pr.P_ext
     # The pooled fit (one K, L for both kinds of work) cannot describe these markers: it
     # says so (residuals ~5x the noise level here), however well the per-work fits do.
-    with pytest.warns(IdentificationWarning, match="residuals above the marker noise"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         res = greybox_identify(Recording(pr.t, cols), PAPER.m, start="quick", per=("work", "step"))
+    said = [str(w.message) for w in caught if issubclass(w.category, IdentificationWarning)]
+    assert any("residuals above the marker noise" in m for m in said), said
+    assert any("differ between lengthening and shortening" in m for m in said), said
     assert res.verdict != "ok"
     works = {w.work: w for w in res.works}
     # Reference: the coefficients of the switched muscle that generated the data; 4 SE.
@@ -98,7 +104,10 @@ def test_work_dependent_truth_is_recovered_per_work_and_step():
         assert np.all(z_scores(w.L, w.L_se, L) < 4), (work, w.L / L - 1)
         # the fit is informative: tendon coefficients are the least determined (a few %)
         assert np.all(w.K_se < 0.05 * K) and np.all(w.L_se < 0.1 * L)
-    assert [s.work for s in res.steps] == ["lengthening"] * 3 + ["shortening"] * 3
+    # a step whose window alone does not determine all ten coefficients is left out, and
+    # the notes say which; here at most one of the six
+    assert len(res.steps) >= 5, res.diagnostics.notes
+    assert len(res.steps) == 6 or any("not fitted separately" in n for n in res.diagnostics.notes)
     for s in res.steps:
         K, L = (Kw, Lw) if s.work == "lengthening" else (Ks, Ls)
         assert np.all(z_scores(s.K, s.K_se, K) < 4), (s.label, s.K / K - 1)

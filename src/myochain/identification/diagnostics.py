@@ -21,12 +21,12 @@ The checks and their thresholds:
 * **Standard errors**: a coefficient whose standard error exceeds 2.5 % of its value (a
   95 % interval wider than +-5 %) is *poorly determined* by the data.
 * **Masses**: a common scale of the given masses is tested against 1 by a score
-  (Lagrange-multiplier) test at the level 1e-3; a rejection means the data contradict the
-  masses.
+  (Lagrange-multiplier) test at the level 1e-3; a rejection whose one-step scale differs
+  from 1 by at least 2 % means the data contradict the masses.
 * **Consistency**: lengthening against shortening (a Wald test of the two fits, 10
   degrees of freedom) and the steps among themselves (Cochran's heterogeneity statistic of
   each coefficient over the per-step fits), each at the level 1e-3 (Bonferroni over the
-  coefficients for the steps).
+  coefficients for the steps), reported when a coefficient also differs by 1 % or more.
 * **Global start**: optima of other starts with a cost within the noise of the best but
   coefficients far from it (more than 5 standard errors) mean that the data do not single
   out one solution.
@@ -50,6 +50,7 @@ __all__ = [
     "WHITENESS_LEVEL",
     "TEST_LEVEL",
     "MIN_DIFFERENCE",
+    "MIN_MASS_CHANGE",
     "residual_threshold",
     "coloured",
 ]
@@ -71,6 +72,8 @@ MIN_CORRELATION = 0.05
 #: (a difference too small to matter is not, however significant: a noise-free recording
 #: makes any rounding significant).
 MIN_DIFFERENCE = 0.01
+#: Smallest change of the masses' common scale (one score step, in its log) reported.
+MIN_MASS_CHANGE = 0.02
 #: Level of the mass and consistency tests.
 TEST_LEVEL = 1e-3
 #: A residual sd this many times the noise level means the fit failed.

@@ -51,6 +51,7 @@ from ..signals import INPUTS, POSITIONS
 from .diagnostics import (
     FAILED_RATIO,
     MIN_DIFFERENCE,
+    MIN_MASS_CHANGE,
     PRECISION,
     TEST_LEVEL,
     Diagnostics,
@@ -550,15 +551,14 @@ def _identify(
     _check_convergence(diag, fit, pooled, cov)
     mass = _mass_test(problem, fit, cov, s2)
     diag.figures["mass_scale"] = mass
-    if mass["p_value"] < TEST_LEVEL:
-        lo, hi = mass["interval"]
+    if mass["p_value"] < TEST_LEVEL and abs(np.log(mass["scale"])) >= MIN_MASS_CHANGE:
         diag.add(
             Problem(
                 "masses_contradicted",
-                f"the data contradict the given masses: their best common scale is "
-                f"{mass['scale']:.3g} (95 % interval {lo:.3g} to {hi:.3g}, p = "
-                f"{mass['p_value']:.2g}), so K and L, fitted with the masses as given, may be "
-                "biased",
+                f"the data contradict the given masses: scaling them all by one factor fits "
+                f"the markers better (score test p = {mass['p_value']:.2g}; one step from the "
+                f"given masses goes to {mass['scale']:.3g} of them), so K and L, fitted with "
+                "the masses as given, may be biased",
                 "wrong masses",
                 "--masses (or the masses in --params)",
                 "check the masses given (masses=)",
@@ -593,7 +593,7 @@ def _identify(
                     groups_w.append((work, g))
         if "step" in per:
             groups_s = [(f"step {s.number}", [s]) for s in seg.steps]
-        wf = fit_windows(
+        wf, skipped_w = fit_windows(
             groups_w,
             t,
             drift_free,
@@ -605,7 +605,7 @@ def _identify(
             states,
             window_cov,
         )
-        sf = fit_windows(
+        sf, skipped_s = fit_windows(
             groups_s,
             t,
             drift_free,
@@ -617,6 +617,11 @@ def _identify(
             states,
             window_cov,
         )
+        if skipped_w or skipped_s:
+            diag.notes.append(
+                "not fitted separately, their steps alone do not determine all ten "
+                "coefficients: " + ", ".join(skipped_w + skipped_s)
+            )
         X = reference_markers(recording, seg)
         works = [_window_estimate(f, seg, X) for f in wf]
         steps_rows = [_window_estimate(f, seg, X) for f in sf]

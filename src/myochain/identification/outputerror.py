@@ -299,7 +299,7 @@ class OutputErrorProblem:
         free responses of the unit states), to share them between nuisance models.
         """
         states = [pr.x0 for pr in base.projections]
-        cols = []
+        J = np.empty((base.vector.size, theta.size), order="F")  # columns contiguous
         for i in range(theta.size):
             if perturbed is None:
                 th = theta.copy()
@@ -319,8 +319,7 @@ class OutputErrorProblem:
                 dm = (model - base.models[k]) / _FD_STEP
                 col, _, _ = base.projections[k].projector.apply(dm)
                 parts.append(-col[self.mask[:, w.start : w.stop]])
-            cols.append(np.concatenate(parts))
-        J = np.column_stack(cols)
+            J[:, i] = np.concatenate(parts)
         if not np.all(np.isfinite(J)):
             J = np.nan_to_num(J, nan=0.0, posinf=0.0, neginf=0.0)
         return J

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
+from ..errors import IdentificationError
 from ..parameters import N_PARTS
 from ..recursion import BlockPropagator
 from .nuisance import Nuisance
@@ -132,13 +133,16 @@ def fit_windows(
 
     Returns
     -------
-    list of WindowFit
+    fits : list of WindowFit
+        The fits whose coefficients the window determines.
+    skipped : list of str
+        Labels of the groups whose steps alone do not determine all ten coefficients.
     """
     from ..model import Muscle
 
     pooled = Muscle(params_of(theta, masses))
     S = static_state(pooled, inputs.T)
-    out = []
+    out, skipped = [], []
     for label, steps in groups:
         windows = []
         for s in steps:
@@ -147,9 +151,13 @@ def fit_windows(
             windows.append(Window(a, s.stop, Nuisance("equilibrium", "none"), deviation))
         problem = OutputErrorProblem(t, Y, inputs, masses, sigma, windows, hold)
         fit = problem.fit(theta, max_iter=_MAX_ITER)
-        cov, inadequate = covariance(problem, fit)
+        try:
+            cov, inadequate = covariance(problem, fit)
+        except IdentificationError:
+            skipped.append(label)  # these steps alone do not determine all ten
+            continue
         out.append(WindowFit(label, steps, fit, cov, inadequate))
-    return out
+    return out, skipped
 
 
 def work_consistency(lengthening: WindowFit, shortening: WindowFit) -> dict:
