@@ -593,30 +593,29 @@ def _identify(
                     groups_w.append((work, g))
         if "step" in per:
             groups_s = [(f"step {s.number}", [s]) for s in seg.steps]
-        wf, skipped_w = fit_windows(
-            groups_w,
-            t,
-            drift_free,
-            problem.inputs,
-            m,
-            sigma,
-            problem.hold,
-            fit.theta,
-            states,
-            window_cov,
-        )
-        sf, skipped_s = fit_windows(
-            groups_s,
-            t,
-            drift_free,
-            problem.inputs,
-            m,
-            sigma,
-            problem.hold,
-            fit.theta,
-            states,
-            window_cov,
-        )
+        # A pooled model that does not describe the markers (e.g. coefficients that
+        # depend on the kind of work) may have chosen its hold and drift to absorb the
+        # misfit: the windows then keep the raw markers and try each allowed hold.
+        inadequate_now = bool(np.any(ratio > residual_threshold(noise.rel_se)))
+        Yw = Y if inadequate_now else drift_free
+        holds = options["hold"] if inadequate_now else (problem.hold,)
+
+        def windows(groups):
+            best, skipped = {}, set()
+            for h in holds:
+                fits, sk = fit_windows(
+                    groups, t, Yw, problem.inputs, m, sigma, h, fit.theta, states, window_cov
+                )
+                skipped |= set(sk)
+                for f in fits:
+                    old = best.get(f.label)
+                    if old is None or f.outcome.evaluation.cost < old.outcome.evaluation.cost:
+                        best[f.label] = f
+            fits = [best[label] for label, _ in groups if label in best]
+            return fits, [label for label, _ in groups if label not in best and label in skipped]
+
+        wf, skipped_w = windows(groups_w)
+        sf, skipped_s = windows(groups_s)
         if skipped_w or skipped_s:
             diag.notes.append(
                 "not fitted separately, their steps alone do not determine all ten "

@@ -6,8 +6,10 @@ own marker offsets, the drift of the pooled fit removed, and as initial state th
 equilibrium under the load before the step plus what the pooled fit says is left of the
 earlier transients at that instant (so that a step that begins before the previous one
 has settled is still described). These are incremental (tangent) coefficients of the
-length range, as in the paper's table. All windows use the hold and the load signal the
-pooled fit chose, and start from its estimates.
+length range, as in the paper's table. The windows use the load signal the pooled fit
+chose and start from its estimates; the identification gives them its hold and drift,
+or, when the pooled fit does not describe the markers (its choices may then absorb the
+misfit), the raw markers and the better of the allowed holds.
 
 Consistency: the lengthening and shortening fits are compared by a Wald test,
 ``(theta_w - theta_s)^T (V_w + V_s)^-1 (theta_w - theta_s)``, chi-square with 10 degrees of
