@@ -148,7 +148,20 @@ class PooledFit:
 
 
 def residual_sd(problem: OutputErrorProblem, outcome: FitOutcome) -> np.ndarray:
-    """Unweighted residual standard deviation of each marker (m) of a fit."""
+    """Unweighted residual standard deviation of each marker of a fit.
+
+    Parameters
+    ----------
+    problem : OutputErrorProblem
+        The problem fitted (its weights).
+    outcome : FitOutcome
+        The fit.
+
+    Returns
+    -------
+    numpy.ndarray, shape (5,)
+        Residual sd per marker, m.
+    """
     out = np.zeros(N_PARTS)
     for pr in outcome.evaluation.projections:
         out += np.sum((pr.residual * problem.sigma[:, None]) ** 2, axis=1)
@@ -191,8 +204,8 @@ def fit_pooled(
         Labelled starting values (the first is the reference).
     holds, initial_states, drifts : tuple of str
         The choices allowed (one value fixes it).
-    max_nfev : int
-        Limit of residual evaluations per fit.
+    max_iter : int
+        Limit of Jacobian evaluations per fit.
 
     Returns
     -------
