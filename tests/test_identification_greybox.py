@@ -73,6 +73,7 @@ def test_missing_marker_samples_are_skipped(acceptance):
     assert np.isnan(res.residuals).sum() == sum(np.isnan(cols[f"x{k}"]).sum() for k in range(5))
 
 
+@pytest.mark.slow
 def test_work_dependent_truth_is_recovered_per_work_and_step():
     # Truth: a switched muscle, shortening 20 % stiffer and 20 % less damped.
     Kw, Lw = PAPER.K, PAPER.L
