@@ -171,7 +171,7 @@ CASES = [
         "stiffness",
     ),
     ("paper no steps", lambda: paper_identify(REC, MUSCLE.params), "steps"),
-    ("greybox no steps", lambda: greybox_identify(REC, MUSCLE.params, start="quick"), "steps"),
+    ("greybox no steps", lambda: greybox_identify(REC, MUSCLE.params, start="quick"), "P_ext"),
     ("greybox start", lambda: greybox_identify(REC, MUSCLE.params, start="best"), "start"),
     (
         "greybox noise model",

@@ -134,7 +134,7 @@ def test_verify_bad_recordings(files, capsys, monkeypatch, rec, needle) -> None:
     [
         (["identify", "noP.csv", "--masses", MASSES, "--out", "o_i.json"], "P_ext"),
         (["identify", "pnan.csv", "--masses", MASSES, "--out", "o_i.json"], "P_ext"),
-        (["identify", "two.csv", "--masses", MASSES, "--out", "o_i.json"], "steps"),
+        (["identify", "two.csv", "--masses", MASSES, "--out", "o_i.json"], "too few"),
         (["identify", "good.csv", "--masses", "1,2,3,4", "--out", "o_i.json"], "--masses"),
         (["identify", "good.csv", "--masses", "1,2,3,4,-1", "--out", "o_i.json"], "masses"),
         (["identify", "good.csv", "--masses", "a,b,c,d,e", "--out", "o_i.json"], "--masses"),
