@@ -119,10 +119,10 @@ NOISY_REC = simulate_protocol(MUSCLE, PROTOCOL, noise_sd=2e-5, rng=7)
 
 
 def _greybox(rec, masses=None, start=PARAMS):  # noqa: ANN001, ANN202
-    """A short grey-box fit (3 simulations a pass: it need not converge to be compared)."""
+    """A short grey-box fit (two Jacobians a fit: it need not converge to be compared)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IdentificationWarning)
-        return greybox_identify(rec, masses, start=start, max_nfev=3)
+        return greybox_identify(rec, masses, start=start, max_iter=2)
 
 
 def _marker_model(m):  # noqa: ANN001, ANN202
