@@ -153,15 +153,16 @@ def test_kernel_fallback_engages_when_forced(muscle: Muscle) -> None:
 # -- identification ------------------------------------------------------------------------
 @st.composite
 def identifiable_muscles(draw: st.DrawFn) -> Muscle:
-    """Random muscles, each coefficient over two decades, slowest mode faster than 0.1 s
-    (so that a stepwise protocol of 1.5 s steps reaches its steady states)."""
+    """Random muscles, each coefficient over two decades, slowest mode faster than 0.075 s
+    (so that a stepwise protocol of 1.5 s steps reaches its steady states: the transient
+    left at the end of a step is below e^-20 = 2e-9 of the step)."""
     p = MuscleParameters(
         K=draw(coefficients((3.0, 5.0))),
         L=draw(coefficients((1.0, 3.0))),
         m=draw(coefficients((-4.0, -2.0))),
     )
     muscle = Muscle(p)
-    assume(1.0 / np.min(np.abs(muscle.poles.real)) < 0.1)
+    assume(1.0 / np.min(np.abs(muscle.poles.real)) < 0.075)
     return muscle
 
 
@@ -173,8 +174,10 @@ PROTOCOL = stepwise_protocol((5.0, 15.0, 30.0), step_duration=1.5, rate=1000.0)
 def test_paper_method_recovers_parameters_noise_free(muscle: Muscle) -> None:
     """Eqs. 3-4 are exact on noise-free steady states and exact derivatives.
 
-    Reference: the true parameters; tolerance 1e-6 (the transients have decayed to below
-    e^-15 by the end of each 1.5 s step)."""
+    Reference: the true parameters; tolerance 1e-6. The transients have decayed to below
+    e^-20 by the end of each 1.5 s step, and eq. 4 amplifies what is left about tenfold in L
+    (a muscle with a 0.0995 s slowest mode, e^-15.1 = 2.8e-7 left, gave an L4 error of
+    2.5e-6): 2e-8 expected, well inside 1e-6."""
     rec = simulate_protocol(muscle, PROTOCOL, noise_sd=0.0, derivatives=True)
     result = paper_identify(rec, muscle.params)
     np.testing.assert_allclose(result.params.K, muscle.params.K, rtol=1e-6)
