@@ -23,6 +23,7 @@ __all__ = [
     "RecordingError",
     "IdentificationError",
     "MyochainWarning",
+    "warning_text",
 ]
 
 
@@ -121,3 +122,21 @@ def _rebuild_warning(
     cls: type[MyochainWarning], message: str, hint: str | None, cli_hint: str | None
 ) -> MyochainWarning:
     return cls(message, hint=hint, cli_hint=cli_hint)
+
+
+def warning_text(message: Warning | str) -> str:
+    """One plain line for a warning.
+
+    Parameters
+    ----------
+    message : Warning or str
+        A warning (as ``warnings`` records it) or its text.
+
+    Returns
+    -------
+    str
+        The command-line text of myochain's warnings (:meth:`MyochainWarning.cli_text`),
+        else the message, on one line.
+    """
+    text = message.cli_text() if isinstance(message, MyochainWarning) else str(message)
+    return " ".join(text.split()) or type(message).__name__

@@ -25,7 +25,17 @@ from ..errors import MyochainError
 __all__ = ["main", "build_parser", "COMMANDS", "USER_ERRORS"]
 
 #: Sub-command modules, in the order ``--help`` lists them.
-COMMANDS = ("demo", "simulate", "smooth", "analyze", "batch", "identify", "invert", "verify")
+COMMANDS = (
+    "demo",
+    "report",
+    "simulate",
+    "smooth",
+    "analyze",
+    "batch",
+    "identify",
+    "invert",
+    "verify",
+)
 
 #: Exceptions that are the user's mistake (exit status 2): myochain's own refusals of bad
 #: input and files that cannot be read or written. Anything else is a bug (status 1).

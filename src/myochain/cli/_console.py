@@ -24,7 +24,7 @@ import warnings
 from collections.abc import Iterator
 from typing import Any
 
-from ..errors import MyochainWarning
+from ..errors import warning_text
 
 __all__ = ["reported_warnings", "Progress", "say", "report_internal_error", "warning_text"]
 
@@ -34,17 +34,6 @@ def say(line: str) -> None:
     from tqdm import tqdm
 
     tqdm.write(line, file=sys.stderr)
-
-
-def warning_text(message: Warning | str) -> str:
-    """One plain line for a warning: its CLI text for myochain's warnings, else the first
-    line of its message."""
-    if isinstance(message, MyochainWarning):
-        text = message.cli_text()
-    else:
-        text = str(message)
-    text = " ".join(text.split())  # one line, whatever the message held
-    return text or type(message).__name__
 
 
 @contextlib.contextmanager

@@ -14,9 +14,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
         help="run the main job on the paper's model and write a report",
-        description="Run every capability on the built-in paper model (figure C, analysis, "
-        "identification, kinematics, internal forces, verification); print a summary and "
-        "write report.html with its figures.",
+        description="Run every capability on the built-in paper model: the figure-C "
+        "simulation and the analysis of the model, then the report that 'myochain report' "
+        "writes for a recording (the recording as read, kinematics, identification, "
+        "internal forces, verification) on figure C sampled at 1 kHz with marker noise; "
+        "print a summary and write report.html with its figures.",
     )
     p.add_argument(
         "--out",
@@ -35,12 +37,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from ..demo import run_demo
+    from ._console import Progress, _is_terminal
 
     steps = None if args.steps is None else [s.strip() for s in args.steps.split(",") if s.strip()]
-    report = run_demo(
-        args.out, params=load_params(args.params), steps=steps, verbose=not args.quiet
-    )
+    with Progress("demo", len(steps or STEP_NAMES), quiet=args.quiet) as progress:
+        report = run_demo(
+            args.out,
+            params=load_params(args.params),
+            steps=steps,
+            verbose=not args.quiet and not _is_terminal(sys.stderr),
+            progress=progress,
+        )
     print(report)
     print(f"\nreport: {report.html_path}")
     return 0

@@ -1,9 +1,12 @@
-"""The main job, ``myochain demo``: the whole pipeline on the paper's model.
+"""The main job, ``myochain demo``: the report on the paper's built-in figure-C recording.
 
-The demo is a list of steps (:data:`STEPS`). Each step is a function taking a
-:class:`DemoContext` and returning a :class:`DemoSection` (title, text, figures, table);
-steps share results through ``context.results``. The sections are printed and written to
-a self-contained HTML report with their figures.
+The demo is a report (:mod:`myochain.report`): the same steps, the same page, run on a
+figure-C simulation of the paper's muscle sampled at 1 kHz with seeded marker noise and a
+gap in one marker, with the simulated truth drawn and compared. Two steps of its own
+come first (the figure-C simulation and the analysis of the model), and its
+identification runs on a simulated stepwise protocol, since figure C has no settled load
+steps. The steps are :data:`STEPS`; each is a function of a
+:class:`~myochain.report.ReportContext` returning a :class:`~myochain.report.Section`.
 
 The demo composes the capabilities: its modules import them, and nothing under
 ``myochain.kinematics``, ``identification``, ``forces`` or ``analysis`` imports the demo.
@@ -13,7 +16,6 @@ from __future__ import annotations
 
 import importlib
 import os
-import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -21,27 +23,42 @@ from ..errors import ParameterError
 
 if TYPE_CHECKING:
     from ..parameters import MuscleParameters
-    from .context import DemoContext, DemoReport, DemoSection
+    from ..report import ReportContext, ReportResult, Section
 
 __all__ = ["DemoContext", "DemoSection", "DemoReport", "run_demo", "STEPS", "STEP_NAMES"]
 
 #: The demo steps, in order, with the module and function that make each section
 #: (imported when the step runs, so that listing the steps costs nothing).
 _SECTIONS: dict[str, str] = {
-    "figure-c": "figure_c:figure_c_section",
-    "kinematics": "kinematics:kinematics_section",
-    "analysis": "analysis:analysis_section",
-    "identification": "identification:identification_section",
-    "forces": "forces:forces_section",
+    "figure-c": "myochain.demo.figure_c:figure_c_section",
+    "analysis": "myochain.demo.analysis:analysis_section",
+    "recording": "myochain.report.recording_section:recording_section",
+    "kinematics": "myochain.report.kinematics_section:kinematics_section",
+    "identification": "myochain.demo.identification:identification_section",
+    "forces": "myochain.report.forces_section:forces_section",
+    "verification": "myochain.report.verification_section:verification_section",
 }
 #: Names of the demo steps, in order.
 STEP_NAMES: tuple[str, ...] = tuple(_SECTIONS)
+#: Steps that run on the figure-C recording (built before them).
+_ON_RECORDING = ("recording", "kinematics", "forces", "verification")
 _CONTEXT = ("DemoContext", "DemoReport", "DemoSection")
 
 
-def _section(name: str) -> Callable[[DemoContext], DemoSection]:
+def _section(name: str) -> Callable[[ReportContext], Section]:
     module, _, func = _SECTIONS[name].partition(":")
-    return getattr(importlib.import_module(f".{module}", __name__), func)
+    section = getattr(importlib.import_module(module), func)
+    if name not in _ON_RECORDING:
+        return section
+
+    def on_recording(ctx: ReportContext) -> Section:
+        from .recording import figure_c_trial
+
+        figure_c_trial(ctx)
+        return section(ctx)
+
+    on_recording.__doc__ = section.__doc__
+    return on_recording
 
 
 def __getattr__(name: str) -> Any:
@@ -54,31 +71,14 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _html(
-    sections: list[DemoSection], out_dir: str = ".", seconds: list[float] | None = None
-) -> str:
-    from .. import __version__
-    from ..report import render_html
-
-    return render_html(
-        sections,
-        out_dir,
-        title="myochain demo report",
-        intro="Wojnicz & Wittbrodt's five-part muscle with the paper's parameters, run "
-        "end to end. SI units throughout unless a label says otherwise (mm in tables).",
-        seconds=seconds,
-        footer=f"myochain {__version__}. Figures are embedded and also written as PNG "
-        "files beside this report.",
-    )
-
-
 def run_demo(
     out_dir: str = "myochain-demo",
     *,
     params: MuscleParameters | None = None,
     steps: list[str] | None = None,
     verbose: bool = True,
-) -> DemoReport:
+    progress: Any = None,
+) -> ReportResult:
     """Run the demo steps and write ``report.html`` with its figures to ``out_dir``.
 
     Parameters
@@ -90,34 +90,43 @@ def run_demo(
     steps : list of str, optional
         Names of the steps to run (default: all of :data:`STEPS`).
     verbose : bool
-        Print progress to standard error.
+        Print progress and warnings to standard error.
+    progress : object, optional
+        A progress bar with ``stage(text)``.
 
     Returns
     -------
-    DemoReport
+    ReportResult
         The sections and the path of the report.
     """
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..io.atomic import atomic_write_text
     from ..parameters import MuscleParameters
-    from .context import DemoContext, DemoReport
+    from ..report.context import ReportContext
+    from ..report.runner import print_warning, run_steps, write_report
 
     chosen = list(STEP_NAMES) if steps is None else list(steps)
     for name in chosen:
         if name not in _SECTIONS:
             raise ParameterError(f"unknown demo step {name!r}; expected some of {list(STEP_NAMES)}")
     os.makedirs(out_dir, exist_ok=True)
-    ctx = DemoContext(out_dir, params or MuscleParameters.paper(), verbose=verbose)
-    sections = []
-    seconds = []
-    for name in chosen:
-        t0 = time.perf_counter()
-        ctx.log(f"[demo] {name} ...")
-        sections.append(_section(name)(ctx))
-        seconds.append(time.perf_counter() - t0)
-        ctx.log(f"[demo] {name} done in {seconds[-1]:.1f} s")
-    path = os.path.join(out_dir, "report.html")
-    atomic_write_text(path, _html(sections, out_dir, seconds))
-    return DemoReport(out_dir, sections, path)
+    params = params or MuscleParameters.paper()
+    ctx = ReportContext(out_dir, params, verbose=verbose, masses=params.m, label="demo")
+    sections = run_steps(
+        ctx,
+        [(n, _section(n)) for n in chosen],
+        progress=progress,
+        on_warning=print_warning if verbose else None,
+    )
+    return write_report(
+        ctx,
+        sections,
+        title="myochain demo report",
+        intro="Wojnicz & Wittbrodt's five-part muscle with the paper's parameters, run end "
+        "to end: the report that 'myochain report' writes for a recording, here on the "
+        "paper's figure C simulated at 1 kHz with 0.02 mm marker noise and a gap in x2, "
+        "with the simulated truth drawn and compared. SI units throughout unless a label "
+        "says otherwise (mm for markers).",
+        facts=[("recording", "figure C of the paper, simulated (recording.csv)")],
+    )

@@ -39,11 +39,33 @@ def analysis_section(ctx: DemoContext) -> DemoSection:
 
     muscle = ctx.muscle
     ma = modes(muscle)
-    figs = [ctx.savefig(ma.plot(title="Poles of the muscle"), "analysis_poles.png")]
+    figs = [
+        ctx.savefig(
+            ma.plot(title="Poles of the muscle"),
+            "analysis_poles.png",
+            "Poles of the muscle's state matrix (eq. 6) in the complex plane, 1/s: all real "
+            "and negative, spread over seven decades (a stiff system).",
+        )
+    ]
     fr = frequency_response(muscle, _PAIRS)
-    figs.append(ctx.savefig(fr.plot(title="Bode plot of the muscle"), "analysis_bode.png"))
+    figs.append(
+        ctx.savefig(
+            fr.plot(title="Bode plot of the muscle"),
+            "analysis_bode.png",
+            "Magnitude and phase against frequency of the displacements x0, x2, x4 and the "
+            "tendon force at the origin in response to the external load P_ext, and of x0 "
+            "to the active force P2.",
+        )
+    )
     st = step_analysis(muscle, "x0:P_ext,x4:P_ext,F_ins:P_ext,P_ten_or:P_ext")
-    figs.append(ctx.savefig(st.plot(), "analysis_steps.png"))
+    figs.append(
+        ctx.savefig(
+            st.plot(),
+            "analysis_steps.png",
+            "Responses of x0, x4 (m) and the tendon forces F_ins, P_ten_or (N) to a unit "
+            "step of the external load P_ext, against time in s.",
+        )
+    )
     kern = ConvolutionKernels.from_muscle(muscle)
     gains = dc_gain(muscle, _PAIRS)
     lines = [
@@ -75,4 +97,10 @@ def analysis_section(ctx: DemoContext) -> DemoSection:
         }
         for s, w, z in zip(ma.poles, ma.wn, ma.zeta, strict=True)
     ]
-    return DemoSection("Analysis: modes, Bode plot and kernels", "\n".join(lines), figs, rows)
+    verdict = (
+        f"{len(ma.poles)} poles from {ma.poles.real.min():.3g} to {ma.poles.real.max():.3g} 1/s; "
+        f"eq. 7 line 1 holds to {resid:.2g}"
+    )
+    return DemoSection(
+        "Analysis: modes, Bode plot and kernels", "\n".join(lines), figs, rows, verdict=verdict
+    )

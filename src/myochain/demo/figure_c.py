@@ -30,7 +30,12 @@ def figure_c_section(ctx: DemoContext) -> DemoSection:
     result = figure_c(params=ctx.params)
     ctx.results["figure_c"] = result
     fig = result.plot()
-    name = ctx.savefig(fig, "figure_c.png")
+    name = ctx.savefig(
+        fig,
+        "figure_c.png",
+        "The paper's figure C: displacements of the five masses and the forces of the "
+        "simulation with the paper's inputs, against time in s.",
+    )
     i = int(np.argmin(np.abs(result.t - 0.099)))
     x = [result[f"x{k}"][i] for k in range(5)]
     poles = ctx.muscle.poles
@@ -53,4 +58,19 @@ def figure_c_section(ctx: DemoContext) -> DemoSection:
         + f"\nPoles span {poles.real.min():.3g} to {poles.real.max():.3g} 1/s (stiff).\n"
         + str(report)
     )
-    return DemoSection("Figure C: forward simulation", text, [name], rows)
+    if not report.admissible:
+        text += (
+            "\nWhat this means: in the intervals listed the paper's inputs switch the active "
+            "parts on while the external load is zero (0-0.1 s and 0.25-0.4 s), so nothing "
+            "outside the muscle resists the contraction and the linear model lets the "
+            "tendons carry small compressive forces. A real tendon goes slack instead of "
+            "pushing: there the model describes a state a real muscle does not reach. It is "
+            "a property of the paper's inputs, reproduced as published, not a fault of the "
+            "simulation; inputs with a load that keeps the tendons taut are admissible."
+        )
+    verdict = (
+        "admissible"
+        if report.admissible
+        else "not admissible: tendons in compression while the load is zero (the paper's inputs)"
+    )
+    return DemoSection("Figure C: forward simulation", text, [name], rows, verdict=verdict)

@@ -1,0 +1,149 @@
+"""Report step "forces": internal forces with their bands, what the recording determines,
+and the balance verdict."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from ..signals import NODAL_FORCES
+from .context import ReportContext
+from .document import Section
+
+__all__ = ["forces_section", "params_file"]
+
+
+def params_file(ctx: ReportContext) -> str:
+    """Name of the parameter JSON in the output folder that the commands read (written
+    from ``ctx.params`` when no step wrote one)."""
+    if ctx.params_file is None:
+        ctx.params.save(os.path.join(ctx.out_dir, "params.json"))
+        ctx.params_file = "params.json"
+    return ctx.params_file
+
+
+def _observability(ctx: ReportContext, rec: Any) -> tuple[list[str], Any]:
+    """The observability view of the forces, if this version of myochain has one.
+
+    Returns its text lines and the object (for its diagnostics); what the rank of eq. 7
+    says is in the forces' summary either way.
+    """
+    from .. import forces
+
+    view = getattr(forces, "observability", None)
+    if view is None:
+        return ["Observability view by frequency: not available in this version of myochain."], None
+    result = view(ctx.muscle, rec)
+    return [str(result)], result
+
+
+def _balance_without_gaps(ctx: ReportContext, rec: Any, joint: Any) -> tuple[Any, str]:
+    """The balance test on the longest stretch where no marker is missing."""
+    import numpy as np
+
+    from ..forces.balance import balance_test
+    from .recording_section import missing_spans
+
+    X = rec.markers
+    spans = missing_spans(np.where(np.all(np.isfinite(X), axis=0), 0.0, np.nan))
+    edges = [0] + [e for span in spans for e in span] + [rec.t.size]
+    a, b = max(zip(edges[::2], edges[1::2], strict=True), key=lambda ab: ab[1] - ab[0])
+    if rec.t[min(b, rec.t.size) - 1] - rec.t[a] < 0.2:
+        return None, "Balance test: no stretch of 0.2 s without missing markers."
+    test = balance_test(ctx.muscle, rec.t[a:b], X[:, a:b], rec.P_ext[a:b])
+    head = str(test).splitlines()[0]
+    return test, (
+        f"{head} (on {rec.t[a]:.4g}-{rec.t[b - 1]:.4g} s, the longest stretch without "
+        "missing markers)"
+    )
+
+
+def forces_section(ctx: ReportContext) -> Section:
+    """Recover the internal forces by the joint model; with a simulated truth, every model.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        With the recording, parameters and (from the kinematics step) the smoothed
+        kinematics; stores the joint estimate as ``results["forces"]``.
+
+    Returns
+    -------
+    Section
+    """
+    from ..forces.inversion import invert
+    from ..forces.metrics import nrmse
+
+    rec = ctx.recording
+    kin = ctx.results.get("kinematics")
+    truth = ctx.truth
+    models = ("joint", "balanced", "unbalanced") if truth is not None else ("joint",)
+    rows = []
+    texts = []
+    joint = None
+    for model in models:
+        res = invert(ctx.muscle, rec, model, kinematics=kin, kernel_residual=False)
+        if model == "joint":
+            joint = res
+            texts.append(res.summary())
+        if truth is not None:
+            row: dict[str, Any] = {"model": model}
+            for n in NODAL_FORCES:
+                row[f"NRMSE {n} [%]"] = round(100 * nrmse(truth[n], res[n]), 2)
+            rows.append(row)
+    ctx.results["forces"] = joint
+    obs_lines, obs = _observability(ctx, rec)
+    texts.extend(obs_lines)
+    balance = joint.balance
+    if balance is None:
+        balance, line = _balance_without_gaps(ctx, rec, joint)
+        texts.append(line)
+    if balance is not None:
+        verdict = (
+            "the recording is consistent with balanced forces (eq. 5)"
+            if balance.balanced
+            else "the recording rejects balanced forces: eq. 5 does not describe it"
+        )
+    else:
+        verdict = "no balance test"
+    if truth is not None:
+        texts.insert(0, "NRMSE = RMSE / (max - min) of the true force, on the recording's grid.")
+    fig = joint.plot(truth=truth, title="Internal forces, joint model, +/- 2 sd")
+    caption = (
+        "Nodal forces f1..f4 (top) and element forces (bottom) in N against time in s, "
+        "estimated by the joint Kalman smoother, with +/- 2 sd bands."
+    )
+    if truth is not None:
+        caption += " Black dashed: the simulated truth."
+    name = ctx.savefig(fig, "forces_joint.png", caption)
+    pfile = params_file(ctx)
+    return Section(
+        "Internal forces",
+        "\n".join(texts),
+        [name],
+        rows or None,
+        verdict=f"joint model; {verdict}",
+        commands=[
+            ctx.command(
+                "invert",
+                ctx.recording_file,
+                "--params",
+                pfile,
+                "--model",
+                "joint",
+                "--out",
+                "forces.csv",
+            ),
+            ctx.command(
+                "invert",
+                ctx.recording_file,
+                "--params",
+                pfile,
+                "--model",
+                "balanced",
+                "--out",
+                "forces_balanced.csv",
+            ),
+        ],
+        results=[joint, *([obs] if obs is not None else [])],
+    )
