@@ -323,7 +323,9 @@ class ConvolutionKernels:
         def fmt(z: complex) -> str:
             return f"{z.real:.6e}" if z.imag == 0 else f"{z.real:.4e}{z.imag:+.4e}j"
 
-        head = ["i", "s_i [1/s]", "B_i"] + [f"D_i,{f}" for f in forces]
+        # Units: eq. 8 integrates B_i x0 (m) over time into N, eq. 9 integrates D_ij P_j
+        # (N) into N.
+        head = ["i", "s_i [1/s]", "B_i [N/(m s)]"] + [f"D_i,{f} [1/s]" for f in forces]
         rows = [head]
         for i, s in enumerate(self.poles):
             rows.append([str(i), fmt(s), fmt(self.B[i])] + [fmt(self.D[f][i]) for f in forces])

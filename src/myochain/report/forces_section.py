@@ -14,8 +14,18 @@ __all__ = ["forces_section", "params_file"]
 
 
 def params_file(ctx: ReportContext) -> str:
-    """Name of the parameter JSON in the output folder that the commands read (written
-    from ``ctx.params`` when no step wrote one)."""
+    """Name of the parameter JSON in the output folder that the commands read.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        With ``params``; the file is written from them when no step wrote one.
+
+    Returns
+    -------
+    str
+        File name, relative to the output folder.
+    """
     if ctx.params_file is None:
         ctx.params.save(os.path.join(ctx.out_dir, "params.json"))
         ctx.params_file = "params.json"

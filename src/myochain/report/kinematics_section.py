@@ -19,7 +19,21 @@ STEP_MARGIN = 0.005
 
 
 def away_from_load_steps(t: np.ndarray, load: np.ndarray | None, margin: float) -> np.ndarray:
-    """Samples farther than ``margin`` (s) from a jump of the load (a tenth of its range)."""
+    """Samples farther than ``margin`` from a jump of the load.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times, s.
+    load : numpy.ndarray, shape (N,), optional
+        The external load, N; a jump is a change by more than a tenth of its range.
+    margin : float
+        Distance from a jump (and from the first sample), s.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N,)
+    """
     if load is None or t.size < 2:
         return np.ones(t.shape, dtype=bool)
     jump = np.abs(np.diff(load))

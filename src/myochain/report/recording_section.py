@@ -25,7 +25,18 @@ _NOTES = {
 
 
 def missing_spans(values: np.ndarray) -> list[tuple[int, int]]:
-    """Runs of missing samples (NaN) as ``(first, last + 1)`` index pairs."""
+    """Runs of missing samples.
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (N,)
+        A signal; NaN marks a missing sample.
+
+    Returns
+    -------
+    list of (int, int)
+        ``(first, last + 1)`` index pairs, in order.
+    """
     bad = np.isnan(values).astype(np.int8)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], bad, [0]])))
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]

@@ -58,7 +58,13 @@ class ReportResult:
 
 
 def print_warning(line: str) -> None:
-    """Print a warning line on standard error."""
+    """Print a warning line on standard error.
+
+    Parameters
+    ----------
+    line : str
+        The warning, one plain line.
+    """
     print(f"warning: {line}", file=sys.stderr, flush=True)
 
 
