@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-__all__ = ["readable"]
+__all__ = ["readable", "finish_panels"]
 
 _METRES = re.compile(r"\[m\]\s*$")
 
@@ -48,4 +48,29 @@ def readable(fig: Any) -> Any:
         w, h = fig.get_size_inches()
         fig.set_size_inches(max(w, 10.0), h)
         fig.tight_layout()
+    return fig
+
+
+def finish_panels(fig: Any, axes: Any, title: str) -> Any:
+    """Grid on every panel, time on the last one's axis, the title, a tight layout.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    axes : sequence of matplotlib.axes.Axes
+        Its panels, top to bottom, sharing the time axis.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig``.
+    """
+    for ax in axes:
+        ax.grid(True)
+    axes[-1].set_xlabel("Time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
     return fig

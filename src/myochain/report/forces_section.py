@@ -135,25 +135,9 @@ def forces_section(ctx: ReportContext) -> Section:
         verdict=f"joint model; {verdict}",
         commands=[
             ctx.command(
-                "invert",
-                ctx.recording_file,
-                "--params",
-                pfile,
-                "--model",
-                "joint",
-                "--out",
-                "forces.csv",
-            ),
-            ctx.command(
-                "invert",
-                ctx.recording_file,
-                "--params",
-                pfile,
-                "--model",
-                "balanced",
-                "--out",
-                "forces_balanced.csv",
-            ),
+                "invert", ctx.recording_file, "--params", pfile, "--model", model, "--out", out
+            )
+            for model, out in (("joint", "forces.csv"), ("balanced", "forces_balanced.csv"))
         ],
         results=[joint, *([obs] if obs is not None else [])],
     )

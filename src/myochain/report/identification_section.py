@@ -86,18 +86,13 @@ def identification_section(ctx: ReportContext) -> Section:
     rows = []
     for k in range(5):
         row: dict[str, Any] = {"part": PART_NAMES[k]}
-        if truth is not None:
-            row["K true [N/m]"] = float(truth.K[k])
-        if paper is not None:
-            row["K paper [N/m]"] = float(paper.params.K[k])
-        row["K grey-box [N/m]"] = float(grey.params.K[k])
-        row["K se [N/m]"] = float(grey.K_se[k])
-        if truth is not None:
-            row["L true [N s/m]"] = float(truth.L[k])
-        if paper is not None:
-            row["L paper [N s/m]"] = float(paper.params.L[k])
-        row["L grey-box [N s/m]"] = float(grey.params.L[k])
-        row["L se [N s/m]"] = float(grey.L_se[k])
+        for c, unit in (("K", "N/m"), ("L", "N s/m")):
+            if truth is not None:
+                row[f"{c} true [{unit}]"] = float(getattr(truth, c)[k])
+            if paper is not None:
+                row[f"{c} paper [{unit}]"] = float(getattr(paper.params, c)[k])
+            row[f"{c} grey-box [{unit}]"] = float(getattr(grey.params, c)[k])
+            row[f"{c} se [{unit}]"] = float(getattr(grey, f"{c}_se")[k])
         rows.append(row)
     steps = len(grey.segmentation.steps)
     lines.insert(

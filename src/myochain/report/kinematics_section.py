@@ -9,6 +9,7 @@ import numpy as np
 
 from .context import ReportContext
 from .document import Section
+from .figures import finish_panels
 from .recording_section import missing_spans
 
 __all__ = ["kinematics_section", "away_from_load_steps", "STEP_MARGIN"]
@@ -122,8 +123,7 @@ def kinematics_section(ctx: ReportContext, model: str = "white-jerk") -> Section
         if truth is not None:
             ax.plot([], [], "--", lw=0.8, color="k", label="simulated truth")
         ax.set_ylabel(f"{'Velocity' if key == 'v' else 'Acceleration'} [{unit}]")
-        ax.grid(True)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
+        ax.legend()
     ax = axes[2]
     gap_lines = []
     for i, name in enumerate(res.names):
@@ -139,11 +139,8 @@ def kinematics_section(ctx: ReportContext, model: str = "white-jerk") -> Section
                 f"{1e3 * np.median(res.sd_position[i]):.3g} mm)."
             )
     ax.set_ylabel("Position sd [mm]")
-    ax.set_xlabel("Time [s]")
-    ax.grid(True)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
-    fig.suptitle(f"Kalman-RTS kinematics ({res.model}), +/- 2 sd bands")
-    fig.tight_layout()
+    ax.legend()
+    finish_panels(fig, axes, f"Kalman-RTS kinematics ({res.model}), +/- 2 sd bands")
     caption = (
         "Smoothed velocities (top, m/s) and accelerations (middle, m/s^2) of markers "
         + ", ".join(f"x{i}" for i in shown)

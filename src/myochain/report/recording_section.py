@@ -11,6 +11,7 @@ import numpy as np
 from ..signals import POSITIONS
 from .context import ReportContext
 from .document import Section
+from .figures import finish_panels
 
 __all__ = ["recording_section", "missing_spans"]
 
@@ -132,23 +133,19 @@ def recording_section(ctx: ReportContext) -> Section:
         for a, b in missing_spans(rec[name]):
             ax.axvspan(t[a], t[min(b, t.size - 1)], color="0.85", lw=0)
     ax.set_ylabel("Displacement [mm]")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
+    ax.legend()
     k = 1
     if "P_ext" in rec:
         axes[k].plot(t, rec["P_ext"], color="k", lw=0.8, label="P_ext")
         axes[k].set_ylabel("Load P_ext [N]")
-        axes[k].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
+        axes[k].legend()
         k += 1
     if emg:
         for name in emg:
             axes[k].plot(t, rec[name], lw=0.5, label=name)
         axes[k].set_ylabel("EMG [V]")
-        axes[k].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
-    for a in axes:
-        a.grid(True)
-    axes[-1].set_xlabel("Time [s]")
-    fig.suptitle("The recording as read")
-    fig.tight_layout()
+        axes[k].legend()
+    finish_panels(fig, axes, "The recording as read")
     name = ctx.savefig(
         fig,
         "recording.png",

@@ -10,6 +10,7 @@ import numpy as np
 from ..signals import POSITIONS
 from .context import ReportContext
 from .document import Section
+from .figures import finish_panels
 from .forces_section import params_file
 
 __all__ = ["verification_section"]
@@ -69,11 +70,8 @@ def verification_section(ctx: ReportContext) -> Section:
         ax.plot(t, scale * ver.references[n], color="0.6", lw=1.5, label="recorded")
         ax.plot(t, scale * np.asarray(ver.simulated[n]), "k--", lw=0.8, label="simulated")
         ax.set_ylabel(f"{n} [{unit}]")
-        ax.grid(True)
-    axes[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
-    axes[-1].set_xlabel("Time [s]")
-    fig.suptitle("Verification: the model driven by the estimated forces")
-    fig.tight_layout()
+    axes[0].legend()
+    finish_panels(fig, axes, "Verification: the model driven by the estimated forces")
     name = ctx.savefig(
         fig,
         "verification.png",
