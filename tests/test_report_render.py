@@ -108,3 +108,19 @@ def test_runner_collects_warnings_and_diagnostics(tmp_path):
     for line in noisy_s.warnings:
         assert line in summary
     assert "residual sd ratio" in page and "1.8" in page
+
+
+class _Written:
+    """A result whose diagnostics are only in what it writes (``to_dict()``)."""
+
+    def to_dict(self):
+        return {"K": [1.0], "diagnostics": {"verdict": "ok", "problems": []}}
+
+
+def test_diagnostics_found_in_every_form():
+    from myochain.report.document import diagnostics_of
+
+    assert diagnostics_of(_Result()) == _Result.diagnostics
+    assert diagnostics_of(_Written()) == {"verdict": "ok", "problems": []}
+    assert diagnostics_of({"diagnostics": {"verdict": "failed"}}) == {"verdict": "failed"}
+    assert diagnostics_of(object()) == {}  # a result without diagnostics adds nothing

@@ -66,7 +66,9 @@ def diagnostics_of(result: Any) -> dict[str, Any]:
     ----------
     result : object
         A result object with a ``diagnostics`` attribute (a mapping, or an object with
-        ``to_dict()`` or public attributes), or a mapping with a ``"diagnostics"`` key.
+        ``to_dict()`` or public attributes), a ``"diagnostics"`` entry in its
+        ``to_dict()`` or its ``extra`` mapping, or a mapping with a ``"diagnostics"``
+        key.
 
     Returns
     -------
@@ -79,6 +81,8 @@ def diagnostics_of(result: Any) -> dict[str, Any]:
         found = getattr(result, "diagnostics", None)
         if found is None and hasattr(result, "extra"):  # parameters read from a JSON file
             found = getattr(result, "extra", {}).get("diagnostics")
+        if found is None and callable(getattr(result, "to_dict", None)):
+            found = result.to_dict().get("diagnostics")  # e.g. what identify writes
     if found is None:
         return {}
     if callable(found):
