@@ -47,12 +47,14 @@ def readable(fig: Any) -> Any:
     if moved:
         w, h = fig.get_size_inches()
         fig.set_size_inches(max(w, 10.0), h)
-        fig.tight_layout()
+    fig.tight_layout()  # once, after every change of size and legend
     return fig
 
 
 def finish_panels(fig: Any, axes: Any, title: str) -> Any:
-    """Grid on every panel, time on the last one's axis, the title, a tight layout.
+    """Grid on every panel, time on the last one's axis and the title.
+
+    The layout is made tight when the figure is saved (:func:`readable`).
 
     Parameters
     ----------
@@ -72,5 +74,4 @@ def finish_panels(fig: Any, axes: Any, title: str) -> Any:
         ax.grid(True)
     axes[-1].set_xlabel("Time [s]")
     fig.suptitle(title)
-    fig.tight_layout()
     return fig

@@ -22,7 +22,8 @@ def verification_section(ctx: ReportContext) -> Section:
     Parameters
     ----------
     ctx : ReportContext
-        With the recording, parameters, kinematics and the forces of the forces step.
+        With the recording and parameters; the kinematics and forces of the earlier steps
+        when they ran (else the joint estimate is made here).
 
     Returns
     -------
@@ -35,7 +36,13 @@ def verification_section(ctx: ReportContext) -> Section:
     from ..forces.verification import verify
 
     rec = ctx.recording
-    ver = verify(ctx.muscle, rec, ctx.results["forces"], kinematics=ctx.results.get("kinematics"))
+    kin = ctx.results.get("kinematics")
+    forces = ctx.results.get("forces")
+    if forces is None:  # the forces step did not run: the joint estimate it would make
+        from ..forces.inversion import invert
+
+        forces = invert(ctx.muscle, rec, "joint", kinematics=kin, kernel_residual=False)
+    ver = verify(ctx.muscle, rec, forces, kinematics=kin)
     ctx.results["verification"] = ver
     rows: list[dict[str, Any]] = []
     for f in ver.fits:
