@@ -7,7 +7,7 @@ import numpy as np
 
 from ..report.context import ReportContext
 
-__all__ = ["figure_c_trial", "NOISE_SD", "RATE", "GAP"]
+__all__ = ["figure_c_trial", "NOISE_SD", "RATE", "GAP", "INPUT_STEPS"]
 
 #: Marker noise standard deviation of the demo, m.
 NOISE_SD = 2e-5
@@ -15,6 +15,9 @@ NOISE_SD = 2e-5
 RATE = 1000.0
 #: Missing samples put into marker x2 (indices at 1 kHz).
 GAP = (180, 230)
+#: Times of the steps of figure C's inputs (load and active forces), s: the comparison with
+#: the truth leaves out a few ms around them (sub-millisecond transients there).
+INPUT_STEPS = (0.0, 0.1, 0.25, 0.4)
 
 
 def figure_c_trial(ctx: ReportContext) -> None:
@@ -25,7 +28,8 @@ def figure_c_trial(ctx: ReportContext) -> None:
     ctx : ReportContext
         Gets ``results["figure_c"]`` (the simulation), ``recording`` (``t, x0..x4,
         P_ext``; x2 missing at :data:`GAP`), ``truth`` (``x, v, a`` of each marker in SI
-        and the forces in N, on the recording's samples) and ``truth_params``.
+        and the forces in N, on the recording's samples), ``truth_params`` and
+        ``results["input_step_times"]``.
     """
     from ..presets import figure_c, figure_c_recording
 
@@ -41,4 +45,5 @@ def figure_c_trial(ctx: ReportContext) -> None:
     for k in "xva":
         truth.update({f"{k}{i}": sim[f"{k}{i}"][::step] for i in range(5)})
     ctx.recording, ctx.truth, ctx.truth_params = rec, truth, ctx.params
+    ctx.results["input_step_times"] = INPUT_STEPS
     ctx.masses = ctx.params.m

@@ -19,7 +19,9 @@ __all__ = ["kinematics_section", "away_from_load_steps", "STEP_MARGIN"]
 STEP_MARGIN = 0.005
 
 
-def away_from_load_steps(t: np.ndarray, load: np.ndarray | None, margin: float) -> np.ndarray:
+def away_from_load_steps(
+    t: np.ndarray, load: np.ndarray | None, margin: float, also: tuple[float, ...] = ()
+) -> np.ndarray:
     """Samples farther than ``margin`` from a jump of the load.
 
     Parameters
@@ -30,17 +32,17 @@ def away_from_load_steps(t: np.ndarray, load: np.ndarray | None, margin: float) 
         The external load, N; a jump is a change by more than a tenth of its range.
     margin : float
         Distance from a jump (and from the first sample), s.
+    also : tuple of float
+        Further step times, s (e.g. of the active forces of a simulation).
 
     Returns
     -------
     numpy.ndarray of bool, shape (N,)
     """
-    if load is None or t.size < 2:
-        return np.ones(t.shape, dtype=bool)
-    jump = np.abs(np.diff(load))
-    span = float(np.ptp(load))
-    steps = t[1:][jump > 0.1 * span] if span > 0 else np.array([])
-    steps = np.concatenate([[t[0]], steps])
+    steps = np.array([])
+    if load is not None and t.size > 1 and float(np.ptp(load)) > 0:
+        steps = t[1:][np.abs(np.diff(load)) > 0.1 * float(np.ptp(load))]
+    steps = np.concatenate([[t[0]], steps, np.asarray(also, dtype=float)])
     return np.all(np.abs(t[:, None] - steps[None, :]) > margin, axis=1)
 
 
@@ -84,7 +86,7 @@ def kinematics_section(ctx: ReportContext, model: str = "white-jerk") -> Section
     ctx.results["kinematics"] = res
     truth = ctx.truth
     load = rec["P_ext"] if "P_ext" in rec else None
-    away = away_from_load_steps(t, load, STEP_MARGIN)
+    away = away_from_load_steps(t, load, STEP_MARGIN, ctx.results.get("input_step_times", ()))
     rows = []
     for i, name in enumerate(res.names):
         row: dict[str, object] = {
@@ -150,14 +152,14 @@ def kinematics_section(ctx: ReportContext, model: str = "white-jerk") -> Section
     if truth is not None:
         caption += (
             f" Dashed: the simulated truth, not drawn within {1e3 * STEP_MARGIN:g} ms of the "
-            "load steps, where it holds transients no marker resolves."
+            "steps of the inputs, where it holds transients no marker resolves."
         )
     name = ctx.savefig(fig, "kinematics.png", caption)
     lines = [_why(res), res.summary(), *gap_lines]
     if truth is not None:
         lines.append(
             f"Errors and 2-sd coverage in the table leave out +/- {1e3 * STEP_MARGIN:g} ms "
-            "around the load steps: there the simulated accelerations carry "
+            "around the steps of the inputs: there the simulated accelerations carry "
             "sub-millisecond transients of the stiff tendons that the markers cannot "
             "resolve, and the process model smooths the kinks."
         )
