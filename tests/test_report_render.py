@@ -124,3 +124,33 @@ def test_diagnostics_found_in_every_form():
     assert diagnostics_of(_Written()) == {"verdict": "ok", "problems": []}
     assert diagnostics_of({"diagnostics": {"verdict": "failed"}}) == {"verdict": "failed"}
     assert diagnostics_of(object()) == {}  # a result without diagnostics adds nothing
+
+
+def test_cli_refuses_what_it_cannot_report_on(tmp_path, capsys):
+    from myochain.cli import main
+
+    (tmp_path / "load.csv").write_text("t,P_ext\n0,0\n0.001,1\n0.002,1\n")
+    argv = ["report", str(tmp_path / "load.csv"), "--params", "x.json", "--out", "o"]
+    assert main([*argv[:2], "--masses", "1,1,1,1,1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress lines
+    assert (
+        err.startswith("myochain report: error:") and "has no ['x0', 'x1', 'x2', 'x3', 'x4']" in err
+    )
+    assert not (tmp_path / "o").exists()  # nothing written for a recording it refused
+    (tmp_path / "map.json").write_text("[1, 2]")
+    status = main(
+        [
+            *argv[:2],
+            "--masses",
+            "1,1,1,1,1",
+            "--marker-map",
+            str(tmp_path / "map.json"),
+            "--out",
+            "o",
+        ]
+    )
+    assert status == 2
+    assert "--marker-map" in capsys.readouterr().err
+    with __import__("pytest").raises(SystemExit):  # neither --params nor --masses
+        main(["report", str(tmp_path / "load.csv"), "--out", str(tmp_path / "o")])
+    assert not (tmp_path / "o").exists()

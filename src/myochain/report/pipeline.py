@@ -137,7 +137,6 @@ def run_report(
             "give the muscle's parameters (--params P.JSON) or its masses (--masses "
             "M0,...,M4 in kg) to identify K and L"
         )
-    os.makedirs(out_dir, exist_ok=True)
     ctx = ReportContext(
         out_dir, params, verbose=verbose, masses=params.m if masses is None else masses
     )
@@ -148,6 +147,7 @@ def run_report(
         from .recording_section import recording_section
 
         c.recording = _read(source, marker_map, analog) if is_path else as_recording(recording)
+        os.makedirs(out_dir, exist_ok=True)  # only for a recording that can be reported on
         return recording_section(c)
 
     steps = report_steps(identify=params is None, kinematics_model=kinematics_model)
