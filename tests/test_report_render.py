@@ -7,6 +7,7 @@ import warnings
 from html.parser import HTMLParser
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -130,8 +131,8 @@ def test_cli_refuses_what_it_cannot_report_on(tmp_path, capsys):
     from myochain.cli import main
 
     (tmp_path / "load.csv").write_text("t,P_ext\n0,0\n0.001,1\n0.002,1\n")
-    argv = ["report", str(tmp_path / "load.csv"), "--params", "x.json", "--out", "o"]
-    assert main([*argv[:2], "--masses", "1,1,1,1,1", "--out", str(tmp_path / "o")]) == 2
+    argv = ["report", str(tmp_path / "load.csv")]
+    assert main([*argv, "--masses", "1,1,1,1,1", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress lines
     assert (
         err.startswith("myochain report: error:") and "has no ['x0', 'x1', 'x2', 'x3', 'x4']" in err
@@ -140,17 +141,17 @@ def test_cli_refuses_what_it_cannot_report_on(tmp_path, capsys):
     (tmp_path / "map.json").write_text("[1, 2]")
     status = main(
         [
-            *argv[:2],
+            *argv,
             "--masses",
             "1,1,1,1,1",
             "--marker-map",
             str(tmp_path / "map.json"),
             "--out",
-            "o",
+            str(tmp_path / "o"),
         ]
     )
     assert status == 2
     assert "--marker-map" in capsys.readouterr().err
-    with __import__("pytest").raises(SystemExit):  # neither --params nor --masses
-        main(["report", str(tmp_path / "load.csv"), "--out", str(tmp_path / "o")])
+    with pytest.raises(SystemExit):  # neither --params nor --masses
+        main([*argv, "--out", str(tmp_path / "o")])
     assert not (tmp_path / "o").exists()
