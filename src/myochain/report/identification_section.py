@@ -40,6 +40,7 @@ def identification_section(ctx: ReportContext) -> Section:
     """
     from ..identification.greybox import greybox_identify
     from ..identification.paper import paper_identify
+    from ..io.atomic import atomic_write_text
 
     rec = ctx.results.get("identification_recording", ctx.recording)
     paper_rec = ctx.results.get("paper_recording")
@@ -79,9 +80,8 @@ def identification_section(ctx: ReportContext) -> Section:
     if ctx.params is None:
         ctx.params = grey.params
         ctx.params_file = "params.json"
-        data = grey.to_dict()
-        with open(os.path.join(ctx.out_dir, "params.json"), "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(data, indent=2, allow_nan=False) + "\n")
+        text = json.dumps(grey.to_dict(), indent=2, allow_nan=False) + "\n"
+        atomic_write_text(os.path.join(ctx.out_dir, "params.json"), text)
     truth = ctx.truth_params
     rows = []
     for k in range(5):
