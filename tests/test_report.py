@@ -60,7 +60,7 @@ def run(tmp_path_factory):
     d = tmp_path_factory.mktemp("report")
     _write_c3d(d / "trial.c3d")
     names = dict(zip(("x0", "x1", "x2", "x3", "x4", "origin"), LABELS, strict=True))
-    (d / "map.json").write_text(json.dumps({**names, "analog": {"P_ext": "Force"}}))
+    (d / "map.json").write_text(json.dumps({"markers": names, "analog": {"P_ext": "Force"}}))
     out = d / "out"
     # capsys is function-scoped: redirect the streams of this one run by hand.
     stdout, stderr = io.StringIO(), io.StringIO()
@@ -69,7 +69,7 @@ def run(tmp_path_factory):
             [
                 "report",
                 str(d / "trial.c3d"),
-                "--marker-map",
+                "--mapping",
                 str(d / "map.json"),
                 "--masses",
                 MASSES,

@@ -144,14 +144,14 @@ def test_cli_refuses_what_it_cannot_report_on(tmp_path, capsys):
             *argv,
             "--masses",
             "1,1,1,1,1",
-            "--marker-map",
+            "--mapping",
             str(tmp_path / "map.json"),
             "--out",
             str(tmp_path / "o"),
         ]
     )
     assert status == 2
-    assert "--marker-map" in capsys.readouterr().err
+    assert "map.json" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # neither --params nor --masses
         main([*argv, "--out", str(tmp_path / "o")])
     assert not (tmp_path / "o").exists()

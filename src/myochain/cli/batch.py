@@ -10,22 +10,28 @@ import os
 import sys
 from collections.abc import Iterator
 
+from .._messages import one_line
 from ..batch.builtin import BUILTIN_STEPS
 from ..errors import ParameterError
 from ._common import add_params_option, ensure_parent, load_params
 from ._console import say
+from ._recording import add_mapping_options, check_options_apply, input_mapping
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "batch",
-        help="run steps on every recording in a folder, locally or on a cluster",
-        description="Read every recording (CSV, TRC, C3D) in DIR that matches --pattern, run "
-        "the steps on each, and write one row of results per trial. A trial that fails is "
-        "reported by name and the others go on; the exit status is 1 if any failed.",
-    )
+HELP = "run steps on every recording in a folder, locally or on a cluster"
+DESCRIPTION = (
+    "Read every recording (CSV, TRC, C3D) in DIR that matches --pattern, run "
+    "the steps on each, and write one row of results per trial. TRC and C3D trials are "
+    "mapped by one --mapping file for the study (and the options that override it). A "
+    "trial that fails is reported by name and the others go on; the exit status is 1 if "
+    "any failed."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
     p.add_argument("dir", metavar="DIR", help="folder with the recordings")
     p.add_argument(
         "--pattern",
@@ -54,17 +60,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run on a Dask cluster (scheduler address, or 'local' for a local cluster); "
         "needs the dask extra",
     )
-    p.add_argument(
-        "--markers",
-        metavar="MAP",
-        help="for TRC/C3D: x0=LABEL,x1=...,x4=LABEL[,origin=LABEL][,axis=ax:ay:az]",
-    )
-    p.add_argument(
-        "--analog",
-        metavar="MAP",
-        help="for C3D: column=channel pairs, e.g. P_ext=Force,emg1=EMG1",
-    )
     add_params_option(p)
+    add_mapping_options(p)
     p.add_argument("--out", metavar="RESULTS.CSV", help="write the results table to this CSV")
     p.add_argument(
         "--quiet",
@@ -72,19 +69,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=argparse.SUPPRESS,  # the top-level --quiet's default holds
         help="no progress bar (failed trials are still named)",
     )
-    p.set_defaults(func=run)
-
-
-def _analog(text: str | None) -> dict[str, str] | None:
-    if text is None:
-        return None
-    out: dict[str, str] = {}
-    for item in text.split(","):
-        key, sep, value = (s.strip() for s in item.partition("="))
-        if not sep or not key or not value:
-            raise ParameterError(f"--analog item {item!r} must look like P_ext=CHANNEL")
-        out[key] = value
-    return out
 
 
 @contextlib.contextmanager
@@ -127,7 +111,10 @@ def run(args: argparse.Namespace) -> int:
     if not paths:
         raise ParameterError(f"{args.dir}: no file matches {args.pattern!r}")
     from ..batch import identify, invert_forces, process_many, simulate_check
-    from ..io.projection import MarkerMap
+
+    mapping = input_mapping(args)
+    for path in paths:
+        check_options_apply(args, path)
 
     steps: list[object] = [s.strip() for s in args.steps.split(",") if s.strip()]
     if args.params is not None:  # the built-in steps that use coefficients get them
@@ -138,7 +125,6 @@ def run(args: argparse.Namespace) -> int:
             "identify": functools.partial(identify, masses=params.m),
         }
         steps = [(s, given[s]) if s in given else s for s in steps]
-    markers = MarkerMap.from_string(args.markers) if args.markers else None
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -149,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.update(1)
         if not trial.ok:
-            say(f"myochain batch: {trial.name} FAILED: {trial.error}")
+            line = f"myochain batch: {trial.name} FAILED: {trial.error}"
+            say(one_line(line, paths=[trial.source] if trial.source else []))
 
     try:
         with _executor(args) as executor:
@@ -157,8 +144,7 @@ def run(args: argparse.Namespace) -> int:
                 paths,
                 steps,
                 executor,  # type: ignore[arg-type]
-                markers=markers,
-                analog=_analog(args.analog),
+                mapping=mapping,
                 progress=progress,
             )
     finally:

@@ -8,21 +8,24 @@ import json
 from ..errors import ParameterError
 from ._common import check_figure_path, ensure_parent, save_plot
 from ._console import Progress
+from ._recording import add_recording_arguments, read_input
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "identify",
-        help="identify K and L from a stepwise lengthening/shortening recording",
-        description="Identify the stiffness K (N/m) and damping L (N s/m) of the five parts "
-        "from a recording CSV (t, x0..x4 in m, P_ext in N) of stepwise lengthening and "
-        "shortening, by the paper's eqs. 3-4 or by a grey-box maximum-likelihood fit to the "
-        "raw markers. Writes a parameter JSON (pooled K, L, m; K_se, L_se for the grey-box "
-        "method; per-step and per-work tables).",
-    )
-    p.add_argument("recording", metavar="RECORDING.CSV", help="recording in the CSV schema")
+HELP = "identify K and L from a stepwise lengthening/shortening recording"
+DESCRIPTION = (
+    "Identify the stiffness K (N/m) and damping L (N s/m) of the five parts "
+    "from a recording (CSV: t, x0..x4 in m, P_ext in N; or C3D, TRC) of stepwise lengthening and "
+    "shortening, by the paper's eqs. 3-4 or by a grey-box maximum-likelihood fit to the "
+    "raw markers. Writes a parameter JSON (pooled K, L, m; K_se, L_se for the grey-box "
+    "method; per-step and per-work tables)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
+    add_recording_arguments(p)
     p.add_argument("--out", required=True, metavar="PARAMS.JSON", help="output parameter JSON")
     p.add_argument(
         "--method",
@@ -54,7 +57,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "'work', 'step'; 'none' for the pooled fit only (default work,step)",
     )
     p.add_argument("--report", metavar="FIG.PNG", help="save a figure of the estimates")
-    p.set_defaults(func=run)
 
 
 def _masses(text: str) -> list[float]:
@@ -73,14 +75,13 @@ def run(args: argparse.Namespace) -> int:
     check_figure_path(args.report, "--report")
     masses = None if args.masses is None else _masses(args.masses)
     from ..identification import greybox_identify, paper_identify
-    from ..io import read_recording
     from ..io.atomic import atomic_write_text
     from ..parameters import MuscleParameters
     from ..signals import POSITIONS
 
     with Progress("identify", 3, quiet=args.quiet) as progress:
         progress.stage(f"reading {args.recording}")
-        rec = read_recording(args.recording, require=("P_ext", *POSITIONS))
+        rec = read_input(args, require=("P_ext", *POSITIONS))
         base = MuscleParameters.load(args.params) if args.params else None
         if base is not None:
             masses = base.m

@@ -14,22 +14,25 @@ from ._common import (
     save_plot,
 )
 from ._console import Progress
+from ._recording import add_recording_arguments, read_input
 
-__all__ = ["register", "run"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "verify",
-        help="simulate with estimated forces and compare with the recording and EMG",
-        description="Simulate the muscle with the recorded P_ext and the forces of FORCES.CSV "
-        "(columns t, f1..f4 in N, e.g. from 'myochain invert') and compare markers, "
-        "velocities, accelerations and the tendon forces of eqs. 10-11 with the recording "
-        "(RMSE, NRMSE = RMSE / range of the reference between its 1st and 99th percentiles, "
-        "R^2); compare each part's force with "
-        "its EMG envelope (correlation and lag) where emg1..emg3 exist.",
-    )
-    p.add_argument("recording", metavar="RECORDING.CSV", help="recording CSV (SI units)")
+HELP = "simulate with estimated forces and compare with the recording and EMG"
+DESCRIPTION = (
+    "Simulate the muscle with the recorded P_ext and the forces of FORCES.CSV "
+    "(columns t, f1..f4 in N, e.g. from 'myochain invert') and compare markers, "
+    "velocities, accelerations and the tendon forces of eqs. 10-11 with the recording "
+    "(RMSE, NRMSE = RMSE / range of the reference between its 1st and 99th percentiles, "
+    "R^2); compare each part's force with "
+    "its EMG envelope (correlation and lag) where emg1..emg3 exist."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the options of this command to its parser *p*."""
+    add_recording_arguments(p)
     add_params_option(p)
     p.add_argument("--forces", required=True, metavar="FORCES.CSV", help="estimated forces")
     p.add_argument("--json", metavar="OUT.JSON", help="also write the figures as JSON")
@@ -37,7 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-lag", type=positive_float, default=0.2, help="largest EMG lag in s (default 0.2)"
     )
     p.add_argument("--plot", metavar="FIG.PNG", help="also save simulated vs recorded signals")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     with Progress("verify", 2, quiet=args.quiet) as progress:
         progress.stage("reading")
         muscle = Muscle(load_params(args.params))
-        rec = read_recording(args.recording, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
+        rec = read_input(args, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
         forces = read_recording(args.forces, require=("f1", "f2", "f3", "f4"))
         if forces.t.shape != rec.t.shape or not np.allclose(forces.t, rec.t, rtol=0, atol=1e-9):
             raise RecordingError(

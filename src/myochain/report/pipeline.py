@@ -58,15 +58,16 @@ def report_steps(*, identify: bool, kinematics_model: str = "white-jerk") -> lis
     return steps
 
 
-def _read(path: str, marker_map: Any, analog: Any) -> Any:
+def _read(path: str, mapping: Any) -> Any:
     from ..io.readers import read_any
 
-    rec = read_any(path, markers=marker_map, analog=analog)
+    rec = read_any(path, mapping)
     missing = [n for n in (*POSITIONS, "P_ext") if n not in rec]
     if missing:
         hint = (
-            "name the markers x0..x4 with --marker-map FILE"
-            if any(n in POSITIONS for n in missing) and not path.lower().endswith(".csv")
+            "name the markers x0..x4 and the load channel with a mapping (--markers, "
+            "--analog or --mapping FILE)"
+            if not path.lower().endswith(".csv")
             else "the recording needs t, x0..x4 (m) and P_ext (N)"
         )
         raise RecordingError(f"{path}: the recording has no {missing}; {hint}")
@@ -79,8 +80,7 @@ def run_report(
     *,
     params: Any = None,
     masses: Sequence[float] | None = None,
-    marker_map: Any = None,
-    analog: dict[str, str] | None = None,
+    mapping: Any = None,
     kinematics_model: str = "white-jerk",
     verbose: bool = True,
     progress: Any = None,
@@ -100,10 +100,9 @@ def run_report(
         The muscle; without it, K and L are identified (``masses`` required).
     masses : sequence of 5 floats, optional
         m0..m4 in kg, for the identification.
-    marker_map : MarkerMap, optional
-        For TRC and C3D: which markers are ``x0..x4``.
-    analog : dict of str to str, optional
-        For C3D: recording column to analog channel (e.g. ``{"P_ext": "Force"}``).
+    mapping : RecordingMapping, dict or path-like, optional
+        For TRC and C3D: which markers are ``x0..x4`` and which channel is ``P_ext``
+        (see :func:`myochain.io.read_any`).
     kinematics_model : str
         Process model of the kinematics step (see
         :func:`~myochain.kinematics.estimate_kinematics`).
@@ -146,7 +145,7 @@ def run_report(
     def read_recording(c: ReportContext) -> Any:
         from .recording_section import recording_section
 
-        c.recording = _read(source, marker_map, analog) if is_path else as_recording(recording)
+        c.recording = _read(source, mapping) if is_path else as_recording(recording)
         os.makedirs(out_dir, exist_ok=True)  # only for a recording that can be reported on
         return recording_section(c)
 
