@@ -52,7 +52,8 @@ def identification_section(ctx: ReportContext) -> Section:
     except IdentificationError as exc:
         paper = None
         lines.append(f"The paper's method cannot run on this recording: {exc}")
-    grey = greybox_identify(rec, masses, start=paper.params if paper is not None else "quick")
+    # the command line's defaults, so that the listed ``identify`` command reproduces it
+    grey = greybox_identify(rec, masses, start="auto", per=[])
     ctx.results["identification"] = {"paper": paper, "greybox": grey, "recording": rec}
     rec_file = ctx.results.get("identification_file", ctx.recording_file)
     commands = [
