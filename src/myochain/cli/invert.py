@@ -37,12 +37,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="FORCES.CSV", help="output CSV")
     p.add_argument(
         "--model",
-        choices=("balanced", "unbalanced", "joint"),
-        default="balanced",
+        choices=("auto", "balanced", "unbalanced", "joint"),
+        default="auto",
         help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother of the "
-        "force-augmented muscle); default balanced. The algebraic models are exact with "
-        "exact derivatives (v0..v4, a0..a4 of a simulation); on noisy markers smooth them "
-        "first ('myochain smooth') or use joint",
+        "force-augmented muscle). The algebraic models are exact with exact derivatives "
+        "(v0..v4, a0..a4 of a simulation or of 'myochain smooth'); default auto: balanced "
+        "when the recording has v0..v4 and a0..a4, joint on markers alone",
     )
     p.add_argument(
         "--closure",
@@ -87,11 +87,12 @@ def run(args: argparse.Namespace) -> int:
         progress.stage(f"reading {args.recording}")
         params = load_params(args.params)
         rec = read_input(args, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
-        progress.stage(f"{args.model} model")
+        model, why = _model(args.model, rec)
+        progress.stage(f"{model} model")
         result = invert(
-            muscle_for(params, args.model),
+            muscle_for(params, model),
             rec,
-            args.model,
+            model,
             closure=args.closure,
             noise_sd=args.noise_sd,
             span=args.span,
@@ -101,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         meta: dict[str, object] = {
             "myochain": "invert",
             "source": args.recording,
-            "model": args.model,
+            "model": model,
             "kinematics": result.kinematics,
         }
         if result.closure:
@@ -110,8 +111,23 @@ def run(args: argparse.Namespace) -> int:
             meta["balanced test p"] = float(result.balance.p_value)
         ensure_parent(args.out)
         write_csv(args.out, result.to_pandas(), metadata=meta)
+    if why:
+        print(f"model: {model} ({why})")
     print(result.summary())
     print(f"wrote {args.out}: {result.t.size} samples")
     if args.plot:
         save_plot(result, args.plot)
     return 0
+
+
+def _model(choice: str, rec: object) -> tuple[str, str]:
+    """The model ``--model auto`` stands for on *rec*, and why (empty when chosen)."""
+    if choice != "auto":
+        return choice, ""
+    names = [f"{d}{k}" for d in "va" for k in range(5)]
+    if all(n in rec for n in names):  # type: ignore[operator]
+        return "balanced", "auto: the recording has v0..v4 and a0..a4, eq. 5 uses them"
+    return "joint", (
+        "auto: markers without v0..v4, a0..a4; the joint smoother estimates the forces "
+        "with the motion instead of differentiating noisy markers"
+    )

@@ -253,6 +253,7 @@ class KinematicsResult:
 
         p = plot_panels(3, 1, ax=ax, fig=fig, sharex=True, figsize=(8, 7.5))
         axes = p.flat
+        every = max(1, self.t.size // 400)
         panels = (
             ("Position [m]", self.position, self.sd_position),
             ("Velocity [m/s]", self.velocity, self.sd_velocity),
@@ -270,12 +271,24 @@ class KinematicsResult:
                     alpha=0.25,
                     lw=0,
                 )
-                if j == 0:
-                    a.plot(self.t, self.markers[i], ".", ms=1.5, color=line.get_color())
+                if j == 0:  # measured samples as dots a reader can see: at most ~400
+                    a.plot(
+                        self.t,
+                        self.markers[i],
+                        "o",
+                        ms=2.5,
+                        mfc="none",
+                        mew=0.6,
+                        color="0.3",
+                        markevery=every,
+                        zorder=3,
+                    )
             a.set_ylabel(label)
             a.grid(True)
             a.legend(loc="upper right", fontsize="small", ncol=min(len(self.names), 5))
         axes[-1].set_xlabel("Time [s]")
         return p.done(
-            title, f"Kalman-RTS kinematics ({self.model}); bands +/- {band:g} sd, dots: measured"
+            title,
+            f"Kalman-RTS kinematics ({self.model}); bands +/- {band:g} sd; grey circles: "
+            + ("measured" if every == 1 else f"1 in {every} measured samples"),
         )

@@ -1,0 +1,43 @@
+"""``myochain invert``'s default model: the algebraic eq. 5 when the recording carries
+derivatives, the joint smoother on markers alone (differentiating noisy markers twice
+makes the algebraic models useless: 300 % errors were measured on 0.02 mm noise)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from myochain.cli import main
+from myochain.signals import POSITIONS
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("auto")
+    sim = d / "sim.csv"
+    assert main(["simulate", "--preset", "figure-c", "--dt", "2e-3", "--out", str(sim),
+                 "--quiet"]) == 0  # fmt: skip
+    frame = pd.read_csv(sim)
+    rng = np.random.default_rng(7)
+    markers = frame[["t", *POSITIONS, "P_ext"]].copy()
+    for n in POSITIONS:
+        markers[n] = markers[n] + rng.normal(0.0, 2e-5, len(markers))
+    only = d / "markers.csv"
+    markers.to_csv(only, index=False)
+    return {"sim": str(sim), "markers": str(only), "dir": d}
+
+
+def _run(args, capsys):
+    assert main([*args, "--quiet"]) == 0
+    return capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("source", "model"), [("sim", "balanced"), ("markers", "joint")])
+def test_auto_is_the_model_the_columns_allow(files, source, model, capsys):
+    auto, explicit = files["dir"] / f"{source}_auto.csv", files["dir"] / f"{source}_x.csv"
+    text = _run(["invert", files[source], "--out", str(auto)], capsys)
+    assert text.startswith(f"model: {model} (auto: ")
+    _run(["invert", files[source], "--model", model, "--out", str(explicit)], capsys)
+    # the default is that model, not an approximation of it: the same numbers
+    pd.testing.assert_frame_equal(pd.read_csv(auto), pd.read_csv(explicit))
