@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from ._common import add_params_option, check_figure_path, ensure_parent, load_params, save_plot
 from ._console import Progress
+from ._files import check_figure_path, ensure_parent, save_plot
+from ._params import add_params_option, load_params
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 

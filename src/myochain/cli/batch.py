@@ -13,8 +13,9 @@ from collections.abc import Iterator
 from .._messages import one_line
 from ..batch.builtin import BUILTIN_STEPS
 from ..errors import ParameterError
-from ._common import add_params_option, ensure_parent, load_params
 from ._console import say
+from ._files import ensure_parent
+from ._params import add_params_option, load_params
 from ._recording import add_mapping_options, check_options_apply, input_mapping
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..demo import STEP_NAMES
-from ._common import add_params_option, load_params
+from ._params import add_params_option, load_params
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 

@@ -6,8 +6,8 @@ import argparse
 import json
 
 from ..errors import ParameterError
-from ._common import check_figure_path, ensure_parent, save_plot
 from ._console import Progress
+from ._files import check_figure_path, ensure_parent, save_plot
 from ._recording import add_recording_arguments, read_input
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
@@ -20,6 +20,20 @@ DESCRIPTION = (
     "shortening, by the paper's eqs. 3-4 or by a grey-box maximum-likelihood fit to the "
     "raw markers. Writes a parameter JSON (pooled K, L, m; K_se, L_se for the grey-box "
     "method; per-step and per-work tables)."
+)
+
+
+#: The grey-box options whose default, ``auto``, is chosen by likelihood: the option, its
+#: other values, and what it sets.
+CHOSEN_BY_LIKELIHOOD = (
+    ("--hold", ("zoh", "foh"), "the load between samples, constant (zoh) or linear (foh)"),
+    ("--drift", ("none", "linear"), "a linear drift of each marker besides its offset"),
+    (
+        "--initial-state",
+        ("rest", "equilibrium", "free"),
+        "the muscle at the first sample: at rest, in equilibrium under the first load, or "
+        "free (a recording that starts during a transient)",
+    ),
 )
 
 
@@ -49,28 +63,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="secant",
         help="form of eq. 3 for the paper method (default: secant, as written)",
     )
-    p.add_argument(
-        "--hold",
-        choices=("auto", "zoh", "foh"),
-        default="auto",
-        help="grey-box: the load between samples, constant (zoh) or linear (foh); auto "
-        "chooses by likelihood (default)",
-    )
-    p.add_argument(
-        "--drift",
-        choices=("auto", "none", "linear"),
-        default="auto",
-        help="grey-box: a linear drift of each marker besides its offset; auto chooses by "
-        "likelihood (default)",
-    )
-    p.add_argument(
-        "--initial-state",
-        choices=("auto", "rest", "equilibrium", "free"),
-        default="auto",
-        help="grey-box: the muscle at the first sample: at rest, in equilibrium under the "
-        "first load, or free (a recording that starts during a transient); auto chooses by "
-        "likelihood (default)",
-    )
+    for option, choices, what in CHOSEN_BY_LIKELIHOOD:
+        p.add_argument(
+            option,
+            choices=("auto", *choices),
+            default="auto",
+            help=f"grey-box: {what}; auto chooses by likelihood (default)",
+        )
     p.add_argument(
         "--steps",
         metavar="TIMES|STEPS.CSV",

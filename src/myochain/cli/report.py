@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ._common import add_params_option, load_params
+from ._params import add_params_option, load_params
 from ._recording import add_recording_arguments
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "print_summary"]

@@ -5,15 +5,9 @@ from __future__ import annotations
 import argparse
 
 from ..errors import ParameterError
-from ._common import (
-    add_params_option,
-    check_figure_path,
-    ensure_parent,
-    load_params,
-    positive_float,
-    save_plot,
-)
 from ._console import Progress
+from ._files import check_figure_path, ensure_parent, save_plot
+from ._params import add_params_option, load_params, positive_float
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "MAX_SAMPLES", "PRESETS"]
 

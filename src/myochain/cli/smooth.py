@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import check_figure_path, ensure_parent, positive_float, save_plot
 from ._console import Progress
+from ._files import check_figure_path, ensure_parent, save_plot
+from ._params import positive_float
 from ._recording import add_recording_arguments, read_input
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]

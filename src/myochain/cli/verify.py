@@ -5,15 +5,9 @@ from __future__ import annotations
 import argparse
 
 from ..errors import RecordingError
-from ._common import (
-    add_params_option,
-    check_figure_path,
-    ensure_parent,
-    load_params,
-    positive_float,
-    save_plot,
-)
 from ._console import Progress
+from ._files import check_figure_path, ensure_parent, save_plot
+from ._params import add_params_option, load_params, positive_float
 from ._recording import add_recording_arguments, read_input
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]

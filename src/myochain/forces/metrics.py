@@ -84,8 +84,10 @@ def r_squared(reference: object, estimate: object) -> float | None:
 
     Parameters
     ----------
-    reference, estimate : array_like
-        Signals of equal shape; samples where either is NaN are left out.
+    reference : array_like
+        The reference signal; its mean is the baseline of the ratio.
+    estimate : array_like
+        Same shape as ``reference``; samples where either is NaN are left out.
 
     Returns
     -------

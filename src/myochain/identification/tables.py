@@ -180,7 +180,7 @@ def estimates_frame(estimates: Iterable[Estimate]):  # noqa: ANN201
     Parameters
     ----------
     estimates : iterable of Estimate
-        The rows.
+        Per-step or per-work estimates, one row each, in the order given.
 
     Returns
     -------

@@ -1,48 +1,12 @@
-"""Helpers shared by the sub-commands (internal)."""
+"""The output files of the sub-commands: folders and figures (internal)."""
 
 from __future__ import annotations
 
-import argparse
 import os
 
 from ..errors import ParameterError
 
-__all__ = [
-    "add_params_option",
-    "load_params",
-    "positive_float",
-    "ensure_parent",
-    "save_plot",
-    "check_figure_path",
-]
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite, positive float."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite positive number, got {text!r}")
-    return value
-
-
-def add_params_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--params p.json`` (the paper's parameters by default)."""
-    parser.add_argument(
-        "--params",
-        metavar="P.JSON",
-        help='muscle parameters as JSON {"K": [5], "L": [5], "m": [5]} in SI '
-        "(default: the paper's figure-C values)",
-    )
-
-
-def load_params(path: str | None):  # noqa: ANN201 - MuscleParameters, imported here
-    """Parameters from ``--params`` or the paper's."""
-    from ..parameters import MuscleParameters
-
-    return MuscleParameters.paper() if path is None else MuscleParameters.load(path)
+__all__ = ["ensure_parent", "check_figure_path", "save_plot"]
 
 
 def ensure_parent(path: str) -> None:
