@@ -39,6 +39,10 @@ __all__ = ["kalman_filter", "rts_smoother", "smooth", "exact_smoother", "START_T
 #: A start covariance within this relative distance (per entry, against the product of
 #: the steady standard deviations) of the steady state is set to it.
 START_TOLERANCE = 1e-12
+#: The exact start loop hands over to the closed form of :mod:`.recovery` once the
+#: covariance is within this many steady-state scales of the steady covariance (the
+#: diffuse part of the prior is gone: what is left decays like the recovery after a gap).
+START_HANDOVER = 1.0
 _LOG2PI = float(np.log(2 * np.pi))
 
 
@@ -275,12 +279,17 @@ class _Forward:
 
     def start_window(
         self, x: np.ndarray, P: np.ndarray, scale: np.ndarray
-    ) -> tuple[int, np.ndarray]:
-        """The exact filter from a non-steady prior at sample 0 until its covariance is the
-        steady one (:data:`START_TOLERANCE`); returns the sample reached and the mean.
+    ) -> tuple[int, np.ndarray, np.ndarray | None]:
+        """The exact filter from a non-steady prior at sample 0 until its covariance is
+        near the steady one; returns the sample reached, the predicted mean and the
+        remaining covariance deviation (None: steady within :data:`START_TOLERANCE`).
 
         A tight loop for the common case of one fully observed measurement row (the
-        kinematics of a marker); other samples go through :meth:`loop_step`.
+        kinematics of a marker); other samples go through :meth:`loop_step`. Once the
+        deviation is below :data:`START_HANDOVER` steady-state scales the rest of the
+        transient is left to the closed form of :meth:`recover`, as after a gap (the
+        loop costs tens of microseconds a sample; the transient of a stiff or slow model
+        lasts thousands of samples).
         """
         b, ss, N = self.b, self.ss, self.N
         F, FT, Q, I = b.F, self.FT, b.Q, self._I
@@ -328,8 +337,11 @@ class _Forward:
             k += 1
             if _close(P, P_ss, scale):
                 break
+            if k >= self.n and bool(np.all(np.abs(P - P_ss) <= START_HANDOVER * scale)):
+                if k < N and self.full[k]:
+                    return k, x, P - P_ss  # the window stays open for :meth:`recover`
         self._close_window(k)
-        return k, x
+        return k, x, None
 
     def recover(
         self, k0: int, k1: int, x: np.ndarray, D0: np.ndarray
@@ -468,7 +480,7 @@ class _Forward:
         self._nonfull_starts, self._nonfull_ends = starts_, ends_
         self._missing = np.argwhere(~self.obs.T)  # (sample, row), by sample
         if start:  # sample by sample from a prior far from the steady state
-            k, x = self.start_window(x, P, scale)
+            k, x, D = self.start_window(x, P, scale)
         while k < N:
             if D is None and self.likelihood_only and k >= self.count_from:
                 # likelihood only, steady: up to and across the next gap in one pass
