@@ -14,7 +14,7 @@ from typing import Any
 from ..errors import ParameterError, RecordingError
 from ..signals import POSITIONS
 from .context import ReportContext
-from .runner import ReportResult, Step, print_warning, run_steps, write_report
+from .runner import ReportResult, _Step, print_warning, run_steps, write_report
 
 __all__ = ["run_report", "REPORT_STEPS", "report_steps"]
 
@@ -28,7 +28,7 @@ REPORT_STEPS: tuple[str, ...] = (
 )
 
 
-def report_steps(*, identify: bool, kinematics_model: str = "white-jerk") -> list[Step]:
+def report_steps(*, identify: bool, kinematics_model: str = "white-jerk") -> list[_Step]:
     """The steps of a report, as (name, function of the context).
 
     Parameters
@@ -51,7 +51,7 @@ def report_steps(*, identify: bool, kinematics_model: str = "white-jerk") -> lis
     def kinematics(ctx: ReportContext) -> Any:
         return kinematics_section(ctx, kinematics_model)
 
-    steps: list[Step] = [("recording", recording_section), ("kinematics", kinematics)]
+    steps: list[_Step] = [("recording", recording_section), ("kinematics", kinematics)]
     if identify:
         steps.append(("identification", identification_section))
     steps += [("forces", forces_section), ("verification", verification_section)]

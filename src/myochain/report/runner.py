@@ -15,10 +15,10 @@ from ..errors import warning_text
 from .context import ReportContext
 from .document import Section, diagnostics_of
 
-__all__ = ["run_steps", "write_report", "ReportResult", "Step", "print_warning"]
+__all__ = ["run_steps", "write_report", "ReportResult", "print_warning"]
 
 #: A step: its name and the function of the context that makes its section.
-Step = tuple[str, Callable[[ReportContext], Section]]
+_Step = tuple[str, Callable[[ReportContext], Section]]
 
 #: Warnings that are the business of the libraries myochain uses, not of the user.
 _IGNORED = (DeprecationWarning, PendingDeprecationWarning)
@@ -70,7 +70,7 @@ def print_warning(line: str) -> None:
 
 def run_steps(
     ctx: ReportContext,
-    steps: Sequence[Step],
+    steps: Sequence[_Step],
     *,
     progress: Any = None,
     on_warning: Callable[[str], None] | None = print_warning,
