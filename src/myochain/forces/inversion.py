@@ -20,6 +20,7 @@ with their uncertainty: :mod:`myochain.io.kinematic_columns`), else from
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -178,8 +179,15 @@ def _line1_residual(
         from ..analysis.components import active_component, passive_component
     except ImportError:
         return None
-    P_p = passive_component(muscle, t, x[0], v[0], a[0])  # eq. 8
-    P_a = active_component(muscle, t, {n: f[i] for i, n in enumerate(NODAL_FORCES)})  # eq. 9
+    from ..analysis.kernels import KernelAccuracyWarning
+
+    with warnings.catch_warnings():
+        # A muscle whose modal kernels fail their check gets them evaluated in state
+        # space, exactly: the residual is as accurate, and that is no news for a user who
+        # asked for forces, not kernels.
+        warnings.simplefilter("ignore", KernelAccuracyWarning)
+        P_p = passive_component(muscle, t, x[0], v[0], a[0])  # eq. 8
+        P_a = active_component(muscle, t, {n: f[i] for i, n in enumerate(NODAL_FORCES)})  # eq. 9
     return P_p - P_ext - P_a
 
 
