@@ -118,8 +118,9 @@ def _model(choice: str, rec: object) -> tuple[str, str]:
     """The model ``--model auto`` stands for on *rec*, and why (empty when chosen)."""
     if choice != "auto":
         return choice, ""
-    names = [f"{d}{k}" for d in "va" for k in range(5)]
-    if all(n in rec for n in names):  # type: ignore[operator]
+    from ..io.kinematic_columns import has_derivatives
+
+    if has_derivatives(rec):  # type: ignore[arg-type]
         return "balanced", "auto: the recording has v0..v4 and a0..a4, eq. 5 uses them"
     return "joint", (
         "auto: markers without v0..v4, a0..a4; the joint smoother estimates the forces "

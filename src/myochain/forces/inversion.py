@@ -32,6 +32,7 @@ from ..io.kinematic_columns import (
     EstimatedKinematics,
     derivatives_estimated,
     estimated_kinematics,
+    has_derivatives,
 )
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
@@ -86,8 +87,7 @@ def recording_kinematics(
         derivatives are estimates (``sd_`` columns, :mod:`myochain.io.kinematic_columns`).
     """
     rec = as_recording(rec, "rec")
-    names = [*VELOCITIES, *ACCELERATIONS]
-    if not all(n in rec for n in names) or derivatives_estimated(rec):
+    if not has_derivatives(rec) or derivatives_estimated(rec):
         return None
     v = np.vstack([rec[n] for n in VELOCITIES])
     a = np.vstack([rec[n] for n in ACCELERATIONS])
@@ -173,12 +173,9 @@ def _line1_residual(
     a: np.ndarray,
     P_ext: np.ndarray,
     f: np.ndarray,
-) -> np.ndarray | None:
-    """``P_p - P_ext - P_a`` of eq. 7, line 1 (kernels of eqs. 8-9), or None if unavailable."""
-    try:
-        from ..analysis.components import active_component, passive_component
-    except ImportError:
-        return None
+) -> np.ndarray:
+    """``P_p - P_ext - P_a`` of eq. 7, line 1 (kernels of eqs. 8-9)."""
+    from ..analysis.components import active_component, passive_component
     from ..analysis.kernels import KernelAccuracyWarning
 
     with warnings.catch_warnings():
@@ -375,8 +372,6 @@ def invert(
             rank = unbalanced_rank(linear)
             if kernel_residual and not np.isnan(x).any():
                 line1 = _line1_residual(linear, t, x, v, a, P_ext, f)
-                if line1 is None:
-                    notes.append("line 1 of eq. 7 not evaluated: kernels unavailable")
         if sd:
             sd.update(_closure_sd(used, sd, None if est is None else est.cov))
     initial = None if est is None else est.states[:, 0].copy()

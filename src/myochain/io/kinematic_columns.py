@@ -28,6 +28,7 @@ __all__ = [
     "SMOOTHED_POSITIONS",
     "EstimatedKinematics",
     "derivatives_estimated",
+    "has_derivatives",
     "estimated_kinematics",
     "smoothed_recording",
 ]
@@ -55,6 +56,23 @@ class EstimatedKinematics:
     sd_position: np.ndarray
     sd_velocity: np.ndarray
     sd_acceleration: np.ndarray
+
+
+def has_derivatives(rec: Recording) -> bool:
+    """Whether the recording has every velocity and acceleration column, v0..v4, a0..a4.
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording.
+
+    Returns
+    -------
+    bool
+        True when all ten columns are present (exact or estimated:
+        :func:`derivatives_estimated` tells which).
+    """
+    return all(n in rec for n in (*VELOCITIES, *ACCELERATIONS))
 
 
 def derivatives_estimated(rec: Recording) -> bool:
@@ -96,7 +114,7 @@ def estimated_kinematics(rec: Recording) -> EstimatedKinematics | None:
     """
     if not derivatives_estimated(rec):
         return None
-    if not all(n in rec for n in (*VELOCITIES, *ACCELERATIONS, *_SD_DERIVATIVES)):
+    if not has_derivatives(rec) or not all(n in rec for n in _SD_DERIVATIVES):
         return None
     smoothed = all(n in rec for n in SMOOTHED_POSITIONS)
     position = _stack(rec, SMOOTHED_POSITIONS if smoothed else POSITIONS)
