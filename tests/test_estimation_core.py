@@ -85,6 +85,11 @@ GAPS = {
     "one row, start and end": [(1, 0, 25), (0, 575, 600)],
     "several rows": [(0, 150, 200), (1, 180, 190), (1, 350, 351), (0, 450, 470)],
     "all rows": [(0, 300, 320), (1, 300, 320)],
+    # farther apart than the signatures' horizon (256 samples here): two clusters, the
+    # first one's tail cut at the horizon
+    "far apart": [(0, 100, 110), (1, 420, 424)],
+    # too costly a regression (400 missing values): the loop through the gap instead
+    "long, all rows": [(0, 100, 300), (1, 100, 300)],
 }
 
 

@@ -126,7 +126,7 @@ def test_fast_path_equals_exact_loop_with_gaps(gaps):
     np.testing.assert_allclose(fast.whitened, loop.whitened, rtol=0, atol=3e-11 * w)
     assert fast.n_obs == loop.n_obs == int(np.isfinite(Y).sum())
     # the log-likelihood to rounding (measured 3e-13 to 7e-13 relative): bound 3e-12;
-    # likewise the likelihood-only route (missing values as shifts, then the augmented sums)
+    # likewise the likelihood-only route (one steady pass, the missing values as shifts)
     assert fast.loglik == pytest.approx(loop.loglik, rel=3e-12)
     lik = kalman_filter(ssm, Y, U, x0=z0, keep=(), likelihood_only=True)
     assert lik.loglik == pytest.approx(loop.loglik, rel=3e-12)

@@ -28,7 +28,7 @@ from .._blas import single_thread_blas
 from ..discretization import Discretization
 from ..errors import ParameterError
 from ..recursion import BlockPropagator
-from .missing import MAX_ENTRIES, GapFit
+from .missing import MAX_ENTRIES, MAX_WORK, GapFit
 from .model import LinearGaussianModel
 from .recovery import Recovery
 from .result import StateEstimate, Window
@@ -401,68 +401,65 @@ class _Forward:
             self._piece_f.append(0.5 * (Pf + np.swapaxes(Pf, 1, 2)))
         return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s[T]), D_end
 
-    def gap_likelihood(
-        self, k0: int, g0: int, x: np.ndarray
-    ) -> tuple[int, np.ndarray, np.ndarray | None] | None:
-        """A gap from g0 (filter steady there) and the stretch after it, for the
-        likelihood: the gap by the missing-values-as-shifts route of :mod:`.missing`, the
-        stretch after it by the sums of :mod:`.recovery`, on one steady pass over the
-        filled data from k0 (steady, x the predicted mean there) on. Returns the next sample, the exact predicted mean and the remaining
-        covariance deviation there (None: steady), or None when the regression would be
-        too large."""
+    def _clusters(self, k0: int) -> tuple[list[tuple[int, int, np.ndarray]], int]:
+        """The gaps from k0 on, grouped into clusters closer than the signatures' horizon:
+        ``[(g0, E, missing)]`` up to the first cluster too costly to regress, and the
+        sample where that one starts (N when none is)."""
+        fit = self.gapfit
+        starts, ends = self._nonfull_starts, self._nonfull_ends
+        i = int(np.searchsorted(ends, k0, side="right"))
+        out: list[tuple[int, int, np.ndarray]] = []
+        while i < starts.size:
+            g0, E = max(int(starts[i]), k0), int(ends[i])
+            i += 1
+            while i < starts.size and starts[i] - E < fit.horizon:
+                E = int(ends[i])
+                i += 1
+            sel = slice(*np.searchsorted(self._missing[:, 0], [g0, E]))
+            miss = self._missing[sel]
+            k, L = miss.shape[0], E - g0
+            if (
+                g0 < self.count_from
+                or k * L * self.p > MAX_ENTRIES
+                or k * k * L * self.p > MAX_WORK
+            ):
+                return out, g0
+            out.append((g0, E, miss))
+        return out, self.N
+
+    def shifted_stretch(self, k0: int, x: np.ndarray) -> tuple[int, np.ndarray | None]:
+        """The likelihood from k0 (filter steady there, x the predicted mean) with the gaps
+        as unknown shifts (:mod:`.missing`): one steady pass over the filled data, then
+        one least-squares correction per cluster of gaps. Stops at the first cluster too
+        costly to regress; returns that sample and the predicted mean there (the
+        corrections of the clusters before it have decayed by then)."""
+        if self._nonfull_ends.size == 0 or self._nonfull_ends[-1] <= k0:  # no gap left
+            return self.N, self.steady_stretch(k0, self.N, x, last=True)
         if self.gapfit is None:
             ss = self.ss
-            self.gapfit = GapFit(self.b.F, self.b.H, ss.K, ss.S)
-        if self.recovery is None:
-            ss = self.ss
-            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S, lazy=True)
-        fit, rec = self.gapfit, self.recovery
-        i = np.searchsorted(self._nonfull_starts, g0, side="right")
-        E = int(self._nonfull_ends[i - 1])  # end of this gap
-        nxt = int(self._nonfull_starts[i]) if i < self._nonfull_starts.size else self.N
-        sel = slice(*np.searchsorted(self._missing[:, 0], [g0, E]))
-        miss = self._missing[sel]
-        if miss.shape[0] * (E - g0) * self.p > MAX_ENTRIES:
-            return None
-        # data-independent: the shifts' regression, the covariance after the gap and the
-        # window after it
-        X, Xi = fit.regression(g0, E, miss)
-        Xf = X.reshape(miss.shape[0], -1)
-        Lc = np.linalg.cholesky(Xf @ Xf.T)
-        V = np.linalg.solve(Lc, Xi.T)  # D = Xi C^-1 Xi' = V' V
-        D = V.T @ V
-        plan = rec.plan_sums(D, nxt - E) if nxt > E else None
-        T = 0 if plan is None else plan.T
-        e, _, x_end = self._lti(k0, E + T, x, False)
-        if g0 > k0:  # the fully observed stretch before the gap
-            self._count(k0, g0, e[:, : g0 - k0], self.Si @ e[:, : g0 - k0])
-            self.e[:, k0:g0] = e[:, : g0 - k0]
-            e = e[:, g0 - k0 :]
-        eg = e[:, : E - g0]
-        u = np.linalg.solve(Lc, Xf @ (fit.Li @ eg).T.reshape(-1))
-        self._count(g0, E, eg, self.Si @ eg)  # every value as observed, then corrected
-        self.quad -= float(u @ u)
-        self.logdet += 2.0 * float(np.sum(np.log(np.diag(Lc))))
-        self.n_obs -= miss.shape[0]
-        dx = -(V.T @ u)  # exact minus steady predicted mean at E
-        self.windows.append((g0, E + T))
-        if plan is None:
-            return E, x_end + dx, D
-        # the window after the gap: the steady pass went on from the uncorrected mean, so
-        # its innovations lack the response -H Phi^j dx to the correction (whitened here)
-        erw = fit.Li @ e[:, E - g0 :] - np.einsum("tpn,n->pt", plan.Gam, dx)
-        self.quad += float(np.einsum("pt,pt->", erw, erw))
-        c0 = max(E, self.count_from)
-        self.logdet += (E + T - c0) * self.logdetS
-        self.n_obs += (E + T - c0) * self.p
-        s_T = rec.total(plan, erw)
-        self.logdet += float(np.linalg.slogdet(np.eye(self.n) + D @ plan.O)[1])
-        self.quad -= float(s_T @ (plan.M_end @ s_T))
-        x_next = x_end + plan.Phi_end @ (dx + plan.M_end @ s_T)
-        if plan.converged:
-            return E + T, x_next, None
-        D_end = plan.Phi_end @ plan.M_end @ plan.Phi_end.T
-        return E + T, x_next, 0.5 * (D_end + D_end.T)
+            self.gapfit = GapFit(self.b.F, self.b.H, ss.K, ss.S, limit=self.N)
+        fit = self.gapfit
+        clusters, k1 = self._clusters(k0)
+        if k1 == k0:
+            return k0, x
+        x_next = self.steady_stretch(k0, k1, x, last=k1 == self.N)
+        for g0, E, miss in clusters:
+            X, Xi = fit.regression(g0, E, miss)
+            Xf = X.reshape(miss.shape[0], -1)
+            C = Xf @ Xf.T
+            s = Xf @ (fit.Li @ self.e[:, g0:E]).T.reshape(-1)
+            J = min(k1 - E, fit.horizon)
+            if J > 0:  # the signatures after the segment
+                C += Xi.T @ fit.gram(J) @ Xi
+                s -= Xi.T @ fit.adjoint(fit.Li @ self.e[:, E : E + J])
+            Lc = np.linalg.cholesky(C)
+            u = np.linalg.solve(Lc, s)  # C = Lc Lc': s' C^-1 s = |u|^2
+            self.quad -= float(u @ u)
+            self.logdet += 2.0 * float(np.sum(np.log(np.diag(Lc))))
+            self.n_obs -= miss.shape[0]
+            self.e[miss[:, 1], miss[:, 0]] = np.nan
+            self.windows.append((g0, E + J))
+        return k1, x_next
 
     def run(self, x: np.ndarray, P: np.ndarray | None) -> None:
         ss, N = self.ss, self.N
@@ -483,13 +480,13 @@ class _Forward:
             k, x, D = self.start_window(x, P, scale)
         while k < N:
             if D is None and self.likelihood_only and k >= self.count_from:
-                # likelihood only, steady: up to and across the next gap in one pass
-                i = np.searchsorted(nonfull, k)
-                if i < nonfull.size:
-                    seg = self.gap_likelihood(k, int(nonfull[i]), x)
-                    if seg is not None:
-                        k, x, D = seg
-                        continue
+                # likelihood only, steady: on in one pass, gaps as shifts
+                k1, x_next = self.shifted_stretch(k, x)
+                if k1 > k:
+                    k = k1
+                    if x_next is not None:
+                        x = x_next
+                    continue
             if not self.full[k]:  # a gap: the loop through it
                 i = np.searchsorted(full_idx, k)
                 j = int(full_idx[i]) if i < full_idx.size else N
@@ -576,9 +573,11 @@ def kalman_filter(
     count_from : int
         Samples before this index are left out of the likelihood.
     likelihood_only : bool
-        Only the likelihood, the innovations and the means asked for are needed: after
-        a gap the likelihood is taken from the closed-form sums, and the innovations of
-        those windows are NaN (cheaper; for maximum likelihood).
+        Only the likelihood, the innovations and the means asked for are needed: from
+        where the filter is steady, the gaps enter the likelihood as unknown shifts of
+        the missing values (:mod:`.missing`: one steady pass over the filled data and a
+        least-squares correction per cluster of gaps), and the innovations of the
+        missing values are NaN (cheaper; for maximum likelihood).
 
     Returns
     -------
