@@ -157,3 +157,13 @@ def test_lazy_exports_are_the_objects_of_their_modules():
     assert set(myochain.__all__) <= set(dir(myochain))
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         myochain.nothing  # noqa: B018
+
+
+def test_python_dash_m_runs_the_command_line():
+    # `python -m myochain` is the `myochain` command: the same help text, status 0
+    out = subprocess.run(
+        [sys.executable, "-m", "myochain", "--help"], capture_output=True, text=True, check=True
+    )
+    assert out.stdout.startswith("usage: myochain ")
+    bad = subprocess.run([sys.executable, "-m", "myochain", "nosuch"], capture_output=True)
+    assert bad.returncode == 2
