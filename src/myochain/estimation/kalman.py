@@ -457,7 +457,7 @@ class _Forward:
             self.quad -= float(u @ u)
             self.logdet += 2.0 * float(np.sum(np.log(np.diag(Lc))))
             self.n_obs -= miss.shape[0]
-            self.e[miss[:, 1], miss[:, 0]] = np.nan
+            self.e[:, g0 : E + J] = np.nan  # those of the filled data, not the record's
             self.windows.append((g0, E + J))
         return k1, x_next
 
@@ -577,7 +577,7 @@ def kalman_filter(
         where the filter is steady, the gaps enter the likelihood as unknown shifts of
         the missing values (:mod:`.missing`: one steady pass over the filled data and a
         least-squares correction per cluster of gaps), and the innovations of the
-        missing values are NaN (cheaper; for maximum likelihood).
+        gaps' windows are NaN (cheaper; for maximum likelihood).
 
     Returns
     -------
