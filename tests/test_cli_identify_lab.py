@@ -59,7 +59,8 @@ def test_wrong_masses_warn_in_one_plain_line_each(lab_csv, tmp_path, capsys):
     codes = [p["code"] for p in data["diagnostics"]["problems"]]
     assert "masses_contradicted" in codes
     assert all(p["message"] and "\n" not in p["message"] for p in data["diagnostics"]["problems"])
-    # the score test's interval of the common mass scale excludes the masses as given
+    # the interval of the common mass scale (Wald, at the level of the test) excludes the
+    # masses as given
     lo, hi = data["diagnostics"]["mass_scale"]["interval"]
     assert not lo <= 1.0 <= hi, (lo, hi)
 

@@ -20,9 +20,12 @@ The checks and their thresholds:
   lag (a correlation too small to matter is not reported, however significant).
 * **Standard errors**: a coefficient whose standard error exceeds 2.5 % of its value (a
   95 % interval wider than +-5 %) is *poorly determined* by the data.
-* **Masses**: a common scale of the given masses is tested against 1 by a score
-  (Lagrange-multiplier) test at the level 1e-3; a rejection whose one-step scale differs
-  from 1 by at least 2 % means the data contradict the masses.
+* **Masses**: a common scale of the given masses is tested against 1 by a likelihood-ratio
+  test at the level 1e-3, refitted under each hold allowed
+  (:mod:`myochain.identification.masses`); a rejection whose scale differs from 1 by at
+  least 5 % means the data contradict the masses; a recording whose interval of the scale
+  spans a factor 2, or whose chosen first-order hold fits the given masses only as well as
+  a held load fits other ones, does not determine them.
 * **Consistency**: lengthening against shortening (a Wald test of the two fits, 10
   degrees of freedom) and the steps among themselves (Cochran's heterogeneity statistic of
   each coefficient over the per-step fits), each at the level 1e-3 (Bonferroni over the
@@ -72,8 +75,11 @@ MIN_CORRELATION = 0.05
 #: (a difference too small to matter is not, however significant: a noise-free recording
 #: makes any rounding significant).
 MIN_DIFFERENCE = 0.01
-#: Smallest change of the masses' common scale (one score step, in its log) reported.
-MIN_MASS_CHANGE = 0.02
+#: Smallest change of the masses' common scale (in its log, about 5 %) reported: masses
+#: from imaging are known to a few per cent, and a scale this small moves K and L far less
+#: than their limits (masses twice too large, log scale 0.69, moved the worst L by 3 to
+#: 4 % on the tests' muscles with the hold fixed right, so 5 % moves it by about 0.2 %).
+MIN_MASS_CHANGE = 0.05
 #: Level of the mass and consistency tests.
 TEST_LEVEL = 1e-3
 #: A residual sd this many times the noise level means the fit failed.
@@ -122,7 +128,8 @@ class Problem:
     ----------
     code : str
         Machine-readable name (``"residuals_above_noise"``, ``"residuals_coloured"``,
-        ``"poorly_determined"``, ``"masses_contradicted"``, ``"work_dependent"``,
+        ``"poorly_determined"``, ``"masses_contradicted"``, ``"masses_undetermined"``,
+        ``"work_dependent"``,
         ``"length_dependent"``, ``"multiple_optima"``, ``"not_converged"``,
         ``"at_bound"``).
     message : str

@@ -51,7 +51,6 @@ from ..signals import INPUTS, POSITIONS
 from .diagnostics import (
     FAILED_RATIO,
     MIN_DIFFERENCE,
-    MIN_MASS_CHANGE,
     PRECISION,
     TEST_LEVEL,
     Diagnostics,
@@ -61,6 +60,7 @@ from .diagnostics import (
     residual_threshold,
 )
 from .loads import load_is_noisy, smoothed_load
+from .masses import mass_check
 from .noise import difference_noise_level, hac_covariance, whiteness
 from .nuisance import NUISANCE_CHOICES
 from .outputerror import FitOutcome, OutputErrorProblem, params_of, theta_of
@@ -549,21 +549,7 @@ def _identify(
     _check_residuals(diag, ratio, noise, white, fixed, chosen, sigma0, residual_sd(problem, fit))
     _check_precision(diag, theta, se, dt)
     _check_convergence(diag, fit, pooled, cov)
-    mass = _mass_test(problem, fit, cov, s2)
-    diag.figures["mass_scale"] = mass
-    if mass["p_value"] < TEST_LEVEL and abs(np.log(mass["scale"])) >= MIN_MASS_CHANGE:
-        diag.add(
-            Problem(
-                "masses_contradicted",
-                f"the data contradict the given masses: scaling them all by one factor fits "
-                f"the markers better (score test p = {mass['p_value']:.2g}; one step from the "
-                f"given masses goes to {mass['scale']:.3g} of them), so K and L, fitted with "
-                "the masses as given, may be biased",
-                "wrong masses",
-                "--masses (or the masses in --params)",
-                "check the masses given (masses=)",
-            )
-        )
+    _check_masses(diag, problem, fit, s2, options["hold"], "hold" not in fixed)
     diag.figures["residual_sd"] = [float(v) for v in residual_sd(problem, fit)]
     diag.figures["noise_level"] = [float(v) for v in noise.sd]
     diag.figures["residual_noise_ratio"] = [float(v) for v in ratio]
@@ -764,45 +750,6 @@ def _initial_state(problem: OutputErrorProblem, fit: FitOutcome) -> np.ndarray:
     return np.zeros(2 * N_PARTS)
 
 
-def _mass_test(problem: OutputErrorProblem, fit: FitOutcome, cov: np.ndarray, s2: float) -> dict:
-    """Score test of a common scale of the masses (one Gauss-Newton step in its log)."""
-    from .outputerror import _FD_STEP
-
-    theta = np.append(fit.theta[: 2 * N_PARTS], 0.0)
-    th = theta.copy()
-    th[-1] = _FD_STEP
-    states = [pr.x0 for pr in fit.evaluation.projections]
-    resp = problem.responses(th, free=False, states=states)
-    parts = []
-    for k, (w, rr) in enumerate(zip(problem.windows, resp, strict=True)):
-        model = problem._model(rr, w.nuisance, extra=states[k] is not None)
-        dm = (model - fit.evaluation.models[k]) / _FD_STEP
-        col, _, _ = fit.evaluation.projections[k].projector.apply(dm)
-        parts.append(-col[problem.mask[:, w.start : w.stop]])
-    js = np.concatenate(parts)
-    J = fit.jacobian
-    r = fit.evaluation.vector
-    # project the mass column off the coefficients' columns
-    coef = np.linalg.lstsq(J, js, rcond=1e-12)[0]
-    jp = js - J @ coef
-    info = float(jp @ jp)
-    if info <= 0:
-        return {"scale": 1.0, "interval": [0.0, float("inf")], "statistic": 0.0, "p_value": 1.0}
-    delta = -float(jp @ r) / info
-    var = s2 / info
-    stat = delta**2 / var
-    import scipy.stats
-
-    p = float(scipy.stats.chi2.sf(stat, 1))
-    sd = np.sqrt(var)
-    return {
-        "scale": float(np.exp(delta)),
-        "interval": [float(np.exp(delta - 1.96 * sd)), float(np.exp(delta + 1.96 * sd))],
-        "statistic": float(stat),
-        "p_value": p,
-    }
-
-
 def _choices(pooled: PooledFit, fixed: dict, input_names: list[str], method: str, starts) -> dict:
     c = pooled.chosen
     cands = pooled.candidates
@@ -884,6 +831,53 @@ def _check_residuals(diag: Diagnostics, ratio, noise, white, fixed, chosen, sigm
                 cli,
                 "check the recording and the options fixed",
                 "failed" if failed else "suspect",
+            )
+        )
+
+
+def _check_masses(diag: Diagnostics, problem, fit, s2, holds, hold_chosen: bool) -> None:
+    test = mass_check(problem, fit, s2, holds, TEST_LEVEL, hold_chosen)
+    diag.figures["mass_scale"] = test.to_dict()
+    held = "held between samples" if test.hold == "zoh" else "linear between samples"
+    if test.contradicted:
+        diag.add(
+            Problem(
+                "masses_contradicted",
+                f"the data contradict the given masses: all of them scaled by {test.scale:.3g} "
+                f"fit the markers better (load {held}; likelihood ratio {test.statistic:.3g}, "
+                f"p = {test.p_value:.2g}), so K and L, fitted with the masses as given, may "
+                "be biased",
+                "wrong masses",
+                "--masses (or the masses in --params)",
+                "check the masses given (masses=)",
+            )
+        )
+    elif test.confounded_with_hold:
+        s = test.per_hold["zoh"]["scale"]
+        diag.add(
+            Problem(
+                "masses_undetermined",
+                f"the data do not determine the masses: with the load held between samples, "
+                f"masses {s:.3g} times the given ones fit the markers as well as the given "
+                "ones with the load linear between samples (the hold chosen)",
+                "wrong masses, or a load that changes within one sample",
+                "--hold (--hold zoh if the load is held between samples: the masses are then "
+                "tested)",
+                "give the hold (hold='zoh' or 'foh') and check the masses given (masses=)",
+            )
+        )
+    elif test.undetermined:
+        lo, hi = test.interval
+        diag.add(
+            Problem(
+                "masses_undetermined",
+                "the data do not determine the masses: masses twice too large or too small "
+                f"would likely go unnoticed (any common scale of them from {lo:.3g} to {hi:.3g} "
+                "fits the markers), so K and L rest on the masses as given",
+                "too little of the fast transients in the recording (a low sampling rate or "
+                "smooth loads)",
+                "--masses (the recording cannot check them)",
+                "check the masses given (masses=)",
             )
         )
 

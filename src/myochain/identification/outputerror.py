@@ -288,6 +288,7 @@ class OutputErrorProblem:
         base: Evaluation,
         nuisances: list[Nuisance] | None = None,
         perturbed: list[list[MarkerResponse]] | None = None,
+        columns: list[int] | None = None,
     ) -> np.ndarray:
         """Jacobian of the projected residuals in ``theta`` (Kaufman's form).
 
@@ -297,10 +298,13 @@ class OutputErrorProblem:
         information matrix (the covariance of ``theta`` with the nuisance terms
         estimated). ``perturbed`` gives the responses at the shifted parameters (with the
         free responses of the unit states), to share them between nuisance models.
+        ``columns`` selects the parameters differentiated (all by default; one simulation
+        each).
         """
         states = [pr.x0 for pr in base.projections]
-        J = np.empty((base.vector.size, theta.size), order="F")  # columns contiguous
-        for i in range(theta.size):
+        columns = list(range(theta.size)) if columns is None else list(columns)
+        J = np.empty((base.vector.size, len(columns)), order="F")  # columns contiguous
+        for c, i in enumerate(columns):
             if perturbed is None:
                 th = theta.copy()
                 th[i] += _FD_STEP
@@ -319,7 +323,7 @@ class OutputErrorProblem:
                 dm = (model - base.models[k]) / _FD_STEP
                 col, _, _ = base.projections[k].projector.apply(dm)
                 parts.append(-col[self.mask[:, w.start : w.stop]])
-            J[:, i] = np.concatenate(parts)
+            J[:, c] = np.concatenate(parts)
         if not np.all(np.isfinite(J)):
             J = np.nan_to_num(J, nan=0.0, posinf=0.0, neginf=0.0)
         return J
