@@ -13,7 +13,7 @@ import numpy as np
 
 from myochain import Muscle, MuscleParameters, Recording, simulate
 
-__all__ = ["MUSCLE_A", "MUSCLE_B", "CASES", "lab_recording", "DRIFT_DIRECTION"]
+__all__ = ["MUSCLE_A", "MUSCLE_B", "MUSCLE_C", "CASES", "lab_recording", "DRIFT_DIRECTION"]
 
 MUSCLE_A = MuscleParameters(
     K=[28000, 6200, 2100, 4300, 26000],
@@ -24,6 +24,12 @@ MUSCLE_B = MuscleParameters(
     K=[45000, 9000, 3200, 7500, 52000],
     L=[3000, 520, 240, 610, 4100],
     m=[4e-5, 0.015, 0.09, 0.01, 1.5e-4],
+)
+#: A third muscle, kept out of the design of the checks (their tests use it once).
+MUSCLE_C = MuscleParameters(
+    K=[36000, 5400, 2600, 6100, 41000],
+    L=[2800, 610, 200, 450, 3000],
+    m=[6e-5, 0.012, 0.07, 0.02, 1.2e-4],
 )
 
 #: Direction of the marker drift (m/s per unit rate).

@@ -19,6 +19,12 @@ of the most general model: a term enters only if it improves the likelihood by m
 3. **Refinement.** The candidate of smallest predicted BIC, and any within 10 of it (or
    of the best BIC fitted so far, when a prediction proved optimistic; four at most), are
    fitted in full; the smallest BIC wins.
+4. **Nuisance terms at the chosen hold.** When the winner has another hold (or load) than
+   the global start, the nuisance models were screened at an optimum of the wrong hold,
+   where the misfit makes a drift or a free initial state look needed (a load linear
+   between samples at 250 Hz fitted with a held one), and the other holds screened only
+   the nuisance models promising there. So the nuisance models of the winner's hold and
+   load are screened again at its optimum, and those within 10 of its BIC refined.
 """
 
 from __future__ import annotations
@@ -276,6 +282,32 @@ def fit_pooled(
         refined.append((c, pb, fit))
         best_refined = min(x[0].bic for x in refined)
     chosen, pb, fit = min(refined, key=lambda x: x[0].bic)
+    if (chosen.hold, chosen.load) != (holds[0], load0) and len(nus) > 1:
+        # 4. the nuisance terms again, at the chosen hold's (or load's) own optimum
+        rivals = []
+        pb_g = problem(chosen.hold, chosen.load, sigma, general)
+        known = {(x.hold, x.nuisance, x.load): x for x in candidates}
+        for nu, (ev, J) in zip(nus, pb_g.screen(fit.theta, nus), strict=True):
+            c = known.get((chosen.hold, nu, chosen.load))
+            if c is None:
+                c = Candidate(chosen.hold, nu, chosen.load, np.inf, 0, np.inf)
+                candidates.append(c)
+            if c.refined:
+                continue
+            cost, step = gauss_newton_prediction(ev.vector, J)
+            c.cost, c.n_params = cost, 2 * N_PARTS + ev.n_nuisance
+            c.bic = c.cost + c.n_params * log_n
+            if c.bic <= chosen.bic + _BIC_MARGIN:
+                rivals.append((c, fit.theta + step))
+        for c, theta in rivals:
+            pb_c = problem(c.hold, c.load, sigma, c.nuisance)
+            f = pb_c.fit(theta, max_iter=max_iter, bounds_around=best.theta)
+            c.cost = f.evaluation.cost
+            c.n_params = 2 * N_PARTS + f.evaluation.n_nuisance
+            c.bic = c.cost + c.n_params * log_n
+            c.refined = True
+            refined.append((c, pb_c, f))
+        chosen, pb, fit = min(refined, key=lambda x: x[0].bic)
     candidates.sort(key=lambda c: c.bic)
     return PooledFit(pb, fit, chosen, candidates, outcomes)
 
