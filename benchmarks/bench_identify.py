@@ -10,9 +10,9 @@ Three parts:
   side by side in one run, with the ratios;
 * **battery** (``--battery``): recordings with a laboratory's imperfections (a start
   already loaded, a load linear between samples at 250 and 100 Hz, ramps, overshoot, 2 %
-  dynamometer noise, marker drift, masses given 2x too large), two muscles, the seeds
-  given; prints case, worst K and L error, whether the command warned, its verdict and
-  the time;
+  dynamometer noise, marker drift, masses given 2x too large, 2x too small and 1 % off),
+  two muscles, the seeds given; prints case, worst K and L error, how many warnings the
+  command gave, its verdict, the time (wall and CPU) and the problems found;
 * **calibration** (``--calibration N``): over N seeds of the clean recording, the share of
   the 10 coefficients within 2 standard errors of the truth (target >= 90 %).
 
@@ -37,6 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _lab_recordings import CASES, MUSCLE_A, MUSCLE_B, lab_recording  # noqa: E402
 
 from myochain import Muscle  # noqa: E402
+
+#: The masses given to the battery's mass cases, as factors of the true ones.
+MASS_FACTORS = (2.0, 0.5, 1.01)
 from myochain.cli import main as cli  # noqa: E402
 from myochain.identification import simulate_protocol, stepwise_protocol  # noqa: E402
 
@@ -99,14 +102,16 @@ def speed(tmp: Path, repeat: int) -> None:
 
 def battery(tmp: Path, seeds: list[int]) -> None:
     print(f"{'muscle':<6} {'case':<20} {'seed':>4} {'K %':>7} {'L %':>7} {'warned':>6} "
-          f"{'verdict':>8} {'time s':>7}")  # fmt: skip
+          f"{'verdict':>8} {'wall s':>7} {'CPU s':>6}  problems")  # fmt: skip
     for name, truth in (("A", MUSCLE_A), ("B", MUSCLE_B)):
         cases = [(case, kw, truth.m) for case, kw in CASES.items()]
-        cases.append(("masses 2x", {}, 2 * truth.m))
+        cases += [(f"masses {f:g}x", {}, f * truth.m) for f in MASS_FACTORS]
         for case, kw, masses in cases:
             for seed in seeds:
                 rec = lab_recording(truth, seed=seed, **kw)
+                c0 = time.process_time()
                 status, dt, err, data = identify(tmp, rec, masses)
+                cpu = time.process_time() - c0
                 warned = sum("warning" in line for line in err.splitlines())
                 if data is None:
                     line = err.strip().splitlines()[-1][:70] if err.strip() else ""
@@ -114,8 +119,9 @@ def battery(tmp: Path, seeds: list[int]) -> None:
                     continue
                 eK, eL = errors(data, truth)
                 verdict = data["diagnostics"]["verdict"]
+                codes = ",".join(p["code"] for p in data["diagnostics"]["problems"]) or "-"
                 print(f"{name:<6} {case:<20} {seed:>4} {eK:7.3f} {eL:7.2f} {warned:>6} "
-                      f"{verdict:>8} {dt:7.1f}", flush=True)  # fmt: skip
+                      f"{verdict:>8} {dt:7.1f} {cpu:6.1f}  {codes}", flush=True)  # fmt: skip
                 for w in err.splitlines():
                     if "warning" in w:
                         print(f"       {w[:150]}")

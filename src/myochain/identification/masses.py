@@ -21,25 +21,25 @@ is shared among them (Bonferroni).
 **Cost.** The alternative's optimum is approached by at most two Gauss-Newton steps in
 ``(log K, log L, log s)`` from the pooled optimum, with the K and L columns of the pooled
 fit's Jacobian kept and the mass column recomputed at each point (one simulation for it,
-one for the residual at the point reached; a step that does not lower the cost is
-halved, and tried with K and L kept when it does not; no step changes the masses by
-more than a factor 4). The costs of the points
-reached are exact, so the statistic is a lower bound of the likelihood ratio and the test
-keeps its level whatever the accuracy of the steps. About nine simulations in all.
+one for the residual at the point reached). A step that does not lower the cost is tried
+with K and L kept, then halved; no step changes the masses by more than a factor 4. The
+costs of the points reached are exact, so the statistic is a lower bound of the
+likelihood ratio and the test keeps its level whatever the accuracy of the steps. About
+nine simulations in all (0.2 s on 20 s of markers at 1 kHz).
 
 **Contradicted** when the test rejects at its level and the scale reached differs from 1
 by at least :data:`~myochain.identification.diagnostics.MIN_MASS_CHANGE`.
 
 **Not determined.** When the recording cannot tell the masses apart the check says so
-rather than accept them: (a) masses :data:`MASS_FACTOR` times wrong would be found with
-a probability below :data:`POWER` (the standard error of ``log s``, from the mass column
+rather than accept them: (a) masses :data:`MASS_FACTOR` times wrong would be found with a
+probability below :data:`POWER` (the standard error of ``log s``, from the mass column
 projected off the K and L columns, above ``log 2 / (z + z_power)``, 0.15 at the level
-1e-3); or (b) the criterion chose the first-order
-hold, and a held load with masses at least :data:`CONFOUNDED_FACTOR` times other than the
-given ones fits the markers within the test's critical value of the fit as given. The
-held load is the reference: a first-order hold is taken as the load's behaviour when the
-markers need it whatever the masses (at 250 Hz or below no mass scale makes a held load
-fit a load linear between samples), not when it only makes the given masses fit.
+1e-3); or (b) the criterion chose the first-order hold, and a held load with masses at
+least :data:`CONFOUNDED_FACTOR` times other than the given ones fits the markers within
+the test's critical value of the fit as given. The held load is the reference: a
+first-order hold is taken as the load's behaviour when the markers need it whatever the
+masses (at 250 Hz or below no mass scale makes a held load fit a load linear between
+samples), not when it only makes the given masses fit.
 """
 
 from __future__ import annotations
