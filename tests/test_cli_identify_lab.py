@@ -54,6 +54,8 @@ def test_wrong_masses_warn_in_one_plain_line_each(lab_csv, tmp_path, capsys):
     assert lines and all(ln.startswith("myochain identify: warning: ") for ln in lines), err
     assert "Warning:" not in err and "warnings.warn" not in err  # no raw Python text
     assert any("masses" in ln and "--masses" in ln for ln in lines), err
+    # whole: not shortened in the middle to the line limit of the console
+    assert all(" ... " not in ln for ln in lines if "masses" in ln), err
     data = json.loads(out.read_text())
     assert data["diagnostics"]["verdict"] != "ok"
     codes = [p["code"] for p in data["diagnostics"]["problems"]]

@@ -836,19 +836,18 @@ def _check_residuals(diag: Diagnostics, ratio, noise, white, fixed, chosen, sigm
 
 
 def _check_masses(diag: Diagnostics, problem, fit, s2, holds, hold_chosen: bool) -> None:
+    # the messages fit the command line's one line (200 characters) with cause and option
     test = mass_check(problem, fit, s2, holds, TEST_LEVEL, hold_chosen)
     diag.figures["mass_scale"] = test.to_dict()
-    held = "held between samples" if test.hold == "zoh" else "linear between samples"
     if test.contradicted:
         diag.add(
             Problem(
                 "masses_contradicted",
-                f"the data contradict the given masses: all of them scaled by {test.scale:.3g} "
-                f"fit the markers better (load {held}; likelihood ratio {test.statistic:.3g}, "
-                f"p = {test.p_value:.2g}), so K and L, fitted with the masses as given, may "
-                "be biased",
+                f"the markers contradict the given masses: {test.scale:.3g} times them fit "
+                f"better (likelihood ratio {test.statistic:.3g}, p = {test.p_value:.1e}): K, L "
+                "may be biased",
                 "wrong masses",
-                "--masses (or the masses in --params)",
+                "--masses",
                 "check the masses given (masses=)",
             )
         )
@@ -857,13 +856,11 @@ def _check_masses(diag: Diagnostics, problem, fit, s2, holds, hold_chosen: bool)
         diag.add(
             Problem(
                 "masses_undetermined",
-                f"the data do not determine the masses: with the load held between samples, "
-                f"masses {s:.3g} times the given ones fit the markers as well as the given "
-                "ones with the load linear between samples (the hold chosen)",
-                "wrong masses, or a load that changes within one sample",
-                "--hold (--hold zoh if the load is held between samples: the masses are then "
-                "tested)",
-                "give the hold (hold='zoh' or 'foh') and check the masses given (masses=)",
+                f"the masses are not determined: {s:.3g} times them with a held load fit as "
+                "well as these with a linear one (the hold chosen)",
+                "wrong masses",
+                "--hold zoh",
+                "give the hold (hold='zoh' if the load is held between samples)",
             )
         )
     elif test.undetermined:
@@ -871,12 +868,10 @@ def _check_masses(diag: Diagnostics, problem, fit, s2, holds, hold_chosen: bool)
         diag.add(
             Problem(
                 "masses_undetermined",
-                "the data do not determine the masses: masses twice too large or too small "
-                f"would likely go unnoticed (any common scale of them from {lo:.3g} to {hi:.3g} "
-                "fits the markers), so K and L rest on the masses as given",
-                "too little of the fast transients in the recording (a low sampling rate or "
-                "smooth loads)",
-                "--masses (the recording cannot check them)",
+                f"the masses are not determined: any scale of them from {lo:.2g} to {hi:.2g} "
+                "fits, so K and L rest on them as given",
+                "low sampling rate or smooth loads",
+                "--masses",
                 "check the masses given (masses=)",
             )
         )

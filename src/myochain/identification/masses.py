@@ -130,9 +130,8 @@ class MassCheck:
             )
         }  # fmt: skip
         out["interval"] = list(self.interval)
-        if not np.isfinite(self.se_log_scale):
+        if not np.isfinite(self.se_log_scale):  # no information on the masses at all
             out["se_log_scale"] = None
-            out["interval"] = [0.0, None]
         return out
 
 
@@ -257,7 +256,9 @@ def mass_check(
         level=level,
         critical=critical,
         se_log_scale=se,
-        interval=(float(np.exp(centre - z * se)), float(np.exp(centre + z * se))),
+        interval=tuple(
+            float(v) for v in np.exp(np.clip(centre + np.array([-z, z]) * se, -700, 700))
+        ),
         per_hold=per_hold,
         contradicted=bool(contradicted),
         undetermined=bool(not contradicted and (wide or confounded)),
