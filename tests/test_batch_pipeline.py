@@ -49,12 +49,19 @@ def test_smooth_adds_derivatives_and_keeps_raw(figure_c_rec):
 
 def test_invert_recovers_figure_c_forces(figure_c_rec):
     rec, res = figure_c_rec
-    out, values = invert_forces(rec)
     # Balanced model: P1 = P11 = P12 and so on; noise-free markers, 1 ms sampling
     # (derivatives from the data): 1 % on the mean force over the recording.
+    out, values = invert_forces(rec, model="balanced")
     for name, true in (("P1", "P11"), ("P2", "P21"), ("P3", "P31")):
         assert values[f"mean_{name}"] == pytest.approx(np.mean(res[true]), rel=0.01)
         assert name in out.columns
+    # The default on markers alone is the joint smoother (as `myochain invert`'s), whose
+    # element forces are as close (measured 0.03-0.4 % on the means): the same 1 %.
+    out, values = invert_forces(rec)
+    assert out.metadata["forces_model"] == "joint"
+    for name in ("P11", "P12", "P31", "P32"):
+        assert values[f"mean_{name}"] == pytest.approx(np.mean(res[name]), rel=0.01)
+    assert values["mean_P2"] == pytest.approx(np.mean(res["P21"]), rel=0.01)
 
 
 def test_identify_recovers_k_and_l():

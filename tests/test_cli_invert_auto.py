@@ -25,7 +25,9 @@ def files(tmp_path_factory):
         markers[n] = markers[n] + rng.normal(0.0, 2e-5, len(markers))
     only = d / "markers.csv"
     markers.to_csv(only, index=False)
-    return {"sim": str(sim), "markers": str(only), "dir": d}
+    smoothed = d / "smoothed.csv"
+    assert main(["smooth", str(only), "--out", str(smoothed), "--quiet"]) == 0
+    return {"sim": str(sim), "markers": str(only), "smoothed": str(smoothed), "dir": d}
 
 
 def _run(args, capsys):
@@ -33,7 +35,9 @@ def _run(args, capsys):
     return capsys.readouterr().out
 
 
-@pytest.mark.parametrize(("source", "model"), [("sim", "balanced"), ("markers", "joint")])
+@pytest.mark.parametrize(
+    ("source", "model"), [("sim", "balanced"), ("markers", "joint"), ("smoothed", "joint")]
+)
 def test_auto_is_the_model_the_columns_allow(files, source, model, capsys):
     auto, explicit = files["dir"] / f"{source}_auto.csv", files["dir"] / f"{source}_x.csv"
     text = _run(["invert", files[source], "--out", str(auto)], capsys)
@@ -41,3 +45,13 @@ def test_auto_is_the_model_the_columns_allow(files, source, model, capsys):
     _run(["invert", files[source], "--model", model, "--out", str(explicit)], capsys)
     # the default is that model, not an approximation of it: the same numbers
     pd.testing.assert_frame_equal(pd.read_csv(auto), pd.read_csv(explicit))
+
+
+def test_smoothed_derivatives_leave_the_forces_to_the_joint_smoother(files, capsys):
+    # `smooth -> invert` (the tutorial's chain) estimates the forces from the raw markers
+    # the smoothed file keeps: the same numbers as `invert` on the markers themselves
+    a, b = files["dir"] / "from_smoothed.csv", files["dir"] / "from_markers.csv"
+    text = _run(["invert", files["smoothed"], "--out", str(a)], capsys)
+    assert "are estimates (smoothed markers)" in text.splitlines()[0]
+    _run(["invert", files["markers"], "--out", str(b)], capsys)
+    pd.testing.assert_frame_equal(pd.read_csv(a), pd.read_csv(b))

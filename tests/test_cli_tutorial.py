@@ -112,16 +112,16 @@ def test_smoothed_file_keeps_the_recording_and_adds_the_estimates(tutorial):
     assert side["metadata"]["derivatives"] == "estimated"
 
 
-def test_forces_use_the_smoothed_derivatives_as_estimates(tutorial):
+def test_forces_of_smoothed_markers_come_from_the_joint_smoother(tutorial):
+    # The smoothed file's v, a are estimates: the default leaves them to the joint
+    # smoother on the raw markers the file keeps (eq. 5 would amplify their errors).
     rec = read_recording(tutorial["kin.csv"])
     params = MuscleParameters.load(tutorial["params.json"])
-    expected = invert(Muscle(params), rec, "balanced").to_pandas()
+    expected = invert(Muscle(params), rec, "joint").to_pandas()
     frame = pd.read_csv(tutorial["forces.csv"])
     _same(frame, dict(expected))
-    # Estimated derivatives come with their uncertainty; exact ones would have none.
+    # The forces come with their uncertainty.
     assert "sd_f1" in frame.columns and np.all(frame["sd_f1"] > 0)
-    side = _json(tutorial["forces.csv"] + ".json")
-    assert side["metadata"]["kinematics"].startswith("estimated derivatives")
 
 
 def test_verification_reproduces_the_markers(tutorial):

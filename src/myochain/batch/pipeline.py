@@ -81,7 +81,7 @@ def identify(rec: Recording, masses: object = None) -> dict[str, Any]:
 
 
 def invert_forces(
-    rec: Recording, params: Any = None, model: str = "balanced"
+    rec: Recording, params: Any = None, model: str = "auto"
 ) -> tuple[Recording, dict[str, Any]]:
     """Recover the internal forces from the markers and ``P_ext``.
 
@@ -91,8 +91,10 @@ def invert_forces(
         ``t`` (s), ``x0..x4`` (m) and ``P_ext`` (N).
     params : MuscleParameters, optional
         The muscle's coefficients (the paper's by default).
-    model : {"balanced", "unbalanced", "joint"}
-        Which inversion of :func:`myochain.forces.inversion.invert`.
+    model : {"auto", "balanced", "unbalanced", "joint"}
+        Which inversion of :func:`myochain.forces.inversion.invert`; ``"auto"``: the
+        one :func:`myochain.forces.inversion.auto_model` chooses (eq. 5 on exact
+        derivatives, the joint smoother otherwise).
 
     Returns
     -------
@@ -101,9 +103,11 @@ def invert_forces(
     values : dict
         ``mean_<force>`` and ``max_abs_<force>`` (N) for every estimated force.
     """
-    from ..forces import invert
+    from ..forces import auto_model, invert
     from ..model import Muscle
 
+    if model == "auto":
+        model = auto_model(rec)[0]
     forces = invert(Muscle(params), rec, model)
     cols = dict(rec.columns)
     cols.update({name: np.asarray(v, dtype=float) for name, v in forces.signals.items()})

@@ -35,8 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="auto",
         help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother of the "
         "force-augmented muscle). The algebraic models are exact with exact derivatives "
-        "(v0..v4, a0..a4 of a simulation or of 'myochain smooth'); default auto: balanced "
-        "when the recording has v0..v4 and a0..a4, joint on markers alone",
+        "(v0..v4, a0..a4 of a simulation) and amplify the errors of estimated ones (of "
+        "'myochain smooth'); default auto: balanced when the recording has exact "
+        "v0..v4 and a0..a4, joint otherwise (markers alone, or smoothed derivatives)",
     )
     p.add_argument(
         "--closure",
@@ -118,11 +119,7 @@ def _model(choice: str, rec: object) -> tuple[str, str]:
     """The model ``--model auto`` stands for on *rec*, and why (empty when chosen)."""
     if choice != "auto":
         return choice, ""
-    from ..io.kinematic_columns import has_derivatives
+    from ..forces import auto_model
 
-    if has_derivatives(rec):  # type: ignore[arg-type]
-        return "balanced", "auto: the recording has v0..v4 and a0..a4, eq. 5 uses them"
-    return "joint", (
-        "auto: markers without v0..v4, a0..a4; the joint smoother estimates the forces "
-        "with the motion instead of differentiating noisy markers"
-    )
+    model, why = auto_model(rec)  # type: ignore[arg-type]
+    return model, f"auto: {why}"

@@ -46,11 +46,45 @@ from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalan
 from .result import InternalForces
 from .work import piecewise_nodal_forces
 
-__all__ = ["Model", "MODELS", "invert", "recording_kinematics"]
+__all__ = ["Model", "MODELS", "auto_model", "invert", "recording_kinematics"]
 
 Model = Literal["balanced", "unbalanced", "joint"]
 #: The models :func:`invert` knows.
 MODELS = ("balanced", "unbalanced", "joint")
+
+
+def auto_model(rec: Recording | Mapping[str, Any]) -> tuple[Model, str]:
+    """The model for a recording when the user did not choose one, and why.
+
+    Eq. 5 is exact on exact derivatives (the ``v``, ``a`` columns of a simulation) and
+    amplifies the errors of estimated ones (0.02 mm of marker noise puts errors of the
+    size of the forces into it); the joint smoother estimates the forces with the motion
+    from the markers alone.
+
+    Parameters
+    ----------
+    rec : Recording or mapping
+        The recording.
+
+    Returns
+    -------
+    model : {"balanced", "joint"}
+        ``"balanced"`` when the recording has exact ``v0..v4``, ``a0..a4``, else ``"joint"``.
+    why : str
+        One line for the user.
+    """
+    rec = as_recording(rec, "rec")
+    if has_derivatives(rec) and not derivatives_estimated(rec):
+        return "balanced", "the recording has exact v0..v4 and a0..a4, eq. 5 uses them"
+    if has_derivatives(rec):
+        return "joint", (
+            "v0..v4, a0..a4 are estimates (smoothed markers): eq. 5 amplifies their "
+            "errors, so the joint smoother estimates the forces from the markers x0..x4"
+        )
+    return "joint", (
+        "markers without v0..v4, a0..a4; the joint smoother estimates the forces with "
+        "the motion instead of differentiating noisy markers"
+    )
 
 
 def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
