@@ -56,7 +56,8 @@ def _why(res: Any) -> str:
     return (
         f"Process model: {res.model}, the default of myochain smooth (markers as a chain of "
         "integrators driven by white jerk); noise sd and intensity per marker by maximum "
-        "likelihood. --kinematics-model auto weighs three models by their likelihood."
+        "likelihood. The report's --kinematics-model auto (smooth --model auto) weighs "
+        "three models by their likelihood."
     )
 
 
