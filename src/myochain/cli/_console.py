@@ -99,7 +99,7 @@ class Progress:
             desc=f"myochain {command}",
             file=sys.stderr,
             leave=False,
-            bar_format="{desc}: {postfix} [{n_fmt}/{total_fmt}, {elapsed}]",
+            bar_format="{desc}{postfix} [{n_fmt}/{total_fmt}, {elapsed}]",  # "desc, stage"
             postfix="",
         )
         self._thread = threading.Thread(target=self._tick, daemon=True)
