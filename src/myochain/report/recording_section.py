@@ -146,11 +146,17 @@ def recording_section(ctx: ReportContext) -> Section:
         axes[k].set_ylabel("EMG [V]")
         axes[k].legend()
     finish_panels(fig, axes, "The recording as read")
+    shown = ["marker displacements x0..x4 in mm (grey where a marker is missing)"]
+    if "P_ext" in rec:
+        shown.append("the external load in N")
+    if emg:
+        shown.append("the EMG in V")
     name = ctx.savefig(
         fig,
         "recording.png",
-        "The recording as read: marker displacements x0..x4 in mm (grey where a marker is "
-        "missing), the external load in N and the EMG in V, against time in s.",
+        f"The recording as read: {', '.join(shown[:-1])}"
+        + (f" and {shown[-1]}" if len(shown) > 1 else shown[0])
+        + ", against time in s.",
     )
     return Section(
         "The recording as read",
