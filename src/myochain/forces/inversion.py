@@ -387,7 +387,7 @@ def invert(
             derivatives=(v, a) if exact_kin else None,
         )
     elif np.isnan(markers).any():
-        notes.append("balance test skipped: markers have gaps")
+        notes.append("balance test not run on the whole record: markers have gaps")
     rank = line1 = None
     used = None
     if model == "balanced":

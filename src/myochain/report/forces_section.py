@@ -117,7 +117,15 @@ def forces_section(ctx: ReportContext) -> Section:
     else:
         verdict = "no balance test"
     if truth is not None:
-        texts.insert(0, "NRMSE = RMSE / (max - min) of the true force, on the recording's grid.")
+        texts.insert(
+            0,
+            "NRMSE = RMSE / (max - min) of the true force, on the recording's grid. The "
+            "balanced (eq. 5) and unbalanced (eq. 7) rows are algebraic in the smoothed "
+            "accelerations of the noisy markers and amplify their errors; they give the "
+            "same nodal forces f1..f4 (they differ only in how those split into element "
+            "forces). The joint model estimates the forces together with the motion and is "
+            "the one reported; the two rows show why.",
+        )
     fig = joint.plot(truth=truth, title="Internal forces, joint model, +/- 2 sd")
     caption = (
         "Nodal forces f1..f4 (top) and element forces (bottom) in N against time in s, "
