@@ -167,3 +167,12 @@ def test_python_dash_m_runs_the_command_line():
     assert out.stdout.startswith("usage: myochain ")
     bad = subprocess.run([sys.executable, "-m", "myochain", "nosuch"], capture_output=True)
     assert bad.returncode == 2
+
+
+def test_a_missing_file_is_named_in_one_line(tmp_path, capsys):
+    missing = tmp_path / "nothere.csv"
+    assert main(["smooth", str(missing), "--out", str(tmp_path / "k.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    # the file and what is wrong with it, not the exception's repr
+    assert err.endswith("nothere.csv: no such file or directory"), err
+    assert "Errno" not in err and len(err.splitlines()) == 1

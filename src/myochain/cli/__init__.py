@@ -101,6 +101,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except USER_ERRORS as exc:
         msg = str(exc).strip() or type(exc).__name__
+        if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+            # "[Errno 2] No such file or directory: 'x.csv'" -> "x.csv: no such file or directory"
+            msg = f"{exc.filename}: {exc.strerror[:1].lower()}{exc.strerror[1:]}"
         print(one_line(f"myochain {command}: error: {msg}", paths=_paths(args)), file=sys.stderr)
         return 2
     except MemoryError:
