@@ -18,8 +18,9 @@ The checks and their thresholds:
 * **Whiteness** of each marker's residuals: the Ljung-Box test over 20 lags at the level
   1e-3 / 5 (Bonferroni over the markers), and an autocorrelation of at least 0.05 at some
   lag (a correlation too small to matter is not reported, however significant).
-* **Standard errors**: a coefficient whose standard error exceeds 2.5 % of its value (a
-  95 % interval wider than +-5 %) is *poorly determined* by the data.
+* **Standard errors**: a stiffness whose standard error exceeds 0.5 % of its value (a
+  95 % interval wider than +-1 %), or a damping coefficient whose standard error exceeds
+  2.5 % (+-5 %), is *poorly determined* by the data.
 * **Masses**: a common scale of the given masses is tested against 1 by a likelihood-ratio
   test at the level 1e-3, refitted under each hold allowed
   (:mod:`myochain.identification.masses`); a rejection whose scale differs from 1 by at
@@ -50,6 +51,7 @@ __all__ = [
     "Problem",
     "Diagnostics",
     "PRECISION",
+    "K_PRECISION",
     "WHITENESS_LEVEL",
     "TEST_LEVEL",
     "MIN_DIFFERENCE",
@@ -65,8 +67,12 @@ class IdentificationWarning(MyochainWarning):
     """The data do not support an identified number as given; the message says which and why."""
 
 
-#: A coefficient with a larger relative standard error is reported as poorly determined.
+#: A damping coefficient with a larger relative standard error is reported as poorly
+#: determined (a 95 % interval wider than +-5 %).
 PRECISION = 0.025
+#: The same for a stiffness (+-1 %): stiffness is the better determined, and users read it
+#: to a finer tolerance.
+K_PRECISION = 0.005
 #: Level of the Ljung-Box test of each marker's residuals (Bonferroni over 5 markers).
 WHITENESS_LEVEL = 1e-3 / 5
 #: Smallest autocorrelation reported as a colour of the residuals.

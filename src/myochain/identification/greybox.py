@@ -50,6 +50,7 @@ from ..recursion import BlockPropagator
 from ..signals import INPUTS, POSITIONS
 from .diagnostics import (
     FAILED_RATIO,
+    K_PRECISION,
     MIN_DIFFERENCE,
     PRECISION,
     TEST_LEVEL,
@@ -878,7 +879,8 @@ def _check_masses(diag: Diagnostics, problem, fit, s2, holds, hold_chosen: bool)
 
 
 def _check_precision(diag: Diagnostics, theta, se, dt) -> None:
-    bad = [(n, float(v)) for n, v in zip(_NAMES, se, strict=True) if v > PRECISION]
+    limit = [K_PRECISION] * N_PARTS + [PRECISION] * N_PARTS
+    bad = [(n, float(v)) for n, v, c in zip(_NAMES, se, limit, strict=True) if v > c]
     if not bad:
         return
     listing = ", ".join(f"{n} ({100 * v:.2g} %)" for n, v in bad)
@@ -896,7 +898,7 @@ def _check_precision(diag: Diagnostics, theta, se, dt) -> None:
         Problem(
             "poorly_determined",
             f"the data determine {listing} only poorly (standard error above "
-            f"{100 * PRECISION:g} %)",
+            f"{100 * K_PRECISION:g} % for K, {100 * PRECISION:g} % for L)",
             cause,
             None,
             None,
