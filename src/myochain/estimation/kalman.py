@@ -418,11 +418,7 @@ class _Forward:
             sel = slice(*np.searchsorted(self._missing[:, 0], [g0, E]))
             miss = self._missing[sel]
             k, L = miss.shape[0], E - g0
-            if (
-                g0 < self.count_from
-                or k * L * self.p > MAX_ENTRIES
-                or k * k * L * self.p > MAX_WORK
-            ):
+            if k * L * self.p > MAX_ENTRIES or k * k * L * self.p > MAX_WORK:
                 return out, g0
             out.append((g0, E, miss))
         return out, self.N

@@ -30,8 +30,8 @@ from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..io.kinematic_columns import (
     EstimatedKinematics,
-    derivatives_estimated,
     estimated_kinematics,
+    exact_derivatives,
     has_derivatives,
 )
 from ..io.recording import Recording, as_recording
@@ -74,7 +74,7 @@ def auto_model(rec: Recording | Mapping[str, Any]) -> tuple[Model, str]:
         One line for the user.
     """
     rec = as_recording(rec, "rec")
-    if has_derivatives(rec) and not derivatives_estimated(rec):
+    if exact_derivatives(rec):
         return "balanced", "the recording has exact v0..v4 and a0..a4, eq. 5 uses them"
     if has_derivatives(rec):
         return "joint", (
@@ -121,7 +121,7 @@ def recording_kinematics(
         derivatives are estimates (``sd_`` columns, :mod:`myochain.io.kinematic_columns`).
     """
     rec = as_recording(rec, "rec")
-    if not has_derivatives(rec) or derivatives_estimated(rec):
+    if not exact_derivatives(rec):
         return None
     v = np.vstack([rec[n] for n in VELOCITIES])
     a = np.vstack([rec[n] for n in ACCELERATIONS])

@@ -28,6 +28,7 @@ __all__ = [
     "SMOOTHED_POSITIONS",
     "EstimatedKinematics",
     "derivatives_estimated",
+    "exact_derivatives",
     "has_derivatives",
     "estimated_kinematics",
     "smoothed_recording",
@@ -92,6 +93,22 @@ def derivatives_estimated(rec: Recording) -> bool:
     if rec.metadata.get("derivatives") == "estimated":
         return True
     return any(n in rec for n in _SD_DERIVATIVES)
+
+
+def exact_derivatives(rec: Recording) -> bool:
+    """Whether the recording has every ``v``/``a`` column and they are exact (a simulation's).
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording.
+
+    Returns
+    -------
+    bool
+        :func:`has_derivatives` and not :func:`derivatives_estimated`.
+    """
+    return has_derivatives(rec) and not derivatives_estimated(rec)
 
 
 def _stack(rec: Recording, names: tuple[str, ...]) -> np.ndarray:
