@@ -19,8 +19,9 @@ KalmanFilter loop and rts_smoother timed on 2000 samples and scaled to the same 
 Part 3, gaps. The default joint estimate (ML intensities, step detection) of a 1 s and a
 5 s record at 1 kHz (figure-C forces repeated every 0.5 s, 0.02 mm noise) with one 50 ms
 gap in marker x2, between two load steps and starting at one, side by side with the same
-record without the gap: time ratio (best of 3) and nodal-force NRMSE. Before the estimation core, such a gap switched the whole
-record to the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
+record without the gap: wall-time and CPU-time ratios (best of 3; the CPU time is the
+process's own, whatever else the machine runs) and nodal-force NRMSE. Before the
+estimation core, such a gap switched the whole record to the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
 """
 
 from __future__ import annotations
@@ -165,8 +166,8 @@ def gaps(repeats: int = 3) -> None:
         f"detection; best of {repeats}):"
     )
     print(
-        f"  {'record':7s} {'no gap [s]':>10s} {'gap [s]':>8s} {'ratio':>6s} {'steps':>6s}   "
-        "NRMSE f1..f4 [%] no gap | gap (worst ratio)"
+        f"  {'record':7s} {'no gap [s]':>10s} {'gap [s]':>8s} {'ratio':>6s} {'CPU ratio':>9s} "
+        f"{'steps':>6s}   NRMSE f1..f4 [%] no gap | gap (worst ratio)"
     )
     for seconds, start, where in (
         (1.0, 0.25, "between steps"),
@@ -179,19 +180,21 @@ def gaps(repeats: int = 3) -> None:
         g0 = int(round(start / 1e-3))
         Yg[2, g0 : g0 + 50] = np.nan
         best = {"no gap": np.inf, "gap": np.inf}
+        cpu = {"no gap": np.inf, "gap": np.inf}  # the process's own work, whatever else runs
         est = {}
         for _ in range(repeats):
             for name, data in (("no gap", Y), ("gap", Yg)):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 est[name] = joint_estimate(muscle, t, data, P)
                 best[name] = min(best[name], time.perf_counter() - t0)
+                cpu[name] = min(cpu[name], time.process_time() - c0)
         err = {k: [nrmse(f_true[i], e.forces[i]) for i in range(4)] for k, e in est.items()}
         worst = max(g / b for g, b in zip(err["gap"], err["no gap"], strict=True))
         steps = f"{len(est['no gap'].jumps)}/{len(est['gap'].jumps)}"
         print(f"  gap at {start:g} s ({where}):")
         print(
             f"  {seconds:4.0f} s  {best['no gap']:10.2f} {best['gap']:8.2f} "
-            f"{best['gap'] / best['no gap']:6.2f} {steps:>6s}   "
+            f"{best['gap'] / best['no gap']:6.2f} {cpu['gap'] / cpu['no gap']:9.2f} {steps:>6s}   "
             + " ".join(f"{100 * e:.2f}" for e in err["no gap"])
             + " | "
             + " ".join(f"{100 * e:.2f}" for e in err["gap"])

@@ -12,6 +12,7 @@ from myochain.estimation import (
     LinearGaussianModel,
     exact_smoother,
     kalman_filter,
+    perturbation_response,
     smooth,
     solve_stein,
     steady_state,
@@ -125,6 +126,50 @@ def test_fast_path_equals_exact_loop(case: str, prior: str) -> None:
     assert lik.loglik == pytest.approx(loop.loglik, rel=3e-13)
     if case == "none" and prior == "steady":
         assert fast.windows == []  # no per-sample covariance stored on the fast path
+
+
+@pytest.mark.parametrize("prior", ["steady", "diffuse"])
+@pytest.mark.parametrize("case", ["none", "one row, middle", "several rows", "all rows"])
+def test_perturbation_response_equals_the_difference_of_two_filter_runs(
+    case: str, prior: str
+) -> None:
+    m = _model()
+    Y, U = _data(m, 600, seed=11)
+    for row, a, b in GAPS[case]:
+        Y[row, a:b] = np.nan
+    P0 = None if prior == "steady" else 100.0 * np.eye(4)
+    dX = np.random.default_rng(3).standard_normal((4, 2))
+    # the same model with the perturbation as a second input: an impulse at k0 - 1 moves
+    # the predicted state at k0 by a column of dX
+    m2 = LinearGaussianModel(m.F, m.H, m.Q, m.R, np.hstack([m.G, np.eye(4)]))
+    base = kalman_filter(m, Y, U, x0=np.zeros(4), P0=P0, keep=(), whiten=True)
+    for k0 in (1, 140, 295, 305, 318, 520):
+        e, w = perturbation_response(base, k0, dX)
+        assert e.shape == w.shape and e.shape[:2] == (2, 2)
+        for c in range(2):
+            U2 = np.vstack([U, np.zeros((4, 600))])
+            U2[1:, k0 - 1] = dX[:, c]
+            run = kalman_filter(m2, Y, U2, x0=np.zeros(4), P0=P0, keep=(), whiten=True)
+            de = np.nan_to_num(run.innovations - base.innovations)
+            dw = run.whitened - base.whitened
+            L = e.shape[2]
+            # Reference: two filter runs, with and without the perturbation (the filter is
+            # linear in its inputs). Measured over these cases: at most 2e-15 of the largest
+            # change, 3e-17 before k0 and 8e-15 beyond the response's end (where it has
+            # decayed to 1e-13 of its peak): bound 5e-14.
+            scale = np.abs(de).max()
+            assert np.abs(de[:, :k0]).max() <= 5e-14 * scale  # nothing before k0
+            assert np.abs(de[:, k0 : k0 + L] - e[c]).max() <= 5e-14 * scale
+            assert np.abs(dw[:, k0 : k0 + L] - w[c]).max() <= 5e-14 * np.abs(dw).max()
+            if k0 + L < 600:
+                assert np.abs(de[:, k0 + L :]).max() <= 5e-14 * scale
+    with pytest.raises(ParameterError, match="dX"):
+        perturbation_response(base, 10, np.ones(3))
+    with pytest.raises(ParameterError, match="k0"):
+        perturbation_response(base, 600, dX)
+    lik = kalman_filter(m, Y, U, keep=(), likelihood_only=True)
+    with pytest.raises(ParameterError, match="covariances"):
+        perturbation_response(lik, 10, dX)
 
 
 def test_exact_loop_with_a_process_covariance_per_interval_matches_filterpy() -> None:

@@ -10,7 +10,7 @@ covariance, before gaps and at the end (:mod:`~myochain.estimation.kalman`).
 The kinematics of one marker and the force-augmented muscle are two such models.
 """
 
-from .kalman import exact_smoother, kalman_filter, rts_smoother, smooth
+from .kalman import exact_smoother, kalman_filter, perturbation_response, rts_smoother, smooth
 from .model import LinearGaussianModel, van_loan
 from .result import StateEstimate, Window
 from .steady import SteadyState, smoother_gain, solve_riccati, solve_stein, steady_state
@@ -22,6 +22,7 @@ __all__ = [
     "Window",
     "exact_smoother",
     "kalman_filter",
+    "perturbation_response",
     "rts_smoother",
     "smooth",
     "smoother_gain",

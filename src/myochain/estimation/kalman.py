@@ -34,7 +34,14 @@ from .recovery import Recovery
 from .result import StateEstimate, Window
 from .steady import SteadyState, joseph_update, smoother_gain, steady_state
 
-__all__ = ["kalman_filter", "rts_smoother", "smooth", "exact_smoother", "START_TOLERANCE"]
+__all__ = [
+    "kalman_filter",
+    "rts_smoother",
+    "smooth",
+    "exact_smoother",
+    "perturbation_response",
+    "START_TOLERANCE",
+]
 
 #: A start covariance within this relative distance (per entry, against the product of
 #: the steady standard deviations) of the steady state is set to it.
@@ -618,6 +625,99 @@ def kalman_filter(
         _cov=cov,
         _context={"model": b, "U": U, "xf_b": fwd.xf, "likelihood_only": likelihood_only},
     )
+
+
+def perturbation_response(
+    estimate: StateEstimate, k0: int, dX: object, stop: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Innovations of a filter run when its predicted state at ``k0`` is moved by ``dX``.
+
+    The filter is linear in its data: moving the predicted mean at sample ``k0`` by a
+    column of ``dX`` changes the innovations from ``k0`` on by ``-H_k x_k``, with
+    ``x_k0 = dX``, ``x_k+1 = F (I - K_k H_k) x_k`` and the run's own gains ``K_k`` (its
+    missing values, its time-varying windows). Only the covariances of the run are used:
+    one pass for all the columns, instead of a filter run per column.
+
+    Parameters
+    ----------
+    estimate : StateEstimate
+        A run of :func:`kalman_filter` (or :func:`smooth`) that kept its covariances
+        (``likelihood_only=False``).
+    k0 : int
+        Sample where the perturbation enters the predicted state.
+    dX : array_like, shape (n,) or (n, B)
+        Perturbations (state units), one per column.
+    stop : int, optional
+        First sample not computed. When omitted, the response runs until the
+        perturbation, back on the steady gain, has decayed below ``1e-13`` of its largest
+        value (or to the end of the record): the rest is zero to rounding.
+
+    Returns
+    -------
+    innovations, whitened : numpy.ndarray, shape (B, p, L)
+        The change of the innovations (measurement units) and of the whitened
+        innovations ``S_k^-1 e_k`` at samples ``k0 .. k0 + L - 1``; zero on the missing
+        measurements.
+    """
+    if "predicted" not in estimate._cov:
+        raise ParameterError("estimate must come from a run that kept its covariances")
+    b = estimate._context["model"]
+    ss = estimate._steady_b
+    N = estimate.n_samples
+    k0 = int(k0)
+    end = N if stop is None else int(stop)
+    if not 0 <= k0 < end <= N:
+        raise ParameterError(f"k0 and stop must satisfy 0 <= k0 < stop <= {N}, got {k0}, {stop}")
+    X = np.asarray(dX, dtype=float)
+    X = X[:, None] if X.ndim == 1 else X
+    if X.ndim != 2 or X.shape[0] != b.n_states or not np.all(np.isfinite(X)):
+        raise ParameterError(f"dX must be finite with shape ({b.n_states}, B), got {np.shape(dX)}")
+    s = np.ones(b.n_states) if estimate._scale is None else estimate._scale
+    X = X / s[:, None]  # balanced coordinates
+    n, p = b.n_states, b.n_outputs
+    H = b.H
+    obs = ~np.isnan(estimate.innovations)
+    # the samples where the gain is not the steady one: in a window or with a value missing
+    cov = np.broadcast_to(ss.P, (end - k0, n, n)).copy()
+    varying = ~obs[:, k0:end].all(axis=0)
+    for win in estimate._cov["predicted"]:
+        lo, hi = max(win.start, k0), min(win.stop, end)
+        if hi > lo:
+            cov[lo - k0 : hi - k0] = win.cov[lo - win.start : hi - win.start]
+            varying[lo - k0 : hi - k0] = True
+    last = int(np.flatnonzero(varying)[-1]) + 1 if varying.any() else 0
+    # per sample one product [-H_k; -S_k^-1 H_k; F (I - K_k H_k)] x_k (missing rows zero)
+    steady_op = np.vstack([-H, -np.linalg.solve(ss.S, H), b.F @ (np.eye(n) - ss.K @ H)])
+    ops = np.broadcast_to(steady_op, (last, 2 * p + n, n)).copy()
+    for key in {obs[:, k0 + j].tobytes() for j in np.flatnonzero(varying[:last])}:
+        ok = np.frombuffer(key, dtype=bool)
+        js = np.flatnonzero(varying[:last] & (obs[:, k0 : k0 + last] == ok[:, None]).all(axis=0))
+        idx = np.flatnonzero(ok)
+        Hk = H[idx]
+        HP = Hk @ cov[js]  # (T, p_k, n)
+        S = HP @ Hk.T + b.R[np.ix_(idx, idx)]
+        SiH = np.linalg.solve(S, np.broadcast_to(Hk, S.shape[:1] + Hk.shape))
+        ops[js, :p] = 0.0
+        ops[js, p : 2 * p] = 0.0
+        ops[js[:, None], idx[None, :]] = -Hk
+        ops[js[:, None], p + idx[None, :]] = -SiH
+        ops[js, 2 * p :] = b.F @ (np.eye(n) - np.swapaxes(HP, 1, 2) @ SiH)
+    out: list[np.ndarray] = []
+    peak = float(np.abs(X).max())
+    for j in range(end - k0):
+        if j >= last:  # steady gain from here on
+            if stop is None and j % 16 == 0:
+                size = float(np.abs(X).max())
+                peak = max(peak, size)
+                if size <= 1e-13 * peak:
+                    break
+            Z = steady_op @ X
+        else:
+            Z = ops[j] @ X
+        out.append(Z[: 2 * p])
+        X = Z[2 * p :]
+    Z = np.stack(out).transpose(2, 1, 0)  # (B, 2 p, L)
+    return Z[:, :p], Z[:, p:]
 
 
 def _backward_lti(J: np.ndarray, Bc: np.ndarray, xs_next: np.ndarray, W: np.ndarray) -> np.ndarray:

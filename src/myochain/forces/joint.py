@@ -51,6 +51,7 @@ from ..estimation import (
     StateEstimate,
     SteadyState,
     kalman_filter,
+    perturbation_response,
     smooth,
     steady_state,
 )
@@ -578,8 +579,9 @@ def _refine_near_gaps(
     windows around a gap (the detector takes one step per gap for that reason: the rest
     of a mismatched signature is not a new step). For the steps in or next to a gap, the
     innovations of the exact filter are linear in their sizes: the signature of each size is the
-    innovation response of the exact filter (same gaps, zero data) to a unit step, and
-    the correction is the weighted least-squares fit of those signatures to the
+    innovation response of the exact filter (its gains at the gaps) to a unit step, from one
+    run's covariances for all of them (:func:`~myochain.estimation.perturbation_response`),
+    and the correction is the weighted least-squares fit of those signatures to the
     innovations left with the detected sizes.
     """
     m = prob.model
@@ -592,27 +594,20 @@ def _refine_near_gaps(
     near = [i for i, (k, _) in enumerate(found) if np.any(np.abs(gap_t - k) <= 50)]
     if not near:
         return found
-    out, ss = prob.run(q, r, found, mode="detect", n=N)
-    ssm = m.state_space(q, r)
-    zeros = np.where(np.isnan(Y), np.nan, 0.0)
-    cols = []
+    out, _ = prob.run(q, r, found, mode="detect", n=N)
+    dX = m.state_space(q, r).G[:, 1 : 1 + _N_F]  # a unit step of each force at k
+    cols = []  # (start, innovations -X, whitened -S^-1 X) of a unit step of each force
     for i in near:
         k = found[i][0]
-        for c in range(_N_F):
-            U = np.zeros((1 + _N_F, N))
-            U[1 + c, k - 1] = 1.0
-            sig = kalman_filter(
-                ssm, zeros, U, x0=np.zeros(m.F.shape[0]), steady=ss, keep=(), whiten=True
-            )
-            # innovations -X and whitened -S^-1 X of a unit step
-            cols.append((np.nan_to_num(sig.innovations), sig.whitened))
-    e = np.nan_to_num(out.innovations)
-    X = np.array([c[0] for c in cols])  # (4 m, 5, N), minus the signatures
-    WX = np.array([c[1] for c in cols])
-    A = np.einsum("apn,bpn->ab", X, WX)
-    b = np.einsum("apn,pn->a", X, out.whitened)
+        sig, wsig = perturbation_response(out, k, dX)
+        cols += [(k, sig[c], wsig[c]) for c in range(_N_F)]
+    A = np.empty((len(cols), len(cols)))
+    for a, (ka, Xa, _) in enumerate(cols):
+        for c, (kc, _, Wc) in enumerate(cols):
+            lo, hi = max(ka, kc), min(ka + Xa.shape[1], kc + Wc.shape[1])
+            A[a, c] = np.sum(Xa[:, lo - ka : hi - ka] * Wc[:, lo - kc : hi - kc]) if hi > lo else 0
+    b = np.array([np.sum(Xa * out.whitened[:, ka : ka + Xa.shape[1]]) for ka, Xa, _ in cols])
     delta = -np.linalg.lstsq(A, b, rcond=None)[0]  # e = e0 + sum X delta, fitted away
-    del e
     found = list(found)
     for j, i in enumerate(near):
         k, nu = found[i]
