@@ -5,9 +5,11 @@
     steady-state fast path), ``model="adaptive"`` (per-interval intensities) and the
     default ``model="select"`` (every model fitted to both halves, then averaged): best of
     3 wall-clock times and the ratios to the stationary path.
-(b) With ``--full``: 5 markers x 1e5 samples, ``model="adaptive"``, one run.
+(b) 5 markers x 1e5 samples at 1 kHz, ``model="adaptive"`` against
+    ``model="white-snap"``, one run each (``--quick`` leaves it out). Targets: (b) in at
+    most 30 s, and ``adaptive`` at most 10 times the stationary path in (a).
 
-Run from the repository root: ``python benchmarks/bench_adaptive.py [--full]``.
+Run from the repository root: ``python benchmarks/bench_adaptive.py [--quick]``.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ def _best_of(fn, repeat: int = 3) -> float:  # noqa: ANN001
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--full", action="store_true", help="also 5 markers x 1e5 samples")
+    parser.add_argument("--quick", action="store_true", help="leave out 5 markers x 1e5")
     args = parser.parse_args()
     t, Z = _record(1, 10_000)
     times = {
@@ -57,11 +59,20 @@ def main() -> None:
     print("(a) 1 marker x 1e4 samples, best of 3")
     for m, s in times.items():
         print(f"    {m:12s} {s:8.3f} s   ratio to white-snap fast path {s / base:6.1f}")
-    if args.full:
+    if not args.quick:
         t, Z = _record(5, 100_000)
-        t0 = time.perf_counter()
-        estimate_kinematics(t, Z, model="adaptive")
-        print(f"(b) 5 markers x 1e5 samples, adaptive: {time.perf_counter() - t0:.1f} s")
+        big = {}
+        for m in ("white-snap", "adaptive"):
+            t0 = time.perf_counter()
+            estimate_kinematics(t, Z, model=m)
+            big[m] = time.perf_counter() - t0
+        print("(b) 5 markers x 1e5 samples, one run")
+        for m, s in big.items():
+            print(f"    {m:12s} {s:8.1f} s   ratio to white-snap {s / big['white-snap']:6.1f}")
+    print(
+        f"targets: adaptive on (b) {big['adaptive'] if not args.quick else float('nan'):.1f} s "
+        f"(at most 30 s); adaptive / white-snap on (a) {times['adaptive'] / base:.1f} (at most 10)"
+    )
 
 
 if __name__ == "__main__":

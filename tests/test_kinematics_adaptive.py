@@ -9,8 +9,10 @@ import pytest
 from _transients import KINDS, pct_rmse, transient
 
 from myochain.errors import ParameterError, TimeGridError
+from myochain.estimation import exact_smoother
 from myochain.estimation.adaptive import _Chain, adaptive_smooth, integrator_chain
 from myochain.kinematics import estimate_kinematics
+from myochain.kinematics.models import diffuse_prior, process_model
 
 STATIONARY = ("white-jerk", "constant-acceleration", "white-snap", "auto")
 LOW, HIGH = 1e-3, 1e-2  # noise sd as a fraction of the displacement range
@@ -54,6 +56,43 @@ def test_banded_posterior_is_the_kalman_rts_posterior() -> None:
     sd = np.sqrt(sol["S"][:, 2, 2]) / chain.h**2
     assert np.max(np.abs(acc - ref.acceleration[0])) < 5e-5 * np.std(ref.acceleration[0])
     np.testing.assert_allclose(sd[10:-10], ref.sd_acceleration[0, 10:-10], rtol=5e-7)
+
+
+def test_banded_posterior_with_interval_intensities_is_the_exact_rts_posterior() -> None:
+    # Independent route: the time-varying Kalman filter + RTS smoother of the estimation
+    # core in its plain loop (exact_smoother, a process covariance per interval, a
+    # practically diffuse prior) for the same white-snap chain and fixed q_k: spread
+    # over a decade, a burst of ten times over seven intervals, two missing samples.
+    # Both are exact up to rounding; the precision has condition number about 1.6e12,
+    # and a dense LAPACK solve of it differs from either by as much as they differ from
+    # each other. Measured (samples 20 to N - 20, relative to each state's spread): means
+    # 1.8e-5, 4.8e-5, 1.3e-4, 2.3e-4 (position to jerk), sd 1e-5 relative; asserted
+    # three times that.
+    rng = np.random.default_rng(7)
+    N, dt = 300, 0.005
+    t = np.arange(N) * dt
+    x = 0.01 * np.tanh((t - 0.7) / 0.02) + 0.02 * np.sin(2 * np.pi * 1.1 * t)
+    r = (2e-4) ** 2
+    y = x + np.sqrt(r) * rng.standard_normal(N)
+    y[[40, 41, 150]] = np.nan
+    q0 = 1e3
+    qk = q0 * 10.0 ** rng.uniform(-1, 0, N - 1)
+    qk[135:142] *= 10
+    pm = process_model("white-snap", dt)
+    m = pm.state_space(r, q0)
+    x0, P0 = diffuse_prior(pm, y, r)
+    ref = exact_smoother(m, y[None, :], x0=x0, P0=P0, Q=(qk / q0)[:, None, None] * m.Q[None])
+    chain = _Chain(t, y, 4)
+    sol = chain.solve(qk * chain.h**7, r)
+    mean = sol["mu"].T * chain.scale[:, None]
+    mean[0] += chain.offset
+    sd = np.sqrt(np.einsum("kii->ik", sol["S"])) * chain.scale[:, None]
+    inner = slice(20, -20)
+    xs, sds = ref.smoothed, np.sqrt(ref.variances("smoothed"))
+    for i, tol in enumerate((6e-5, 1.5e-4, 4e-4, 7e-4)):
+        err = np.max(np.abs(mean[i, inner] - xs[i, inner])) / np.std(xs[i])
+        assert err <= tol, (i, err)
+    np.testing.assert_allclose(sd[:, inner], sds[:, inner], rtol=3e-5)
 
 
 def test_selected_inverse_is_the_inverse() -> None:

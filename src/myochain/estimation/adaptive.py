@@ -24,16 +24,20 @@ steps instead of a loop over the samples.
 
 The ``q_k`` and ``r`` are set by type-II maximum likelihood (sparse Bayesian learning, or
 automatic relevance determination). First one intensity for all intervals (the
-stationary model) by MacKay's fixed point ``q <- sum a_k / sum g_k``, with
-``a_k = E[w_k]' Q1_k^-1 E[w_k]`` and ``g_k = n - tr(Q1_k^-1 Cov w_k) / q`` (the number of
-the ``n`` noise directions of interval ``k`` the data determine); then each interval on
-its own by expectation-maximisation, ``q_k <- (a_k + tr(Q1_k^-1 Cov w_k)) / n``, which
-never lowers the likelihood (the fixed point per interval is unstable where ``g_k`` is
-tiny). The measurement variance follows
-``r <- sum (y_k - E x_0[k])^2 / (N_obs - sum Var x_0[k] / r)`` throughout. Each stage
-stops when the estimate of the state ``n - 2`` (the acceleration of white snap) changes
-by less than ``tol`` relative to its RMS. Intervals the data do not need fall towards
-the floor; intervals with a burst keep a large intensity.
+stationary model): given as a start (the steady-state white-snap fit, which maximises the
+same likelihood up to the prior of the first samples), or fitted here by MacKay's fixed
+point ``q <- sum a_k / sum g_k``, with ``a_k = E[w_k]' Q1_k^-1 E[w_k]`` and
+``g_k = n - tr(Q1_k^-1 Cov w_k) / q`` (the number of the ``n`` noise directions of
+interval ``k`` the data determine). Then each interval on its own by
+expectation-maximisation, ``q_k <- (a_k + tr(Q1_k^-1 Cov w_k)) / n``, which never lowers
+the likelihood (the fixed point per interval is unstable where ``g_k`` is tiny), with the
+measurement variance by ``r <- sum (y_k - E x_0[k])^2 / (N_obs - sum Var x_0[k] / r)``.
+EM converges linearly and slowly; it is extrapolated by SQUAREM with a safeguard that
+keeps the likelihood rising (:func:`_squarem`). Intervals the data do not need fall
+towards the floor; intervals with a burst keep a large intensity. The likelihood keeps
+creeping up as the quiet intervals fall, long after the estimate has settled, so the
+iteration is stopped on a budget of posterior solves (``max_iter``) or when a cycle gains
+less than ``tol`` nats per sample.
 
 The marginal variances returned are those of the posterior with every ``q_k`` raised to
 the largest within ``n`` intervals (a margin for the uncertainty of where a burst
@@ -62,6 +66,7 @@ __all__ = [
 MIN_ORDER, MAX_ORDER = 2, 6
 #: Floor of every ``q_k`` relative to the largest (keeps ``J`` well conditioned).
 _FLOOR = 1e-8
+_STEP0 = 64.0
 
 
 def integrator_chain(n: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -141,70 +146,93 @@ class _Chain:
         self.h = float(np.median(d))
         self.F, C = integrator_chain(n, d / self.h)
         self.Ci = np.linalg.inv(C)
-        self.logdetC = np.linalg.slogdet(C)[1]
+        self.logdetC = float(np.sum(np.linalg.slogdet(C)[1]))
         self.obs = ~np.isnan(y)
         self.offset = float(np.mean(y[self.obs]))
         self.y = np.where(self.obs, y - self.offset, 0.0)
         self.n_obs = int(self.obs.sum())
         self.scale = self.h ** -np.arange(n, dtype=float)
-        Fi = self.F
-        # Per unit precision 1/lambda: the blocks F' Ci F, Ci and -Ci F of interval k.
-        self._FtCF = np.einsum("kji,kjl,klm->kim", Fi, self.Ci, Fi)
-        self._CF = -np.einsum("kij,kjl->kil", self.Ci, Fi)
+        F = self.F
+        # Per unit precision 1/lambda_k, interval k adds F' Ci F to the diagonal block of
+        # sample k, Ci to that of sample k + 1 and -Ci F below the diagonal: in the
+        # lower band storage of scipy (row d of column k n + j holds J[k n + j + d, k n + j]).
+        self._CF = -(self.Ci @ F)
+        self._FtCF = -(np.swapaxes(F, 1, 2) @ self._CF)
+        N = self.N
+        head = np.zeros((2 * n, N, n))  # the terms of interval k in the columns of sample k
+        tail = np.zeros((2 * n, N, n))  # those of interval k - 1 in the columns of sample k
+        for j in range(n):
+            for i in range(j, n):
+                head[i - j, :-1, j] = self._FtCF[:, i, j]
+                tail[i - j, 1:, j] = self.Ci[:, i, j]
+            for i in range(n):
+                head[n + i - j, :-1, j] = self._CF[:, i, j]
+        self._head, self._tail = head, tail[:n]
+        self._noise = self.obs.astype(float)
+        # Where the blocks of the factor sit in its band storage: L_kk[i, j] in row
+        # i - j, L_{k+1,k}[i, j] in row n + i - j (zero outside the band).
+        ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        self._diag_rows = np.where(ii >= jj, ii - jj, 0)
+        self._diag_mask = ii >= jj
+        low = n + ii - jj
+        self._low_rows = np.where(low < 2 * n, low, 0)
+        self._low_mask = low < 2 * n
+        self._cols = jj
 
-    def solve(self, lam: np.ndarray, r: float) -> dict[str, np.ndarray | float]:
-        """Means, marginal and neighbour covariances (balanced units) for ``lambda_k, r``."""
+    def solve(self, lam: np.ndarray, r: float, full: bool = True) -> dict[str, np.ndarray | float]:
+        """Means, marginal and neighbour covariances (balanced units) for ``lambda_k, r``.
+
+        With ``full=False`` only the means, the marginal covariances and the
+        log-likelihood.
+        """
         n, N = self.n, self.N
-        inv = (1.0 / lam)[:, None, None]
-        D = np.zeros((N, n, n))
-        D[:-1] += self._FtCF * inv
-        D[1:] += self.Ci * inv
-        D[self.obs, 0, 0] += 1.0 / r
-        O = self._CF * inv  # J_{k+1,k}
-        ab = np.zeros((2 * n, N, n))
-        for i in range(n):
-            for j in range(i + 1):
-                ab[i - j, :, j] = D[:, i, j]
-            for j in range(n):
-                if 0 < n + i - j < 2 * n:
-                    ab[n + i - j, :-1, j] = O[:, i, j]
+        inv = (1.0 / lam)[None, :, None]
+        ab = np.empty((2 * n, N, n))
+        np.multiply(self._head[:, :-1], inv, out=ab[:, :-1])
+        ab[:, -1] = 0.0
+        ab[:n, 1:] += self._tail[:, 1:] * inv
+        ab[0, :, 0] += self._noise / r
         ab = ab.reshape(2 * n, N * n)
-        c = scipy.linalg.cholesky_banded(ab, lower=True)
+        c = scipy.linalg.cholesky_banded(ab, lower=True, overwrite_ab=True, check_finite=False)
         rhs = np.zeros((N, n))
         rhs[:, 0] = self.y / r
-        mu = scipy.linalg.cho_solve_banded((c, True), rhs.ravel()).reshape(N, n)
-        c3 = c.reshape(2 * n, N, n)
-        L = np.zeros((N, n, n))
-        B = np.zeros((N - 1, n, n))
-        for i in range(n):
-            for j in range(i + 1):
-                L[:, i, j] = c3[i - j, :, j]
-            for j in range(n):
-                if n + i - j < 2 * n:
-                    B[:, i, j] = c3[n + i - j, :-1, j]
+        mu = scipy.linalg.cho_solve_banded(
+            (c, True), rhs.ravel(), overwrite_b=True, check_finite=False
+        ).reshape(N, n)
+        c3 = c.reshape(2 * n, N, n).transpose(1, 0, 2)  # (N, 2 n, n) view
+        L = c3[:, self._diag_rows, self._cols] * self._diag_mask
+        B = c3[:-1, self._low_rows, self._cols] * self._low_mask
         Li = _lower_inverse(L)
-        W = np.swapaxes(Li, 1, 2) @ Li
+        W = np.matmul(np.swapaxes(Li, 1, 2), Li)
         M = np.zeros((N, n, n))
-        M[:-1] = B @ Li[:-1]
+        np.matmul(B, Li[:-1], out=M[:-1])
         S = _suffix_scan(W, M)
-        # S_{k+1,k} = -S_{k+1,k+1} M_k
-        S10 = -S[1:] @ M[:-1]
         logdet = 2.0 * float(np.sum(np.log(c[0])))
         w = mu[1:] - np.einsum("kij,kj->ki", self.F, mu[:-1])
         a = np.einsum("ki,kij,kj->k", w, self.Ci, w)
-        FS = self.F @ np.swapaxes(S10, 1, 2)  # F_k S_{k,k+1}
-        covw = S[1:] - FS - np.swapaxes(FS, 1, 2) + self.F @ S[:-1] @ np.swapaxes(self.F, 1, 2)
-        tr = np.sum(self.Ci * np.swapaxes(covw, 1, 2), axis=(1, 2))
         res = np.where(self.obs, self.y - mu[:, 0], 0.0)
         quad = float(np.sum(res**2) / r + np.sum(a / lam))
         ll = -0.5 * (
             self.n_obs * np.log(2 * np.pi * r)
             - n * np.log(2 * np.pi)
-            + float(np.sum(n * np.log(lam) + self.logdetC))
+            + n * float(np.sum(np.log(lam)))
+            + self.logdetC
             + logdet
             + quad
         )
-        return {"mu": mu, "S": S, "a": a, "tr": tr, "res2": res**2, "ll": ll}
+        out = {"mu": mu, "S": S, "res2": res**2, "ll": ll}
+        if full:
+            # tr(Ci_k Cov w_k) with w_k = x_{k+1} - F_k x_k: the traces of the blocks of
+            # the interval's precision against the joint covariance of the two samples,
+            # S_{k+1,k} = -S_{k+1,k+1} M_k.
+            S10 = np.matmul(S[1:], M[:-1])
+            tr = (
+                np.einsum("kij,kij->k", self.Ci, S[1:])
+                - 2.0 * np.einsum("kij,kij->k", self._CF, S10)
+                + np.einsum("kij,kij->k", self._FtCF, S[:-1])
+            )
+            out.update(a=a, tr=tr)
+        return out
 
 
 def _lower_inverse(L: np.ndarray) -> np.ndarray:
@@ -215,8 +243,8 @@ def _lower_inverse(L: np.ndarray) -> np.ndarray:
     for i in range(n):
         Li[:, i, i] = d[:, i]
         for j in range(i):
-            acc = np.zeros(L.shape[0])
-            for k in range(j, i):
+            acc = L[:, i, j] * Li[:, j, j]
+            for k in range(j + 1, i):
                 acc += L[:, i, k] * Li[:, k, j]
             Li[:, i, j] = -acc * d[:, i]
     return Li
@@ -244,25 +272,32 @@ def _suffix_scan(W: np.ndarray, M: np.ndarray) -> np.ndarray:
     ``(W_k + M_k' W_{k+1} M_k, M_{k+1} M_k)``. Composing the pairs ``(0, 1), (2, 3), ...``
     leaves the same recursion on the even samples (half as long); once it is solved, each
     odd sample follows from its even successor in one vectorised step. ``O(N)`` work in
-    ``log2 N`` levels, each a few batched products.
+    ``log2 N`` levels, each a few batched products on contiguous halves (an odd length
+    gets a zero map appended, which leaves the recursion as it is: ``M_{N-1} = 0``).
     """
-    N = W.shape[0]
+    N, n = W.shape[0], W.shape[1]
     if N == 1:
         return 0.5 * (W + np.swapaxes(W, 1, 2))
-    e = np.arange(0, N - 1, 2)  # even samples with a successor
-    Mt = np.swapaxes(M[e], 1, 2)
-    W2 = W[::2].copy()
-    M2 = M[::2].copy()
-    W2[: e.size] = W[e] + Mt @ W[e + 1] @ M[e]
-    M2[: e.size] = M[e + 1] @ M[e]
-    S = np.empty_like(W)
-    S[::2] = _suffix_scan(W2, M2)
-    o = np.arange(1, N, 2)
-    has_next = o + 1 < N
-    oo = o[has_next]
-    S[oo] = W[oo] + np.swapaxes(M[oo], 1, 2) @ S[oo + 1] @ M[oo]
-    if not has_next[-1]:
-        S[o[-1]] = 0.5 * (W[o[-1]] + W[o[-1]].T)
+    if N % 2:
+        W = np.concatenate([W, np.zeros((1, n, n))])
+        M = np.concatenate([M, np.zeros((1, n, n))])
+    W2, M2 = W.reshape(-1, 2, n, n), M.reshape(-1, 2, n, n)
+    We, Wo, Me, Mo = W2[:, 0], W2[:, 1], M2[:, 0], M2[:, 1]
+    tmp = np.matmul(Wo, Me)
+    Wh = np.matmul(np.swapaxes(Me, 1, 2), tmp)
+    Wh += We
+    Mh = np.matmul(Mo, Me)
+    Se = _suffix_scan(Wh, Mh)
+    S = np.empty_like(W2)
+    S[:, 0] = Se
+    # S_o = W_o + M_o' S_{o+1} M_o with S_{o+1} the next even one (zero after the end).
+    nxt = np.zeros_like(Se)
+    nxt[:-1] = Se[1:]
+    np.matmul(nxt, Mo, out=tmp)
+    np.matmul(np.swapaxes(Mo, 1, 2), tmp, out=S[:, 1])
+    S[:, 1] += Wo
+    S = S.reshape(-1, n, n)[:N]
+    S[-1] = 0.5 * (S[-1] + S[-1].T)
     return S
 
 
@@ -272,8 +307,8 @@ def adaptive_smooth(
     *,
     order: int = 4,
     noise_var: float | None = None,
-    max_iter: int = 30,
-    tol: float = 1e-3,
+    max_iter: int = 11,
+    tol: float = 1e-4,
     start: tuple[float, float] | None = None,
 ) -> AdaptiveFit:
     """Smooth one signal with per-interval process intensities fitted by type-II likelihood.
@@ -289,14 +324,17 @@ def adaptive_smooth(
     noise_var : float, optional
         Known measurement variance in m^2; fitted if None.
     max_iter : int
-        Most fixed-point iterations of the per-interval stage.
+        Most posterior solves of the per-interval stage (each accelerated EM cycle takes
+        two; at least 1).
     tol : float
-        Stop when the estimate of state ``order - 2`` changes by less than ``tol`` times
-        its RMS (dimensionless).
+        Stop when an accelerated EM cycle raises the log-likelihood by less than ``tol``
+        nats per observed sample.
     start : tuple of float, optional
-        ``(q, r)``: a starting intensity (m^2/s^(2 order - 1)) and measurement variance
-        (m^2) for the stationary stage, e.g. a stationary maximum-likelihood fit; a crude
-        start from the fourth differences when None.
+        ``(q, r)``: the stationary maximum-likelihood intensity (m^2/s^(2 order - 1)) and
+        measurement variance (m^2), e.g. of the steady-state white-snap fit
+        (:func:`myochain.kinematics.likelihood.fit_noise`); the per-interval stage starts
+        from it. When None the stationary stage is fitted here (a crude start from the
+        fourth differences, then up to 30 fixed-point iterations on the banded posterior).
 
     Returns
     -------
@@ -312,6 +350,10 @@ def adaptive_smooth(
     y = np.asarray(y, dtype=float)
     if t.ndim != 1 or y.shape != t.shape:
         raise ParameterError(f"t and y must be 1-D of the same length, got {t.shape}, {y.shape}")
+    if not (isinstance(max_iter, int | np.integer) and max_iter >= 1):
+        raise ParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    if not (np.isfinite(tol) and tol >= 0):
+        raise ParameterError(f"tol must be finite and >= 0 (nats per sample), got {tol!r}")
     if not (MIN_ORDER <= order <= MAX_ORDER):
         raise ParameterError(f"order must be in [{MIN_ORDER}, {MAX_ORDER}], got {order!r}")
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
@@ -334,41 +376,34 @@ def adaptive_smooth(
             raise ParameterError(f"start must be two positive numbers (q, r), got {start!r}")
         lam = np.full(K, q0 * chain.h ** (2 * n - 1))
         r = float(noise_var) if noise_var is not None else r0
-    sol = None
-    iterations, converged = 0, False
-    target = max(n - 2, 0)
-    # Stage 1: one intensity for all intervals (the stationary model); stage 2: one each.
-    for tied in (True, False):
+    iterations = 0
+    if start is None:
+        # Stage 1: one intensity for all intervals (the stationary model).
         prev = None
-        for _ in range(30 if tied else max_iter):
+        for _ in range(30):
             sol, lam = _solve(chain, lam, r)
             iterations += 1
-            a, tr = sol["a"], sol["tr"]
-            g = np.clip(n - tr / lam, 1e-9, n)
-            if tied:
-                lam = _constrain(np.full(K, float(np.sum(a) / np.sum(g))), n, None)
-                edge = float(lam[0])
-            else:
-                lam = _constrain((a + tr) / n, n, edge)
+            g = np.clip(n - sol["tr"] / lam, 1e-9, n)
+            lam = _constrain(np.full(K, float(np.sum(sol["a"]) / np.sum(g))), n, None)
             if noise_var is None:
-                var0 = sol["S"][chain.obs, 0, 0]
-                dof = chain.n_obs - float(np.sum(var0)) / r
-                r = max(float(np.sum(sol["res2"])) / max(dof, 1.0), 1e-30 * spread)
-            cur = sol["mu"][:, target]
-            if prev is not None:
-                rms = float(np.sqrt(np.mean(cur**2))) or 1.0
-                if float(np.sqrt(np.mean((cur - prev) ** 2))) < tol * rms:
-                    converged = not tied
-                    break
+                r = _noise_update(chain, sol, r, spread)
+            cur = sol["mu"][:, max(n - 2, 0)]
+            if prev is not None and _rms(cur - prev) < 1e-3 * (_rms(cur) or 1.0):
+                break
             prev = cur
-    sol, lam = _solve(chain, lam, r)
+    edge = float(lam[0])
+    # Stage 2: one intensity per interval by EM, accelerated.
+    sol, lam, r, evaluations, converged = _squarem(
+        chain, lam, r, edge, fit_r=noise_var is None, spread=spread, max_iter=max_iter, tol=tol
+    )
+    iterations += evaluations
     scale = chain.scale
     mean = sol["mu"].T * scale[:, None]
     mean[0] += chain.offset
     # The band: the posterior variance with every q_k raised to the largest within
     # `order` intervals (the fitted q_k locate a burst only to within a few samples).
     wide = _dilate(lam, n) if K > 2 * n else lam
-    S = _solve(chain, wide, r)[0]["S"] if wide is not lam else sol["S"]
+    S = chain.solve(wide, r, full=False)["S"] if wide is not lam else sol["S"]
     var = np.einsum("kii->ik", S) * (scale**2)[:, None]
     return AdaptiveFit(
         mean=mean,
@@ -379,6 +414,84 @@ def adaptive_smooth(
         iterations=iterations,
         converged=converged,
     )
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x**2)))
+
+
+def _noise_update(chain: _Chain, sol: dict, r: float, spread: float) -> float:
+    """MacKay's update of the measurement variance, ``sum res^2 / (N_obs - sum Var x_0 / r)``."""
+    dof = chain.n_obs - float(np.sum(sol["S"][chain.obs, 0, 0])) / r
+    return max(float(np.sum(sol["res2"])) / max(dof, 1.0), 1e-30 * spread)
+
+
+def _squarem(
+    chain: _Chain,
+    lam: np.ndarray,
+    r: float,
+    edge: float,
+    *,
+    fit_r: bool,
+    spread: float,
+    max_iter: int,
+    tol: float,
+) -> tuple[dict, np.ndarray, float, int, bool]:
+    """EM for the interval intensities (and ``r``), extrapolated by SQUAREM.
+
+    One EM step maps ``(lambda, r)`` to ``lambda_k <- (a_k + tr(Ci_k Cov w_k)) / n`` and
+    :func:`_noise_update`. EM converges linearly, slowly where intervals fall towards
+    the floor; SQUAREM (Varadhan & Roland 2008, scheme S3, on the logarithms) takes two
+    steps ``theta_1 = G(theta_0)``, ``theta_2 = G(theta_1)``, jumps to
+    ``theta_0 + 2 alpha d_1 + alpha^2 (d_2 - d_1)`` with ``alpha = |d_1| / |d_2 - d_1|``
+    (``d_i`` the steps; ``alpha = 1`` is ``theta_2``); the solve there gives its
+    likelihood and the first EM step of the next cycle, so a cycle costs two solves. A
+    jump that lowers the likelihood below that at ``theta_1`` is dropped (the next cycle
+    starts from ``theta_1``, whose step is known) and the largest allowed ``alpha``
+    shrinks four-fold; an accepted one at the largest grows it four-fold. The likelihood
+    never falls. The iteration stops when a cycle gains less than ``tol`` nats per
+    observed sample; at most ``max_iter`` posterior solves.
+
+    Returns the solve at the final point, the point, the number of solves and whether
+    the stopping rule was met.
+    """
+    n, K = chain.n, chain.N - 1
+
+    def em(lam: np.ndarray, r: float) -> tuple[dict, np.ndarray, np.ndarray, float]:
+        sol, lam = _solve(chain, lam, r)
+        new = _constrain((sol["a"] + sol["tr"]) / n, n, edge)
+        return sol, lam, new, (_noise_update(chain, sol, r, spread) if fit_r else r)
+
+    def pack(lam: np.ndarray, r: float) -> np.ndarray:
+        return np.log(np.append(lam, r) if fit_r else lam)
+
+    def unpack(theta: np.ndarray) -> tuple[np.ndarray, float]:
+        theta = np.minimum(theta, 700.0)
+        return _constrain(np.exp(theta[:K]), n, edge), float(np.exp(theta[K])) if fit_r else r
+
+    sol0, lam0, lam1, r1 = em(lam, r)
+    step_max, solves, converged = _STEP0, 1, False
+    while solves + 2 <= max_iter:
+        sol1, lam1, lam2, r2 = em(lam1, r1)
+        th0, th1, th2 = pack(lam0, r), pack(lam1, r1), pack(lam2, r2)
+        d1, dd = th1 - th0, th2 - 2 * th1 + th0
+        norm = float(np.sqrt(np.sum(dd**2)))
+        alpha = min(max(float(np.sqrt(np.sum(d1**2))) / norm, 1.0), step_max) if norm else 1.0
+        lam_c, r_c = unpack(th0 + 2 * alpha * d1 + alpha**2 * dd)
+        sol_c, lam_c, lam_c1, r_c1 = em(lam_c, r_c)
+        solves += 2
+        gain = float(sol0["ll"])
+        if float(sol_c["ll"]) >= float(sol1["ll"]):
+            sol0, lam0, r, lam1, r1 = sol_c, lam_c, r_c, lam_c1, r_c1
+            if alpha == step_max:
+                step_max *= 4.0
+        else:  # the jump lowered the likelihood: keep the plain EM step
+            sol0, lam0, r, lam1, r1 = sol1, lam1, r1, lam2, r2
+            step_max = max(1.0, step_max / 4.0)
+        if float(sol0["ll"]) - gain < tol * chain.n_obs:
+            converged = True
+            break
+    return sol0, lam0, r, solves, converged
 
 
 def _constrain(lam: np.ndarray, n: int, edge: float | None) -> np.ndarray:

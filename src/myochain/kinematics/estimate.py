@@ -33,10 +33,18 @@ from .models import (
 from .result import KinematicsResult
 from .selection import CANDIDATES, held_out_log_density
 
-__all__ = ["estimate_kinematics", "model_weights", "MIN_OBSERVED", "WEIGHT_CUTOFF"]
+__all__ = [
+    "estimate_kinematics",
+    "model_weights",
+    "MIN_OBSERVED",
+    "WEIGHT_CUTOFF",
+    "HELD_OUT_ITER",
+]
 
 #: Fewest observed (non-NaN) samples per marker.
 MIN_OBSERVED = DIFFUSE_SAMPLES + 6
+#: Posterior solves of the adaptive model's fits to half a record (``model="select"``).
+HELD_OUT_ITER = 41
 #: Models with a smaller weight are left out of the ``model="auto"`` average.
 WEIGHT_CUTOFF = 1e-9
 
@@ -247,7 +255,14 @@ def estimate_kinematics(
         mu, var = np.empty((3, n, N)), np.empty((3, n, N))
         if name == "adaptive":
             adaptive = [
-                adaptive_smooth(t, Z[i], order=ADAPTIVE_ORDER, noise_var=rs[i]) for i in range(n)
+                adaptive_smooth(
+                    t,
+                    Z[i],
+                    order=ADAPTIVE_ORDER,
+                    noise_var=rs[i],
+                    start=_stationary_start(fits, i, Z[i, first[i] :], dt, rs[i], uniform),
+                )
+                for i in range(n)
             ]
             for i, f in enumerate(adaptive):
                 mu[:, i], var[:, i] = f.mean[:3], f.variance[:3]
@@ -298,6 +313,28 @@ def estimate_kinematics(
     )
 
 
+def _stationary_start(
+    fits: dict[str, list[NoiseFit]],
+    i: int,
+    z: np.ndarray,
+    dt: float,
+    r: float | None,
+    uniform: bool,
+) -> tuple[float, float] | None:
+    """``(q, r)`` of the stationary white-snap fit of marker ``i`` (the adaptive start).
+
+    The steady-state maximum-likelihood fit is the stationary stage of the adaptive
+    model (the same likelihood up to the prior of the first samples), at a fraction of
+    its cost; None on a non-uniform grid (the adaptive model then fits it itself).
+    """
+    if not uniform:
+        return None
+    fit = fits["white-snap"][i] if "white-snap" in fits else None
+    if fit is None:
+        fit = fit_noise(z, process_model("white-snap", dt), r=r)
+    return fit.q, fit.r
+
+
 def _predictor(name: str, t: np.ndarray, dt: float, z: np.ndarray, r: float | None):  # noqa: ANN202
     """``fit(z_half) -> (position mean, position variance, r)`` of one model (selection).
 
@@ -311,7 +348,9 @@ def _predictor(name: str, t: np.ndarray, dt: float, z: np.ndarray, r: float | No
     if name == "adaptive":
 
         def fit_adaptive(zh: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-            a = adaptive_smooth(t, zh, order=ADAPTIVE_ORDER, noise_var=r, start=(f.q, f.r))
+            a = adaptive_smooth(
+                t, zh, order=ADAPTIVE_ORDER, noise_var=r, start=(f.q, f.r), max_iter=HELD_OUT_ITER
+            )
             return a.mean[0], a.variance[0], a.noise_var
 
         return fit_adaptive
