@@ -132,9 +132,9 @@ def test_selection_follows_transients(case: tuple[str, int, float]) -> None:
     # best stationary model for that record (white-jerk, constant-acceleration,
     # white-snap or their likelihood average, whichever is best in hindsight).
     # Measured margins of the default (stationary minus default, points of %RMSE): at the
-    # low noise 12.4 and 12.6 (impact), 2.8 and 2.4 (load step), 1.7 and 1.1 (release) at
+    # low noise 12.3 and 17.6 (impact), 3.5 and 4.1 (load step), 1.8 and 1.9 (release) at
     # 200 and 500 Hz; at the high noise, where the burst is buried in the noise and the
-    # held-out criterion weighs the stationary models, -0.5 to 2.1. Asserted: better by
+    # held-out criterion weighs the stationary models, -0.64 to 4.9. Asserted: better by
     # 0.8 at the low noise, never worse by more than 1 point.
     c = _case(*case)
     assert c["default"] <= c["stationary"] + 1.0
@@ -145,7 +145,7 @@ def test_selection_follows_transients(case: tuple[str, int, float]) -> None:
 @pytest.mark.slow
 def test_acceleration_band_covers_at_its_rate_on_the_test_set() -> None:
     # +-2 sd is a 95 % band; pooled over the twelve records (several thousand samples,
-    # strongly correlated) the share inside must lie in 90-99 %; measured about 95 %.
+    # strongly correlated) the share inside must lie in 90-99 %; measured 95.9 %.
     inside = np.concatenate([_case(*c)["inside"] for c in GRID])
     assert 0.90 <= inside.mean() <= 0.99
     # No record far off: the worst measured 0.84 (load step, high noise, stationary pick).

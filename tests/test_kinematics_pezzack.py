@@ -52,7 +52,7 @@ def test_selection_beats_published_figures_and_loses_nothing(pezzack) -> None:  
     t, z, acc = pezzack
     res = estimate_kinematics(t, z, model="select")
     # Acceptance: model="select" (the default of myochain smooth) at most 17 % and within 1 point of the best
-    # stationary model on this smooth record (measured 16.3 %; best stationary, the
+    # stationary model on this smooth record (measured 16.4 %; best stationary, the
     # likelihood average "auto", 16.9 %). Nothing is set for this file.
     pct = _pct_rmse(res.acceleration[0], acc)
     assert res.model == "select" and pct <= 17.0
