@@ -232,3 +232,7 @@ def test_bad_input_is_named() -> None:
         adaptive_smooth(t, np.sin(t), order=9)
     with pytest.raises(ParameterError, match="strictly increasing"):
         adaptive_smooth(t[::-1], np.sin(t))
+    with pytest.raises(ParameterError, match="max_iter"):
+        adaptive_smooth(t, np.sin(t), max_iter=0)
+    with pytest.raises(ParameterError, match="tol"):
+        adaptive_smooth(t, np.sin(t), tol=-1.0)
