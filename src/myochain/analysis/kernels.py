@@ -316,6 +316,8 @@ class ConvolutionKernels:
         A0, A1, A2 = self.A
         lines = [
             "Convolution kernels of eqs. 8-9",
+            "s_i are the exponents of the kernels (1/s): the eigenvalues of the clamped "
+            "subsystem (x0 held), not the poles of eq. 6 (the modes of the whole muscle).",
             f"A0 = {A0:.10g} N/m, A1 = {A1:.10g} N s/m, A2 = {A2:.10g} N s^2/m",
             f"eigenvector condition {self.eigenvector_condition:.3g}",
         ]
@@ -325,7 +327,7 @@ class ConvolutionKernels:
 
         # Units: eq. 8 integrates B_i x0 (m) over time into N, eq. 9 integrates D_ij P_j
         # (N) into N.
-        head = ["i", "s_i [1/s]", "B_i [N/(m s)]"] + [f"D_i,{f} [1/s]" for f in forces]
+        head = ["i", "exponent s_i [1/s]", "B_i [N/(m s)]"] + [f"D_i,{f} [1/s]" for f in forces]
         rows = [head]
         for i, s in enumerate(self.poles):
             rows.append([str(i), fmt(s), fmt(self.B[i])] + [fmt(self.D[f][i]) for f in forces])
@@ -343,7 +345,7 @@ class ConvolutionKernels:
         return self.table()
 
     def __repr__(self) -> str:
-        return f"<ConvolutionKernels: 8 poles from {self.poles.real.min():.3g} to {self.poles.real.max():.3g} 1/s>"
+        return f"<ConvolutionKernels: 8 exponents from {self.poles.real.min():.3g} to {self.poles.real.max():.3g} 1/s>"
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dictionary; complex numbers as ``[re, im]``, SI units."""

@@ -49,8 +49,9 @@ USER_ERRORS: tuple[type[BaseException], ...] = (MyochainError, OSError)
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     from .. import __version__
+    from ._parser import Parser
 
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="myochain",
         description=(
             "Wojnicz & Wittbrodt's five-part muscle as a linear state-space system: "

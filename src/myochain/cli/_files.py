@@ -6,13 +6,7 @@ import os
 
 from ..errors import ParameterError
 
-__all__ = ["ensure_parent", "check_figure_path", "save_plot"]
-
-
-def ensure_parent(path: str) -> None:
-    """Create the directory that will hold ``path``."""
-    parent = os.path.dirname(os.path.abspath(path))
-    os.makedirs(parent, exist_ok=True)
+__all__ = ["check_figure_path", "save_plot"]
 
 
 def check_figure_path(path: str | None, option: str = "--plot") -> None:
@@ -37,7 +31,9 @@ def save_plot(result: object, path: str, *, dpi: int = 120, option: str = "--plo
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ensure_parent(path)
+    from ..io.atomic import make_parent
+
+    make_parent(path)
     fig = (result if hasattr(result, "savefig") else result.plot()).figure
     fig.savefig(path, dpi=dpi)
     plt.close(fig)

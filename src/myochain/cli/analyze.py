@@ -6,7 +6,7 @@ import argparse
 import json
 
 from ._console import Progress
-from ._files import check_figure_path, ensure_parent, save_plot
+from ._files import check_figure_path, save_plot
 from ._params import add_params_option, load_params
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
@@ -57,7 +57,6 @@ def run(args: argparse.Namespace) -> int:
     print()
     print(kernels.table())
     if args.json:
-        ensure_parent(args.json)
         summary = analysis_summary(muscle, pairs, kernels)
         atomic_write_text(args.json, json.dumps(summary, indent=2) + "\n")
         print(f"\nwrote {args.json}")

@@ -7,7 +7,7 @@ import json
 
 from ..errors import ParameterError
 from ._console import Progress
-from ._files import check_figure_path, ensure_parent, save_plot
+from ._files import check_figure_path, save_plot
 from ._recording import add_recording_arguments, read_input
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
@@ -178,7 +178,6 @@ def run(args: argparse.Namespace) -> int:
         progress.stage(f"writing {args.out}")
         data = result.to_dict()
         data["recording"] = args.recording
-        ensure_parent(args.out)
         atomic_write_text(args.out, json.dumps(data, indent=2, allow_nan=False) + "\n")
         MuscleParameters.load(args.out)  # the file must load as parameters
     n_steps = 0 if result.segmentation is None else len(result.segmentation.steps)

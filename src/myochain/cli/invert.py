@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ._console import Progress
-from ._files import check_figure_path, ensure_parent, save_plot
+from ._files import check_figure_path, save_plot
 from ._params import add_params_option, load_params, positive_float
 from ._recording import add_recording_arguments, read_input
 
@@ -104,7 +104,6 @@ def run(args: argparse.Namespace) -> int:
             meta["closure"] = result.closure
         if result.balance is not None:
             meta["balanced test p"] = float(result.balance.p_value)
-        ensure_parent(args.out)
         write_csv(args.out, result.to_pandas(), metadata=meta)
     if why:
         print(f"model: {model} ({why})")

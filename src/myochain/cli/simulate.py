@@ -6,8 +6,8 @@ import argparse
 
 from ..errors import ParameterError
 from ._console import Progress
-from ._files import check_figure_path, ensure_parent, save_plot
-from ._params import add_params_option, load_params, positive_float
+from ._files import check_figure_path, save_plot
+from ._params import add_params_option, load_params, nonnegative_int, positive_float
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "MAX_SAMPLES", "PRESETS"]
 
@@ -89,7 +89,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=nonnegative_int,
         default=None,
         metavar="N",
         help="seed of the noise (default: a fresh one, written to the sidecar)",
@@ -209,7 +209,6 @@ def run(args: argparse.Namespace) -> int:
             table = _with_noise(table, result.names, args.noise_sd, seed)
             meta.update({"noise_sd_m": args.noise_sd, "seed": seed})
         progress.stage(f"writing {args.out}")
-        ensure_parent(args.out)
         write_csv(args.out, table, metadata=meta)
     print(f"wrote {args.out}: {t.size} samples x {len(table)} columns")
     if args.plot:

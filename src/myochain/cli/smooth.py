@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ._console import Progress
-from ._files import check_figure_path, ensure_parent, save_plot
+from ._files import check_figure_path, save_plot
 from ._params import positive_float
 from ._recording import add_recording_arguments, read_input
 
@@ -81,7 +81,6 @@ def run(args: argparse.Namespace) -> int:
         out = smoothed_recording(
             rec, res, {"myochain": "smooth", "source": args.recording, **res.metadata()}
         )
-        ensure_parent(args.out)
         write_csv(args.out, {"t": out.t, **out.columns}, metadata=out.metadata)
     print(res.summary())
     print(f"wrote {args.out}: {out.t.size} samples x {len(out.columns) + 1} columns")

@@ -6,7 +6,7 @@ import argparse
 
 from ..errors import RecordingError
 from ._console import Progress
-from ._files import check_figure_path, ensure_parent, save_plot
+from ._files import check_figure_path, save_plot
 from ._params import add_params_option, load_params, positive_float
 from ._recording import add_recording_arguments, read_input
 
@@ -58,7 +58,6 @@ def run(args: argparse.Namespace) -> int:
         result = verify(muscle, rec, forces, max_lag=args.max_lag)
     print(result)
     if args.json:
-        ensure_parent(args.json)
         result.to_json(args.json)
         print(f"wrote {args.json}")
     if args.plot:

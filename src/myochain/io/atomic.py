@@ -1,6 +1,7 @@
 """Write files completely or not at all.
 
-The content goes to a temporary file beside the target, which is flushed to the disk
+A missing folder of the target is created first (as ``mkdir -p`` would). The content goes
+to a temporary file beside the target, which is flushed to the disk
 (``fsync``) and renamed into place; the directory is then flushed too, so that after a
 crash the target holds either its old content or the new one, never a part. The
 temporary file is created with the permissions a plain ``open()`` would give (the
@@ -11,17 +12,45 @@ and an existing target keeps its permissions.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import secrets
 import stat
 from collections.abc import Callable
 from typing import IO
 
-__all__ = ["atomic_write_text", "atomic_write"]
+__all__ = ["atomic_write_text", "atomic_write", "make_parent"]
+
+
+def make_parent(path: str | os.PathLike[str]) -> None:
+    """Create the folder that will hold ``path``, and its missing parents (``mkdir -p``).
+
+    Parameters
+    ----------
+    path : path-like
+        A file to be written.
+
+    Raises
+    ------
+    NotADirectoryError
+        If a part of the folder's path is a file (naming it).
+    """
+    directory = os.path.dirname(os.path.abspath(os.fspath(path)))
+    try:
+        os.makedirs(directory, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        # "a/b: not a folder" rather than "File exists": some part of the path is a file.
+        blocked = directory
+        while os.path.dirname(blocked) != blocked and not os.path.isfile(blocked):
+            blocked = os.path.dirname(blocked)
+        raise NotADirectoryError(
+            errno.ENOTDIR, "is a file, not a folder; cannot write into it", blocked
+        ) from None
 
 
 def _create_beside(path: str) -> tuple[int, str]:
-    """A new, empty file in the target's folder: (descriptor, path)."""
+    """A new, empty file in the target's folder (created if missing): (descriptor, path)."""
+    make_parent(path)
     directory, name = os.path.split(os.path.abspath(path))
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
     for _ in range(100):
@@ -51,7 +80,8 @@ def _fsync_directory(directory: str) -> None:
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[str]], None]) -> None:
     """Call ``write(fh)`` on a temporary file beside ``path`` and rename it into place.
 
-    A failure part-way leaves no file at ``path`` (and any earlier file untouched).
+    A failure part-way leaves no file at ``path`` (and any earlier file untouched). The
+    folders of ``path`` that do not exist are created.
 
     Parameters
     ----------

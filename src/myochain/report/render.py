@@ -49,6 +49,28 @@ def _table(rows: Sequence[dict[str, Any]] | None) -> dict[str, Any] | None:
     return {"head": head, "body": body}
 
 
+def _value_text(value: Any, inner: bool = False) -> str:
+    """A diagnostic value as a reader writes it: numbers to 4 digits, a list as its items
+    separated by commas (a list of texts by semicolons; inner lists in parentheses), an
+    empty list as "none"."""
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        value = value.tolist()  # numpy arrays and scalars
+    if isinstance(value, bool) or value is None:
+        return str(value)
+    if isinstance(value, float):
+        return f"{value + 0.0:.4g}"  # + 0.0: no "-0"
+    if isinstance(value, complex):
+        return f"{value.real + 0.0:.4g}{value.imag:+.4g}j"
+    if isinstance(value, (list, tuple)):
+        if not value:
+            return "()" if inner else "none"
+        parts = [_value_text(v, inner=True) for v in value]
+        sep = "; " if all(isinstance(v, (str, list, tuple)) for v in value) else ", "
+        text = sep.join(parts)
+        return f"({text})" if inner else text
+    return str(value)
+
+
 def _diagnostic_rows(diagnostics: dict[str, Any]) -> list[dict[str, str]]:
     """Diagnostics as (name, value) rows, nested mappings flattened with dots."""
     rows: list[dict[str, str]] = []
@@ -61,8 +83,7 @@ def _diagnostic_rows(diagnostics: dict[str, Any]) -> list[dict[str, str]]:
             for i, v in enumerate(value):
                 walk(f"{prefix}[{i}]", v)
         else:
-            text = f"{value:.4g}" if isinstance(value, float) else str(value)
-            rows.append({"name": prefix, "value": text})
+            rows.append({"name": prefix, "value": _value_text(value)})
 
     walk("", diagnostics)
     return rows
