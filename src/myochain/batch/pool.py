@@ -8,9 +8,17 @@ avoids both:
   they wait). The matrices of myochain are small (10 x 10 to 16 x 16): one BLAS thread
   per worker is the fastest, and the workers are limited to it before they import numpy
   (environment) and again after (threadpoolctl).
-* **Start-up.** A spawned worker starts a fresh interpreter and imports the capabilities
-  (scipy, python-control) before its first trial; the workers do so at the same time,
-  while the first trials are submitted, and each then runs many trials.
+* **Start-up.** A worker started with ``spawn`` is a fresh interpreter that imports
+  pandas, scipy and the steps' modules (1.5-2 s of CPU) before its first trial, each
+  worker again. With the ``forkserver`` method (Linux, macOS) these imports are made
+  once, in the server, and every worker is forked from it ready to run: N workers cost
+  one import instead of N, which is what counts when the cores are shared. The server
+  runs no threads, so forking it is safe (forking a process that runs threads, such as
+  progress bars or BLAS, can deadlock).
+
+The calling process waits while the workers run; :func:`~myochain.batch.process_many`
+can let it run trials too (``work_here``), which pays where trials are short next to a
+worker's start-up and the caller has already imported what they need.
 """
 
 from __future__ import annotations
@@ -18,10 +26,10 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["local_pool", "BLAS_ENV"]
+__all__ = ["local_pool", "start_method", "BLAS_ENV"]
 
 #: Environment of the workers: one thread for every BLAS and OpenMP runtime.
 BLAS_ENV = {
@@ -54,22 +62,47 @@ def _environment(values: dict[str, str]) -> Iterator[None]:
                 os.environ[k] = v
 
 
+def start_method() -> str:
+    """The start method of the workers: ``forkserver`` where the system has it, else
+    ``spawn``.
+
+    Returns
+    -------
+    str
+        ``"forkserver"`` (Linux, macOS) or ``"spawn"`` (Windows).
+    """
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 @contextlib.contextmanager
-def local_pool(jobs: int) -> Iterator[ProcessPoolExecutor]:
+def local_pool(
+    jobs: int, preload: Sequence[str] = (), method: str | None = None
+) -> Iterator[ProcessPoolExecutor]:
     """A pool of ``jobs`` worker processes, each with one BLAS thread.
 
     Parameters
     ----------
     jobs : int
         Number of worker processes.
+    preload : sequence of str
+        Modules the workers will need (those of the steps): with the ``forkserver``
+        method they are imported once, in the server the workers are forked from, instead
+        of once in every worker.
+    method : {"forkserver", "spawn"}, optional
+        Start method (default :func:`start_method`).
 
     Yields
     ------
     concurrent.futures.ProcessPoolExecutor
-        Started with the ``spawn`` method: a worker starts clean, as forking a process
-        that runs threads (progress bars, BLAS) can deadlock.
+        Its workers start clean: from a fresh interpreter (``spawn``) or forked from a
+        server process that runs no threads (``forkserver``), as forking a process that
+        runs threads (progress bars, BLAS) can deadlock.
     """
-    ctx = multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context(method or start_method())
+    if ctx.get_start_method() == "forkserver":
+        # The server imports these (with the environment below) when it starts; a server
+        # already running keeps what it has (the workers then import the rest).
+        ctx.set_forkserver_preload(["myochain.batch.pool", *preload])
     with _environment(BLAS_ENV):  # read by the workers' BLAS when they load numpy
         pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker)
         # Start every worker now, while the environment holds.

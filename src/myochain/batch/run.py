@@ -10,6 +10,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from .._blas import single_thread_blas
 from ..errors import ParameterError, ParameterTypeError
 from ..io.mapping import RecordingMapping
 from ..io.projection import MarkerMap
@@ -142,6 +143,7 @@ def process_many(
     reader: Reader | None = None,
     progress: Callable[[TrialResult, int, int], None] | None = None,
     mapping: RecordingMapping | Mapping[str, Any] | str | os.PathLike[str] | None = None,
+    work_here: bool | str = False,
 ) -> BatchResult:
     """Run the same steps on many recordings, serially or on any executor.
 
@@ -176,6 +178,12 @@ def process_many(
         channels ``P_ext`` and ``emg1..emg3``, their scales), used for every trial;
         ``markers`` and ``analog`` replace its entries. See
         :class:`~myochain.io.mapping.RecordingMapping`.
+    work_here : bool or "startup"
+        With an executor: True lets this process run trials too while it waits (it takes
+        them from the end of the list, as long as the executor has not started them);
+        ``"startup"`` only until the first trial comes back from the executor (while
+        its workers start). The results are the same; it uses the caller's core, which
+        otherwise waits.
 
     Returns
     -------
@@ -222,6 +230,8 @@ def process_many(
         raise ParameterTypeError(
             f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}"
         )
+    if work_here not in (True, False, "startup"):
+        raise ParameterError(f"work_here must be True, False or 'startup', got {work_here!r}")
     trial_names = _names(items, names)
     study = None if mapping is None else RecordingMapping.coerce(mapping)
     trials = [
@@ -236,23 +246,58 @@ def process_many(
             if progress is not None:
                 progress(results[i], i + 1, total)  # type: ignore[arg-type]
     else:
-        futures: dict[concurrent.futures.Future, int] = {}
-        for i, trial in enumerate(trials):
-            try:
-                futures[executor.submit(run_trial, trial)] = i
-            except Exception as exc:  # e.g. the trial cannot be pickled
-                results[i] = _lost(trial, exc)
-        done = sum(r is not None for r in results)
-        for fut in concurrent.futures.as_completed(futures):
-            i = futures[fut]
-            try:
-                results[i] = fut.result()
-            except Exception as exc:  # the worker died or the result did not come back
-                results[i] = _lost(trials[i], exc)
-            done += 1
-            if progress is not None:
-                progress(results[i], done, total)  # type: ignore[arg-type]
+        _run_on(executor, trials, results, progress, work_here)
     return BatchResult([r for r in results if r is not None], [step_name(s) for s in checked])
+
+
+def _run_on(
+    executor: concurrent.futures.Executor,
+    trials: list[Trial],
+    results: list[TrialResult | None],
+    progress: Callable[[TrialResult, int, int], None] | None,
+    work_here: bool | str,
+) -> None:
+    """Run ``trials`` on ``executor`` (and here, see ``work_here``), filling ``results``."""
+    total = len(trials)
+    futures: dict[concurrent.futures.Future, int] = {}
+    for i, trial in enumerate(trials):
+        try:
+            futures[executor.submit(run_trial, trial)] = i
+        except Exception as exc:  # e.g. the trial cannot be pickled
+            results[i] = _lost(trial, exc)
+    done = sum(r is not None for r in results)
+    pending = set(futures)
+
+    def finish(i: int, result: TrialResult) -> None:
+        nonlocal done
+        results[i] = result
+        done += 1
+        if progress is not None:
+            progress(result, done, total)
+
+    def collect(fut: concurrent.futures.Future) -> None:
+        pending.discard(fut)
+        try:
+            result = fut.result()
+        except Exception as exc:  # the worker died or the result did not come back
+            result = _lost(trials[futures[fut]], exc)
+        finish(futures[fut], result)
+
+    # Here: the last trials the executor has not started (a cancelled future is ours).
+    last = sorted(futures, key=futures.__getitem__, reverse=True)
+    came_back = False
+    for fut in last if work_here else ():
+        for ready in [f for f in pending if f.done()]:
+            came_back = True
+            collect(ready)
+        if (work_here == "startup" and came_back) or not fut.cancel():
+            break
+        pending.discard(fut)
+        with single_thread_blas():  # as in the workers: BLAS threads would compete
+            result = run_trial(trials[futures[fut]])
+        finish(futures[fut], result)
+    for fut in concurrent.futures.as_completed(pending):
+        collect(fut)
 
 
 def _source(trial: Trial) -> str | None:

@@ -14,7 +14,6 @@ from .._messages import one_line
 from ..batch.builtin import BUILTIN_STEPS
 from ..errors import ParameterError
 from ._console import say
-from ._files import ensure_parent
 from ._params import add_params_option, load_params
 from ._recording import add_mapping_options, check_options_apply, input_mapping
 
@@ -73,7 +72,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 @contextlib.contextmanager
-def _executor(args: argparse.Namespace) -> Iterator[object]:
+def _executor(args: argparse.Namespace, steps: list[object]) -> Iterator[object]:
     if args.dask is not None:
         try:
             import distributed
@@ -91,9 +90,10 @@ def _executor(args: argparse.Namespace) -> Iterator[object]:
             with distributed.Client(args.dask) as client:
                 yield client.get_executor()
     elif args.jobs > 1:
+        from ..batch.builtin import worker_modules
         from ..batch.pool import local_pool
 
-        with local_pool(args.jobs) as pool:
+        with local_pool(args.jobs, worker_modules(steps)) as pool:
             yield pool
     elif args.jobs < 1:
         raise ParameterError(f"--jobs must be at least 1, got {args.jobs}")
@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
             say(one_line(line, paths=[trial.source] if trial.source else []))
 
     try:
-        with _executor(args) as executor:
+        with _executor(args, steps) as executor:
             result = process_many(
                 paths,
                 steps,
@@ -155,7 +155,6 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         from ..io.atomic import atomic_write
 
-        ensure_parent(args.out)
         # Floats as repr() writes them: the shortest text that reads back exactly.
         atomic_write(args.out, lambda fh: table.to_csv(fh, index=False, lineterminator="\n"))
         print(f"wrote {args.out}: {len(table)} trial(s)")
