@@ -13,7 +13,8 @@ included):
 * ``--jobs 2``: :func:`myochain.batch.pool.local_pool` now, two workers forked from a
   forkserver that imported the steps' modules once (:func:`~myochain.batch.builtin.worker_modules`).
 
-With ``--parts alternatives``, also the other schedules that were weighed: one worker and
+With ``--parts startup``, the time until both workers hold the steps' modules, for both
+pools. With ``--parts alternatives``, also the other schedules that were weighed: one worker and
 this process taking trials from the end (``work_here=True``), and two workers with this
 process working only until the first result comes back (``work_here="startup"``).
 
@@ -34,7 +35,7 @@ two cores free: on a machine that other jobs keep busy the wall times say little
 workers cannot beat one process on one free core), the CPU times still do.
 
 Run: ``python benchmarks/bench_batch.py [--trials 8] [--repeats 3]
-[--parts pool,command,alternatives] [--previous-python PY]``
+[--parts startup,pool,command,alternatives] [--previous-python PY]``
 """
 
 from __future__ import annotations
@@ -119,6 +120,49 @@ def pool_run(jobs: int, method: str, work_here: bool | str = False, preload: boo
     return run
 
 
+def _ready(modules: list[str]) -> int:
+    """In a worker: import ``modules`` (present already if preloaded), then hold the
+    worker a moment so that the next call goes to another one; its process id."""
+    import importlib
+
+    for m in modules:
+        importlib.import_module(m)
+    time.sleep(HOLD)
+    return os.getpid()
+
+
+HOLD = 0.25  # s
+
+
+def startup(args: argparse.Namespace) -> None:
+    """Time until both workers of a pool hold every module of the steps (the start-up on
+    the critical path), for the previous pool (spawn) and the new one, interleaved."""
+    modules = worker_modules(STEPS)
+    runs = {"previous(2)": ("spawn", ()), "--jobs 2": (start_method(), modules)}
+    best = {k: (np.inf, np.inf) for k in runs}
+    for r in range(args.repeats):
+        for name, (method, preload) in runs.items():
+            load = os.getloadavg()[0]
+            c0, t0 = _cpu(), time.perf_counter()
+            with local_pool(2, preload, method) as pool:
+                pids = {f.result() for f in [pool.submit(_ready, modules) for _ in range(2)]}
+            seconds = time.perf_counter() - t0 - HOLD
+            if method == "forkserver":
+                _stop_server()
+            used = _cpu() - c0
+            best[name] = (min(best[name][0], seconds), min(best[name][1], used))
+            print(
+                f"repeat {r + 1}: {name:14s} ready in {seconds:5.2f} s wall, {used:5.2f} s "
+                f"CPU, {len(pids)} workers (load {load:.2f} before, "
+                f"{os.getloadavg()[0]:.2f} after)",
+                flush=True,
+            )
+    print(f"\nstart-up of 2 workers with {len(modules)} modules, best of {args.repeats}:")
+    for name, (seconds, used) in best.items():
+        print(f"  {name:14s} {seconds:5.2f} s wall   {used:5.2f} s CPU")
+    print()
+
+
 class _Finished:
     """A finished command: ``ok``, its standard error, and the table it wrote."""
 
@@ -150,7 +194,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=8)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument(
-        "--parts", default="pool,command", help="comma-separated: pool, command, alternatives"
+        "--parts",
+        default="pool,command",
+        help="comma-separated: startup, pool, command, alternatives",
     )
     ap.add_argument(
         "--previous-python",
@@ -178,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
             command_runs["previous 2"] = lambda _: command(folder, 2, args.previous_python)
         command_runs["--jobs 2"] = lambda _: command(folder, 2)
         print(f"workers start with {method}; {os.cpu_count()} cores", flush=True)
+        if "startup" in parts:
+            startup(args)
         for part, runs, title in [
             ("pool", pool_runs, "in one process"),
             ("alternatives", alternatives, "schedules weighed"),
