@@ -174,7 +174,8 @@ def test_json_table_and_pandas(tmp_path):
     assert set(data["D"]) >= {"P11", "P12", "P2", "P31", "P32", "P21", "P22"}
     assert data["B"][1] == [kern.B[1].real, kern.B[1].imag]
     text = kern.table()
-    assert "A0 =" in text and "D_i,P2" in text and len(text.splitlines()) == 3 + 1 + 8 + 1
+    # Title, the note that s_i are not the poles, A, condition; header; 8 rows; evaluation.
+    assert "A0 =" in text and "D_i,P2" in text and len(text.splitlines()) == 4 + 1 + 8 + 1
     assert kern.to_pandas().shape == (8, 2 + len(KERNEL_FORCES))
     cp = kern.plot()
     assert cp.axes[0, 0].get_xlabel() == "Time [s]"
