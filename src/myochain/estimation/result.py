@@ -133,26 +133,42 @@ class StateEstimate:
         s = self._scale
         return P * np.multiply.outer(s, s).reshape((1,) * (P.ndim - 2) + (s.size, s.size))
 
-    def variances(self, kind: str = "smoothed") -> np.ndarray:
-        """Marginal variances of the states at every sample.
+    def variances(self, kind: str = "smoothed", transform: object = None) -> np.ndarray:
+        """Marginal variances of the states, or of linear combinations of them, at every
+        sample.
 
         Parameters
         ----------
         kind : {"predicted", "filtered", "smoothed"}
             Which covariance.
+        transform : array_like, shape (m, n), optional
+            Matrix ``M`` (in the model's units): the variances of ``M x`` instead of those
+            of ``x``, from the full covariances (never stored for every sample).
 
         Returns
         -------
-        numpy.ndarray, shape (n, N)
-            Squares of the state units.
+        numpy.ndarray, shape (n, N) or (m, N)
+            Squares of the state units (of the units of ``M x``).
         """
         self._check_kind(kind)
-        steady = np.diag(self._steady_cov(kind))
+        if transform is None:
+            steady = np.diag(self._steady_cov(kind))
+            out = np.repeat(steady[:, None], self.n_samples, axis=1)
+            for w in self._cov[kind]:
+                out[:, w.start : w.stop] = np.diagonal(w.cov, axis1=1, axis2=2).T
+            if self._scale is not None:
+                out *= (self._scale**2)[:, None]
+            return out
+        M = np.asarray(transform, dtype=float)
+        n = self._steady_cov(kind).shape[0]
+        if M.ndim != 2 or M.shape[1] != n:
+            raise ParameterError(f"transform must have shape (m, {n}), got {M.shape}")
+        if self._scale is not None:
+            M = M * self._scale[None, :]  # the covariances are kept in balanced units
+        steady = np.einsum("ij,jk,ik->i", M, self._steady_cov(kind), M)
         out = np.repeat(steady[:, None], self.n_samples, axis=1)
         for w in self._cov[kind]:
-            out[:, w.start : w.stop] = np.diagonal(w.cov, axis1=1, axis2=2).T
-        if self._scale is not None:
-            out *= (self._scale**2)[:, None]
+            out[:, w.start : w.stop] = np.einsum("ij,tjk,ik->it", M, w.cov, M)
         return out
 
     def covariances(self, kind: str = "smoothed", k: int | None = None) -> np.ndarray:

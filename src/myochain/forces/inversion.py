@@ -37,6 +37,7 @@ from ..kinematics.result import kinematics_arrays
 from ..model import Muscle, as_muscle, is_piecewise
 from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
+from .augmented import INTENSITY_UNITS
 from .balance import balance_test
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
 from .joint import JointOptions
@@ -183,21 +184,20 @@ def _line1_residual(
     return P_p - P_ext - P_a
 
 
-def _closure_sd(
-    closure: str, sd: dict[str, np.ndarray], cov: np.ndarray | None
-) -> dict[str, np.ndarray]:
+def _closure_sd(closure: str, sd: dict[str, np.ndarray], joint: Any) -> dict[str, np.ndarray]:
     """Standard deviations of the element forces of a closure, from those of f1..f4.
 
-    Least imbalance is linear in f: with the covariance ``cov`` (joint) the correlations
-    are used, else the nodal sds are taken as independent. With the EMG closure only P11
+    Least imbalance is linear in f: with the joint estimate the variances of the
+    combinations come from its covariances per sample, else the nodal sds are taken as
+    independent. With the EMG closure only P11
     and P32 (which do not depend on P2) get one.
     """
     if closure != "least-imbalance":
         return {"P11": sd["f1"], "P32": sd["f4"]}
     Lm = element_map()
     sdf = np.vstack([sd[n] for n in NODAL_FORCES])
-    if cov is not None:
-        var = np.einsum("ij,jk,ik->i", Lm, cov, Lm)[:, None] * np.ones(sdf.shape[1])
+    if joint is not None:
+        var = joint.variance(Lm)
     else:
         var = Lm**2 @ sdf**2
     names = ("P11", "P12", "P2", "P31", "P32")
@@ -308,10 +308,11 @@ def invert(
         u[0], u[1], u[3], u[5], u[6] = P_ext, f[0], f[1], f[2], -f[3]
         a = (muscle.A[5:] @ est.states) + muscle.B[5:] @ u
         for i, n in enumerate(NODAL_FORCES):
-            sd[n] = np.full(t.size, est.sd[i])
+            sd[n] = est.sd[i]
         desc = f"joint Kalman smoother ({est.route}, basis {est.basis!r})"
         notes.append(
-            f"random-walk intensities {np.array2string(est.intensity, precision=3)} N^2/s, "
+            f"{est.prior} prior, intensities {np.array2string(est.intensity, precision=3)} "
+            f"{INTENSITY_UNITS[est.prior]}, "
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} steps "
             "detected"
         )
@@ -370,7 +371,7 @@ def invert(
                 if line1 is None:
                     notes.append("line 1 of eq. 7 not evaluated: kernels unavailable")
         if sd:
-            sd.update(_closure_sd(used, sd, None if est is None else est.cov))
+            sd.update(_closure_sd(used, sd, est))
     initial = None if est is None else est.states[:, 0].copy()
     return InternalForces(
         t=t,

@@ -1,50 +1,51 @@
 """Joint input-state estimation: the muscle augmented with its nodal forces (the documentation's numerical notes, estimation from noisy markers).
 
-The four nodal forces ``f = T theta`` are held constant over each sample interval (zero-
-order hold, as in :func:`myochain.simulation.simulate`) and follow a random walk between samples,
-``theta[k+1] = theta[k] + w[k]``, ``w ~ N(0, diag(q) dt)``, with one intensity ``q_i``
-(N^2/s) per component, found by maximum likelihood. Marker noise is white with one
-standard deviation ``sigma`` (m), concentrated out of the likelihood.
+The nodal forces ``f = T theta`` are states of the model of :mod:`.augmented`, with a prior
+process per component and one intensity per component found by maximum likelihood;
+the marker noise is white with one standard deviation, concentrated out of the
+likelihood. What the estimator does, in order:
 
-Two choices make the estimator follow the step-shaped forces of real activations:
+1. **Prior** (``prior="auto"``, default): a random walk (rough forces, steps) and an
+   integrated random walk (smooth forces) are both fitted, each with its steps, and the
+   one with the larger likelihood, penalised by the Bayesian information criterion (five
+   parameters per step), is kept. A random walk given a smooth force reports bands far
+   wider than its errors; an integrated random walk given steps, far narrower.
+2. **Steps** (``jumps=True``): a random walk with one intensity must trade the noise of
+   the flat parts against the lag at steps. Steps are detected by a generalised
+   likelihood ratio (:mod:`.steps`) and then enter the filter as known inputs; the
+   intensities are fitted again, and detection and fit are repeated until the detected
+   times no longer change (at most four rounds): a step missed in the first round leaves
+   the intensity high, which hides it.
+3. **Start**: the prior mean of the force states at the first sample is corrected by
+   generalised least squares on the innovations (a diffuse prior for them).
+4. **Smoother** of :mod:`myochain.estimation`: steady-state gains in O(N) on the block
+   recursion, and the exact time-varying recursion only in short windows at gaps (a
+   missing marker sample, NaN), so that records with gaps cost about what records
+   without them cost.
+5. **Bands**. The smoother's covariance is conditional on the steps as detected. Each
+   step's size has the covariance of its least-squares fit, which enters the force
+   variance through the smoother's response to a size error (the augmented smoother of
+   de Jong, 1991: exact given the times); its time has a posterior over the neighbouring
+   samples (:class:`~myochain.forces.steps.Step`), which moves the mean and widens the
+   band by the mixture over the candidate times; the start offset adds its covariance
+   the same way. So the sd of every force is per sample: wide at the ends of the record,
+   at steps and where the marker data are missing.
 
-* Basis (``basis="element"``, default). ``theta = (P1, P2, P3, r)``: the three balanced
-  element forces of eq. 5 plus the imbalance ``r = f1 + f2 + f3 + f4``, with ``f = E p +
-  r/4``. ``T`` is invertible, so every nodal force history is representable; only the
-  prior changes: each element drives the two masses it joins, and the likelihood decides
-  how much the imbalance may move (on balanced data its intensity collapses and the
-  estimator uses the balance of section 5). ``basis="nodal"`` uses ``theta = f``.
-* Jumps (``jumps=True``, default). A random walk with one intensity must trade the
-  noise of the flat parts against the lag at steps. Steps are detected by the generalised
-  likelihood ratio of Willsky & Jones (1976): the innovation signature of a unit step in
-  each force component is computed from the steady-state filter, matched against the
-  innovations by FFT correlation (O(N log N)), and every local maximum above the chi^2(4)
-  threshold (Bonferroni over the samples) is taken as a step whose size is estimated by
-  least squares. The steps then enter the filter as known inputs, and the intensities are
-  fitted again by maximum likelihood, so the random walk only has to carry what is not a
-  step. Detection and fit are repeated once.
-
-Filter and smoother are those of :mod:`myochain.estimation`: steady-state gains in O(N)
-on the block recursion, and the exact time-varying recursion only in short windows at
-gaps (a missing marker sample, NaN), so that records with gaps cost about what records
-without them cost, step detection included. The detector reads the filter's whitened
-innovations (the missing rows count as zero) with the signatures of the steady filter;
-inside the windows after a gap, where the filter's gain still differs from the steady one,
-this is an approximation.
+The detector reads the filter's whitened innovations (the missing rows count as zero)
+with the signatures of the steady filter; inside the windows after a gap, where the
+filter's gain still differs from the steady one, this is an approximation, and the sizes
+of the steps next to a gap are refitted on the exact filter.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
-import scipy.fft
 import scipy.optimize
-import scipy.stats
 
 from .._validation import as_finite_array, check_choice, check_time_grid
-from ..discretization import discretize
 from ..errors import IdentificationError, ParameterError
 from ..estimation import (
     LinearGaussianModel,
@@ -55,12 +56,23 @@ from ..estimation import (
     steady_state,
 )
 from ..model import Muscle
-from ..signals import NODAL_FORCES
-from .nodal import BALANCED_MAP
+from .augmented import (
+    BASIS_NAMES,
+    N_F,
+    N_MUSCLE,
+    PRIORS,
+    AugmentedModel,
+    Basis,
+    augmented_model,
+    basis_matrix,
+)
+from .steps import Step, detect_jumps, detect_steps, signatures, start_offset
 
 __all__ = [
     "Basis",
     "BASIS_NAMES",
+    "PRIORS",
+    "PRIOR_CHOICES",
     "basis_matrix",
     "AugmentedModel",
     "augmented_model",
@@ -70,141 +82,18 @@ __all__ = [
     "detect_jumps",
 ]
 
-Basis = Literal["element", "nodal"]
-
-#: Names of the random-walk components ``theta`` for each basis.
-BASIS_NAMES: dict[str, tuple[str, ...]] = {
-    "element": ("P1", "P2", "P3", "imbalance"),
-    "nodal": NODAL_FORCES,
-}
-
-
-_N_MUSCLE = 10
-_N_F = 4
-#: Longest step signature used by the detector, samples (bounds its cost per step).
-_MAX_SIGNATURE = 2000
-
-
-def basis_matrix(basis: Basis) -> np.ndarray:
-    """Matrix from the random-walk components to the nodal forces.
-
-    Parameters
-    ----------
-    basis : {"element", "nodal"}
-        The basis.
-
-    Returns
-    -------
-    numpy.ndarray, shape (4, 4)
-        ``T`` with ``f = T theta``.
-    """
-    check_choice(basis, "basis", tuple(BASIS_NAMES))
-    if basis == "nodal":
-        return np.eye(_N_F)
-    return np.hstack([BALANCED_MAP, np.full((_N_F, 1), 0.25)])
-
-
-@dataclass(frozen=True)
-class AugmentedModel:
-    """Exact ZOH discretisation of the muscle augmented with the force components.
-
-    Attributes
-    ----------
-    dt : float
-        Sampling interval in s.
-    T : numpy.ndarray
-        ``f = T theta``.
-    F : numpy.ndarray
-        14x14 transition of ``z = [x0..x4, v0..v4, theta]``.
-    G : numpy.ndarray
-        14x1 input matrix of ``P_ext`` (N).
-    H : numpy.ndarray
-        5x14 marker selection.
-    Ej : numpy.ndarray
-        14x4 selection of ``theta`` (where steps enter).
-    """
-
-    dt: float
-    T: np.ndarray
-    F: np.ndarray
-    G: np.ndarray
-    H: np.ndarray
-    Ej: np.ndarray
-
-    def Q(self, q: np.ndarray) -> np.ndarray:
-        """Process covariance for intensities ``q`` (per component, N^2/s)."""
-        nz = _N_MUSCLE + _N_F
-        Q = np.zeros((nz, nz))
-        Q[_N_MUSCLE:, _N_MUSCLE:] = np.diag(np.asarray(q, dtype=float) * self.dt)
-        return Q
-
-    def inputs(self, P_ext: np.ndarray, jumps: list[tuple[int, np.ndarray]]) -> np.ndarray:
-        """Known inputs ``[P_ext; step sizes]`` (5 x N); a step at sample k enters at k-1."""
-        N = P_ext.size
-        U = np.zeros((1 + _N_F, N))
-        U[0] = P_ext
-        for k, nu in jumps:
-            U[1:, k - 1] += nu
-        return U
-
-    @property
-    def Gu(self) -> np.ndarray:
-        """Input matrix of :meth:`inputs`."""
-        return np.hstack([self.G, self.Ej])
-
-    def state_space(self, q: np.ndarray, r: float) -> LinearGaussianModel:
-        """The model for the estimation core: intensities ``q`` (N^2/s), noise ``r`` (m^2).
-
-        Parameters
-        ----------
-        q : numpy.ndarray, shape (4,)
-            Random-walk intensities of ``theta`` in N^2/s.
-        r : float
-            Marker noise variance in m^2.
-
-        Returns
-        -------
-        LinearGaussianModel
-            States ``z``, inputs :meth:`inputs`, measurements ``x0..x4``, in SI units.
-            The smoother's pseudo-inverse of the predicted covariance (singular along
-            the flushed fast modes) separates the structural null directions from the
-            smallest real variances in these units (1e-17 against 1e-15 and above,
-            relative); balanced by the marker noise, the two overlap when an intensity
-            collapses, and the smoother gain becomes unstable.
-        """
-        return LinearGaussianModel(self.F, self.H, self.Q(q), float(r) * np.eye(5), self.Gu)
-
-
-def augmented_model(muscle: Muscle, dt: float, basis: Basis = "element") -> AugmentedModel:
-    """Build the force-augmented model.
-
-    Parameters
-    ----------
-    muscle : Muscle
-        The model (eq. 6).
-    dt : float
-        Sampling interval in s.
-    basis : {"element", "nodal"}
-        Random-walk components.
-
-    Returns
-    -------
-    AugmentedModel
-    """
-    T = basis_matrix(basis)
-    B = np.asarray(muscle.nodal_ss.B)  # columns P_ext, f1..f4
-    nz = _N_MUSCLE + _N_F
-    Aa = np.zeros((nz, nz))
-    Aa[:_N_MUSCLE, :_N_MUSCLE] = muscle.A
-    Aa[:_N_MUSCLE, _N_MUSCLE:] = B[:, 1:] @ T
-    Ba = np.zeros((nz, 1))
-    Ba[:_N_MUSCLE, 0] = B[:, 0]
-    d = discretize(Aa, Ba, dt, "zoh")
-    H = np.zeros((5, nz))
-    H[:, :5] = np.eye(5)
-    Ej = np.zeros((nz, _N_F))
-    Ej[_N_MUSCLE:] = np.eye(_N_F)
-    return AugmentedModel(float(dt), T, d.Ad, d.Bd0, H, Ej)
+#: Values of the ``prior`` option: the two priors, or ``"auto"`` (chosen by likelihood).
+PRIOR_CHOICES = ("auto", *PRIORS)
+#: Most rounds of step detection and refit.
+MAX_ROUNDS = 4
+#: Two rounds that find the same steps within this many samples have converged.
+TIME_SLACK = 3
+#: Starting intensities of the maximum-likelihood search, per prior.
+_Q0 = {"random-walk": 1e2, "integrated-random-walk": 1e6}
+#: Intensities below the starting value by this factor (log) count as zero.
+_LOG_Q_RANGE = 25.0
+#: Factor on the random walk's intensity for the first step detection.
+_FIRST_QUIET = 0.1
 
 
 @dataclass
@@ -214,44 +103,83 @@ class JointEstimate:
     Attributes
     ----------
     forces : numpy.ndarray, shape (4, N)
-        Smoothed nodal forces ``f1..f4`` in N.
+        Smoothed nodal forces ``f1..f4`` in N (the mean over the step-time posteriors).
+    var : numpy.ndarray, shape (4, N)
+        Their variances per sample (N^2), steps' sizes and times included.
     cov : numpy.ndarray, shape (4, 4)
-        Steady-state smoothed covariance of the nodal forces (N^2), interior of the record,
-        conditional on the detected steps.
+        Steady-state smoothed covariance of the nodal forces (N^2), interior of the record
+        away from steps.
     states : numpy.ndarray, shape (10, N)
         Smoothed ``x0..x4`` (m) and ``v0..v4`` (m/s).
     theta : numpy.ndarray, shape (4, N)
-        Smoothed random-walk components (names :data:`BASIS_NAMES`).
+        Smoothed force components (names :data:`BASIS_NAMES`), N.
     basis : str
         The basis.
+    prior : str
+        The prior process used.
     intensity : numpy.ndarray, shape (4,)
-        Random-walk intensities of ``theta`` in N^2/s.
+        Its intensities per component (N^2/s for the random walk, N^2/s^3 for the
+        integrated random walk).
     noise_sd : float
         Marker noise standard deviation in m.
     loglik : float
         Log-likelihood of the markers at the estimate.
     jumps : list of (float, numpy.ndarray)
         Detected steps: time (s) and size of each ``theta`` component (N).
+    steps : list of Step
+        The same steps with the covariance of their sizes and the posterior of their
+        times.
     route : str
         ``"steady-state"`` (O(N)), or ``"steady-state, exact at gaps"`` when the record has
         missing markers (the time-varying recursion in windows around them).
+    prior_scores : dict of str to float
+        Penalised log-likelihood (BIC) of each prior fitted (``prior="auto"``).
+    innovations : numpy.ndarray, shape (5, N)
+        Innovations of the filter (m; NaN where a marker is missing).
+    innovation_cov : numpy.ndarray, shape (5, 5)
+        Their steady-state covariance (m^2).
     """
 
     forces: np.ndarray
+    var: np.ndarray
     cov: np.ndarray
     states: np.ndarray
     theta: np.ndarray
     basis: str
+    prior: str
     intensity: np.ndarray
     noise_sd: float
     loglik: float
     jumps: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    steps: list[Step] = field(default_factory=list)
     route: str = "steady-state"
+    prior_scores: dict[str, float] = field(default_factory=dict)
+    innovations: np.ndarray | None = None
+    innovation_cov: np.ndarray | None = None
+    _bands: object = field(default=None, repr=False)
 
     @property
     def sd(self) -> np.ndarray:
-        """Standard deviations of ``f1..f4`` (N)."""
-        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+        """Standard deviations of ``f1..f4`` per sample, shape (4, N), N."""
+        return np.sqrt(np.clip(self.var, 0.0, None))
+
+    def variance(self, coefficients: object) -> np.ndarray:
+        """Variances of linear combinations of the nodal forces at every sample.
+
+        Parameters
+        ----------
+        coefficients : array_like, shape (m, 4) or (4,)
+            Rows ``c`` of the combinations ``c @ f`` (e.g. ``[1, 1, 1, 1]``, the imbalance).
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, N)
+            N^2 (steps' sizes and times included, as for :attr:`var`).
+        """
+        C = np.atleast_2d(np.asarray(coefficients, dtype=float))
+        if C.ndim != 2 or C.shape[1] != N_F:
+            raise ParameterError(f"coefficients must have shape (m, 4), got {C.shape}")
+        return self._bands.variances(C @ basis_matrix(self.basis))
 
 
 @dataclass(frozen=True)
@@ -261,9 +189,12 @@ class JointOptions:
     Attributes
     ----------
     basis : {"element", "nodal"}
-        Random-walk components (see the module notes).
+        Force components (see :mod:`myochain.forces.augmented`).
+    prior : {"auto", "random-walk", "integrated-random-walk"}
+        Their prior process; ``"auto"`` chooses by likelihood.
     intensity : array_like of 4, optional
-        Random-walk intensities in N^2/s; maximum likelihood when None.
+        Intensities of the prior (N^2/s for the random walk, N^2/s^3 for the integrated
+        random walk; ``"auto"`` then means the random walk); maximum likelihood when None.
     jumps : bool
         Detect steps and treat them as known inputs.
     ml_max_samples : int
@@ -271,12 +202,14 @@ class JointOptions:
     """
 
     basis: Basis = "element"
+    prior: str = "auto"
     intensity: tuple[float, ...] | None = None
     jumps: bool = True
     ml_max_samples: int = 5000
 
     def __post_init__(self) -> None:
         check_choice(self.basis, "basis", tuple(BASIS_NAMES))
+        check_choice(self.prior, "prior", PRIOR_CHOICES)
         if self.intensity is not None:
             q = np.asarray(self.intensity, dtype=float).reshape(-1)
             object.__setattr__(self, "intensity", tuple(float(v) for v in q))
@@ -290,6 +223,7 @@ class JointOptions:
         """
         return {
             "basis": self.basis,
+            "prior": self.prior,
             "intensity": self.intensity,
             "jumps": self.jumps,
             "ml_max_samples": self.ml_max_samples,
@@ -310,14 +244,14 @@ def _initial_state(muscle: Muscle, model: AugmentedModel, Y: np.ndarray) -> np.n
     first = Y[:, : min(5, Y.shape[1])]
     xbar = np.array([np.nanmean(r) if np.isfinite(r).any() else 0.0 for r in first])
     f0 = (muscle.stiffness_matrix @ xbar)[1:]
-    z0 = np.zeros(_N_MUSCLE + _N_F)
+    z0 = np.zeros(model.n_states)
     z0[:5] = xbar
-    z0[_N_MUSCLE:] = np.linalg.solve(model.T, f0)
+    z0[N_MUSCLE : N_MUSCLE + N_F] = np.linalg.solve(model.T, f0)
     return z0
 
 
 class _Problem:
-    """One record: model, data and the likelihood as a function of the intensities."""
+    """One record and one prior: model, data and the likelihood of the intensities."""
 
     def __init__(
         self, muscle: Muscle, model: AugmentedModel, Y: np.ndarray, P_ext: np.ndarray
@@ -339,8 +273,8 @@ class _Problem:
         n: int | None = None,
     ) -> tuple[StateEstimate, SteadyState]:
         """Filter the first ``n`` samples: ``mode`` "likelihood", "detect" (whitened
-        innovations) or "smooth" (smoothed states). The prior covariance is the steady
-        one."""
+        innovations) or "smooth" (smoothed states and covariances). The prior covariance
+        is the steady one."""
         m = self.model
         N = self.Y.shape[1] if n is None else n
         U = m.inputs(self.P_ext[:N], [j for j in jumps if j[0] < N])
@@ -348,7 +282,7 @@ class _Problem:
         ss = steady_state(ssm, smoother=mode == "smooth")
         Y = self.Y[:, :N]
         if mode == "smooth":
-            return smooth(ssm, Y, U, x0=self.z0, steady=ss), ss
+            return smooth(ssm, Y, U, x0=self.z0, steady=ss, covariances=True), ss
         out = kalman_filter(
             ssm,
             Y,
@@ -367,18 +301,24 @@ class _Problem:
         jumps: list[tuple[int, np.ndarray]],
         r_fixed: float | None,
         n: int,
-    ) -> tuple[np.ndarray, float]:
-        """Maximum-likelihood intensities (and noise variance unless fixed): ``(q, r)``.
+        step: float = 2.0,
+    ) -> tuple[np.ndarray, float, float]:
+        """Maximum-likelihood intensities (and noise variance unless fixed): ``(q, r,
+        log-likelihood)``.
 
         With the noise free, ``Q = r Q~`` and ``R = r I``; the likelihood is profiled over
-        ``r`` and maximised over ``log q~`` (Nelder-Mead).
+        ``r`` and maximised over ``log q~`` (Nelder-Mead from a simplex of ``step`` in
+        each log-intensity; smaller when warm-started).
         """
         # Runs use R = scale I, Q = scale q~; with the noise free, the likelihood is
         # profiled over a common factor of both, so the fitted r is scale * rho_hat.
         scale = self.r_guess if r_fixed is None else r_fixed
 
+        x0 = np.log(np.asarray(q0, dtype=float) / scale)
+        floor = np.log(_Q0[self.model.prior] / scale) - _LOG_Q_RANGE
+
         def objective(th: np.ndarray) -> float:
-            qt = np.exp(np.clip(th, -80.0, 80.0))
+            qt = np.exp(np.clip(th, floor, 80.0))
             try:
                 out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
             except (IdentificationError, np.linalg.LinAlgError, ValueError):
@@ -386,238 +326,101 @@ class _Problem:
             ll = out.loglik if r_fixed is not None else out.profile_loglik()[0]
             return -ll if np.isfinite(ll) else 1e300
 
+        x0 = np.maximum(x0, floor)
+        simplex = np.vstack([x0, x0 + step * np.eye(x0.size)])
         opt = scipy.optimize.minimize(
             objective,
-            np.log(np.asarray(q0, dtype=float) / scale),
+            x0,
             method="Nelder-Mead",
-            options={"xatol": 0.05, "fatol": 0.05, "maxiter": 1000},
+            options={"xatol": 0.1, "fatol": 0.3, "maxiter": 1000, "initial_simplex": simplex},
         )
-        qt = np.exp(np.clip(opt.x, -80.0, 80.0))
+        qt = np.exp(np.clip(opt.x, floor, 80.0))
         if r_fixed is not None:
-            return qt * r_fixed, r_fixed
+            return qt * r_fixed, r_fixed, -float(opt.fun)
         out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
-        r = scale * out.profile_loglik()[1]
-        return qt * r, r
+        ll, rho = out.profile_loglik()
+        return qt * scale * rho, scale * rho, float(ll)
+
+    def correct_start(
+        self, q: np.ndarray, r: float, jumps: list[tuple[int, np.ndarray]]
+    ) -> np.ndarray:
+        """Correct the prior mean of the force states by least squares (:func:`start_offset`);
+        returns the covariance of the correction."""
+        n = min(self.Y.shape[1], 3 * signatures_length(self, q, r))
+        out, ss = self.run(q, r, jumps, mode="detect", n=n)
+        delta, cov = start_offset(self.model, ss, out.whitened, ~np.isnan(out.innovations))
+        self.z0 = self.z0 + self.model.chain @ delta
+        return cov
 
 
-def _signatures(model: AugmentedModel, ss: SteadyState, n_max: int) -> np.ndarray:
-    """Innovation signatures ``Gamma_j = H (F (I - K H))^j Ej`` of a unit step (L, 5, 4),
-    cut where the rest carries less than 1e-4 of the information ``sum Gamma^T S^-1 Gamma``."""
-    Phi = model.F @ (np.eye(model.F.shape[0]) - ss.K @ model.H)
-    M = model.Ej.copy()
-    out = []
-    first = None
-    for _ in range(n_max):
-        g = model.H @ M
-        out.append(g)
-        size = np.abs(g).max()
-        first = size if first is None else max(first, size)
-        if len(out) > 4 and size < 1e-6 * first:
-            break
-        M = Phi @ M
-    Gam = np.array(out)
-    # keep the part that carries all but 1e-4 of the signature's information
-    energy = np.einsum("jci,cd,jdi->j", Gam, np.linalg.inv(ss.S), Gam)
-    tail = np.cumsum(energy[::-1])[::-1]
-    L = int(np.searchsorted(-tail, -1e-4 * tail[0], side="right"))
-    return Gam[: min(max(L, 5), _MAX_SIGNATURE)]
-
-
-def _correlate(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
-    """``d[i, k] = sum_j sum_c Gam[j, c, i] W[c, k + j]`` with W zero beyond its end (FFT)."""
-    p, N = W.shape
-    L = Gam.shape[0]
-    nfft = scipy.fft.next_fast_len(N + L - 1, real=True)
-    Wf = scipy.fft.rfft(W, nfft, axis=1)
-    Gf = scipy.fft.rfft(Gam[::-1].transpose(1, 2, 0), nfft, axis=2)  # (p, 4, nfft)
-    return scipy.fft.irfft(np.einsum("cf,cif->if", Wf, Gf), nfft, axis=1)[:, L - 1 : L - 1 + N]
-
-
-def detect_jumps(
-    model: AugmentedModel,
-    ss: SteadyState,
-    whitened: np.ndarray,
-    alpha: float,
-    observed: np.ndarray | None = None,
-) -> list[tuple[int, np.ndarray]]:
-    """Generalised-likelihood-ratio detection of steps in the force components.
-
-    For a step ``nu`` completed at sample ``k`` the innovations gain ``Gamma_j nu`` at
-    ``k + j``; ``d(k) = sum_j Gamma_j^T S^-1 e[k + j]`` and ``C(k) = sum_j Gamma_j^T S^-1
-    Gamma_j`` give the estimate ``nu = C^-1 d`` and the statistic ``d^T C^-1 d`` (chi^2
-    with 4 degrees of freedom without a step). Steps are taken greedily, largest
-    statistic first; each one is removed from the innovations and the statistic updated
-    around it (through the signature's autocorrelation ``R(m)``, or exactly near the end
-    of the record), until no statistic exceeds the threshold.
-
-    Parameters
-    ----------
-    model, ss : AugmentedModel, SteadyState
-        The filter whose innovations are given.
-    whitened : numpy.ndarray, shape (5, N)
-        The filter's whitened innovations ``S_k^-1 e_k`` (1/m; zero where a marker is
-        missing), e.g. :attr:`myochain.estimation.StateEstimate.whitened`.
-    alpha : float
-        Family-wise false-alarm probability over the record (Bonferroni over samples).
-    observed : numpy.ndarray of bool, shape (5, N), optional
-        Which marker samples were measured (all when omitted). A missing one carries no
-        innovation: it is left out of the statistic's information ``C(k)`` (with the
-        steady innovation covariance of the rows observed there) and of the removal of a
-        step's signature.
-
-    Returns
-    -------
-    list of (int, numpy.ndarray)
-        Sample index at which each step is complete and its size per component (N),
-        in time order.
-    """
-    p, N = whitened.shape
-    Gam = _signatures(model, ss, N)
-    L = Gam.shape[0]
-    Si = np.linalg.inv(ss.S)
-    W = np.array(whitened, dtype=float)
-    d = _correlate(W, Gam)
-    GS = np.einsum("cd,jdk->jck", Si, Gam)  # S^-1 Gamma_j
-    Ccum = np.concatenate(
-        [np.zeros((1, _N_F, _N_F)), np.cumsum(np.einsum("jci,jck->jik", Gam, GS), axis=0)]
-    )
-    # R[m] = sum_{j < L - m} Gamma_j^T S^-1 Gamma_{j+m}, by FFT over j
-    nfft = scipy.fft.next_fast_len(2 * L, real=True)
-    Ga = scipy.fft.rfft(Gam, nfft, axis=0)
-    Gb = scipy.fft.rfft(GS, nfft, axis=0)
-    R = scipy.fft.irfft(np.einsum("fci,fck->fik", Ga.conj(), Gb), nfft, axis=0)[:L]
-    Cinv_full = np.linalg.pinv(Ccum[L], hermitian=True)
-    # samples whose signature is cut by the end of the record or meets a missing marker
-    # get their own information C(k)
-    special = np.zeros(N, dtype=bool)
-    special[max(0, N - L) :] = True
-    gap_t = np.empty(0, dtype=np.intp)
-    if observed is not None and not np.all(observed):
-        gap_t = np.flatnonzero(~np.all(observed, axis=0))
-        for tau in gap_t:
-            special[max(0, tau - L + 1) : tau + 1] = True
-    sp = np.flatnonzero(special)
-    pos = np.full(N, -1, dtype=np.intp)
-    pos[sp] = np.arange(sp.size)
-    C_sp = Ccum[np.minimum(L, N - sp)].copy()
-    psi: dict[bytes, np.ndarray] = {}
-    for tau in gap_t:
-        ok = observed[:, tau]
-        key = ok.tobytes()
-        if key not in psi:  # information the missing rows would have given, per lag
-            M = np.zeros((p, p))
-            if ok.any():
-                M[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
-            psi[key] = np.einsum("jci,cd,jdk->jik", Gam, Si - M, Gam)
-        ks = np.arange(max(0, tau - L + 1), tau + 1)
-        C_sp[pos[ks]] -= psi[key][tau - ks]
-    Cinv_sp = np.linalg.pinv(C_sp, hermitian=True)
-    missing = None if observed is None else ~np.asarray(observed, dtype=bool)
-    gap_mark = np.zeros(N + 1, dtype=np.intp)
-    gap_mark[gap_t + 1] = 1
-    gap_count = np.cumsum(gap_mark)  # gap samples before each index
-
-    def statistic(lo: int, hi: int) -> np.ndarray:
-        dd = d[:, lo:hi]
-        out = np.sum(dd * (Cinv_full @ dd), axis=0)
-        ks = lo + np.flatnonzero(special[lo:hi])
-        if ks.size:
-            out[ks - lo] = np.einsum("ik,kij,jk->k", d[:, ks], Cinv_sp[pos[ks]], d[:, ks])
-        return out
-
-    stat = statistic(0, N)
-    stat[0] = 0.0  # the first sample belongs to the prior
-    threshold = scipy.stats.chi2.isf(alpha / max(N - 1, 1), df=_N_F)
-    B = 1024
-    nblocks = -(-N // B)
-    padded = np.full(nblocks * B, -np.inf)
-    padded[:N] = stat
-    bmax = padded.reshape(nblocks, B).max(axis=1)
-    found: dict[int, np.ndarray] = {}
-    for _ in range(max(1, N // 20)):  # at most one step per 20 samples
-        b = int(np.argmax(bmax))
-        if bmax[b] <= threshold:
-            break
-        k = b * B + int(np.argmax(stat[b * B : (b + 1) * B]))
-        n = min(L, N - k)
-        nu = (Cinv_sp[pos[k]] if special[k] else Cinv_full) @ d[:, k]
-        found[k] = found.get(k, 0.0) + nu
-        lo, hi = max(1, k - L + 1), min(N, k + L)
-        W[:, k : k + n] -= (GS[:n] @ nu).T  # remove the step's signature
-        if missing is not None:
-            W[:, k : k + n][missing[:, k : k + n]] = 0.0
-        top = min(N, k + 2 * L - 1)
-        if k + 2 * L - 2 < N and gap_count[top] == gap_count[lo]:
-            # signature and every affected sum inside the record, no missing marker
-            d[:, k:hi] -= (R[: hi - k] @ nu).T
-            if k > lo:
-                d[:, lo:k] -= (nu @ R[1 : k - lo + 1]).T[:, ::-1]
-        else:  # near the end: correlate the corrected innovations again
-            seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
-            d[:, lo:hi] = seg[:, : hi - lo]
-        stat[lo:hi] = statistic(lo, hi)
-        stat[k] = 0.0
-        close = gap_t[np.abs(gap_t - k) <= 50]
-        if close.size:  # one step per gap: the rest of its signature is not a new step
-            stat[max(0, int(close[0]) - 50) : int(close[-1]) + 51] = 0.0
-        for bb in range(lo // B, (hi - 1) // B + 1):
-            bmax[bb] = stat[bb * B : (bb + 1) * B].max()
-    return sorted(found.items())
+def signatures_length(prob: _Problem, q: np.ndarray, r: float) -> int:
+    """Length of the step signatures of a problem's steady filter (samples)."""
+    ssm = prob.model.state_space(q, r)
+    ss = steady_state(ssm, smoother=False)
+    return int(signatures(prob.model, ss, prob.Y.shape[1]).shape[0])
 
 
 def _refine_near_gaps(
     prob: _Problem,
     q: np.ndarray,
     r: float,
-    found: list[tuple[int, np.ndarray]],
+    found: list[Step],
     n: int | None = None,
-) -> list[tuple[int, np.ndarray]]:
+) -> list[Step]:
     """Step sizes near gaps by exact least squares on the time-varying filter.
 
     The detector's sizes use the steady filter's signatures, which differ inside the
     windows around a gap (the detector takes one step per gap for that reason: the rest
     of a mismatched signature is not a new step). For the steps in or next to a gap, the
-    innovations of the exact filter are linear in their sizes: the signature of each size is the
-    innovation response of the exact filter (same gaps, zero data) to a unit step, and
-    the correction is the weighted least-squares fit of those signatures to the
-    innovations left with the detected sizes.
+    innovations of the exact filter are linear in their sizes: the signature of each size
+    is the innovation response of the exact filter (same gaps, zero data) to a unit step,
+    and the correction is the weighted least-squares fit of those signatures to the
+    innovations left with the detected sizes (its inverse information replaces the
+    steady covariance of the sizes).
     """
     m = prob.model
     N = prob.Y.shape[1] if n is None else n
     Y = prob.Y[:, :N]
-    found = [j for j in found if j[0] < N]
+    found = [s for s in found if s.sample < N]
     # the steps in a gap or within 50 samples of one (where the steady signature is
     # furthest from the filter's)
     gap_t = np.flatnonzero(np.isnan(Y).any(axis=0))
-    near = [i for i, (k, _) in enumerate(found) if np.any(np.abs(gap_t - k) <= 50)]
+    near = [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= 50)]
     if not near:
         return found
-    out, ss = prob.run(q, r, found, mode="detect", n=N)
+    out, ss = prob.run(q, r, [(s.sample, s.size) for s in found], mode="detect", n=N)
     ssm = m.state_space(q, r)
     zeros = np.where(np.isnan(Y), np.nan, 0.0)
     cols = []
     for i in near:
-        k = found[i][0]
-        for c in range(_N_F):
-            U = np.zeros((1 + _N_F, N))
+        k = found[i].sample
+        for c in range(N_F):
+            U = np.zeros((1 + N_F, N))
             U[1 + c, k - 1] = 1.0
             sig = kalman_filter(
-                ssm, zeros, U, x0=np.zeros(m.F.shape[0]), steady=ss, keep=(), whiten=True
+                ssm, zeros, U, x0=np.zeros(m.n_states), steady=ss, keep=(), whiten=True
             )
             # innovations -X and whitened -S^-1 X of a unit step
             cols.append((np.nan_to_num(sig.innovations), sig.whitened))
-    e = np.nan_to_num(out.innovations)
     X = np.array([c[0] for c in cols])  # (4 m, 5, N), minus the signatures
     WX = np.array([c[1] for c in cols])
     A = np.einsum("apn,bpn->ab", X, WX)
     b = np.einsum("apn,pn->a", X, out.whitened)
     delta = -np.linalg.lstsq(A, b, rcond=None)[0]  # e = e0 + sum X delta, fitted away
-    del e
+    cov = np.linalg.pinv(A, hermitian=True)
     found = list(found)
     for j, i in enumerate(near):
-        k, nu = found[i]
-        found[i] = (k, nu + delta[_N_F * j : _N_F * (j + 1)])
+        s = found[i]
+        blk = slice(N_F * j, N_F * (j + 1))
+        found[i] = dataclasses.replace(s, size=s.size + delta[blk], cov=cov[blk, blk])
     return found
+
+
+def _same_times(a: list[Step], b: list[Step]) -> bool:
+    """Whether two sets of steps have the same times (within :data:`TIME_SLACK` samples)."""
+    if len(a) != len(b):
+        return False
+    return all(abs(x.sample - y.sample) <= TIME_SLACK for x, y in zip(a, b, strict=True))
 
 
 def _check_record(
@@ -639,6 +442,92 @@ def _check_record(
     return t, dt, Y, P
 
 
+class _Bands:
+    """The variance of any linear combination of the force components, per sample.
+
+    The smoother's (conditional on the steps) plus, for each step, its size covariance
+    through the smoother's response to a size error and the spread of the mixture over its
+    candidate times, and the start offset's covariance through the smoother's response to
+    an offset of the prior mean (see the module notes).
+    """
+
+    def __init__(
+        self,
+        model: AugmentedModel,
+        ssm: LinearGaussianModel,
+        est: StateEstimate,
+        steps: list[Step],
+        start_cov: np.ndarray,
+    ) -> None:
+        self.model = model
+        N = est.n_samples
+        self.N = N
+        ss = est.steady
+        L = min(int(signatures(model, ss, N).shape[0]), N)
+        self.L = L
+        lev = slice(N_MUSCLE, N_MUSCLE + N_F)
+        # response of the smoothed components to a unit size error of a step at sample L
+        # (zero data, the step as known input): A[j] for the offsets j - L
+        n = 2 * L + 1
+        A = np.empty((n, N_F, N_F))
+        zeros = np.zeros((5, n))
+        for c in range(N_F):
+            U = np.zeros((1 + N_F, n))
+            U[1 + c, L - 1] = 1.0
+            s = smooth(ssm, zeros, U, x0=np.zeros(model.n_states), steady=ss)
+            A[:, :, c] = s.smoothed[lev].T
+        self.A = A
+        # response to a unit offset of the prior mean of each force state at sample 0
+        m0 = N_F * model.order
+        A0 = np.empty((L, N_F, m0))
+        for c in range(m0):
+            s = smooth(
+                ssm, np.zeros((5, L)), np.zeros((1 + N_F, L)), x0=model.chain[:, c], steady=ss
+            )
+            A0[:, :, c] = s.smoothed[lev].T
+        self.A0 = A0
+        self.start_cov = start_cov
+        self.steps = steps
+        self.est = est
+        self.Tz = np.zeros((N_F, model.n_states))
+        self.Tz[:, lev] = np.eye(N_F)
+
+    def time_shift(self) -> np.ndarray:
+        """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""
+        out = np.zeros((N_F, self.N))
+        for s in self.steps:
+            s1, _, lo, hi = self._time_moments(s)
+            out[:, lo:hi] += np.outer(s.size, s1)
+        return out
+
+    def _time_moments(self, s: Step) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """``E[delta_j]`` and ``E[delta_j^2]`` on [lo, hi), ``delta_j = 1{j >= tau} -
+        1{j >= k}`` for the step's time ``tau``."""
+        k = s.sample
+        lo = max(0, k + int(s.offsets.min()))
+        hi = min(self.N, k + int(s.offsets.max()) + 1)
+        j = np.arange(lo, hi)[:, None]
+        tau = (k + s.offsets)[None, :]
+        delta = (j >= tau).astype(float) - (j >= k).astype(float)
+        return delta @ s.weights, np.abs(delta) @ s.weights, lo, hi
+
+    def variances(self, M: np.ndarray) -> np.ndarray:
+        """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""
+        var = self.est.variances("smoothed", M @ self.Tz)
+        L, N = self.L, self.N
+        for s in self.steps:
+            k = s.sample
+            lo, hi = max(0, k - L), min(N, k + L + 1)
+            MA = np.einsum("ij,tjk->tik", M, self.A[lo - k + L : hi - k + L])
+            var[:, lo:hi] += np.einsum("tik,kl,til->it", MA, s.cov, MA)
+            s1, s2, a, b = self._time_moments(s)
+            var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
+        n0 = min(L, N)
+        MA0 = np.einsum("ij,tjk->tik", M, self.A0[:n0])
+        var[:, :n0] += np.einsum("tik,kl,til->it", MA0, self.start_cov, MA0)
+        return var
+
+
 def joint_estimate(
     muscle: Muscle,
     t: np.ndarray,
@@ -646,6 +535,7 @@ def joint_estimate(
     P_ext: np.ndarray,
     *,
     basis: Basis = "element",
+    prior: str = "auto",
     intensity: object = None,
     noise_sd: float | None = None,
     jumps: bool = True,
@@ -665,10 +555,14 @@ def joint_estimate(
     P_ext : numpy.ndarray, shape (N,)
         External force in N (no NaN), held over each interval.
     basis : {"element", "nodal"}
-        Random-walk components (see the module notes).
+        Force components (see :mod:`myochain.forces.augmented`).
+    prior : {"auto", "random-walk", "integrated-random-walk"}
+        Their prior process; ``"auto"`` fits both and keeps the one with the larger
+        penalised likelihood (see the module notes).
     intensity : array_like of 4, optional
-        Random-walk intensities of the components in N^2/s; maximum likelihood when
-        omitted.
+        Intensities of the prior per component (N^2/s for the random walk, N^2/s^3 for
+        the integrated random walk; with ``prior="auto"`` the random walk); maximum
+        likelihood when omitted.
     noise_sd : float, optional
         Marker noise sd in m; maximum likelihood when omitted.
     jumps : bool
@@ -692,13 +586,12 @@ def joint_estimate(
         If ``t`` is not uniform and increasing.
     """
     check_choice(basis, "basis", tuple(BASIS_NAMES))
+    check_choice(prior, "prior", PRIOR_CHOICES)
     if not (0 < alpha < 1):
         raise ParameterError(f"alpha must lie in (0, 1), got {alpha!r}")
     if int(ml_max_samples) < 50:
         raise ParameterError(f"ml_max_samples must be at least 50, got {ml_max_samples!r}")
     t, dt, Y, P = _check_record(t, markers, P_ext)
-    model = augmented_model(muscle, dt, basis)
-    prob = _Problem(muscle, model, Y, P)
     N = t.size
     n_ml = min(N, int(ml_max_samples))
     r_fixed = None
@@ -706,47 +599,85 @@ def joint_estimate(
         if not (np.isfinite(noise_sd) and noise_sd > 0):
             raise ParameterError(f"noise_sd must be finite and positive (m), got {noise_sd!r}")
         r_fixed = float(noise_sd) ** 2
-    found: list[tuple[int, np.ndarray]] = []
+    q_given = None
+    if intensity is not None:
+        q_given = np.asarray(intensity, dtype=float)
+        if q_given.shape != (N_F,) or not np.all(np.isfinite(q_given)) or np.any(q_given <= 0):
+            raise ParameterError(f"intensity must be 4 finite positive values, got {intensity!r}")
+    if prior == "auto":
+        priors = ("random-walk",) if q_given is not None else tuple(PRIORS)
+    else:
+        priors = (prior,)
 
-    def detect(q: np.ndarray, r: float, n: int | None = None) -> list[tuple[int, np.ndarray]]:
+    def detect(prob: _Problem, q: np.ndarray, r: float, n: int | None = None) -> list[Step]:
         out, ss = prob.run(q, r, [], mode="detect", n=n)
-        steps = detect_jumps(model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
+        steps = detect_steps(prob.model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
         if steps and prob.gaps:  # exact sizes for the steps next to a gap
             steps = _refine_near_gaps(prob, q, r, steps, n)
         return steps
 
-    if intensity is not None:
-        q = np.asarray(intensity, dtype=float)
-        if q.shape != (_N_F,) or not np.all(np.isfinite(q)) or np.any(q <= 0):
-            raise ParameterError(
-                f"intensity must be 4 finite positive values (N^2/s), got {intensity!r}"
-            )
-        r = r_fixed if r_fixed is not None else prob.r_guess
-        if jumps:
-            found = detect(q, r)
-    else:
-        # intensities and steps on the likelihood window, two rounds
-        q, r = prob.fit(np.full(_N_F, 1e2), [], r_fixed, n_ml)
+    def as_jumps(steps: list[Step]) -> list[tuple[int, np.ndarray]]:
+        return [(s.sample, s.size) for s in steps]
+
+    fits = {}
+    n_obs = int(np.isfinite(Y[:, :n_ml]).sum())
+    for name in priors:
+        prob = _Problem(muscle, augmented_model(muscle, dt, basis, name), Y, P)
+        found: list[Step] = []
+        if q_given is not None:
+            q = q_given
+            r = r_fixed if r_fixed is not None else prob.r_guess
+            prob.correct_start(q, r, [])
+            if jumps:
+                found = detect(prob, q, r)
+            fits[name] = (prob, q, r, q, r, found, 0.0)
+            continue
+        q, r, ll = prob.fit(np.full(N_F, _Q0[name]), [], r_fixed, n_ml)
+        prob.correct_start(q, r, [])
         q_det, r_det = q, r
-        for _ in range(2 if jumps else 0):
+        for i in range(MAX_ROUNDS if jumps else 1):  # the first refit: from the new start
+            # the first detection with a quieter random walk: the intensity fitted without
+            # steps is inflated by them, which hides the smaller ones
+            fac = _FIRST_QUIET if (i == 0 and name == "random-walk") else 1.0
+            new = detect(prob, q * fac, r, n_ml) if jumps else []
+            same = i > 0 and _same_times(new, found)
+            found = new
             q_det, r_det = q, r
-            found = detect(q, r, n_ml)
-            q, r = prob.fit(q, found, r_fixed, n_ml)
-        if jumps and N > n_ml:  # the steps of the whole record, with the same detector
-            found = detect(q_det, r_det)
-    out, ss = prob.run(q, r, found, mode="smooth")
-    Tz = np.zeros((_N_F, _N_MUSCLE + _N_F))
-    Tz[:, _N_MUSCLE:] = model.T
-    theta = out.smoothed[_N_MUSCLE:]
+            if same:
+                break
+            q, r, ll = prob.fit(q, as_jumps(found), r_fixed, n_ml, step=0.7)
+        n_par = N_F + (r_fixed is None) + 5 * sum(s.sample < n_ml for s in found)
+        fits[name] = (prob, q, r, q_det, r_det, found, ll - 0.5 * n_par * np.log(n_obs))
+    name = max(fits, key=lambda k: fits[k][6])
+    prob, q, r, q_det, r_det, found, _ = fits[name]
+    model = prob.model
+    if jumps and q_given is None and N > n_ml:  # the whole record, with the same detector
+        found = detect(prob, q_det, r_det)
+    start_cov = prob.correct_start(q, r, as_jumps(found))
+    out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
+    lev = slice(N_MUSCLE, N_MUSCLE + N_F)
+    bands = _Bands(model, model.state_space(q, r), out, found, start_cov)
+    theta = out.smoothed[lev] + bands.time_shift()
+    Tz = model.forces
+    # keep the covariance windows and the innovations only (the means are copied out)
+    light = dataclasses.replace(out, predicted=None, filtered=None, smoothed=None, _context={})
+    bands.est = light
     return JointEstimate(
         forces=model.T @ theta,
+        var=bands.variances(model.T),
         cov=Tz @ out.steady.Ps @ Tz.T,
-        states=out.smoothed[:_N_MUSCLE],
+        states=out.smoothed[:N_MUSCLE],
         theta=theta,
         basis=basis,
+        prior=name,
         intensity=np.asarray(q, dtype=float),
         noise_sd=float(np.sqrt(r)),
         loglik=out.loglik,
-        jumps=[(float(t[k]), nu) for k, nu in found],
+        jumps=[(float(t[s.sample]), s.size) for s in found],
+        steps=found,
         route="steady-state, exact at gaps" if prob.gaps else "steady-state",
+        prior_scores={k: float(v[6]) for k, v in fits.items() if q_given is None},
+        innovations=out.innovations,
+        innovation_cov=np.asarray(out.steady.S),
+        _bands=bands,
     )

@@ -1,0 +1,388 @@
+"""Steps in the force components: generalised-likelihood-ratio detection (Willsky & Jones 1976).
+
+A step ``nu`` in the components ``theta`` completed at sample ``k`` (``theta[k] =
+theta[k-1] + nu``) leaves the innovations of the steady-state filter a signature
+``Gamma_j nu`` at ``k + j``, ``Gamma_j = H (F (I - K H))^j Ej``. With the whitened
+innovations ``w = S^-1 e``, ``d(k) = sum_j Gamma_j' w[k + j]`` (an FFT correlation, O(N
+log N)) and ``C(k) = sum_j Gamma_j' S^-1 Gamma_j`` give the least-squares size ``nu = C^-1
+d`` and the statistic ``d' C^-1 d`` (chi^2 with 4 degrees of freedom without a step).
+
+Besides the sizes, the detector reports what it knows about each step
+(:class:`Step`): the covariance ``C^-1`` of its size given its time, and the posterior of
+its time over the neighbouring samples, from the same statistic (the log-likelihood ratio
+of a step at ``tau`` is half the statistic there, profiled over the size). A force that
+steps between two samples cannot be timed better than the motion allows: near a stiff
+tendon the markers move by a fraction of their noise in the first milliseconds after a
+step, and its time is uncertain by several samples.
+
+The initial state of the force components is found the same way: an offset of the prior
+mean at sample 0 leaves the signature ``H (F (I - K H))^j E`` in the innovations, and its
+generalised least-squares fit is the estimate under a diffuse prior (:func:`start_offset`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+import scipy.stats
+
+from ..estimation import SteadyState
+from .augmented import N_F, AugmentedModel
+
+__all__ = ["Step", "detect_jumps", "detect_steps", "start_offset", "signatures"]
+
+#: Longest step signature used by the detector, samples (bounds its cost per step).
+MAX_SIGNATURE = 2000
+#: Samples on each side of a detected step over which the posterior of its time is kept.
+TIME_WINDOW = 25
+#: Steps found closer than this (samples) are one step, at the larger one's time.
+MIN_SEPARATION = 3
+
+
+@dataclass(frozen=True)
+class Step:
+    """A step detected in the force components.
+
+    Attributes
+    ----------
+    sample : int
+        First sample with the new value.
+    size : numpy.ndarray, shape (4,)
+        Size per component (N).
+    cov : numpy.ndarray, shape (4, 4)
+        Covariance of the size given the time (N^2).
+    offsets : numpy.ndarray of int
+        Candidate times of the step relative to ``sample`` (samples).
+    weights : numpy.ndarray
+        Their posterior probabilities (sum 1).
+    """
+
+    sample: int
+    size: np.ndarray
+    cov: np.ndarray
+    offsets: np.ndarray
+    weights: np.ndarray
+
+    @property
+    def time_sd(self) -> float:
+        """Standard deviation of the step's time, in samples."""
+        m = float(self.weights @ self.offsets)
+        return float(np.sqrt(max(float(self.weights @ self.offsets**2) - m * m, 0.0)))
+
+
+def signatures(
+    model: AugmentedModel, ss: SteadyState, n_max: int, E: np.ndarray | None = None
+) -> np.ndarray:
+    """Innovation signatures ``Gamma_j = H (F (I - K H))^j E`` of a unit offset (L, 5, m).
+
+    Parameters
+    ----------
+    model : AugmentedModel
+        The model.
+    ss : SteadyState
+        Its steady-state filter.
+    n_max : int
+        Longest signature (samples).
+    E : numpy.ndarray, shape (n, m), optional
+        Where the offset enters (default: the step directions ``model.Ej``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (L, 5, m)
+        Cut where the rest carries less than 1e-4 of the information ``sum Gamma' S^-1
+        Gamma``, and at :data:`MAX_SIGNATURE`.
+    """
+    Phi = model.F @ (np.eye(model.n_states) - ss.K @ model.H)
+    M = (model.Ej if E is None else E).copy()
+    out = []
+    first = None
+    for _ in range(n_max):
+        g = model.H @ M
+        out.append(g)
+        size = np.abs(g).max()
+        first = size if first is None else max(first, size)
+        if len(out) > 4 and size < 1e-6 * first:
+            break
+        M = Phi @ M
+    Gam = np.array(out)
+    # keep the part that carries all but 1e-4 of the signature's information
+    energy = np.einsum("jci,cd,jdi->j", Gam, np.linalg.inv(ss.S), Gam)
+    tail = np.cumsum(energy[::-1])[::-1]
+    L = int(np.searchsorted(-tail, -1e-4 * tail[0], side="right"))
+    return Gam[: min(max(L, 5), MAX_SIGNATURE)]
+
+
+def _correlate(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
+    """``d[i, k] = sum_j sum_c Gam[j, c, i] W[c, k + j]`` with W zero beyond its end (FFT)."""
+    p, N = W.shape
+    L = Gam.shape[0]
+    nfft = scipy.fft.next_fast_len(N + L - 1, real=True)
+    Wf = scipy.fft.rfft(W, nfft, axis=1)
+    Gf = scipy.fft.rfft(Gam[::-1].transpose(1, 2, 0), nfft, axis=2)  # (p, 4, nfft)
+    return scipy.fft.irfft(np.einsum("cf,cif->if", Wf, Gf), nfft, axis=1)[:, L - 1 : L - 1 + N]
+
+
+def _observed_information(
+    Gam: np.ndarray, ss: SteadyState, observed: np.ndarray | None, N: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The information ``C(k)`` of a step at each sample, exact where its signature is cut
+    by the end of the record or meets a missing marker.
+
+    Returns ``(Ccum, special, pos, Cinv_sp, gap_t)``: cumulative information over the
+    signature, the samples with their own ``C(k)``, their index into ``Cinv_sp`` (its
+    pseudo-inverse there) and the samples with a missing marker.
+    """
+    L, p, m = Gam.shape
+    Si = np.linalg.inv(ss.S)
+    GS = np.einsum("cd,jdk->jck", Si, Gam)
+    Ccum = np.concatenate(
+        [np.zeros((1, m, m)), np.cumsum(np.einsum("jci,jck->jik", Gam, GS), axis=0)]
+    )
+    special = np.zeros(N, dtype=bool)
+    special[max(0, N - L) :] = True
+    gap_t = np.empty(0, dtype=np.intp)
+    if observed is not None and not np.all(observed):
+        gap_t = np.flatnonzero(~np.all(observed, axis=0))
+        for tau in gap_t:
+            special[max(0, tau - L + 1) : tau + 1] = True
+    sp = np.flatnonzero(special)
+    pos = np.full(N, -1, dtype=np.intp)
+    pos[sp] = np.arange(sp.size)
+    C_sp = Ccum[np.minimum(L, N - sp)].copy()
+    psi: dict[bytes, np.ndarray] = {}
+    for tau in gap_t:
+        ok = observed[:, tau]
+        key = ok.tobytes()
+        if key not in psi:  # information the missing rows would have given, per lag
+            M = np.zeros((p, p))
+            if ok.any():
+                M[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
+            psi[key] = np.einsum("jci,cd,jdk->jik", Gam, Si - M, Gam)
+        ks = np.arange(max(0, tau - L + 1), tau + 1)
+        C_sp[pos[ks]] -= psi[key][tau - ks]
+    return Ccum, special, pos, np.linalg.pinv(C_sp, hermitian=True), gap_t
+
+
+def start_offset(
+    model: AugmentedModel,
+    ss: SteadyState,
+    whitened: np.ndarray,
+    observed: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares offset of the force states' prior mean at sample 0, and its covariance.
+
+    Parameters
+    ----------
+    model, ss : AugmentedModel, SteadyState
+        The filter whose innovations are given (run from the prior mean to correct).
+    whitened : numpy.ndarray, shape (5, N)
+        Its whitened innovations (zero where a marker is missing).
+    observed : numpy.ndarray of bool, shape (5, N), optional
+        Which marker samples were measured.
+
+    Returns
+    -------
+    delta : numpy.ndarray, shape (4 order,)
+        Offset of ``theta`` (and ``theta'``) in N (N/s).
+    cov : numpy.ndarray
+        Its covariance (pseudo-inverse of the information).
+    """
+    N = whitened.shape[1]
+    Gam = signatures(model, ss, N, model.chain)
+    L = min(Gam.shape[0], N)
+    Gam = Gam[:L]
+    Si = np.linalg.inv(ss.S)
+    W = whitened[:, :L]
+    d = np.einsum("jci,cj->i", Gam, W)
+    if observed is None or np.all(observed[:, :L]):
+        C = np.einsum("jci,cd,jdk->ik", Gam, Si, Gam)
+    else:
+        C = np.zeros((Gam.shape[2], Gam.shape[2]))
+        for j in range(L):
+            ok = observed[:, j]
+            if ok.any():
+                Sj = np.linalg.inv(ss.S[np.ix_(ok, ok)])
+                C += Gam[j, ok].T @ Sj @ Gam[j, ok]
+    cov = np.linalg.pinv(C, hermitian=True)
+    return cov @ d, cov
+
+
+def _merge(found: dict[int, np.ndarray], sep: int) -> dict[int, np.ndarray]:
+    """Steps within ``sep`` samples of each other as one: the sizes summed, at the time of
+    the larger (a step between samples is found at both; its time posterior covers it)."""
+    out: dict[int, np.ndarray] = {}
+    last = None
+    for k in sorted(found):
+        nu = np.asarray(found[k], float)
+        if last is not None and k - last <= sep:
+            keep = last if np.linalg.norm(out[last]) >= np.linalg.norm(nu) else k
+            total = out.pop(last) + nu
+            out[keep] = total
+            last = keep
+        else:
+            out[k] = nu
+            last = k
+    return out
+
+
+def detect_steps(
+    model: AugmentedModel,
+    ss: SteadyState,
+    whitened: np.ndarray,
+    alpha: float,
+    observed: np.ndarray | None = None,
+) -> list[Step]:
+    """Generalised-likelihood-ratio detection of steps, with their uncertainty.
+
+    Steps are taken greedily, largest statistic first; each one is removed from the
+    innovations and the statistic updated around it (through the signature's
+    autocorrelation ``R(m)``, or exactly near the end of the record), until no statistic
+    exceeds the threshold. Then, with every other step removed, the statistic of each
+    step over the neighbouring samples gives the posterior of its time.
+
+    Parameters
+    ----------
+    model, ss : AugmentedModel, SteadyState
+        The filter whose innovations are given.
+    whitened : numpy.ndarray, shape (5, N)
+        The filter's whitened innovations ``S_k^-1 e_k`` (1/m; zero where a marker is
+        missing), e.g. :attr:`myochain.estimation.StateEstimate.whitened`.
+    alpha : float
+        Family-wise false-alarm probability over the record (Bonferroni over samples).
+    observed : numpy.ndarray of bool, shape (5, N), optional
+        Which marker samples were measured (all when omitted). A missing one carries no
+        innovation: it is left out of the statistic's information ``C(k)`` (with the
+        steady innovation covariance of the rows observed there) and of the removal of a
+        step's signature.
+
+    Returns
+    -------
+    list of Step
+        In time order.
+    """
+    p, N = whitened.shape
+    Gam = signatures(model, ss, N)
+    L = Gam.shape[0]
+    Si = np.linalg.inv(ss.S)
+    W = np.array(whitened, dtype=float)
+    d = _correlate(W, Gam)
+    GS = np.einsum("cd,jdk->jck", Si, Gam)  # S^-1 Gamma_j
+    Ccum, special, pos, Cinv_sp, gap_t = _observed_information(Gam, ss, observed, N)
+    # R[m] = sum_{j < L - m} Gamma_j^T S^-1 Gamma_{j+m}, by FFT over j
+    nfft = scipy.fft.next_fast_len(2 * L, real=True)
+    Ga = scipy.fft.rfft(Gam, nfft, axis=0)
+    Gb = scipy.fft.rfft(GS, nfft, axis=0)
+    R = scipy.fft.irfft(np.einsum("fci,fck->fik", Ga.conj(), Gb), nfft, axis=0)[:L]
+    Cinv_full = np.linalg.pinv(Ccum[L], hermitian=True)
+    missing = None if observed is None else ~np.asarray(observed, dtype=bool)
+    gap_mark = np.zeros(N + 1, dtype=np.intp)
+    gap_mark[gap_t + 1] = 1
+    gap_count = np.cumsum(gap_mark)  # gap samples before each index
+
+    def cinv(k: int) -> np.ndarray:
+        return Cinv_sp[pos[k]] if special[k] else Cinv_full
+
+    def statistic(lo: int, hi: int) -> np.ndarray:
+        dd = d[:, lo:hi]
+        out = np.sum(dd * (Cinv_full @ dd), axis=0)
+        ks = lo + np.flatnonzero(special[lo:hi])
+        if ks.size:
+            out[ks - lo] = np.einsum("ik,kij,jk->k", d[:, ks], Cinv_sp[pos[ks]], d[:, ks])
+        return out
+
+    def step_effect(k: int, nu: np.ndarray, lo: int, hi: int) -> np.ndarray:
+        """What a step nu at k adds to d on [lo, hi) (signature inside the record)."""
+        out = np.zeros((N_F, hi - lo))
+        a = max(lo, k)
+        if a < hi:
+            out[:, a - lo :] = (R[a - k : hi - k] @ nu).T
+        if lo < k:
+            b = min(hi, k)
+            m = k - np.arange(lo, b)  # lags 1..
+            ok = m < L
+            out[:, : b - lo][:, ok] = np.einsum("mji,j->im", R[m[ok]], nu)
+        return out
+
+    stat = statistic(0, N)
+    stat[0] = 0.0  # the first sample belongs to the prior
+    threshold = scipy.stats.chi2.isf(alpha / max(N - 1, 1), df=N_F)
+    B = 1024
+    nblocks = -(-N // B)
+    padded = np.full(nblocks * B, -np.inf)
+    padded[:N] = stat
+    bmax = padded.reshape(nblocks, B).max(axis=1)
+    found: dict[int, np.ndarray] = {}
+    for _ in range(max(1, N // 20)):  # at most one step per 20 samples
+        b = int(np.argmax(bmax))
+        if bmax[b] <= threshold:
+            break
+        k = b * B + int(np.argmax(stat[b * B : (b + 1) * B]))
+        n = min(L, N - k)
+        nu = cinv(k) @ d[:, k]
+        found[k] = found.get(k, 0.0) + nu
+        lo, hi = max(1, k - L + 1), min(N, k + L)
+        W[:, k : k + n] -= (GS[:n] @ nu).T  # remove the step's signature
+        if missing is not None:
+            W[:, k : k + n][missing[:, k : k + n]] = 0.0
+        top = min(N, k + 2 * L - 1)
+        if k + 2 * L - 2 < N and gap_count[top] == gap_count[lo]:
+            # signature and every affected sum inside the record, no missing marker
+            d[:, lo:hi] -= step_effect(k, nu, lo, hi)
+        else:  # near the end: correlate the corrected innovations again
+            seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
+            d[:, lo:hi] = seg[:, : hi - lo]
+        stat[lo:hi] = statistic(lo, hi)
+        stat[k] = 0.0
+        close = gap_t[np.abs(gap_t - k) <= 50]
+        if close.size:  # one step per gap: the rest of its signature is not a new step
+            stat[max(0, int(close[0]) - 50) : int(close[-1]) + 51] = 0.0
+        for bb in range(lo // B, (hi - 1) // B + 1):
+            bmax[bb] = stat[bb * B : (bb + 1) * B].max()
+    found = _merge(found, MIN_SEPARATION)
+    steps = []
+    for k, nu in sorted(found.items()):
+        # the statistic of this step at the neighbouring samples, every other one removed
+        lo, hi = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
+        dk = d[:, lo:hi] + step_effect(k, nu, lo, hi)
+        s = np.array([dk[:, i] @ cinv(lo + i) @ dk[:, i] for i in range(hi - lo)])
+        close = gap_t[np.abs(gap_t - k) <= 50]
+        if close.size:  # the steady signatures do not hold there: the time as found
+            s = np.where(np.arange(lo, hi) == k, 0.0, -np.inf)
+        w = np.exp(0.5 * (s - s.max()))
+        keep = w >= 1e-4 * w.sum()
+        w = w[keep] / w[keep].sum()
+        steps.append(Step(k, np.asarray(nu, float), cinv(k), np.arange(lo, hi)[keep] - k, w))
+    return steps
+
+
+def detect_jumps(
+    model: AugmentedModel,
+    ss: SteadyState,
+    whitened: np.ndarray,
+    alpha: float,
+    observed: np.ndarray | None = None,
+) -> list[tuple[int, np.ndarray]]:
+    """Generalised-likelihood-ratio detection of steps in the force components.
+
+    The steps of :func:`detect_steps` without their uncertainty.
+
+    Parameters
+    ----------
+    model, ss : AugmentedModel, SteadyState
+        The filter whose innovations are given.
+    whitened : numpy.ndarray, shape (5, N)
+        The filter's whitened innovations (zero where a marker is missing).
+    alpha : float
+        Family-wise false-alarm probability over the record.
+    observed : numpy.ndarray of bool, shape (5, N), optional
+        Which marker samples were measured (all when omitted).
+
+    Returns
+    -------
+    list of (int, numpy.ndarray)
+        Sample index at which each step is complete and its size per component (N),
+        in time order.
+    """
+    return [(s.sample, s.size) for s in detect_steps(model, ss, whitened, alpha, observed)]
