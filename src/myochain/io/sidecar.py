@@ -36,7 +36,7 @@ __all__ = [
     "SidecarWarning",
     "sidecar_path",
     "sidecar_document",
-    "read_sidecar",
+    "read_sidecar_document",
 ]
 
 #: Appended to the CSV file's name: ``sim.csv`` -> ``sim.csv.json``.
@@ -99,10 +99,10 @@ def sidecar_document(
     return json.dumps(doc, indent=2, allow_nan=True) + "\n"
 
 
-def read_sidecar(
+def read_sidecar_document(
     path: str | os.PathLike[str], columns: Sequence[str], rows: int
 ) -> dict[str, Any] | None:
-    """The metadata of a CSV file's sidecar, if it exists and matches the file.
+    """The whole sidecar of a CSV file (units too), if it exists and matches the file.
 
     Parameters
     ----------
@@ -116,9 +116,9 @@ def read_sidecar(
     Returns
     -------
     dict or None
-        The ``metadata`` of the sidecar; None without a sidecar, or (with a
-        :class:`SidecarWarning`) when it is unreadable or describes other columns or
-        another number of rows.
+        The sidecar's content (``units``, ``metadata``, ...); None without a sidecar,
+        or (with a :class:`SidecarWarning`) when it is unreadable or describes other
+        columns or another number of rows.
     """
     side = sidecar_path(path)
     if not os.path.isfile(side):
@@ -139,8 +139,7 @@ def read_sidecar(
             f"row(s), the file has {len(columns)} and {rows}",
         )
         return None
-    meta = doc.get("metadata")
-    return dict(meta) if isinstance(meta, dict) else {}
+    return doc
 
 
 def _ignored(side: str, why: str) -> None:
@@ -150,5 +149,5 @@ def _ignored(side: str, why: str) -> None:
             hint="delete or rewrite the sidecar",
             cli_hint="delete or rewrite the sidecar",
         ),
-        stacklevel=4,
+        stacklevel=5,
     )
