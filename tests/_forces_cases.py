@@ -33,6 +33,17 @@ def true_forces(result, step=1):
     return out
 
 
+def held_forces(result, step):
+    """Nodal forces averaged over each interval of the decimated grid (N): what a model that
+    holds the force over an interval (zero-order hold) represents. A force that switches on
+    just after a sample is, over that interval, almost entirely on."""
+    f = result.muscle.nodal_force_matrix @ result.u
+    n = f.shape[1] // step
+    means = f[:, : n * step].reshape(f.shape[0], n, step).mean(axis=2)
+    out = np.concatenate([means, f[:, n * step :: step]], axis=1)[:, : -(-f.shape[1] // step)]
+    return {name: out[i] for i, name in enumerate(NODAL_FORCES)}
+
+
 def exact_recording(result, step=1, *, derivatives=True):
     """Noise-free recording with exact derivatives (v, a) from the simulation."""
     t = result.t[::step]

@@ -6,7 +6,7 @@ independent implementation) and the exact time-varying smoother of the estimatio
 
 import numpy as np
 import pytest
-from _forces_cases import NOISE_SD, figure_c_fine, noisy_recording, nrmse, true_forces
+from _forces_cases import NOISE_SD, figure_c_fine, held_forces, noisy_recording, nrmse
 
 from myochain import Muscle, ParameterError
 from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
@@ -23,7 +23,8 @@ def fine():
 
 @pytest.fixture(scope="module")
 def truth(fine):
-    return true_forces(fine, step=100)
+    # the forces held over each 1 ms interval: the forces switch on 10 us after t = 0
+    return held_forces(fine, step=100)
 
 
 @pytest.mark.parametrize("seed", [101, 202])
@@ -37,8 +38,9 @@ def test_figure_c_nodal_forces(fine, truth, seed):
     est = res.joint
     # the noise the data were made with (measured within 4 %)
     assert est.noise_sd == pytest.approx(NOISE_SD, rel=0.1)
+    # one step, at 0.4 s; the switch-on within the first interval is the start value
     times = sorted(t for t, _ in est.jumps)
-    assert len(times) == 2 and times[0] <= 0.003 and abs(times[1] - 0.4) <= 0.003
+    assert len(times) == 1 and abs(times[0] - 0.4) <= 0.003
 
 
 def test_nodal_basis(fine, truth):
@@ -141,7 +143,7 @@ def test_gap_keeps_steps_and_accuracy(fine, truth, start):
     rec.columns["x2"][start : start + 50] = np.nan  # 50 ms of one marker
     res = invert(Muscle(), rec, "joint", kernel_residual=False)
     assert res.joint.route == "steady-state, exact at gaps"
-    assert len(res.joint.jumps) == len(base.joint.jumps) == 2  # step detection on
+    assert len(res.joint.jumps) == len(base.joint.jumps) == 1  # step detection on (0.4 s)
     # Acceptance: the NRMSE with the gap within 1.2 times that without (measured 0.93-1.06,
     # the load step at 0.4 s inside the gap included)
     for n in NODAL:

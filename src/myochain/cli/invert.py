@@ -37,12 +37,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="FORCES.CSV", help="output CSV")
     p.add_argument(
         "--model",
-        choices=("balanced", "unbalanced", "joint"),
-        default="balanced",
-        help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother of the "
-        "force-augmented muscle); default balanced. The algebraic models are exact with "
-        "exact derivatives (v0..v4, a0..a4 of a simulation); on noisy markers smooth them "
-        "first ('myochain smooth') or use joint",
+        choices=("auto", "balanced", "unbalanced", "joint"),
+        default="auto",
+        help="auto (default): joint when the recording has markers only, the algebraic "
+        "models when it has derivative columns (balanced if the balance test accepts, else "
+        "unbalanced); the summary says which and why. balanced (eq. 5), unbalanced (eq. 7): "
+        "exact with exact derivatives (v0..v4, a0..a4 of a simulation); joint: Kalman "
+        "smoother of the force-augmented muscle, for noisy markers",
     )
     p.add_argument(
         "--closure",
@@ -101,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         meta: dict[str, object] = {
             "myochain": "invert",
             "source": args.recording,
-            "model": args.model,
+            "model": result.model,
             "kinematics": result.kinematics,
         }
         if result.closure:

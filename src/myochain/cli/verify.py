@@ -63,6 +63,16 @@ def run(args: argparse.Namespace) -> int:
         progress.stage("simulating with the forces")
         result = verify(muscle, rec, forces, max_lag=args.max_lag)
     print(result)
+    from ..forces.quality import parameter_quality
+
+    quality = parameter_quality(muscle)
+    if quality.verdict not in (None, "ok"):
+        print(f"warning: {quality.warning()}")
+    elif quality.has_errors:
+        print(
+            f"parameters: standard errors known ({quality.source}); invert with this file "
+            "propagates them into the force sd"
+        )
     if args.json:
         ensure_parent(args.json)
         result.to_json(args.json)

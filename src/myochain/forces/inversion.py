@@ -9,7 +9,17 @@ determines: see the documentation's numerical notes) and the element forces of t
   diagnosis of the five equations, line 1 evaluated with the kernels of eqs. 8-9 as a
   consistency residual, and P2 from an explicit closure (:mod:`.closures`);
 * ``"joint"``: nodal forces and state by Kalman filter and RTS smoother of the muscle
-  augmented with the forces (:mod:`.joint`), element forces by the same closures.
+  augmented with the forces (:mod:`.joint`), element forces by the same closures;
+* ``"auto"`` (default): the joint model when the recording has no derivative columns
+  (markers alone: the algebraic models would differentiate noise), else the balanced
+  model when the balance test accepts and the unbalanced one when it rejects.
+
+With the joint model the result also carries what the recording determines
+(:mod:`.observability`), checks of the filter's innovations (:mod:`.innovations`) and,
+when the balance test accepts, whether the estimate keeps the balance within its sd.
+Parameters loaded from a file written by ``myochain identify`` bring their standard
+errors and verdict (``MuscleParameters.extra``): a flagged verdict gives a warning, and
+the standard errors enter the joint model's force sd (linearised).
 
 The algebraic models need velocities and accelerations: from ``kinematics`` if given,
 else from the recording's ``v0..v4`` and ``a0..a4`` columns (exact derivatives, e.g. of a
@@ -40,16 +50,18 @@ from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
 from .augmented import INTENSITY_UNITS
 from .balance import balance_test
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
+from .innovations import check_innovations
 from .joint import JointOptions
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
+from .quality import balance_contradiction, parameter_quality, parameter_variance
 from .result import InternalForces
 from .work import piecewise_nodal_forces
 
 __all__ = ["Model", "MODELS", "invert", "recording_kinematics"]
 
-Model = Literal["balanced", "unbalanced", "joint"]
+Model = Literal["auto", "balanced", "unbalanced", "joint"]
 #: The models :func:`invert` knows.
-MODELS = ("balanced", "unbalanced", "joint")
+MODELS = ("auto", "balanced", "unbalanced", "joint")
 
 
 def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
@@ -218,7 +230,7 @@ def _joint_options(options: object) -> JointOptions:
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
-    model: Model = "balanced",
+    model: Model = "auto",
     *,
     closure: str | None = None,
     kinematics: object = None,
@@ -242,8 +254,9 @@ def invert(
         Columns ``t`` (s), ``x0..x4`` (m), ``P_ext`` (N); optional ``v0..v4``, ``a0..a4``
         (exact derivatives) and ``emg1..emg3`` (EMG of parts II, III, IV). NaN marks a
         missing marker sample (``P_ext`` must be complete).
-    model : {"balanced", "unbalanced", "joint"}
-        Which model (see the module notes).
+    model : {"auto", "balanced", "unbalanced", "joint"}
+        Which model (see the module notes); ``"auto"`` says in the notes which it chose
+        and why.
     closure : {"least-imbalance", "emg"}, optional
         How P2 is fixed (unbalanced, joint); ``"emg"`` when an ``emg2`` column exists,
         else ``"least-imbalance"``.
@@ -278,12 +291,47 @@ def invert(
         On bad options.
     """
     check_choice(model, "model", MODELS)
+    quality = parameter_quality(muscle)
     muscle = as_muscle(muscle, piecewise=True)
     rec = as_recording(recording)
     t, dt, markers, P_ext = _check(rec)
     notes: list[str] = []
-    sd: dict[str, np.ndarray] = {}
+    warns: list[str] = []
     piecewise = is_piecewise(muscle)
+    if model == "auto":
+        has_derivatives = kinematics is not None or all(
+            c in rec.columns for c in (*VELOCITIES, *ACCELERATIONS)
+        )
+        keywords = {
+            "closure": closure,
+            "kinematics": kinematics,
+            "noise_sd": noise_sd,
+            "span": span,
+            "alpha": alpha,
+            "emg_cutoff": emg_cutoff,
+            "kernel_residual": kernel_residual,
+            "joint_options": joint_options,
+        }
+        if not has_derivatives and not piecewise:
+            out = invert(muscle, rec, "joint", **keywords)
+            why = (
+                "the recording has markers only (no v0..v4, a0..a4): the algebraic models "
+                "would differentiate the marker noise, the joint smoother does not"
+            )
+        elif not has_derivatives:
+            out = invert(muscle, rec, "balanced", **keywords)
+            why = "markers only, but work-dependent parameters (the joint model needs one set)"
+        else:
+            out = invert(muscle, rec, "balanced", **keywords)
+            why = "the recording has derivative columns, and the balance test accepts"
+            if out.balance is not None and not out.balance.balanced:
+                out = invert(muscle, rec, "unbalanced", **keywords)
+                why = "the recording has derivative columns, and the balance test rejects"
+            elif out.balance is None:
+                why = "the recording has derivative columns (balance not tested)"
+        out.notes.insert(0, f"model {out.model!r} chosen automatically: {why}")
+        return out
+    sd: dict[str, np.ndarray] = {}
     work = (
         "work-dependent (per part, by the sign of its length rate)"
         if piecewise
@@ -321,9 +369,26 @@ def invert(
 
         sigma_md = _noise_guess(markers)
         if sigma_md > 0 and est.noise_sd > 1.5 * sigma_md:
-            notes.append(
+            warns.append(
                 f"model/data mismatch suspected: the innovations ({est.noise_sd:.3g} m) exceed "
                 f"the marker noise ({sigma_md:.3g} m, second differences); check the parameters"
+            )
+        w = est.observability.warning()
+        if w:
+            warns.append(w)
+        check = check_innovations(est.innovations, est.innovation_cov, alpha)
+        w = check.warning()
+        if w:
+            warns.append(w)
+        if quality.has_errors:
+            est.add_parameter_uncertainty(
+                *parameter_variance(muscle, quality, t, markers, P_ext, est)
+            )
+            for i, n in enumerate(NODAL_FORCES):
+                sd[n] = est.sd[i]
+            notes.append(
+                "parameter standard errors propagated into the force sd (linearised, "
+                f"{quality.source})"
             )
     else:
         est = None
@@ -350,6 +415,22 @@ def invert(
         )
     elif np.isnan(markers).any():
         notes.append("balance test skipped: markers have gaps")
+    if balance is not None and not balance.balanced:
+        warns.append(
+            "the balance test rejects balanced forces; wrong K or L produce the same symptom"
+            + (
+                f" (the parameters' verdict is {quality.verdict!r})"
+                if quality.verdict not in (None, "ok")
+                else ""
+            )
+            + ": check the identification's diagnostics before reading this as a finding"
+        )
+    elif balance is not None and est is not None:
+        w = balance_contradiction(est)
+        if w:
+            warns.append(w)
+    if quality.verdict not in (None, "ok"):
+        warns.append(quality.warning())
     rank = line1 = None
     used = None
     if model == "balanced":
@@ -387,4 +468,5 @@ def invert(
         work=work,
         notes=notes,
         initial_state=initial,
+        warnings=warns,
     )

@@ -56,6 +56,7 @@ from ..estimation import (
     steady_state,
 )
 from ..model import Muscle
+from ..signals import NODAL_FORCES
 from .augmented import (
     BASIS_NAMES,
     N_F,
@@ -66,6 +67,7 @@ from .augmented import (
     augmented_model,
     basis_matrix,
 )
+from .observability import Observability, observability
 from .steps import Step, detect_jumps, detect_steps, signatures, start_offset
 
 __all__ = [
@@ -80,6 +82,7 @@ __all__ = [
     "JointOptions",
     "joint_estimate",
     "detect_jumps",
+    "resmooth",
 ]
 
 #: Values of the ``prior`` option: the two priors, or ``"auto"`` (chosen by likelihood).
@@ -138,6 +141,10 @@ class JointEstimate:
         Innovations of the filter (m; NaN where a marker is missing).
     innovation_cov : numpy.ndarray, shape (5, 5)
         Their steady-state covariance (m^2).
+    observability : Observability or None
+        Which forces the recording determines up to which frequency
+        (:mod:`myochain.forces.observability`); its variance floors are included in
+        :attr:`var` and :meth:`variance`.
     """
 
     forces: np.ndarray
@@ -156,7 +163,23 @@ class JointEstimate:
     prior_scores: dict[str, float] = field(default_factory=dict)
     innovations: np.ndarray | None = None
     innovation_cov: np.ndarray | None = None
+    observability: Observability | None = None
     _bands: object = field(default=None, repr=False)
+    _parameters: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+    def add_parameter_uncertainty(self, jacobian: np.ndarray, cov: np.ndarray) -> None:
+        """Include the uncertainty of the parameters in :attr:`var` and :meth:`variance`.
+
+        Parameters
+        ----------
+        jacobian : numpy.ndarray, shape (n_par, 4, N)
+            Sensitivities of the nodal forces to the parameters (N per parameter unit).
+        cov : numpy.ndarray, shape (n_par, n_par)
+            Covariance of the parameters.
+        """
+        self._parameters = (np.asarray(jacobian, dtype=float), np.asarray(cov, dtype=float))
+        J = self._parameters[0]
+        self.var = self.var + np.einsum("jin,jk,kin->in", J, self._parameters[1], J)
 
     @property
     def sd(self) -> np.ndarray:
@@ -179,7 +202,22 @@ class JointEstimate:
         C = np.atleast_2d(np.asarray(coefficients, dtype=float))
         if C.ndim != 2 or C.shape[1] != N_F:
             raise ParameterError(f"coefficients must have shape (m, 4), got {C.shape}")
-        return self._bands.variances(C @ basis_matrix(self.basis))
+        var = self._bands.variances(C @ basis_matrix(self.basis))
+        if self._parameters is not None:  # sensitivities to the parameters, their covariance
+            Jac, Cp = self._parameters
+            CJ = np.einsum("mi,jin->jmn", C, Jac)
+            var = var + np.einsum("jmn,jk,kmn->mn", CJ, Cp, CJ)
+        D = self._floor()
+        if D is not None:
+            var = var + np.einsum("ij,jk,ik->i", C, D, C)[:, None]
+        return var
+
+    def _floor(self) -> np.ndarray | None:
+        """Diagonal covariance (N^2) of the variance floors of the undetermined forces."""
+        if self.observability is None or not self.observability.floor_sd:
+            return None
+        fl = self.observability.floor_sd
+        return np.diag([fl.get(n, 0.0) ** 2 for n in NODAL_FORCES])
 
 
 @dataclass(frozen=True)
@@ -273,7 +311,8 @@ class _Problem:
         n: int | None = None,
     ) -> tuple[StateEstimate, SteadyState]:
         """Filter the first ``n`` samples: ``mode`` "likelihood", "detect" (whitened
-        innovations) or "smooth" (smoothed states and covariances). The prior covariance
+        innovations), "smooth" (smoothed states and covariances) or "mean" (smoothed
+        states). The prior covariance
         is the steady one."""
         m = self.model
         N = self.Y.shape[1] if n is None else n
@@ -281,8 +320,9 @@ class _Problem:
         ssm = m.state_space(q, r)
         ss = steady_state(ssm, smoother=mode == "smooth")
         Y = self.Y[:, :N]
-        if mode == "smooth":
-            return smooth(ssm, Y, U, x0=self.z0, steady=ss, covariances=True), ss
+        if mode in ("smooth", "mean"):
+            cov = mode == "smooth"
+            return smooth(ssm, Y, U, x0=self.z0, steady=ss, covariances=cov), ss
         out = kalman_filter(
             ssm,
             Y,
@@ -662,10 +702,16 @@ def joint_estimate(
     # keep the covariance windows and the innovations only (the means are copied out)
     light = dataclasses.replace(out, predicted=None, filtered=None, smoothed=None, _context={})
     bands.est = light
+    forces = model.T @ theta
+    cov = Tz @ out.steady.Ps @ Tz.T
+    obs = observability(muscle, dt, float(np.sqrt(r)), forces, cov)
+    var = bands.variances(model.T)
+    for i, n in enumerate(NODAL_FORCES):
+        var[i] += obs.floor_sd.get(n, 0.0) ** 2
     return JointEstimate(
-        forces=model.T @ theta,
-        var=bands.variances(model.T),
-        cov=Tz @ out.steady.Ps @ Tz.T,
+        forces=forces,
+        var=var,
+        cov=cov,
         states=out.smoothed[:N_MUSCLE],
         theta=theta,
         basis=basis,
@@ -679,5 +725,39 @@ def joint_estimate(
         prior_scores={k: float(v[6]) for k, v in fits.items() if q_given is None},
         innovations=out.innovations,
         innovation_cov=np.asarray(out.steady.S),
+        observability=obs,
         _bands=bands,
     )
+
+
+def resmooth(
+    muscle: Muscle, t: np.ndarray, markers: np.ndarray, P_ext: np.ndarray, est: JointEstimate
+) -> np.ndarray:
+    """Nodal forces of the smoother for another muscle, everything else as in ``est``.
+
+    The prior, its intensities, the marker noise and the steps (times and sizes) of
+    ``est`` are kept; the start offset is fitted again. Used to propagate the
+    uncertainty of the parameters into the forces.
+
+    Parameters
+    ----------
+    muscle : Muscle
+        The model to smooth with.
+    t, markers, P_ext : numpy.ndarray
+        The record, as for :func:`joint_estimate`.
+    est : JointEstimate
+        The estimate whose settings are kept.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, N)
+        Smoothed nodal forces (N).
+    """
+    t, dt, Y, P = _check_record(t, markers, P_ext)
+    model = augmented_model(muscle, dt, est.basis, est.prior)
+    prob = _Problem(muscle, model, Y, P)
+    jumps = [(s.sample, s.size) for s in est.steps]
+    r = est.noise_sd**2
+    prob.correct_start(est.intensity, r, jumps)
+    out, _ = prob.run(est.intensity, r, jumps, mode="mean")
+    return model.T @ out.smoothed[N_MUSCLE : N_MUSCLE + N_F]

@@ -47,6 +47,9 @@ class InternalForces:
         What was done, in words.
     initial_state : numpy.ndarray or None
         Estimated state at ``t[0]`` (joint), used by :func:`verify`.
+    warnings : list of str
+        What the user should know before trusting the numbers, one plain line each
+        (empty for a clean recording).
     """
 
     t: np.ndarray
@@ -62,6 +65,7 @@ class InternalForces:
     work: str = "single parameter set"
     notes: list[str] = field(default_factory=list)
     initial_state: np.ndarray | None = None
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -118,6 +122,11 @@ class InternalForces:
                 "amplifies the interpolation of x0 by L0^2/m1 where the motion has kinks)"
             )
         lines.extend(f"  {n}" for n in self.notes)
+        obs = getattr(self.joint, "observability", None)
+        if obs is not None:
+            lines.append("  what the markers determine (steady-state smoother, this noise level):")
+            lines.extend(f"    {row}" for row in obs.table())
+        lines.extend(f"  warning: {w}" for w in self.warnings)
         return "\n".join(lines)
 
     def __str__(self) -> str:

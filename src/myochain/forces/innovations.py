@@ -1,0 +1,129 @@
+"""Model/data mismatch checks on the joint filter's innovations.
+
+With the right muscle and noise level, the innovations ``e_k`` of the steady-state filter
+are white with covariance ``S``. Two checks per marker, on the innovations after the
+filter's start-up (the first :data:`SKIP` samples):
+
+* **scale**: ``mean(e_i^2) / S_ii``, whose sampling sd is ``sqrt(2 / n)``; a ratio outside
+  its two-sided chi^2 interval (level ``alpha`` per marker, Bonferroni over the five)
+  means the marker moves differently than the model allows (wrong K, L or m, a marker on
+  the wrong node, noise unlike the others);
+* **whiteness**: the Ljung-Box statistic of the standardised innovations over
+  :data:`LAGS` lags (chi^2 with ``LAGS`` degrees of freedom), at the same level: a
+  correlated innovation is a slow error the model does not explain (wrong parameters, a
+  force the prior cannot follow, drift in the markers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.stats
+
+__all__ = ["InnovationCheck", "check_innovations", "SKIP", "LAGS"]
+
+#: Samples left out at the start (the filter's start-up).
+SKIP = 50
+#: Lags of the whiteness statistic.
+LAGS = 20
+
+
+@dataclass(frozen=True)
+class InnovationCheck:
+    """Scale and whiteness of the innovations per marker.
+
+    Attributes
+    ----------
+    scale_ratio : numpy.ndarray, shape (5,)
+        ``mean(e^2) / S_ii`` per marker (1 when the model fits).
+    scale_p : numpy.ndarray, shape (5,)
+        Two-sided p-values of the scale ratios.
+    whiteness : numpy.ndarray, shape (5,)
+        Ljung-Box statistics.
+    whiteness_p : numpy.ndarray, shape (5,)
+        Their p-values.
+    alpha : float
+        Level per check over the five markers (Bonferroni).
+    """
+
+    scale_ratio: np.ndarray
+    scale_p: np.ndarray
+    whiteness: np.ndarray
+    whiteness_p: np.ndarray
+    alpha: float
+
+    @property
+    def ok(self) -> bool:
+        """Whether every marker passes both checks."""
+        lim = self.alpha / self.scale_ratio.size
+        return bool(np.all(self.scale_p >= lim) and np.all(self.whiteness_p >= lim))
+
+    def warning(self) -> str | None:
+        """One plain line naming the markers and the likely cause, or None.
+
+        Returns
+        -------
+        str or None
+        """
+        lim = self.alpha / self.scale_ratio.size
+        bad_scale = [i for i in range(self.scale_ratio.size) if self.scale_p[i] < lim]
+        bad_white = [i for i in range(self.scale_ratio.size) if self.whiteness_p[i] < lim]
+        if not bad_scale and not bad_white:
+            return None
+        parts = []
+        if bad_scale:
+            parts.append(
+                "innovation scale off at "
+                + ", ".join(f"x{i} ({self.scale_ratio[i]:.2g}x)" for i in bad_scale)
+            )
+        if bad_white:
+            parts.append("correlated innovations at " + ", ".join(f"x{i}" for i in bad_white))
+        return (
+            "; ".join(parts) + ": the model does not explain these markers; likely causes are "
+            "wrong K or L (check the identification's diagnostics), a marker on the wrong "
+            "node or drifting, or forces faster than the prior follows"
+        )
+
+
+def check_innovations(
+    innovations: np.ndarray, S: np.ndarray, alpha: float = 0.01
+) -> InnovationCheck:
+    """Scale and whiteness checks of a filter's innovations (see the module notes).
+
+    Parameters
+    ----------
+    innovations : numpy.ndarray, shape (5, N)
+        Innovations (m; NaN where a marker is missing).
+    S : numpy.ndarray, shape (5, 5)
+        Their steady-state covariance (m^2).
+    alpha : float
+        Family-wise level over the five markers, per check.
+
+    Returns
+    -------
+    InnovationCheck
+    """
+    E = np.asarray(innovations, dtype=float)[:, SKIP:]
+    p = E.shape[0]
+    ratio = np.empty(p)
+    sp = np.empty(p)
+    Q = np.empty(p)
+    qp = np.empty(p)
+    for i in range(p):
+        z = E[i] / np.sqrt(S[i, i])
+        z = z[np.isfinite(z)]
+        n = z.size
+        if n <= LAGS + 2:
+            ratio[i], sp[i], Q[i], qp[i] = 1.0, 1.0, 0.0, 1.0
+            continue
+        ss = float(z @ z)
+        ratio[i] = ss / n
+        c = scipy.stats.chi2.cdf(ss, n)
+        sp[i] = 2 * min(c, 1 - c)
+        zc = z - z.mean()
+        denom = float(zc @ zc)
+        r = np.array([zc[:-k] @ zc[k:] / denom for k in range(1, LAGS + 1)])
+        Q[i] = n * (n + 2) * np.sum(r**2 / (n - np.arange(1, LAGS + 1)))
+        qp[i] = scipy.stats.chi2.sf(Q[i], LAGS)
+    return InnovationCheck(ratio, sp, Q, qp, float(alpha))
