@@ -67,6 +67,10 @@ def test_spectral_peaks_finds_sinusoids_not_steps():
     rng = np.random.default_rng(4)
     steps = np.vstack([5.0 * (t > 0.3), -3.0 * (t > 1.1)]) + 0.05 * rng.standard_normal((2, t.size))
     assert spectral_peaks(steps, DT).size == 0
+    # pulses (the side lobes of their spectra are no lines) on a short record either
+    tp = t[:600]
+    pulses = np.vstack([6.0 * ((tp >= 0.1) & (tp < 0.35)), 10.0 * ((tp >= 0.15) & (tp < 0.45))])
+    assert spectral_peaks(pulses, DT).size == 0
     osc = steps + np.vstack([np.sin(2 * np.pi * 20 * t), 0 * t])
     peaks = spectral_peaks(osc, DT)
     # Welch resolution 1000 / 512 ~ 2 Hz: the peak within one bin of 20 Hz

@@ -42,6 +42,8 @@ __all__ = ["Observability", "observability", "force_response", "spectral_peaks"]
 
 #: A spectral peak stands this factor above the median of its neighbourhood [f/2, 2f].
 PEAK_PROMINENCE = 10.0
+#: Lowest frequency bin of a peak (the neighbourhood [f/2, 2f] must be resolved).
+MIN_BIN = 8
 #: ... and carries at least this share of the signals' variance.
 PEAK_SHARE = 0.01
 #: Frequencies of the SNR curves, per record (log-spaced from 0.1 Hz to Nyquist).
@@ -88,7 +90,8 @@ def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
         Frequencies (Hz) where the summed Welch spectrum of the linearly detrended signals
         (segments of an eighth of the record, at least 512 samples) stands
         :data:`PEAK_PROMINENCE` times above its median over [f/2, 2f] (the peak left out) and carries
-        :data:`PEAK_SHARE` of the signals' variance, in increasing order. Steps and ramps have smooth spectra and give none.
+        :data:`PEAK_SHARE` of the signals' variance, at :data:`MIN_BIN` frequency bins
+        or more, in increasing order. Steps and ramps have smooth spectra and give none.
     """
     X = np.asarray(signals, dtype=float)
     N = X.shape[1]
@@ -101,7 +104,7 @@ def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
     total = float(np.sum(np.var(X, axis=1)))
     out = []
     for k in scipy.signal.find_peaks(S)[0]:
-        if f[k] <= 0:
+        if k < MIN_BIN:  # the low-frequency bulk of steps and pulses, not a line
             continue
         band = (f >= f[k] / 2) & (f <= f[k] * 2)
         band[max(0, k - 2) : k + 3] = False
