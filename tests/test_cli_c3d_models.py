@@ -54,12 +54,13 @@ def test_invert_and_verify_on_the_trial(trial, capsys):
     # t = frame / rate (the C3D time base), written in full precision.
     np.testing.assert_array_equal(frame["t"], np.arange(501) / 1000.0)
     side = json.loads((trial["dir"] / "forces.csv.json").read_text())["metadata"]
-    assert side["source"] == trial["c3d"] and side["model"] == "balanced"
+    # markers only: the default model is the joint smoother
+    assert side["source"] == trial["c3d"] and side["model"] == "joint"
     assert main(["verify", trial["c3d"], "--mapping", trial["study"], "--forces", str(forces),
                  "--json", str(check), "--quiet"]) == 0  # fmt: skip
     fits = {f["name"]: f for f in json.loads(check.read_text())["quantitative"]}
-    # The markers reproduced to a few per cent of their swing (forces from smoothed
-    # derivatives of 0.02 mm noise; the forces guide reports 1-3 %), as from a CSV.
+    # The markers reproduced to a few per cent of their swing (forces of the joint
+    # smoother from 0.02 mm noise; the forces guide reports 1-3 %), as from a CSV.
     for n in POSITIONS:
         assert fits[n]["nrmse"] < 0.05, (n, fits[n])
     capsys.readouterr()
