@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -13,6 +15,7 @@ import pytest  # noqa: E402
 from myochain import IdentificationError, Muscle, MuscleParameters, Recording  # noqa: E402
 from myochain.identification import (  # noqa: E402
     Estimate,
+    IdentificationWarning,
     PiecewiseMuscle,
     greybox_identify,
     simulate_protocol,
@@ -70,6 +73,7 @@ def test_missing_marker_samples_are_skipped(acceptance):
     assert np.isnan(res.residuals).sum() == sum(np.isnan(cols[f"x{k}"]).sum() for k in range(5))
 
 
+@pytest.mark.slow
 def test_work_dependent_truth_is_recovered_per_work_and_step():
     # Truth: a switched muscle, shortening 20 % stiffer and 20 % less damped.
     Kw, Lw = PAPER.K, PAPER.L
@@ -84,7 +88,15 @@ def test_work_dependent_truth_is_recovered_per_work_and_step():
     rng = np.random.default_rng(5)
     cols = {f"x{k}": sim.x[k] + rng.normal(0, 2e-5, pr.t.size) for k in range(5)}
     cols["P_ext"] = pr.P_ext
-    res = greybox_identify(Recording(pr.t, cols), PAPER.m, start="quick", per=("work", "step"))
+    # The pooled fit (one K, L for both kinds of work) cannot describe these markers: it
+    # says so (residuals ~5x the noise level here), however well the per-work fits do.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = greybox_identify(Recording(pr.t, cols), PAPER.m, start="quick", per=("work", "step"))
+    said = [str(w.message) for w in caught if issubclass(w.category, IdentificationWarning)]
+    assert any("residuals above the marker noise" in m for m in said), said
+    assert any("differ between lengthening and shortening" in m for m in said), said
+    assert res.verdict != "ok"
     works = {w.work: w for w in res.works}
     # Reference: the coefficients of the switched muscle that generated the data; 4 SE.
     for work, K, L in (("lengthening", Kw, Lw), ("shortening", Ks, Ls)):
@@ -93,7 +105,10 @@ def test_work_dependent_truth_is_recovered_per_work_and_step():
         assert np.all(z_scores(w.L, w.L_se, L) < 4), (work, w.L / L - 1)
         # the fit is informative: tendon coefficients are the least determined (a few %)
         assert np.all(w.K_se < 0.05 * K) and np.all(w.L_se < 0.1 * L)
-    assert [s.work for s in res.steps] == ["lengthening"] * 3 + ["shortening"] * 3
+    # a step whose window alone does not determine all ten coefficients is left out, and
+    # the notes say which; here at most one of the six
+    assert len(res.steps) >= 5, res.diagnostics.notes
+    assert len(res.steps) == 6 or any("not fitted separately" in n for n in res.diagnostics.notes)
     for s in res.steps:
         K, L = (Kw, Lw) if s.work == "lengthening" else (Ks, Ls)
         assert np.all(z_scores(s.K, s.K_se, K) < 4), (s.label, s.K / K - 1)

@@ -62,6 +62,18 @@ def test_smooth_with_given_noise_and_model(recording, tmp_path) -> None:  # noqa
     assert meta["estimated"] == "none"
 
 
+def test_smooth_adaptive(recording, tmp_path) -> None:  # noqa: ANN001
+    path, t = recording
+    out = tmp_path / "kin.csv"
+    assert main(["smooth", str(path), "--out", str(out), "--model", "adaptive"]) == 0
+    rec = read_recording(out)
+    assert rec.metadata["model"] == "adaptive"
+    # Reference: the closed-form velocity of the sine, within 5 % of its amplitude away
+    # from the ends, as for the default.
+    v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)
+    assert np.max(np.abs(rec["v0"][50:-50] - v_true[50:-50])) < 0.05 * np.max(np.abs(v_true))
+
+
 def test_smooth_reports_missing_markers(tmp_path, capsys) -> None:  # noqa: ANN001
     path = tmp_path / "bad.csv"
     write_csv(path, {"t": np.arange(20) * 1e-3, "x0": np.zeros(20)})

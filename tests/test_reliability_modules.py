@@ -16,7 +16,7 @@ from _reliability_strategies import coefficients, muscles, seeds
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from myochain import IdentificationError, Muscle, MuscleParameters, Recording, simulate
+from myochain import Muscle, MuscleParameters, Recording, simulate
 from myochain.analysis import ConvolutionKernels, KernelAccuracyWarning
 from myochain.forces import invert
 from myochain.identification import (
@@ -153,15 +153,16 @@ def test_kernel_fallback_engages_when_forced(muscle: Muscle) -> None:
 # -- identification ------------------------------------------------------------------------
 @st.composite
 def identifiable_muscles(draw: st.DrawFn) -> Muscle:
-    """Random muscles, each coefficient over two decades, slowest mode faster than 0.1 s
-    (so that a stepwise protocol of 1.5 s steps reaches its steady states)."""
+    """Random muscles, each coefficient over two decades, slowest mode faster than 0.075 s
+    (so that a stepwise protocol of 1.5 s steps reaches its steady states: the transient
+    left at the end of a step is below e^-20 = 2e-9 of the step)."""
     p = MuscleParameters(
         K=draw(coefficients((3.0, 5.0))),
         L=draw(coefficients((1.0, 3.0))),
         m=draw(coefficients((-4.0, -2.0))),
     )
     muscle = Muscle(p)
-    assume(1.0 / np.min(np.abs(muscle.poles.real)) < 0.1)
+    assume(1.0 / np.min(np.abs(muscle.poles.real)) < 0.075)
     return muscle
 
 
@@ -173,8 +174,10 @@ PROTOCOL = stepwise_protocol((5.0, 15.0, 30.0), step_duration=1.5, rate=1000.0)
 def test_paper_method_recovers_parameters_noise_free(muscle: Muscle) -> None:
     """Eqs. 3-4 are exact on noise-free steady states and exact derivatives.
 
-    Reference: the true parameters; tolerance 1e-6 (the transients have decayed to below
-    e^-15 by the end of each 1.5 s step)."""
+    Reference: the true parameters; tolerance 1e-6. The transients have decayed to below
+    e^-20 by the end of each 1.5 s step, and eq. 4 amplifies what is left about tenfold in L
+    (a muscle with a 0.0995 s slowest mode, e^-15.1 = 2.8e-7 left, gave an L4 error of
+    2.5e-6): 2e-8 expected, well inside 1e-6."""
     rec = simulate_protocol(muscle, PROTOCOL, noise_sd=0.0, derivatives=True)
     result = paper_identify(rec, muscle.params)
     np.testing.assert_allclose(result.params.K, muscle.params.K, rtol=1e-6)
@@ -195,8 +198,10 @@ def test_greybox_recovers_parameters_noise_free(muscle: Muscle) -> None:
 
 @pytest.mark.slow
 def test_greybox_quick_start_never_returns_a_wrong_fit_silently() -> None:
-    """Reference: the true parameters (noise-free data). Either the fit recovers them to
-    1e-3, or it says that it failed (IdentificationWarning or IdentificationError)."""
+    """Reference: the true parameters (noise-free data, so an exact fit recovers them to
+    rounding; 1e-3 leaves room for the optimiser's stopping rule). The fit either recovers
+    them to 1e-3 without a warning, or warns and says in its verdict that the numbers are
+    not to be trusted: a wrong fit with verdict "ok" and no warning fails."""
     p = MuscleParameters(
         K=[
             40738.57629496691,
@@ -224,12 +229,15 @@ def test_greybox_quick_start_never_returns_a_wrong_fit_silently() -> None:
     rec = simulate_protocol(
         muscle, stepwise_protocol(step_duration=11.7, rate=1000.0), noise_sd=0.0, derivatives=True
     )
-    try:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         result = greybox_identify(rec, p, start="quick")
-    except (IdentificationWarning, IdentificationError):
-        return  # refused with a reason: acceptable
-    np.testing.assert_allclose(result.params.K, p.K, rtol=1e-3)
-    np.testing.assert_allclose(result.params.L, p.L, rtol=1e-3)
+    said = [w for w in caught if issubclass(w.category, IdentificationWarning)]
+    err = max(np.max(np.abs(result.params.K / p.K - 1)), np.max(np.abs(result.params.L / p.L - 1)))
+    if err > 1e-3:
+        assert said and result.verdict != "ok", (err, result.verdict)
+    else:
+        assert not said, [str(w.message) for w in said]
 
 
 # -- inversion -------------------------------------------------------------------------------

@@ -30,6 +30,7 @@ __all__ = ["main", "build_parser", "COMMANDS", "USER_ERRORS"]
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = (
     "demo",
+    "report",
     "simulate",
     "inspect",
     "smooth",

@@ -4,15 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import (
-    add_params_option,
-    check_figure_path,
-    ensure_parent,
-    load_params,
-    positive_float,
-    save_plot,
-)
 from ._console import Progress
+from ._files import check_figure_path, ensure_parent, save_plot
+from ._params import add_params_option, load_params, positive_float
 from ._recording import add_recording_arguments, read_input
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "muscle_for"]
@@ -39,11 +33,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--model",
         choices=("auto", "balanced", "unbalanced", "joint"),
         default="auto",
-        help="auto (default): joint when the recording has markers only, the algebraic "
-        "models when it has derivative columns (balanced if the balance test accepts, else "
-        "unbalanced); the summary says which and why. balanced (eq. 5), unbalanced (eq. 7): "
-        "exact with exact derivatives (v0..v4, a0..a4 of a simulation); joint: Kalman "
-        "smoother of the force-augmented muscle, for noisy markers",
+        help="balanced (eq. 5), unbalanced (eq. 7) or joint (Kalman smoother of the "
+        "force-augmented muscle). The algebraic models are exact with exact derivatives "
+        "(v0..v4, a0..a4 of a simulation or of 'myochain smooth'); default auto: balanced "
+        "when the recording has v0..v4 and a0..a4, joint on markers alone",
     )
     p.add_argument(
         "--closure",
@@ -88,11 +81,12 @@ def run(args: argparse.Namespace) -> int:
         progress.stage(f"reading {args.recording}")
         params = load_params(args.params)
         rec = read_input(args, require=("x0", "x1", "x2", "x3", "x4", "P_ext"))
-        progress.stage(f"{args.model} model")
+        model, why = _model(args.model, rec)
+        progress.stage(f"{model} model")
         result = invert(
-            muscle_for(params, args.model),
+            muscle_for(params, model),
             rec,
-            args.model,
+            model,
             closure=args.closure,
             noise_sd=args.noise_sd,
             span=args.span,
@@ -102,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         meta: dict[str, object] = {
             "myochain": "invert",
             "source": args.recording,
-            "model": result.model,
+            "model": model,
             "kinematics": result.kinematics,
         }
         if result.closure:
@@ -111,8 +105,24 @@ def run(args: argparse.Namespace) -> int:
             meta["balanced test p"] = float(result.balance.p_value)
         ensure_parent(args.out)
         write_csv(args.out, result.to_pandas(), metadata=meta)
+    if why:
+        print(f"model: {model} ({why})")
     print(result.summary())
     print(f"wrote {args.out}: {result.t.size} samples")
     if args.plot:
         save_plot(result, args.plot)
     return 0
+
+
+def _model(choice: str, rec: object) -> tuple[str, str]:
+    """The model ``--model auto`` stands for on *rec*, and why (empty when chosen)."""
+    if choice != "auto":
+        return choice, ""
+    from ..io.kinematic_columns import has_derivatives
+
+    if has_derivatives(rec):  # type: ignore[arg-type]
+        return "balanced", "auto: the recording has v0..v4 and a0..a4, eq. 5 uses them"
+    return "joint", (
+        "auto: markers without v0..v4, a0..a4; the joint smoother estimates the forces "
+        "with the motion instead of differentiating noisy markers"
+    )

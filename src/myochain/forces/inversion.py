@@ -30,6 +30,7 @@ with their uncertainty: :mod:`myochain.io.kinematic_columns`), else from
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -41,6 +42,7 @@ from ..io.kinematic_columns import (
     EstimatedKinematics,
     derivatives_estimated,
     estimated_kinematics,
+    has_derivatives,
 )
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
@@ -98,8 +100,7 @@ def recording_kinematics(
         derivatives are estimates (``sd_`` columns, :mod:`myochain.io.kinematic_columns`).
     """
     rec = as_recording(rec, "rec")
-    names = [*VELOCITIES, *ACCELERATIONS]
-    if not all(n in rec for n in names) or derivatives_estimated(rec):
+    if not has_derivatives(rec) or derivatives_estimated(rec):
         return None
     v = np.vstack([rec[n] for n in VELOCITIES])
     a = np.vstack([rec[n] for n in ACCELERATIONS])
@@ -185,14 +186,18 @@ def _line1_residual(
     a: np.ndarray,
     P_ext: np.ndarray,
     f: np.ndarray,
-) -> np.ndarray | None:
-    """``P_p - P_ext - P_a`` of eq. 7, line 1 (kernels of eqs. 8-9), or None if unavailable."""
-    try:
-        from ..analysis.components import active_component, passive_component
-    except ImportError:
-        return None
-    P_p = passive_component(muscle, t, x[0], v[0], a[0])  # eq. 8
-    P_a = active_component(muscle, t, {n: f[i] for i, n in enumerate(NODAL_FORCES)})  # eq. 9
+) -> np.ndarray:
+    """``P_p - P_ext - P_a`` of eq. 7, line 1 (kernels of eqs. 8-9)."""
+    from ..analysis.components import active_component, passive_component
+    from ..analysis.kernels import KernelAccuracyWarning
+
+    with warnings.catch_warnings():
+        # A muscle whose modal kernels fail their check gets them evaluated in state
+        # space, exactly: the residual is as accurate, and that is no news for a user who
+        # asked for forces, not kernels.
+        warnings.simplefilter("ignore", KernelAccuracyWarning)
+        P_p = passive_component(muscle, t, x[0], v[0], a[0])  # eq. 8
+        P_a = active_component(muscle, t, {n: f[i] for i, n in enumerate(NODAL_FORCES)})  # eq. 9
     return P_p - P_ext - P_a
 
 
@@ -449,8 +454,6 @@ def invert(
             rank = unbalanced_rank(linear)
             if kernel_residual and not np.isnan(x).any():
                 line1 = _line1_residual(linear, t, x, v, a, P_ext, f)
-                if line1 is None:
-                    notes.append("line 1 of eq. 7 not evaluated: kernels unavailable")
         if sd:
             sd.update(_closure_sd(used, sd, est))
     initial = None if est is None else est.states[:, 0].copy()
