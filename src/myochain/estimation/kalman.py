@@ -44,6 +44,8 @@ START_TOLERANCE = 1e-12
 #: diffuse part of the prior is gone: what is left decays like the recovery after a gap).
 START_HANDOVER = 1.0
 _LOG2PI = float(np.log(2 * np.pi))
+#: Samples per block of the smoothed covariance's transient in closed form.
+_TRANSIENT_BLOCK = 256
 
 
 def _close(P: np.ndarray, P_ref: np.ndarray, scale: np.ndarray) -> bool:
@@ -743,25 +745,44 @@ def _steady_transient(
 
     It differs from ``ss.Ps`` only until it has converged (``Ps_k = Pf + J (Ps_k+1 - P)
     J'``); returns whether it reached the steady value and the window of the others.
+    The recursion runs in blocks of :data:`_TRANSIENT_BLOCK` samples in closed form: with
+    ``D_k = Ps_k - ss.Ps`` and ``e`` the residual of ``ss.Ps`` in the recursion, ``D_k+m =
+    J^m D_k J'^m + sum_{i<m} J^i e J'^i`` (a force component with an intensity near zero
+    has a transient over the whole record).
     """
     d = np.sqrt(np.abs(np.diag(ss.Ps)))
-    scale = np.outer(d, d)
-    values = []
-    P = Ps_next
-    k = top - 1
+    tol = START_TOLERANCE * np.outer(d, d)
+    n = top - a
+    B = min(_TRANSIENT_BLOCK, max(n, 1))
+    e = ss.Pf + J @ (ss.Ps - ss.P) @ J.T - ss.Ps
+    Jp = np.empty((B, *J.shape))  # J^(m+1)
+    Em = np.empty((B, *J.shape))  # sum_{i<=m} J^i e J'^i
+    Jp[0], Em[0] = J, e
+    for m in range(1, B):
+        Jp[m] = J @ Jp[m - 1]
+        Em[m] = e + J @ Em[m - 1] @ J.T
+    blocks = []
+    D = Ps_next - ss.Ps
+    done = 0
     reached = False
-    while k >= a:
-        P = ss.Pf + J @ (P - ss.P) @ J.T
-        P = 0.5 * (P + P.T)
-        if _close(P, ss.Ps, scale):
+    while done < n:
+        b = min(B, n - done)
+        Dm = Jp[:b] @ D @ Jp[:b].transpose(0, 2, 1) + Em[:b]
+        Dm = 0.5 * (Dm + Dm.transpose(0, 2, 1))
+        close = np.all(np.abs(Dm) <= tol, axis=(1, 2))
+        if close.any():
+            b = int(np.argmax(close))
+            blocks.append(Dm[:b])
             reached = True
             break
-        values.append(P)
-        k -= 1
-    if not values:
+        blocks.append(Dm)
+        D = Dm[-1]
+        done += b
+    count = sum(len(x) for x in blocks)
+    if count == 0:
         return reached, None
-    cov = np.array(values[::-1])
-    return reached, Window(top - len(values), top, cov)
+    cov = np.concatenate(blocks)[::-1] + ss.Ps
+    return reached, Window(top - count, top, cov)
 
 
 def smooth(

@@ -168,7 +168,7 @@ class StateEstimate:
         steady = np.einsum("ij,jk,ik->i", M, self._steady_cov(kind), M)
         out = np.repeat(steady[:, None], self.n_samples, axis=1)
         for w in self._cov[kind]:
-            out[:, w.start : w.stop] = np.einsum("ij,tjk,ik->it", M, w.cov, M)
+            out[:, w.start : w.stop] = np.sum((M @ w.cov) * M, axis=2).T
         return out
 
     def covariances(self, kind: str = "smoothed", k: int | None = None) -> np.ndarray:

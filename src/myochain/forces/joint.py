@@ -6,10 +6,12 @@ the marker noise is white with one standard deviation, concentrated out of the
 likelihood. What the estimator does, in order:
 
 1. **Prior** (``prior="auto"``, default): a random walk (rough forces, steps) and an
-   integrated random walk (smooth forces) are both fitted, each with its steps, and the
-   one with the larger likelihood, penalised by the Bayesian information criterion (five
-   parameters per step), is kept. A random walk given a smooth force reports bands far
-   wider than its errors; an integrated random walk given steps, far narrower.
+   integrated random walk (smooth forces) are both fitted, and the one with the larger
+   likelihood, penalised by the Bayesian information criterion (five parameters per
+   step), is kept. The random walk is fitted first, with its rounds of steps (2.); the
+   integrated random walk is fitted with those steps, and has rounds of its own only when
+   it leads with them. A random walk given a smooth force reports bands far wider than
+   its errors; an integrated random walk given steps, far narrower.
 2. **Steps** (``jumps=True``): a random walk with one intensity must trade the noise of
    the flat parts against the lag at steps. Steps are detected by a generalised
    likelihood ratio (:mod:`.steps`) and then enter the filter as known inputs; the
@@ -555,16 +557,17 @@ class _Bands:
         """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""
         var = self.est.variances("smoothed", M @ self.Tz)
         L, N = self.L, self.N
+        MA = M @ self.A  # (2 L + 1, m, 4): the response of M theta, for every step
         for s in self.steps:
             k = s.sample
             lo, hi = max(0, k - L), min(N, k + L + 1)
-            MA = np.einsum("ij,tjk->tik", M, self.A[lo - k + L : hi - k + L])
-            var[:, lo:hi] += np.einsum("tik,kl,til->it", MA, s.cov, MA)
+            seg = MA[lo - k + L : hi - k + L]
+            var[:, lo:hi] += np.sum((seg @ s.cov) * seg, axis=2).T
             s1, s2, a, b = self._time_moments(s)
             var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
         n0 = min(L, N)
-        MA0 = np.einsum("ij,tjk->tik", M, self.A0[:n0])
-        var[:, :n0] += np.einsum("tik,kl,til->it", MA0, self.start_cov, MA0)
+        MA0 = M @ self.A0[:n0]
+        var[:, :n0] += np.sum((MA0 @ self.start_cov) * MA0, axis=2).T
         return var
 
 
@@ -661,6 +664,13 @@ def joint_estimate(
 
     fits = {}
     n_obs = int(np.isfinite(Y[:, :n_ml]).sum())
+
+    def score(ll: float, steps: list[Step]) -> float:
+        """Log-likelihood penalised by the Bayesian information criterion."""
+        n_par = N_F + (r_fixed is None) + 5 * sum(s.sample < n_ml for s in steps)
+        return ll - 0.5 * n_par * np.log(n_obs)
+
+    seed: list[Step] = []
     for name in priors:
         prob = _Problem(muscle, augmented_model(muscle, dt, basis, name), Y, P)
         found: list[Step] = []
@@ -672,22 +682,34 @@ def joint_estimate(
                 found = detect(prob, q, r)
             fits[name] = (prob, q, r, q, r, found, 0.0)
             continue
-        q, r, ll = prob.fit(np.full(N_F, _Q0[name]), [], r_fixed, n_ml)
-        prob.correct_start(q, r, [])
-        q_det, r_det = q, r
-        for i in range(MAX_ROUNDS if jumps else 1):  # the first refit: from the new start
+        # the steps of the prior fitted before are where the rounds of this one start
+        found = seed
+        q, r, ll = prob.fit(np.full(N_F, _Q0[name]), as_jumps(found), r_fixed, n_ml)
+        prob.correct_start(q, r, as_jumps(found))
+        if not jumps:  # the intensities again from the corrected start
+            q, r, ll = prob.fit(q, [], r_fixed, n_ml, step=0.7)
+        best = (score(ll, found), q, r, q, r, found)
+        # with the same steps, a prior that does not lead has no rounds of its own
+        rounds = MAX_ROUNDS if jumps else 0
+        if seed and best[0] < max(v[6] for v in fits.values()):
+            rounds = 0
+        for i in range(rounds):
             # the first detection with a quieter random walk: the intensity fitted without
             # steps is inflated by them, which hides the smaller ones
-            fac = _FIRST_QUIET if (i == 0 and name == "random-walk") else 1.0
-            new = detect(prob, q * fac, r, n_ml) if jumps else []
-            same = i > 0 and _same_times(new, found)
-            found = new
-            q_det, r_det = q, r
-            if same:
+            quiet = i == 0 and not seed and name == "random-walk"
+            q_det = q * (_FIRST_QUIET if quiet else 1.0)
+            new = detect(prob, q_det, r, n_ml)
+            if (i > 0 or seed) and _same_times(new, found):
                 break
-            q, r, ll = prob.fit(q, as_jumps(found), r_fixed, n_ml, step=0.7)
-        n_par = N_F + (r_fixed is None) + 5 * sum(s.sample < n_ml for s in found)
-        fits[name] = (prob, q, r, q_det, r_det, found, ll - 0.5 * n_par * np.log(n_obs))
+            q_new, r_new, ll = prob.fit(q, as_jumps(new), r_fixed, n_ml, step=0.7)
+            sc = score(ll, new)
+            if sc <= best[0]:  # the new steps do not pay for themselves: keep the last
+                break
+            best = (sc, q_new, r_new, q_det, r, new)
+            found, q, r = new, q_new, r_new
+        sc, q, r, q_det, r_det, found = best
+        fits[name] = (prob, q, r, q_det, r_det, found, sc)
+        seed = found
     name = max(fits, key=lambda k: fits[k][6])
     prob, q, r, q_det, r_det, found, _ = fits[name]
     model = prob.model

@@ -98,7 +98,9 @@ def signatures(
     M = (model.Ej if E is None else E).copy()
     out = []
     first = None
-    for _ in range(n_max):
+    # beyond MAX_SIGNATURE the signature is cut anyway: a force component whose
+    # intensity is near zero has one that barely decays, over the whole record
+    for _ in range(min(n_max, MAX_SIGNATURE)):
         g = model.H @ M
         out.append(g)
         size = np.abs(g).max()
