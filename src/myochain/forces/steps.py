@@ -7,6 +7,13 @@ innovations ``w = S^-1 e``, ``d(k) = sum_j Gamma_j' w[k + j]`` (an FFT correlati
 log N)) and ``C(k) = sum_j Gamma_j' S^-1 Gamma_j`` give the least-squares size ``nu = C^-1
 d`` and the statistic ``d' C^-1 d`` (chi^2 with 4 degrees of freedom without a step).
 
+Detection is greedy (largest statistic first), which fixes each step's time at the
+maximum of its statistic; when noise moves that maximum by a sample or two, the rest of
+the step looks like a second, smaller step a few samples away. So a step found within
+:data:`TIME_WINDOW` samples of another is kept only if the pair beats a single step at a
+free time in their window by the detection threshold (the generalised likelihood ratio
+of two steps against one); otherwise the two are one step at that time.
+
 Besides the sizes, the detector reports what it knows about each step
 (:class:`Step`): the covariance ``C^-1`` of its size given its time, and the posterior of
 its time over the neighbouring samples, from the same statistic (the log-likelihood ratio
@@ -343,6 +350,38 @@ def detect_steps(
         for bb in range(lo // B, (hi - 1) // B + 1):
             bmax[bb] = stat[bb * B : (bb + 1) * B].max()
     found = _merge(found, MIN_SEPARATION)
+
+    def unresolved(a: int, b: int) -> tuple[float, int, np.ndarray] | None:
+        """Two steps at a < b against one at a free time in their window: the excess of
+        the pair's statistic over the best single step's, that time and that size."""
+        m = b - a
+        if m > TIME_WINDOW or m >= L or special[a] or special[b]:
+            return None  # near the end or a gap, where the steady signatures do not hold
+        lo, hi = max(1, a - TIME_WINDOW), min(N, b + TIME_WINDOW + 1)
+        dk = d[:, lo:hi] + step_effect(a, found[a], lo, hi) + step_effect(b, found[b], lo, hi)
+        s1 = np.array([dk[:, i] @ cinv(lo + i) @ dk[:, i] for i in range(hi - lo)])
+        G = np.block([[Ccum[L], R[m].T], [R[m], Ccum[L]]])
+        dd = np.concatenate([dk[:, a - lo], dk[:, b - lo]])
+        i = int(np.argmax(s1))
+        if special[lo + i]:
+            return None
+        excess = float(dd @ np.linalg.pinv(G, hermitian=True) @ dd - s1[i])
+        return excess, lo + i, cinv(lo + i) @ dk[:, i]
+
+    # a step found next to another, within the time window, is a second step only if the
+    # pair beats one step at a free time by the threshold (greedy detection fixes the
+    # first step's time at its maximum, and a second one then takes up the rest)
+    while True:
+        ks = sorted(found)
+        tests = [(unresolved(a, b), a, b) for a, b in zip(ks, ks[1:], strict=False)]
+        tests = [(x, a, b) for x, a, b in tests if x is not None and x[0] < threshold]
+        if not tests:
+            break
+        (_, tau, nu), a, b = min(tests, key=lambda x: x[0][0])
+        for k, sign in ((a, 1.0), (b, 1.0), (tau, -1.0)):
+            lo, hi = max(1, k - L + 1), min(N, k + L)
+            d[:, lo:hi] += sign * step_effect(k, nu if sign < 0 else found.pop(k), lo, hi)
+        found[tau] = nu
     steps = []
     for k, nu in sorted(found.items()):
         # the statistic of this step at the neighbouring samples, every other one removed

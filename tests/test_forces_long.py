@@ -1,0 +1,64 @@
+"""Step detection on a record much longer than the likelihood window.
+
+The intensities are fitted on the first samples (``ml_max_samples``, 5000) and the steps
+of the whole record are detected with the same detector. References: the steps the
+simulation was driven with (the paper's figure-C force pattern repeated every 0.5 s, on a
+muscle of its own) and the detector's family-wise false-alarm probability ``alpha``.
+"""
+
+import numpy as np
+import pytest
+
+from myochain import Muscle, MuscleParameters, simulate
+from myochain.forces.joint import joint_estimate
+from myochain.inputs import figure_c_inputs
+
+NOISE = 2e-5  # 0.02 mm
+DT = 1e-3
+OWN = MuscleParameters(
+    K=[24000, 4500, 2000, 4000, 36000],
+    L=[2400, 450, 200, 400, 3600],
+    m=[5e-5, 0.01, 0.07, 0.012, 1.5e-4],
+)
+#: The first samples, where a step at sample 1 and the prior mean are confounded.
+START = 25
+
+
+@pytest.fixture(scope="module")
+def long_steps():
+    """12 s at 1 kHz (48 steps), markers with seeded noise; the true step samples, the
+    true nodal forces and the estimate."""
+    N = 12_000
+    t = np.arange(N) * DT
+    inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in figure_c_inputs().items()}
+    res = simulate(Muscle(OWN), t, inputs)
+    rng = np.random.default_rng(3)
+    Y = np.array([res[f"x{k}"] for k in range(5)]) + NOISE * rng.standard_normal((5, N))
+    f = res.muscle.nodal_force_matrix @ res.u
+    times = np.flatnonzero(np.abs(np.diff(f, axis=1)).max(axis=0) > 1e-6) + 1
+    est = joint_estimate(Muscle(OWN), t, Y, res["P_ext"])
+    return times, f, est
+
+
+def test_long_record_finds_the_true_steps_and_no_others(long_steps):
+    times, f, est = long_steps
+    found = np.array([s.sample for s in est.steps])
+    dist = np.abs(found[:, None] - times[None, :])
+    # every true step after the start within 3 samples (the time posteriors are ~1
+    # sample wide here)
+    assert dist.min(axis=0)[times > START].max() <= 3
+    # alpha = 0.01 over the whole record: no false alarm after the start (rounds of
+    # detection that ran away, and greedy detection that split steps, found 25 here)
+    false = (dist.min(axis=1) > 3) & (found > START)
+    assert not false.any(), found[false]
+
+
+def test_long_record_is_accurate_and_its_bands_cover(long_steps):
+    times, f, est = long_steps
+    for i in range(4):
+        err = est.forces[i] - f[i]
+        # NRMSE: measured 1.0-1.3 % (the runaway: 2.5-3.7 %)
+        assert np.sqrt(np.mean(err**2)) / np.ptp(f[i]) <= 0.018, i
+        # 95 % bands: at least 90 % coverage (measured 0.995-1.000: wider than needed, the
+        # fitted random walk is rougher than the constant forces between the steps)
+        assert np.mean(np.abs(err) <= 1.96 * est.sd[i]) >= 0.90, i
