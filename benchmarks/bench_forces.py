@@ -13,7 +13,8 @@ force, for each method:
 * balanced / unbalanced algebra (eqs. 5, 7) on the kinematics estimator's derivatives.
 
 Part 2, speed. The joint estimator on a 1e6-sample record (figure C repeated), with
-maximum likelihood on the first 5000 samples, and with given intensities; filterpy's
+maximum likelihood on the first 5000 samples (steps true and found, NRMSE, 95 % band
+coverage), and with given intensities; filterpy's
 KalmanFilter loop and rts_smoother timed on 2000 samples and scaled to the same length.
 
 Part 3, gaps. The default joint estimate (ML intensities, step detection) of a 1 s and a
@@ -98,9 +99,17 @@ def speed(n_samples: int) -> None:
     est = joint_estimate(muscle, t, Y, P)
     t_ml = time.perf_counter() - t0
     err = [nrmse(f_true[i], est.forces[i]) for i in range(4)]
+    true = np.flatnonzero(np.abs(np.diff(f_true, axis=1)).max(axis=0) > 1e-6) + 1
+    found = np.array([s.sample for s in est.steps])
+    false = int((np.abs(found[:, None] - true[None, :]).min(axis=1) > 3).sum())
+    cover = np.mean(np.abs(est.forces - f_true) <= 1.96 * est.sd, axis=1)
     print(
         f"  ML (first 5000 samples) + step detection + smoother: {t_ml:.2f} s, "
-        f"{len(est.jumps)} steps, NRMSE [%] " + " ".join(f"{100 * e:.2f}" for e in err)
+        f"{len(est.jumps)} steps ({true.size} true, {false} more than 3 samples from one), "
+        "NRMSE [%] "
+        + " ".join(f"{100 * e:.2f}" for e in err)
+        + ", 95 % band coverage "
+        + " ".join(f"{c:.2f}" for c in cover)
     )
     t0 = time.perf_counter()
     est2 = joint_estimate(
