@@ -761,7 +761,7 @@ def _steady_transient(
     for m in range(1, B):
         Jp[m] = J @ Jp[m - 1]
         Em[m] = e + J @ Em[m - 1] @ J.T
-    blocks = []
+    out = np.empty((n, *J.shape))  # filled from the end (the recursion runs backwards)
     D = Ps_next - ss.Ps
     done = 0
     reached = False
@@ -772,16 +772,16 @@ def _steady_transient(
         close = np.all(np.abs(Dm) <= tol, axis=(1, 2))
         if close.any():
             b = int(np.argmax(close))
-            blocks.append(Dm[:b])
             reached = True
-            break
-        blocks.append(Dm)
-        D = Dm[-1]
+        out[n - done - b : n - done] = Dm[:b][::-1] + ss.Ps
         done += b
-    count = sum(len(x) for x in blocks)
+        if reached:
+            break
+        D = Dm[-1]
+    count = done
     if count == 0:
         return reached, None
-    cov = np.concatenate(blocks)[::-1] + ss.Ps
+    cov = out[n - count :] if 2 * count > n else out[n - count :].copy()  # free the rest
     return reached, Window(top - count, top, cov)
 
 

@@ -46,6 +46,9 @@ PEAK_PROMINENCE = 10.0
 MIN_BIN = 8
 #: ... and carries at least this share of the signals' variance.
 PEAK_SHARE = 0.01
+#: Longest Welch segment (samples): a longer record averages more segments instead of
+#: resolving finer bins, which keeps the search for lines O(N).
+MAX_SEGMENT = 16384
 #: Frequencies of the SNR curves, per record (log-spaced from 0.1 Hz to Nyquist).
 N_FREQ = 200
 
@@ -88,7 +91,8 @@ def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
     -------
     numpy.ndarray
         Frequencies (Hz) where the summed Welch spectrum of the linearly detrended signals
-        (segments of an eighth of the record, at least 512 samples) stands
+        (segments of an eighth of the record, at least 512 and at most
+        :data:`MAX_SEGMENT` samples) stands
         :data:`PEAK_PROMINENCE` times above its median over [f/2, 2f] (the peak left out) and carries
         :data:`PEAK_SHARE` of the signals' variance, at :data:`MIN_BIN` frequency bins
         or more, in increasing order. Steps and ramps have smooth spectra and give none.
@@ -97,7 +101,7 @@ def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
     N = X.shape[1]
     if N < 64:
         return np.empty(0)
-    nper = int(min(N, max(512, N // 8)))
+    nper = int(min(N, max(512, min(N // 8, MAX_SEGMENT))))
     f, P = scipy.signal.welch(X, fs=1.0 / dt, nperseg=nper, detrend="linear", axis=1)
     S = P.sum(axis=0)
     df = float(f[1] - f[0])
