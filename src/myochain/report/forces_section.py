@@ -32,19 +32,17 @@ def params_file(ctx: ReportContext) -> str:
     return ctx.params_file
 
 
-def _observability(ctx: ReportContext, rec: Any) -> tuple[list[str], Any]:
-    """The observability view of the forces, if this version of myochain has one.
+def _observability(joint: Any) -> tuple[list[str], Any]:
+    """The observability view of the joint estimate, if it has one.
 
-    Returns its text lines and the object (for its diagnostics); what the rank of eq. 7
-    says is in the forces' summary either way.
+    Returns its text lines (none when the estimate's summary already has its table) and
+    the object (for its diagnostics); what the rank of eq. 7 says is in the forces'
+    summary either way.
     """
-    from .. import forces
-
-    view = getattr(forces, "observability", None)
+    view = getattr(getattr(joint, "joint", None), "observability", None)
     if view is None:
         return ["Observability view by frequency: not available in this version of myochain."], None
-    result = view(ctx.muscle, rec)
-    return [str(result)], result
+    return [], view
 
 
 def _balance_without_gaps(ctx: ReportContext, rec: Any, joint: Any) -> tuple[Any, str]:
@@ -102,7 +100,7 @@ def forces_section(ctx: ReportContext) -> Section:
                 row[f"NRMSE {n} [%]"] = round(100 * nrmse(truth[n], res[n]), 2)
             rows.append(row)
     ctx.results["forces"] = joint
-    obs_lines, obs = _observability(ctx, rec)
+    obs_lines, obs = _observability(joint)
     texts.extend(obs_lines)
     balance = joint.balance
     if balance is None:
