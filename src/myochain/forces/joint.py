@@ -362,10 +362,13 @@ class _Problem:
         def objective(th: np.ndarray) -> float:
             qt = np.exp(np.clip(th, floor, 80.0))
             try:
-                out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
+                # the simplex may try intensities whose filter overflows (noise-free
+                # markers): such a point is infeasible, not an error
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
+                    ll = out.loglik if r_fixed is not None else out.profile_loglik()[0]
             except (IdentificationError, np.linalg.LinAlgError, ValueError):
                 return 1e300
-            ll = out.loglik if r_fixed is not None else out.profile_loglik()[0]
             return -ll if np.isfinite(ll) else 1e300
 
         x0 = np.maximum(x0, floor)

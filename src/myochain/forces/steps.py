@@ -304,9 +304,9 @@ def detect_steps(
     def step_effect(k: int, nu: np.ndarray, lo: int, hi: int) -> np.ndarray:
         """What a step nu at k adds to d on [lo, hi) (signature inside the record)."""
         out = np.zeros((N_F, hi - lo))
-        a = max(lo, k)
-        if a < hi:
-            out[:, a - lo :] = (R[a - k : hi - k] @ nu).T
+        a, e = max(lo, k), min(hi, k + L)  # the signature ends at its cut, L lags
+        if a < e:
+            out[:, a - lo : e - lo] = (R[a - k : e - k] @ nu).T
         if lo < k:
             b = min(hi, k)
             m = k - np.arange(lo, b)  # lags 1..
