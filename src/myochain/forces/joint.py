@@ -97,6 +97,8 @@ TIME_SLACK = 3
 _Q0 = {"random-walk": 1e2, "integrated-random-walk": 1e6}
 #: Intensities below the starting value by this factor (log) count as zero.
 _LOG_Q_RANGE = 25.0
+#: Fewest steps between distinct marker values that reveal a record's quantisation.
+_MIN_LEVELS = 10
 #: Factor on the random walk's intensity for the first step detection.
 _FIRST_QUIET = 0.1
 
@@ -279,6 +281,32 @@ def _noise_guess(Y: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
 
 
+def _noise_floor(Y: np.ndarray) -> float:
+    """Smallest marker-noise variance a recording admits (m^2): its rounding.
+
+    A recorded marker is a true position rounded to the recording's resolution ``delta``;
+    that rounding is an error uniform over one ``delta``, of variance ``delta^2 / 12``,
+    which no recording is free of. Per marker (first 2e5 samples), ``delta`` is the
+    smallest step between two distinct values when every step between distinct values
+    is a whole multiple of it (a quantised record: a file written to a fixed number of
+    decimals, an encoder's count); otherwise the values are as fine as float64 allows,
+    and ``delta`` is their spacing ``eps * max|x|``. The floor is the mean of the five
+    rounding variances, as ``r`` is the mean variance of the five markers.
+    """
+    eps = np.finfo(float).eps
+    var = []
+    for row in Y[:, :200_000]:
+        x = np.unique(row[np.isfinite(row)])
+        delta = eps * float(np.max(np.abs(x))) if x.size else 0.0
+        steps = np.diff(x)
+        if steps.size >= _MIN_LEVELS:
+            ratio = steps / steps.min()
+            if np.all(np.abs(ratio - np.rint(ratio)) <= 1e-3):
+                delta = max(delta, float(steps.min()))
+        var.append(delta**2 / 12.0)
+    return max(float(np.mean(var)), np.finfo(float).tiny)
+
+
 def _initial_state(muscle: Muscle, model: AugmentedModel, Y: np.ndarray) -> np.ndarray:
     """Prior mean: static equilibrium fitted to the first markers."""
     first = Y[:, : min(5, Y.shape[1])]
@@ -288,6 +316,20 @@ def _initial_state(muscle: Muscle, model: AugmentedModel, Y: np.ndarray) -> np.n
     z0[:5] = xbar
     z0[N_MUSCLE : N_MUSCLE + N_F] = np.linalg.solve(model.T, f0)
     return z0
+
+
+def _resolves_noise(ss: SteadyState, r: float) -> bool:
+    """Whether a steady filter computed with noise variance ``r`` is valid in float64.
+
+    Its innovation covariance is ``S = H P H' + r I``, so no eigenvalue of ``S`` lies
+    below ``r``. When the intensities exceed ``r`` by some 1e13 or more (noise-free
+    markers drive the likelihood there), ``r`` is below the rounding of ``H P H'``; the
+    Riccati solution then loses it, ``S`` comes out with eigenvalues below ``r`` or
+    negative, and the likelihood of such a filter is meaningless (a negative quadratic
+    form gives an unbounded one). The test admits a relative error of 1 %.
+    """
+    S = np.asarray(ss.S)
+    return bool(np.all(np.isfinite(S)) and np.linalg.eigvalsh(S)[0] >= 0.99 * r)
 
 
 class _Problem:
@@ -302,6 +344,7 @@ class _Problem:
         self.gaps = bool(np.isnan(Y).any())
         self.z0 = _initial_state(muscle, model, Y)
         self.r_guess = max(_noise_guess(Y), 1e-9) ** 2
+        self.r_floor = _noise_floor(Y)
 
     def run(
         self,
@@ -359,15 +402,20 @@ class _Problem:
         x0 = np.log(np.asarray(q0, dtype=float) / scale)
         floor = np.log(_Q0[self.model.prior] / scale) - _LOG_Q_RANGE
 
+        # the noise variance stays above the markers' rounding (:func:`_noise_floor`)
+        rho_min = self.r_floor / scale
+
         def objective(th: np.ndarray) -> float:
             qt = np.exp(np.clip(th, floor, 80.0))
             try:
                 # the simplex may try intensities whose filter overflows (noise-free
                 # markers): such a point is infeasible, not an error
                 with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                    out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
-                    ll = out.loglik if r_fixed is not None else out.profile_loglik()[0]
+                    out, ss = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
+                    ll = out.loglik if r_fixed is not None else out.profile_loglik(rho_min)[0]
             except (IdentificationError, np.linalg.LinAlgError, ValueError):
+                return 1e300
+            if not _resolves_noise(ss, scale):
                 return 1e300
             return -ll if np.isfinite(ll) else 1e300
 
@@ -383,7 +431,7 @@ class _Problem:
         if r_fixed is not None:
             return qt * r_fixed, r_fixed, -float(opt.fun)
         out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
-        ll, rho = out.profile_loglik()
+        ll, rho = out.profile_loglik(rho_min)
         return qt * scale * rho, scale * rho, float(ll)
 
     def correct_start(
