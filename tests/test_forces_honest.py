@@ -143,7 +143,7 @@ def test_clean_steps_are_accurate_and_get_no_warning(steps):
     rec, truth = steps
     res = invert(OWN, rec, kernel_residual=False)  # all defaults: auto -> joint
     assert res.model == "joint"
-    assert any("chosen automatically" in n and "markers only" in n for n in res.notes)
+    assert any("chosen automatically" in n and "markers without" in n for n in res.notes)
     assert res.warnings == []
     assert res.balance is not None and res.balance.balanced
     # Acceptance: worst nodal NRMSE 8 % where the recording determines the forces

@@ -10,9 +10,11 @@ determines: see the documentation's numerical notes) and the element forces of t
   consistency residual, and P2 from an explicit closure (:mod:`.closures`);
 * ``"joint"``: nodal forces and state by Kalman filter and RTS smoother of the muscle
   augmented with the forces (:mod:`.joint`), element forces by the same closures;
-* ``"auto"`` (default): the joint model when the recording has no derivative columns
-  (markers alone: the algebraic models would differentiate noise), else the balanced
-  model when the balance test accepts and the unbalanced one when it rejects.
+* ``"auto"`` (default): the model :func:`auto_model` chooses (the balanced model on
+  exact derivatives, the joint model on markers alone or on estimated derivatives: the
+  algebraic models would differentiate noise), the balanced model when ``kinematics``
+  are given or the parameters are work-dependent (the joint model needs one set), and
+  the unbalanced model instead of the balanced one when the balance test rejects.
 
 With the joint model the result also carries what the recording determines
 (:mod:`.observability`), checks of the filter's innovations (:mod:`.innovations`) and,
@@ -40,8 +42,8 @@ from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..io.kinematic_columns import (
     EstimatedKinematics,
-    derivatives_estimated,
     estimated_kinematics,
+    exact_derivatives,
     has_derivatives,
 )
 from ..io.recording import Recording, as_recording
@@ -59,11 +61,45 @@ from .quality import balance_contradiction, parameter_quality, parameter_varianc
 from .result import InternalForces
 from .work import piecewise_nodal_forces
 
-__all__ = ["Model", "MODELS", "invert", "recording_kinematics"]
+__all__ = ["Model", "MODELS", "auto_model", "invert", "recording_kinematics"]
 
 Model = Literal["auto", "balanced", "unbalanced", "joint"]
 #: The models :func:`invert` knows.
 MODELS = ("auto", "balanced", "unbalanced", "joint")
+
+
+def auto_model(rec: Recording | Mapping[str, Any]) -> tuple[Model, str]:
+    """The model for a recording when the user did not choose one, and why.
+
+    Eq. 5 is exact on exact derivatives (the ``v``, ``a`` columns of a simulation) and
+    amplifies the errors of estimated ones (0.02 mm of marker noise puts errors of the
+    size of the forces into it); the joint smoother estimates the forces with the motion
+    from the markers alone.
+
+    Parameters
+    ----------
+    rec : Recording or mapping
+        The recording.
+
+    Returns
+    -------
+    model : {"balanced", "joint"}
+        ``"balanced"`` when the recording has exact ``v0..v4``, ``a0..a4``, else ``"joint"``.
+    why : str
+        One line for the user.
+    """
+    rec = as_recording(rec, "rec")
+    if exact_derivatives(rec):
+        return "balanced", "the recording has exact v0..v4 and a0..a4, eq. 5 uses them"
+    if has_derivatives(rec):
+        return "joint", (
+            "v0..v4, a0..a4 are estimates (smoothed markers): eq. 5 amplifies their "
+            "errors, so the joint smoother estimates the forces from the markers x0..x4"
+        )
+    return "joint", (
+        "markers without v0..v4, a0..a4; the joint smoother estimates the forces with "
+        "the motion instead of differentiating noisy markers"
+    )
 
 
 def _check(rec: Recording) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
@@ -100,7 +136,7 @@ def recording_kinematics(
         derivatives are estimates (``sd_`` columns, :mod:`myochain.io.kinematic_columns`).
     """
     rec = as_recording(rec, "rec")
-    if not has_derivatives(rec) or derivatives_estimated(rec):
+    if not exact_derivatives(rec):
         return None
     v = np.vstack([rec[n] for n in VELOCITIES])
     a = np.vstack([rec[n] for n in ACCELERATIONS])
@@ -304,9 +340,6 @@ def invert(
     warns: list[str] = []
     piecewise = is_piecewise(muscle)
     if model == "auto":
-        has_derivatives = kinematics is not None or all(
-            c in rec.columns for c in (*VELOCITIES, *ACCELERATIONS)
-        )
         keywords = {
             "closure": closure,
             "kinematics": kinematics,
@@ -317,23 +350,16 @@ def invert(
             "kernel_residual": kernel_residual,
             "joint_options": joint_options,
         }
-        if not has_derivatives and not piecewise:
-            out = invert(muscle, rec, "joint", **keywords)
-            why = (
-                "the recording has markers only (no v0..v4, a0..a4): the algebraic models "
-                "would differentiate the marker noise, the joint smoother does not"
-            )
-        elif not has_derivatives:
-            out = invert(muscle, rec, "balanced", **keywords)
+        chosen, why = auto_model(rec)
+        if kinematics is not None:
+            chosen, why = "balanced", "kinematics given: eq. 5 uses their v and a"
+        elif chosen == "joint" and piecewise:
+            chosen = "balanced"
             why = "markers only, but work-dependent parameters (the joint model needs one set)"
-        else:
-            out = invert(muscle, rec, "balanced", **keywords)
-            why = "the recording has derivative columns, and the balance test accepts"
-            if out.balance is not None and not out.balance.balanced:
-                out = invert(muscle, rec, "unbalanced", **keywords)
-                why = "the recording has derivative columns, and the balance test rejects"
-            elif out.balance is None:
-                why = "the recording has derivative columns (balance not tested)"
+        out = invert(muscle, rec, chosen, **keywords)
+        if chosen == "balanced" and out.balance is not None and not out.balance.balanced:
+            out = invert(muscle, rec, "unbalanced", **keywords)
+            why += "; the balance test rejects balanced forces, so eq. 7"
         out.notes.insert(0, f"model {out.model!r} chosen automatically: {why}")
         return out
     sd: dict[str, np.ndarray] = {}
@@ -419,7 +445,7 @@ def invert(
             derivatives=(v, a) if exact_kin else None,
         )
     elif np.isnan(markers).any():
-        notes.append("balance test skipped: markers have gaps")
+        notes.append("balance test not run on the whole record: markers have gaps")
     if balance is not None and not balance.balanced:
         warns.append(
             "the balance test rejects balanced forces; wrong K or L produce the same symptom"

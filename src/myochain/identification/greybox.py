@@ -50,8 +50,8 @@ from ..recursion import BlockPropagator
 from ..signals import INPUTS, POSITIONS
 from .diagnostics import (
     FAILED_RATIO,
+    K_PRECISION,
     MIN_DIFFERENCE,
-    MIN_MASS_CHANGE,
     PRECISION,
     TEST_LEVEL,
     Diagnostics,
@@ -61,6 +61,7 @@ from .diagnostics import (
     residual_threshold,
 )
 from .loads import load_is_noisy, smoothed_load
+from .masses import mass_check
 from .noise import difference_noise_level, hac_covariance, whiteness
 from .nuisance import NUISANCE_CHOICES
 from .outputerror import FitOutcome, OutputErrorProblem, params_of, theta_of
@@ -549,21 +550,7 @@ def _identify(
     _check_residuals(diag, ratio, noise, white, fixed, chosen, sigma0, residual_sd(problem, fit))
     _check_precision(diag, theta, se, dt)
     _check_convergence(diag, fit, pooled, cov)
-    mass = _mass_test(problem, fit, cov, s2)
-    diag.figures["mass_scale"] = mass
-    if mass["p_value"] < TEST_LEVEL and abs(np.log(mass["scale"])) >= MIN_MASS_CHANGE:
-        diag.add(
-            Problem(
-                "masses_contradicted",
-                f"the data contradict the given masses: scaling them all by one factor fits "
-                f"the markers better (score test p = {mass['p_value']:.2g}; one step from the "
-                f"given masses goes to {mass['scale']:.3g} of them), so K and L, fitted with "
-                "the masses as given, may be biased",
-                "wrong masses",
-                "--masses (or the masses in --params)",
-                "check the masses given (masses=)",
-            )
-        )
+    _check_masses(diag, problem, fit, s2, options["hold"], "hold" not in fixed)
     diag.figures["residual_sd"] = [float(v) for v in residual_sd(problem, fit)]
     diag.figures["noise_level"] = [float(v) for v in noise.sd]
     diag.figures["residual_noise_ratio"] = [float(v) for v in ratio]
@@ -764,45 +751,6 @@ def _initial_state(problem: OutputErrorProblem, fit: FitOutcome) -> np.ndarray:
     return np.zeros(2 * N_PARTS)
 
 
-def _mass_test(problem: OutputErrorProblem, fit: FitOutcome, cov: np.ndarray, s2: float) -> dict:
-    """Score test of a common scale of the masses (one Gauss-Newton step in its log)."""
-    from .outputerror import _FD_STEP
-
-    theta = np.append(fit.theta[: 2 * N_PARTS], 0.0)
-    th = theta.copy()
-    th[-1] = _FD_STEP
-    states = [pr.x0 for pr in fit.evaluation.projections]
-    resp = problem.responses(th, free=False, states=states)
-    parts = []
-    for k, (w, rr) in enumerate(zip(problem.windows, resp, strict=True)):
-        model = problem._model(rr, w.nuisance, extra=states[k] is not None)
-        dm = (model - fit.evaluation.models[k]) / _FD_STEP
-        col, _, _ = fit.evaluation.projections[k].projector.apply(dm)
-        parts.append(-col[problem.mask[:, w.start : w.stop]])
-    js = np.concatenate(parts)
-    J = fit.jacobian
-    r = fit.evaluation.vector
-    # project the mass column off the coefficients' columns
-    coef = np.linalg.lstsq(J, js, rcond=1e-12)[0]
-    jp = js - J @ coef
-    info = float(jp @ jp)
-    if info <= 0:
-        return {"scale": 1.0, "interval": [0.0, float("inf")], "statistic": 0.0, "p_value": 1.0}
-    delta = -float(jp @ r) / info
-    var = s2 / info
-    stat = delta**2 / var
-    import scipy.stats
-
-    p = float(scipy.stats.chi2.sf(stat, 1))
-    sd = np.sqrt(var)
-    return {
-        "scale": float(np.exp(delta)),
-        "interval": [float(np.exp(delta - 1.96 * sd)), float(np.exp(delta + 1.96 * sd))],
-        "statistic": float(stat),
-        "p_value": p,
-    }
-
-
 def _choices(pooled: PooledFit, fixed: dict, input_names: list[str], method: str, starts) -> dict:
     c = pooled.chosen
     cands = pooled.candidates
@@ -888,8 +836,51 @@ def _check_residuals(diag: Diagnostics, ratio, noise, white, fixed, chosen, sigm
         )
 
 
+def _check_masses(diag: Diagnostics, problem, fit, s2, holds, hold_chosen: bool) -> None:
+    # the messages fit the command line's one line (200 characters) with cause and option
+    test = mass_check(problem, fit, s2, holds, TEST_LEVEL, hold_chosen)
+    diag.figures["mass_scale"] = test.to_dict()
+    if test.contradicted:
+        diag.add(
+            Problem(
+                "masses_contradicted",
+                f"the markers contradict the given masses: {test.scale:.3g} times them fit "
+                f"better (likelihood ratio {test.statistic:.3g}, p = {test.p_value:.1e}): K, L "
+                "may be biased",
+                "wrong masses",
+                "--masses",
+                "check the masses given (masses=)",
+            )
+        )
+    elif test.confounded_with_hold:
+        s = test.per_hold["zoh"]["scale"]
+        diag.add(
+            Problem(
+                "masses_undetermined",
+                f"the masses are not determined: {s:.3g} times them with a held load fit as "
+                "well as these with a linear one (the hold chosen)",
+                "wrong masses",
+                "--hold zoh",
+                "give the hold (hold='zoh' if the load is held between samples)",
+            )
+        )
+    elif test.undetermined:
+        lo, hi = test.interval
+        diag.add(
+            Problem(
+                "masses_undetermined",
+                f"the masses are not determined: any scale of them from {lo:.2g} to {hi:.2g} "
+                "fits, so K and L rest on them as given",
+                "low sampling rate or smooth loads",
+                "--masses",
+                "check the masses given (masses=)",
+            )
+        )
+
+
 def _check_precision(diag: Diagnostics, theta, se, dt) -> None:
-    bad = [(n, float(v)) for n, v in zip(_NAMES, se, strict=True) if v > PRECISION]
+    limit = [K_PRECISION] * N_PARTS + [PRECISION] * N_PARTS
+    bad = [(n, float(v)) for n, v, c in zip(_NAMES, se, limit, strict=True) if v > c]
     if not bad:
         return
     listing = ", ".join(f"{n} ({100 * v:.2g} %)" for n, v in bad)
@@ -907,7 +898,7 @@ def _check_precision(diag: Diagnostics, theta, se, dt) -> None:
         Problem(
             "poorly_determined",
             f"the data determine {listing} only poorly (standard error above "
-            f"{100 * PRECISION:g} %)",
+            f"{100 * K_PRECISION:g} % for K, {100 * PRECISION:g} % for L)",
             cause,
             None,
             None,
