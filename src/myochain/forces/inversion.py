@@ -9,7 +9,19 @@ determines: see the documentation's numerical notes) and the element forces of t
   diagnosis of the five equations, line 1 evaluated with the kernels of eqs. 8-9 as a
   consistency residual, and P2 from an explicit closure (:mod:`.closures`);
 * ``"joint"``: nodal forces and state by Kalman filter and RTS smoother of the muscle
-  augmented with the forces (:mod:`.joint`), element forces by the same closures.
+  augmented with the forces (:mod:`.joint`), element forces by the same closures;
+* ``"auto"`` (default): the model :func:`auto_model` chooses (the balanced model on
+  exact derivatives, the joint model on markers alone or on estimated derivatives: the
+  algebraic models would differentiate noise), the balanced model when ``kinematics``
+  are given or the parameters are work-dependent (the joint model needs one set), and
+  the unbalanced model instead of the balanced one when the balance test rejects.
+
+With the joint model the result also carries what the recording determines
+(:mod:`.observability`), checks of the filter's innovations (:mod:`.innovations`) and,
+when the balance test accepts, whether the estimate keeps the balance within its sd.
+Parameters loaded from a file written by ``myochain identify`` bring their standard
+errors and verdict (``MuscleParameters.extra``): a flagged verdict gives a warning, and
+the standard errors enter the joint model's force sd (linearised).
 
 The algebraic models need velocities and accelerations: from ``kinematics`` if given,
 else from the recording's ``v0..v4`` and ``a0..a4`` columns (exact derivatives, e.g. of a
@@ -39,18 +51,21 @@ from ..kinematics.result import kinematics_arrays
 from ..model import Muscle, as_muscle, is_piecewise
 from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
+from .augmented import INTENSITY_UNITS
 from .balance import balance_test
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
+from .innovations import check_innovations
 from .joint import JointOptions
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
+from .quality import balance_contradiction, parameter_quality, parameter_variance
 from .result import InternalForces
 from .work import piecewise_nodal_forces
 
 __all__ = ["Model", "MODELS", "auto_model", "invert", "recording_kinematics"]
 
-Model = Literal["balanced", "unbalanced", "joint"]
+Model = Literal["auto", "balanced", "unbalanced", "joint"]
 #: The models :func:`invert` knows.
-MODELS = ("balanced", "unbalanced", "joint")
+MODELS = ("auto", "balanced", "unbalanced", "joint")
 
 
 def auto_model(rec: Recording | Mapping[str, Any]) -> tuple[Model, str]:
@@ -222,21 +237,20 @@ def _line1_residual(
     return P_p - P_ext - P_a
 
 
-def _closure_sd(
-    closure: str, sd: dict[str, np.ndarray], cov: np.ndarray | None
-) -> dict[str, np.ndarray]:
+def _closure_sd(closure: str, sd: dict[str, np.ndarray], joint: Any) -> dict[str, np.ndarray]:
     """Standard deviations of the element forces of a closure, from those of f1..f4.
 
-    Least imbalance is linear in f: with the covariance ``cov`` (joint) the correlations
-    are used, else the nodal sds are taken as independent. With the EMG closure only P11
+    Least imbalance is linear in f: with the joint estimate the variances of the
+    combinations come from its covariances per sample, else the nodal sds are taken as
+    independent. With the EMG closure only P11
     and P32 (which do not depend on P2) get one.
     """
     if closure != "least-imbalance":
         return {"P11": sd["f1"], "P32": sd["f4"]}
     Lm = element_map()
     sdf = np.vstack([sd[n] for n in NODAL_FORCES])
-    if cov is not None:
-        var = np.einsum("ij,jk,ik->i", Lm, cov, Lm)[:, None] * np.ones(sdf.shape[1])
+    if joint is not None:
+        var = joint.variance(Lm)
     else:
         var = Lm**2 @ sdf**2
     names = ("P11", "P12", "P2", "P31", "P32")
@@ -257,7 +271,7 @@ def _joint_options(options: object) -> JointOptions:
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
-    model: Model = "balanced",
+    model: Model = "auto",
     *,
     closure: str | None = None,
     kinematics: object = None,
@@ -281,8 +295,9 @@ def invert(
         Columns ``t`` (s), ``x0..x4`` (m), ``P_ext`` (N); optional ``v0..v4``, ``a0..a4``
         (exact derivatives) and ``emg1..emg3`` (EMG of parts II, III, IV). NaN marks a
         missing marker sample (``P_ext`` must be complete).
-    model : {"balanced", "unbalanced", "joint"}
-        Which model (see the module notes).
+    model : {"auto", "balanced", "unbalanced", "joint"}
+        Which model (see the module notes); ``"auto"`` says in the notes which it chose
+        and why.
     closure : {"least-imbalance", "emg"}, optional
         How P2 is fixed (unbalanced, joint); ``"emg"`` when an ``emg2`` column exists,
         else ``"least-imbalance"``.
@@ -317,12 +332,37 @@ def invert(
         On bad options.
     """
     check_choice(model, "model", MODELS)
+    quality = parameter_quality(muscle)
     muscle = as_muscle(muscle, piecewise=True)
     rec = as_recording(recording)
     t, dt, markers, P_ext = _check(rec)
     notes: list[str] = []
-    sd: dict[str, np.ndarray] = {}
+    warns: list[str] = []
     piecewise = is_piecewise(muscle)
+    if model == "auto":
+        keywords = {
+            "closure": closure,
+            "kinematics": kinematics,
+            "noise_sd": noise_sd,
+            "span": span,
+            "alpha": alpha,
+            "emg_cutoff": emg_cutoff,
+            "kernel_residual": kernel_residual,
+            "joint_options": joint_options,
+        }
+        chosen, why = auto_model(rec)
+        if kinematics is not None:
+            chosen, why = "balanced", "kinematics given: eq. 5 uses their v and a"
+        elif chosen == "joint" and piecewise:
+            chosen = "balanced"
+            why = "markers only, but work-dependent parameters (the joint model needs one set)"
+        out = invert(muscle, rec, chosen, **keywords)
+        if chosen == "balanced" and out.balance is not None and not out.balance.balanced:
+            out = invert(muscle, rec, "unbalanced", **keywords)
+            why += "; the balance test rejects balanced forces, so eq. 7"
+        out.notes.insert(0, f"model {out.model!r} chosen automatically: {why}")
+        return out
+    sd: dict[str, np.ndarray] = {}
     work = (
         "work-dependent (per part, by the sign of its length rate)"
         if piecewise
@@ -347,10 +387,11 @@ def invert(
         u[0], u[1], u[3], u[5], u[6] = P_ext, f[0], f[1], f[2], -f[3]
         a = (muscle.A[5:] @ est.states) + muscle.B[5:] @ u
         for i, n in enumerate(NODAL_FORCES):
-            sd[n] = np.full(t.size, est.sd[i])
+            sd[n] = est.sd[i]
         desc = f"joint Kalman smoother ({est.route}, basis {est.basis!r})"
         notes.append(
-            f"random-walk intensities {np.array2string(est.intensity, precision=3)} N^2/s, "
+            f"{est.prior} prior, intensities {np.array2string(est.intensity, precision=3)} "
+            f"{INTENSITY_UNITS[est.prior]}, "
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} steps "
             "detected"
         )
@@ -359,9 +400,26 @@ def invert(
 
         sigma_md = _noise_guess(markers)
         if sigma_md > 0 and est.noise_sd > 1.5 * sigma_md:
-            notes.append(
+            warns.append(
                 f"model/data mismatch suspected: the innovations ({est.noise_sd:.3g} m) exceed "
                 f"the marker noise ({sigma_md:.3g} m, second differences); check the parameters"
+            )
+        w = est.observability.warning()
+        if w:
+            warns.append(w)
+        check = check_innovations(est.innovations, est.innovation_cov, alpha)
+        w = check.warning()
+        if w:
+            warns.append(w)
+        if quality.has_errors:
+            est.add_parameter_uncertainty(
+                *parameter_variance(muscle, quality, t, markers, P_ext, est)
+            )
+            for i, n in enumerate(NODAL_FORCES):
+                sd[n] = est.sd[i]
+            notes.append(
+                "parameter standard errors propagated into the force sd (linearised, "
+                f"{quality.source})"
             )
     else:
         est = None
@@ -388,6 +446,22 @@ def invert(
         )
     elif np.isnan(markers).any():
         notes.append("balance test not run on the whole record: markers have gaps")
+    if balance is not None and not balance.balanced:
+        warns.append(
+            "the balance test rejects balanced forces; wrong K or L produce the same symptom"
+            + (
+                f" (the parameters' verdict is {quality.verdict!r})"
+                if quality.verdict not in (None, "ok")
+                else ""
+            )
+            + ": check the identification's diagnostics before reading this as a finding"
+        )
+    elif balance is not None and est is not None:
+        w = balance_contradiction(est)
+        if w:
+            warns.append(w)
+    if quality.verdict not in (None, "ok"):
+        warns.append(quality.warning())
     rank = line1 = None
     used = None
     if model == "balanced":
@@ -407,7 +481,7 @@ def invert(
             if kernel_residual and not np.isnan(x).any():
                 line1 = _line1_residual(linear, t, x, v, a, P_ext, f)
         if sd:
-            sd.update(_closure_sd(used, sd, None if est is None else est.cov))
+            sd.update(_closure_sd(used, sd, est))
     initial = None if est is None else est.states[:, 0].copy()
     return InternalForces(
         t=t,
@@ -423,4 +497,5 @@ def invert(
         work=work,
         notes=notes,
         initial_state=initial,
+        warnings=warns,
     )
