@@ -14,7 +14,7 @@ likelihood. What the estimator does, in order:
    its errors; an integrated random walk given steps, far narrower.
 2. **Steps** (``jumps=True``): a random walk with one intensity must trade the noise of
    the flat parts against the lag at steps. Steps are detected by a generalised
-   likelihood ratio (:mod:`.steps`) and then enter the filter as known inputs; the
+   likelihood ratio (:mod:`myochain.forces.steps`) and then enter the filter as known inputs; the
    intensities are fitted again, and detection and fit are repeated until the detected
    times no longer change (at most four rounds): a step missed in the first round leaves
    the intensity high, which hides it.
