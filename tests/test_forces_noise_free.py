@@ -6,11 +6,12 @@ the figure-C simulation was driven with.
 
 import numpy as np
 import pytest
-from _forces_cases import exact_recording, figure_c_fine, held_forces
+from _forces_cases import exact_recording, figure_c_fine, held_forces, noisy_recording
 
 from myochain import Muscle
-from myochain.forces import joint_estimate
+from myochain.forces import invert, joint_estimate
 from myochain.forces.joint import _noise_floor
+from myochain.io import Recording
 
 N = 250  # samples at 1 kHz
 
@@ -53,3 +54,20 @@ def test_noise_free_markers(noise_free):
     assert rms[3] <= 3e-4 and rms[2] <= 0.2, rms
     cover = np.mean(np.abs(err) <= 1.96 * est.sd, axis=1)
     assert np.all(cover >= 0.85), cover
+
+
+def _first(rec: Recording, n: int) -> Recording:
+    return Recording(rec.t[:n], {k: v[:n] for k, v in rec.columns.items()})
+
+
+def test_noise_free_markers_get_no_innovation_warning():
+    # A simulation's markers leave innovations of rounding and discretisation, neither
+    # Gaussian nor white: the checks would call the model wrong (they did, with scale
+    # ratios of 1e-17 to 1e-10). They are not run below 1 nm of fitted noise, and say so;
+    # on markers with 0.02 mm of noise they run as before.
+    fine = figure_c_fine()
+    quiet = invert(Muscle(), _first(exact_recording(fine, 100, derivatives=False), N), "joint")
+    text = quiet.summary()
+    assert "innovation checks not run" in text and "innovation scale" not in text
+    noisy = invert(Muscle(), _first(noisy_recording(fine, 3), N), "joint")
+    assert "innovation checks not run" not in noisy.summary()

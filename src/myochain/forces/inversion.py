@@ -66,6 +66,11 @@ __all__ = ["Model", "MODELS", "auto_model", "invert", "recording_kinematics"]
 Model = Literal["auto", "balanced", "unbalanced", "joint"]
 #: The models :func:`invert` knows.
 MODELS = ("auto", "balanced", "unbalanced", "joint")
+#: A fitted marker noise below this (m) is no measurement noise: a simulation's markers,
+#: where what is left of the innovations is the rounding and the discretisation of the
+#: model, neither Gaussian nor white, so the innovation checks say nothing (optical
+#: marker systems are at some 1e-5 m).
+NOISE_FREE_SD = 1e-9
 
 
 def auto_model(rec: Recording | Mapping[str, Any]) -> tuple[Model, str]:
@@ -407,10 +412,15 @@ def invert(
         w = est.observability.warning()
         if w:
             warns.append(w)
-        check = check_innovations(est.innovations, est.innovation_cov, alpha)
-        w = check.warning()
-        if w:
-            warns.append(w)
+        if est.noise_sd < NOISE_FREE_SD:
+            notes.append(
+                f"markers noise-free to {NOISE_FREE_SD:g} m (fitted noise {est.noise_sd:.2g} m, "
+                "a simulation): innovation checks not run"
+            )
+        else:
+            w = check_innovations(est.innovations, est.innovation_cov, alpha).warning()
+            if w:
+                warns.append(w)
         if quality.has_errors:
             est.add_parameter_uncertainty(
                 *parameter_variance(muscle, quality, t, markers, P_ext, est)
