@@ -680,14 +680,16 @@ def perturbation_response(
     H = b.H
     obs = ~np.isnan(estimate.innovations)
     # the samples where the gain is not the steady one: in a window or with a value missing
-    cov = np.broadcast_to(ss.P, (end - k0, n, n)).copy()
+    windows = [w for w in estimate._cov["predicted"] if w.stop > k0 and w.start < end]
     varying = ~obs[:, k0:end].all(axis=0)
-    for win in estimate._cov["predicted"]:
-        lo, hi = max(win.start, k0), min(win.stop, end)
+    for win in windows:
+        varying[max(win.start, k0) - k0 : min(win.stop, end) - k0] = True
+    last = int(np.flatnonzero(varying)[-1]) + 1 if varying.any() else 0
+    cov = np.broadcast_to(ss.P, (last, n, n)).copy()  # up to the last varying sample only
+    for win in windows:
+        lo, hi = max(win.start, k0), min(win.stop, k0 + last)
         if hi > lo:
             cov[lo - k0 : hi - k0] = win.cov[lo - win.start : hi - win.start]
-            varying[lo - k0 : hi - k0] = True
-    last = int(np.flatnonzero(varying)[-1]) + 1 if varying.any() else 0
     # per sample one product [-H_k; -S_k^-1 H_k; F (I - K_k H_k)] x_k (missing rows zero)
     steady_op = np.vstack([-H, -np.linalg.solve(ss.S, H), b.F @ (np.eye(n) - ss.K @ H)])
     ops = np.broadcast_to(steady_op, (last, 2 * p + n, n)).copy()
