@@ -98,6 +98,14 @@ TIME_SLACK = 3
 _Q0 = {"random-walk": 1e2, "integrated-random-walk": 1e6}
 #: Intensities below the starting value by this factor (log) count as zero.
 _LOG_Q_RANGE = 25.0
+#: Range of the common log-intensity shift searched before the simplex (below; above
+#: is half of it).
+_SHIFT_RANGE = 12.0
+#: Likelihood evaluations of a warm-started simplex (a refit after new steps). A force
+#: whose intensity the record does not support drifts towards the floor with gains of
+#: about 0.01 nats per evaluation (1 nat over the last 100 of 200 measured): the budget
+#: stops that crawl, not the fit.
+_WARM_EVALUATIONS = 120
 #: Fewest steps between distinct marker values that reveal a record's quantisation.
 _MIN_LEVELS = 10
 #: Factor on the random walk's intensity for the first step detection.
@@ -355,11 +363,13 @@ class _Problem:
         *,
         mode: str,
         n: int | None = None,
+        covariances: bool = False,
     ) -> tuple[StateEstimate, SteadyState]:
         """Filter the first ``n`` samples: ``mode`` "likelihood", "detect" (whitened
-        innovations), "smooth" (smoothed states and covariances) or "mean" (smoothed
-        states). The prior covariance
-        is the steady one."""
+        innovations; with ``covariances``, also the covariances of the windows at gaps,
+        for :func:`~myochain.estimation.perturbation_response`), "smooth" (smoothed states
+        and covariances) or "mean" (smoothed states). The prior covariance is the steady
+        one."""
         m = self.model
         N = self.Y.shape[1] if n is None else n
         U = m.inputs(self.P_ext[:N], [j for j in jumps if j[0] < N])
@@ -378,6 +388,7 @@ class _Problem:
             keep=(),
             whiten=mode == "detect",
             likelihood_only=mode == "likelihood",
+            covariances=covariances,
         )
         return out, ss
 
@@ -393,8 +404,13 @@ class _Problem:
         log-likelihood)``.
 
         With the noise free, ``Q = r Q~`` and ``R = r I``; the likelihood is profiled over
-        ``r`` and maximised over ``log q~`` (Nelder-Mead from a simplex of ``step`` in
-        each log-intensity; smaller when warm-started).
+        ``r`` and maximised over ``log q~``: first over a common shift of all
+        log-intensities (a bounded scalar search), then by Nelder-Mead from a simplex of
+        ``step`` in each log-intensity (smaller when warm-started), to 0.3 in each
+        log-intensity and 0.3 in the log-likelihood. A direction the record does not
+        determine (a force whose intensity may fall to the floor) is flat, and a tighter
+        ``x`` tolerance only makes the simplex crawl along it; a warm-started simplex
+        stops after :data:`_WARM_EVALUATIONS` evaluations.
         """
         # Runs use R = scale I, Q = scale q~; with the noise free, the likelihood is
         # profiled over a common factor of both, so the fitted r is scale * rho_hat.
@@ -421,12 +437,29 @@ class _Problem:
             return -ll if np.isfinite(ll) else 1e300
 
         x0 = np.maximum(x0, floor)
+        # first a common shift of all log-intensities (one bounded scalar search): new
+        # steps lower every intensity by about the same factor (e^6 when the first steps
+        # are found), which the simplex, sized for the corrections between components,
+        # would otherwise crawl across
+        line = scipy.optimize.minimize_scalar(
+            lambda c: objective(x0 + c),
+            bounds=(-_SHIFT_RANGE, 0.5 * _SHIFT_RANGE),
+            method="bounded",
+            options={"xatol": 0.05},
+        )
+        if line.fun < objective(x0):  # never a worse start than the given one
+            x0 = x0 + line.x
         simplex = np.vstack([x0, x0 + step * np.eye(x0.size)])
         opt = scipy.optimize.minimize(
             objective,
             x0,
             method="Nelder-Mead",
-            options={"xatol": 0.1, "fatol": 0.3, "maxiter": 1000, "initial_simplex": simplex},
+            options={
+                "xatol": 0.3,
+                "fatol": 0.3,
+                "maxfev": 1000 if step >= 2.0 else _WARM_EVALUATIONS,
+                "initial_simplex": simplex,
+            },
         )
         qt = np.exp(np.clip(opt.x, floor, 80.0))
         if r_fixed is not None:
@@ -483,7 +516,8 @@ def _refine_near_gaps(
     near = [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= 50)]
     if not near:
         return found
-    out, _ = prob.run(q, r, [(s.sample, s.size) for s in found], mode="detect", n=N)
+    jumps = [(s.sample, s.size) for s in found]
+    out, _ = prob.run(q, r, jumps, mode="detect", n=N, covariances=True)
     dX = m.state_space(q, r).G[:, 1 : 1 + N_F]  # a unit step of each force at k
     cols = []  # (start, innovations -X, whitened -S^-1 X) of a unit step of each force
     for i in near:
