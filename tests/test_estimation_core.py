@@ -13,6 +13,7 @@ from myochain.estimation import (
     exact_smoother,
     kalman_filter,
     perturbation_response,
+    rts_smoother,
     smooth,
     solve_stein,
     steady_state,
@@ -170,6 +171,20 @@ def test_perturbation_response_equals_the_difference_of_two_filter_runs(
     lik = kalman_filter(m, Y, U, keep=(), likelihood_only=True)
     with pytest.raises(ParameterError, match="covariances"):
         perturbation_response(lik, 10, dX)
+    # a run without its windows' covariances: the same innovations, whitened innovations,
+    # likelihood and means (the covariances are never read on the way), bit for bit; the
+    # smoother and the response refuse it by name
+    light = kalman_filter(
+        m, Y, U, x0=np.zeros(4), P0=P0, keep=("filtered",), whiten=True, covariances=False
+    )
+    full = kalman_filter(m, Y, U, x0=np.zeros(4), P0=P0, keep=("filtered",), whiten=True)
+    for name in ("innovations", "whitened", "filtered"):
+        np.testing.assert_array_equal(getattr(light, name), getattr(full, name))
+    assert light.loglik == full.loglik and light.windows == full.windows
+    with pytest.raises(ParameterError, match="covariances"):
+        perturbation_response(light, 10, dX)
+    with pytest.raises(ParameterError, match="covariances"):
+        rts_smoother(light)
 
 
 def test_exact_loop_with_a_process_covariance_per_interval_matches_filterpy() -> None:

@@ -94,16 +94,24 @@ def _inputs(model: LinearGaussianModel, Y: object, U: object) -> tuple[np.ndarra
     return Y, U
 
 
-def _filled(Y: np.ndarray, obs: np.ndarray) -> np.ndarray:
-    """Y with each missing value replaced by linear interpolation within its row."""
+def _fill(YT: np.ndarray, obs: np.ndarray) -> None:
+    """Replace each missing value of the time-major ``YT`` (N, p) in place by linear
+    interpolation within its row (the nearest value before the first and after the last
+    observed one; 0 in a row with none). Any fill is exact (:mod:`.missing`); a smooth
+    one keeps the steady pass's innovations, and the shifts fitted, small."""
     if obs.all():
-        return Y
-    out = Y.copy()
-    idx = np.arange(Y.shape[1])
+        return
+    N = YT.shape[0]
     for i in np.flatnonzero(~obs.all(axis=1)):
-        good = obs[i]
-        out[i, ~good] = np.interp(idx[~good], idx[good], Y[i, good]) if good.any() else 0.0
-    return out
+        starts, ends = _runs(~obs[i])
+        if starts.size == N or (starts.size == 1 and starts[0] == 0 and ends[0] == N):
+            YT[:, i] = 0.0
+            continue
+        col = YT[:, i]
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+            lo = col[a - 1] if a > 0 else col[b]
+            hi = col[b] if b < N else lo
+            col[a:b] = lo + (hi - lo) * (np.arange(1, b - a + 1) / (b - a + 1))
 
 
 class _Forward:
@@ -121,6 +129,7 @@ class _Forward:
         whiten: bool,
         count_from: int,
         likelihood_only: bool,
+        covariances: bool = True,
     ) -> None:
         self.b, self.ss = b, ss
         self.Y, self.U = Y, U
@@ -132,6 +141,8 @@ class _Forward:
         self.full = self.obs.all(axis=0)
         self.count_from = count_from
         self.likelihood_only = likelihood_only
+        #: keep the per-sample covariances of the windows
+        self.keep_cov = covariances and not likelihood_only
         self.xp = np.empty((n, N)) if keep_predicted else None
         self.xf = np.empty((n, N)) if keep_filtered else None
         self.e = np.full((p, N), np.nan)
@@ -149,7 +160,8 @@ class _Forward:
         self.logdetS = float(np.linalg.slogdet(ss.S)[1])
         UYT = np.empty((N, m + p))  # time-major: contiguous chunks for the propagator
         UYT[:, :m] = U.T
-        UYT[:, m:] = _filled(Y, self.obs).T
+        UYT[:, m:] = Y.T
+        _fill(UYT[:, m:], self.obs)
         self.UY = UYT.T
         K, F, H = ss.K, b.F, b.H
         IKH = np.eye(n) - K @ H
@@ -173,7 +185,7 @@ class _Forward:
             return
         a = self._piece_start
         self.windows.append((a, k))
-        if not self.likelihood_only:
+        if self.keep_cov:
             self.cov_p.append(Window(a, k, np.concatenate(self._piece_p)))
             self.cov_f.append(Window(a, k, np.concatenate(self._piece_f)))
         self._piece_p, self._piece_f = [], []
@@ -279,7 +291,7 @@ class _Forward:
                     self.n_obs += idx.size
         if self.xf is not None:
             self.xf[:, k] = x
-        if not self.likelihood_only:
+        if self.keep_cov:
             self._piece_p.append(Pp[None])
             self._piece_f.append(P[None])
         x = b.F @ x + self.G @ self.U[:, k]
@@ -308,7 +320,7 @@ class _Forward:
         r = float(b.R[0, 0])
         y = self.Y[0]
         obs = self.obs[0]
-        keep = not self.likelihood_only
+        keep = self.keep_cov
         xp, xf = self.xp, self.xf
         count_from = self.count_from
         self._open(0)
@@ -388,10 +400,11 @@ class _Forward:
         delta = np.einsum("tij,tj->ti", M, s[:T])
         xp = xpt + np.einsum("tij,tj->it", Pw, delta)
         e = et.T - np.einsum("tpn,tn->tp", Gam, delta)
-        Pp = self.ss.P + Pw @ M @ np.swapaxes(Pw, 1, 2)
-        Pp = 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
         we = np.linalg.solve(Sj, e[:, :, None])[:, :, 0]
-        Kj = np.swapaxes(np.linalg.solve(Sj, self.b.H @ Pp), 1, 2)  # Pp H' S^-1
+        if self.xf is not None or self.keep_cov:
+            Pp = self.ss.P + Pw @ M @ np.swapaxes(Pw, 1, 2)
+            Pp = 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
+            Kj = np.swapaxes(np.linalg.solve(Sj, self.b.H @ Pp), 1, 2)  # Pp H' S^-1
         ks = slice(k0, k0 + T)
         self.e[:, ks] = e.T
         if self.w is not None:
@@ -404,7 +417,7 @@ class _Forward:
         self.quad += float(np.sum(np.einsum("tp,tp->t", e, we)[cnt]))
         self.logdet += float(np.sum(np.linalg.slogdet(Sj)[1][cnt]))
         self.n_obs += int(cnt.sum()) * p
-        if not self.likelihood_only:
+        if self.keep_cov:
             Pf = Pp - Kj @ Sj @ np.swapaxes(Kj, 1, 2)
             self._piece_p.append(Pp)
             self._piece_f.append(0.5 * (Pf + np.swapaxes(Pf, 1, 2)))
@@ -553,6 +566,7 @@ def kalman_filter(
     whiten: bool = False,
     count_from: int = 0,
     likelihood_only: bool = False,
+    covariances: bool = True,
 ) -> StateEstimate:
     """Kalman filter over a record, steady-state gains wherever the covariance allows.
 
@@ -583,6 +597,10 @@ def kalman_filter(
         the missing values (:mod:`.missing`: one steady pass over the filled data and a
         least-squares correction per cluster of gaps), and the innovations of the
         gaps' windows are NaN (cheaper; for maximum likelihood).
+    covariances : bool
+        Keep the per-sample covariances of the windows where the gain is not the steady
+        one (the smoother and :func:`perturbation_response` need them); without them a
+        run with gaps that needs only its innovations is about half as costly there.
 
     Returns
     -------
@@ -604,12 +622,13 @@ def kalman_filter(
         whiten=whiten,
         count_from=int(count_from),
         likelihood_only=likelihood_only,
+        covariances=covariances,
     )
     with single_thread_blas():
         fwd.run(x, P)
     ll = -0.5 * (fwd.logdet + fwd.quad + fwd.n_obs * _LOG2PI)
     sc = None if model.scale is None else s
-    cov = {} if likelihood_only else {"predicted": fwd.cov_p, "filtered": fwd.cov_f}
+    cov = {"predicted": fwd.cov_p, "filtered": fwd.cov_f} if fwd.keep_cov else {}
     return StateEstimate(
         predicted=None if fwd.xp is None else fwd.xp * s[:, None],
         filtered=None if fwd.xf is None else fwd.xf * s[:, None],
@@ -754,6 +773,8 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
     xf = ctx.get("xf_b")
     if xf is None or ctx.get("likelihood_only"):
         raise ParameterError("the smoother needs a filter run that kept the filtered means")
+    if "filtered" not in estimate._cov:
+        raise ParameterError("the smoother needs a filter run that kept its covariances")
     b: LinearGaussianModel = ctx["model"]
     U = ctx["U"]
     ss = estimate._steady_b
