@@ -6,8 +6,10 @@ import argparse
 import contextlib
 import functools
 import glob
+import importlib
 import os
 import sys
+import threading
 from collections.abc import Iterator
 
 from .._messages import one_line
@@ -139,6 +141,13 @@ def run(args: argparse.Namespace) -> int:
             line = f"myochain batch: {trial.name} FAILED: {trial.error}"
             say(one_line(line, paths=[trial.source] if trial.source else []))
 
+    warm = None
+    if args.jobs > 1 or args.dask is not None:
+        # The table at the end needs pandas, which only the workers import otherwise: it
+        # is imported here while they start (the forkserver imports on the other core),
+        # not after the last trial (0.5 s idle, 2 s on a busy machine).
+        warm = threading.Thread(target=importlib.import_module, args=("pandas",), daemon=True)
+        warm.start()
     try:
         with _executor(args, steps) as executor:
             result = process_many(
@@ -151,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    if warm is not None:
+        warm.join()
     table = result.to_pandas()
     if args.out:
         from ..io.atomic import atomic_write
