@@ -14,11 +14,12 @@ import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import ParameterError, ParameterTypeError, TimeGridError
-from ..estimation import StateEstimate, smooth
+from ..estimation import smooth
 from ..estimation.adaptive import adaptive_smooth
 from ..io.recording import Recording, as_recording
 from ..signals import POSITIONS
 from .filter import filterpy_smoother
+from .halfgrid import smooth_every_other
 from .likelihood import DIFFUSE_SAMPLES, NoiseFit, fit_noise
 from .models import (
     ADAPTIVE_ORDER,
@@ -220,12 +221,23 @@ def estimate_kinematics(
             "stationary model to set one)"
         )
     selection: dict[str, float] = {}
+    first = [int(np.flatnonzero(~np.isnan(Z[i]))[0]) for i in range(n)]
+    fits: dict[str, list[NoiseFit]] = {}
+
+    def fitted(name: str) -> list[NoiseFit]:
+        """The noise fits of a stationary model to every marker (each fitted once)."""
+        if name not in fits:
+            pm = process_model(name, dt)
+            fits[name] = [fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]) for i in range(n)]
+        return fits[name]
+
     if model == "select":
         candidates = CANDIDATES if uniform else ("adaptive",)
         if len(candidates) > 1 and np.all(observed >= 2 * MIN_OBSERVED + 1):
             for name in candidates:
+                fs = fitted("white-snap" if name == "adaptive" else name)
                 selection[name] = sum(
-                    held_out_log_density(Z[i], _predictor(name, t, dt, Z[i], rs[i]))
+                    held_out_log_density(Z[i], _predictor(name, t, dt, fs[i], rs[i]))
                     for i in range(n)
                 )
             weights = model_weights(selection)
@@ -236,13 +248,10 @@ def estimate_kinematics(
     else:
         weights = {model: 1.0}
     used = [m for m, w in weights.items() if w >= WEIGHT_CUTOFF]
-    first = [int(np.flatnonzero(~np.isnan(Z[i]))[0]) for i in range(n)]
-    fits: dict[str, list[NoiseFit]] = {}
     for name in used:
         if name != "adaptive":
-            pm = process_model(name, dt)
-            fits[name] = [fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]) for i in range(n)]
-    totals = {name: float(sum(f.log_likelihood for f in fs)) for name, fs in fits.items()}
+            fitted(name)
+    totals = {m: float(sum(f.log_likelihood for f in fits[m])) for m in used if m in fits}
     if model == "auto":
         weights = model_weights(totals)
     N = t.size
@@ -254,13 +263,17 @@ def estimate_kinematics(
             continue
         mu, var = np.empty((3, n, N)), np.empty((3, n, N))
         if name == "adaptive":
+            # The start: the steady-state white-snap fit, the stationary stage of the
+            # adaptive model (the same likelihood up to the prior of the first samples)
+            # at a fraction of its cost; on a non-uniform grid the adaptive model fits it.
+            starts = [(f.q, f.r) for f in fitted("white-snap")] if uniform else [None] * n
             adaptive = [
                 adaptive_smooth(
                     t,
                     Z[i],
                     order=ADAPTIVE_ORDER,
                     noise_var=rs[i],
-                    start=_stationary_start(fits, i, Z[i, first[i] :], dt, rs[i], uniform),
+                    start=starts[i],
                 )
                 for i in range(n)
             ]
@@ -313,41 +326,20 @@ def estimate_kinematics(
     )
 
 
-def _stationary_start(
-    fits: dict[str, list[NoiseFit]],
-    i: int,
-    z: np.ndarray,
-    dt: float,
-    r: float | None,
-    uniform: bool,
-) -> tuple[float, float] | None:
-    """``(q, r)`` of the stationary white-snap fit of marker ``i`` (the adaptive start).
+def _predictor(name: str, t: np.ndarray, dt: float, f: NoiseFit, r: float | None):  # noqa: ANN202
+    """``fit(z_half, first) -> (position mean, position variance, r)`` of one model (selection).
 
-    The steady-state maximum-likelihood fit is the stationary stage of the adaptive
-    model (the same likelihood up to the prior of the first samples), at a fraction of
-    its cost; None on a non-uniform grid (the adaptive model then fits it itself).
+    ``f`` is the noise fit of the model (of white-snap for the adaptive model) to the
+    whole record. The adaptive model starts from it and fits its interval intensities
+    and noise to ``z_half``; a stationary model keeps these two noise levels (two
+    numbers: their fit to the held-out samples gains them about one nat, against the
+    adaptive model) and smooths the kept samples as a record at ``2 dt``
+    (:mod:`.halfgrid`).
     """
-    if not uniform:
-        return None
-    fit = fits["white-snap"][i] if "white-snap" in fits else None
-    if fit is None:
-        fit = fit_noise(z, process_model("white-snap", dt), r=r)
-    return fit.q, fit.r
-
-
-def _predictor(name: str, t: np.ndarray, dt: float, z: np.ndarray, r: float | None):  # noqa: ANN202
-    """``fit(z_half) -> (position mean, position variance, r)`` of one model (selection).
-
-    The adaptive model fits its interval intensities and noise to ``z_half``; a
-    stationary model keeps the two noise levels fitted to all of ``z`` (two numbers: their
-    fit to the held-out samples gains them about one nat, against the adaptive model).
-    """
-    first = int(np.flatnonzero(~np.isnan(z))[0])
     pm = process_model("white-snap" if name == "adaptive" else name, dt)
-    f = fit_noise(z[first:], pm, r=r)
     if name == "adaptive":
 
-        def fit_adaptive(zh: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        def fit_adaptive(zh: np.ndarray, kept: int) -> tuple[np.ndarray, np.ndarray, float]:
             a = adaptive_smooth(
                 t, zh, order=ADAPTIVE_ORDER, noise_var=r, start=(f.q, f.r), max_iter=HELD_OUT_ITER
             )
@@ -355,22 +347,30 @@ def _predictor(name: str, t: np.ndarray, dt: float, z: np.ndarray, r: float | No
 
         return fit_adaptive
 
-    def fit_stationary(zh: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        xs, vs = _smooth_both_ways(zh, pm, f, "fast")
+    def fit_stationary(zh: np.ndarray, kept: int) -> tuple[np.ndarray, np.ndarray, float]:
+        xs, vs = _smooth_both_ways(zh, pm, f, "fast", every_other=kept)
         return xs[0], np.maximum(vs[0], 0.0), f.r
 
     return fit_stationary
 
 
-def _smooth_once(z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str) -> StateEstimate:
-    if method == "fast":
-        x0, P0 = diffuse_prior(pm, z, f.r)
-        return smooth(pm.state_space(f.r, f.q), z[None, :], x0=x0, P0=P0, covariances=True)
-    return filterpy_smoother(z, pm, f.r, f.q)
+def _smooth_once(
+    z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str, every_other: int | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothed means and marginal variances (n, N) of one run from a diffuse prior."""
+    if method == "filterpy":
+        est = filterpy_smoother(z, pm, f.r, f.q)
+        return est.smoothed, est.variances("smoothed")
+    x0, P0 = diffuse_prior(pm, z, f.r)
+    model = pm.state_space(f.r, f.q)
+    if every_other is not None:
+        return smooth_every_other(model, z, every_other, x0, P0)
+    est = smooth(model, z[None, :], x0=x0, P0=P0, covariances=True)
+    return est.smoothed, est.variances("smoothed")
 
 
 def _smooth_both_ways(
-    z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str
+    z: np.ndarray, pm: ProcessModel, f: NoiseFit, method: str, every_other: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """RTS means and marginal variances (n, N) that keep their digits at both ends.
 
@@ -379,14 +379,16 @@ def _smooth_both_ways(
     forwards and, with :func:`~myochain.kinematics.models.reversed_model`, backwards;
     each run gives the samples of its second half (split halfway between the first and
     the last observed sample, so that a leading or trailing gap is predicted by a filter
-    coming from the data).
+    coming from the data). ``every_other``: the index (0 or 1) of the first sample of a
+    record observed only at every other sample, smoothed as a record at ``2 dt``
+    (:func:`~myochain.kinematics.halfgrid.smooth_every_other`; the same posterior).
     """
     obs = np.flatnonzero(~np.isnan(z))
     split = (int(obs[0]) + int(obs[-1]) + 1) // 2
-    fwd = _smooth_once(z, pm, f, method)
-    bwd = _smooth_once(z[::-1].copy(), reversed_model(pm), f, method)
-    xs = np.concatenate([bwd.smoothed[:, ::-1][:, :split], fwd.smoothed[:, split:]], axis=1)
-    vf, vb = fwd.variances("smoothed"), bwd.variances("smoothed")
+    back = None if every_other is None else (z.size - 1 - every_other) % 2
+    xf, vf = _smooth_once(z, pm, f, method, every_other)
+    xb, vb = _smooth_once(z[::-1].copy(), reversed_model(pm), f, method, back)
+    xs = np.concatenate([xb[:, ::-1][:, :split], xf[:, split:]], axis=1)
     vs = np.concatenate([vb[:, ::-1][:, :split], vf[:, split:]], axis=1)
     return xs, vs
 

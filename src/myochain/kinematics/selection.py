@@ -30,7 +30,7 @@ CANDIDATES: tuple[str, ...] = ("white-jerk", "constant-acceleration", "white-sna
 
 
 def held_out_log_density(
-    z: np.ndarray, fit: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, float]]
+    z: np.ndarray, fit: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray, float]]
 ) -> float:
     """Log predictive density (nats) of every other sample from a fit to the rest, both ways.
 
@@ -39,9 +39,10 @@ def held_out_log_density(
     z : numpy.ndarray, shape (N,)
         Marker samples in m (NaN = missing; missing samples are not predicted).
     fit : callable
-        ``fit(z_half) -> (mean, variance, r)``: smoothed position means (m) and variances
-        (m^2) at every sample, shape (N,), and the measurement variance (m^2) fitted to
-        ``z_half`` (``z`` with half the samples set to NaN).
+        ``fit(z_half, first) -> (mean, variance, r)``: smoothed position means (m) and
+        variances (m^2) at every sample, shape (N,), and the measurement variance (m^2)
+        fitted to ``z_half`` (``z`` with every sample but ``first, first + 2, ...`` set to
+        NaN; ``first`` is 0 or 1).
 
     Returns
     -------
@@ -53,7 +54,7 @@ def held_out_log_density(
     total = 0.0
     for parity in (0, 1):
         kept = idx % 2 == parity
-        mean, var, r = fit(np.where(kept, z, np.nan))
+        mean, var, r = fit(np.where(kept, z, np.nan), parity)
         test = ~kept & ~np.isnan(z)
         s2 = var[test] + r
         total += -0.5 * float(np.sum(np.log(2 * np.pi * s2) + (z[test] - mean[test]) ** 2 / s2))
