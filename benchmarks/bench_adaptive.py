@@ -6,8 +6,11 @@
     default ``model="select"`` (every model fitted to both halves, then averaged): best of
     3 wall-clock times and the ratios to the stationary path.
 (b) 5 markers x 1e5 samples at 1 kHz, ``model="adaptive"`` against
-    ``model="white-snap"``, one run each (``--quick`` leaves it out). Targets: (b) in at
-    most 30 s, and ``adaptive`` at most 10 times the stationary path in (a).
+    ``model="white-snap"``, and ``model="adaptive"`` with the markers in one thread
+    instead of one thread per core, best of ``--repeat`` runs each (``--quick`` leaves
+    (b) out); the CPU time over the wall time shows how far the threads overlap.
+    Targets: (b) in at most 30 s, and ``adaptive`` at most 10 times the stationary path
+    in (a). The load average is printed: the machine may be shared.
 
 Run from the repository root: ``python benchmarks/bench_adaptive.py [--quick]``.
 """
@@ -15,11 +18,13 @@ Run from the repository root: ``python benchmarks/bench_adaptive.py [--quick]``.
 from __future__ import annotations
 
 import argparse
+import os
 import time
+from unittest import mock
 
 import numpy as np
 
-from myochain.kinematics import estimate_kinematics
+from myochain.kinematics import estimate, estimate_kinematics
 
 
 def _record(n_markers: int, N: int, fs: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
@@ -37,41 +42,59 @@ def _record(n_markers: int, N: int, fs: float = 1000.0) -> tuple[np.ndarray, np.
     return t, np.vstack(rows)
 
 
-def _best_of(fn, repeat: int = 3) -> float:  # noqa: ANN001
-    best = np.inf
+def _best_of(fn, repeat: int = 3) -> tuple[float, float]:  # noqa: ANN001
+    """Best wall time and the CPU time (all threads) of that run, s."""
+    best = (np.inf, np.nan)
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        if wall < best[0]:
+            best = (wall, time.process_time() - c0)
     return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="leave out 5 markers x 1e5")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each case in (b)")
     args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     t, Z = _record(1, 10_000)
     times = {
-        m: _best_of(lambda m=m: estimate_kinematics(t, Z, model=m))
+        m: _best_of(lambda m=m: estimate_kinematics(t, Z, model=m))[0]
         for m in ("white-snap", "adaptive", "select")
     }
     base = times["white-snap"]
     print("(a) 1 marker x 1e4 samples, best of 3")
     for m, s in times.items():
         print(f"    {m:12s} {s:8.3f} s   ratio to white-snap fast path {s / base:6.1f}")
+    big = {}
     if not args.quick:
         t, Z = _record(5, 100_000)
-        big = {}
-        for m in ("white-snap", "adaptive"):
-            t0 = time.perf_counter()
-            estimate_kinematics(t, Z, model=m)
-            big[m] = time.perf_counter() - t0
-        print("(b) 5 markers x 1e5 samples, one run")
-        for m, s in big.items():
-            print(f"    {m:12s} {s:8.1f} s   ratio to white-snap {s / big['white-snap']:6.1f}")
+        runs = {
+            "white-snap": lambda: estimate_kinematics(t, Z, model="white-snap"),
+            "adaptive": lambda: estimate_kinematics(t, Z, model="adaptive"),
+        }
+
+        def one_thread() -> None:
+            with mock.patch.object(estimate, "_cores", lambda: 1):
+                estimate_kinematics(t, Z, model="adaptive")
+
+        runs["adaptive, 1 thread"] = one_thread
+        print(f"(b) 5 markers x 1e5 samples, best of {args.repeat}")
+        for m, fn in runs.items():
+            big[m], cpu = _best_of(fn, args.repeat)
+            print(
+                f"    {m:20s} {big[m]:8.1f} s   ratio to white-snap {big[m] / big['white-snap']:6.1f}"
+                f"   CPU / wall {cpu / big[m]:4.2f}"
+            )
+        ratio = big["adaptive, 1 thread"] / big["adaptive"]
+        print(f"    threads: {ratio:.2f} times faster than one thread")
+        print(f"load average {os.getloadavg()[0]:.2f}")
     print(
-        f"targets: adaptive on (b) {big['adaptive'] if not args.quick else float('nan'):.1f} s "
-        f"(at most 30 s); adaptive / white-snap on (a) {times['adaptive'] / base:.1f} (at most 10)"
+        f"targets: adaptive on (b) {big.get('adaptive', float('nan')):.1f} s (at most 30 s); "
+        f"adaptive / white-snap on (a) {times['adaptive'] / base:.1f} (at most 10)"
     )
 
 

@@ -6,12 +6,15 @@ Each marker is one model handed to the estimation core (:mod:`myochain.estimatio
 
 from __future__ import annotations
 
+import os
 import re
-from collections.abc import Mapping
-from typing import Literal
+from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from typing import Literal, TypeVar
 
 import numpy as np
 
+from .._blas import single_thread_blas
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import ParameterError, ParameterTypeError, TimeGridError
 from ..estimation import smooth
@@ -41,6 +44,8 @@ __all__ = [
     "WEIGHT_CUTOFF",
     "HELD_OUT_ITER",
 ]
+
+_T = TypeVar("_T")
 
 #: Fewest observed (non-NaN) samples per marker.
 MIN_OBSERVED = DIFFUSE_SAMPLES + 6
@@ -228,7 +233,9 @@ def estimate_kinematics(
         """The noise fits of a stationary model to every marker (each fitted once)."""
         if name not in fits:
             pm = process_model(name, dt)
-            fits[name] = [fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]) for i in range(n)]
+            fits[name] = _map_markers(
+                lambda i: fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]), n
+            )
         return fits[name]
 
     if model == "select":
@@ -237,8 +244,12 @@ def estimate_kinematics(
             for name in candidates:
                 fs = fitted("white-snap" if name == "adaptive" else name)
                 selection[name] = sum(
-                    held_out_log_density(Z[i], _predictor(name, t, dt, fs[i], rs[i]))
-                    for i in range(n)
+                    _map_markers(
+                        lambda i, name=name, fs=fs: held_out_log_density(
+                            Z[i], _predictor(name, t, dt, fs[i], rs[i])
+                        ),
+                        n,
+                    )
                 )
             weights = model_weights(selection)
         else:
@@ -267,16 +278,12 @@ def estimate_kinematics(
             # adaptive model (the same likelihood up to the prior of the first samples)
             # at a fraction of its cost; on a non-uniform grid the adaptive model fits it.
             starts = [(f.q, f.r) for f in fitted("white-snap")] if uniform else [None] * n
-            adaptive = [
-                adaptive_smooth(
-                    t,
-                    Z[i],
-                    order=ADAPTIVE_ORDER,
-                    noise_var=rs[i],
-                    start=starts[i],
-                )
-                for i in range(n)
-            ]
+            adaptive = _map_markers(
+                lambda i, starts=starts: adaptive_smooth(
+                    t, Z[i], order=ADAPTIVE_ORDER, noise_var=rs[i], start=starts[i]
+                ),
+                n,
+            )
             for i, f in enumerate(adaptive):
                 mu[:, i], var[:, i] = f.mean[:3], f.variance[:3]
         else:
@@ -324,6 +331,29 @@ def estimate_kinematics(
         selection=selection,
         interval_intensity=None if adaptive is None else np.stack([f.intensity for f in adaptive]),
     )
+
+
+def _map_markers(fn: Callable[[int], _T], n: int) -> list[_T]:
+    """``[fn(0), ..., fn(n - 1)]``, the markers shared among threads (one per core).
+
+    The markers are independent, and the work of a fit is numpy and LAPACK calls on
+    whole records, which release the GIL; BLAS is held to one thread meanwhile, so that
+    the threads do not oversubscribe the cores. The results do not depend on the
+    threads (each marker is computed alone, in the same order of operations).
+    """
+    workers = min(n, _cores())
+    if workers <= 1:
+        return [fn(i) for i in range(n)]
+    with single_thread_blas(), ThreadPoolExecutor(workers) as pool:
+        return list(pool.map(fn, range(n)))
+
+
+def _cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
 
 
 def _predictor(name: str, t: np.ndarray, dt: float, f: NoiseFit, r: float | None):  # noqa: ANN202
