@@ -3,8 +3,9 @@
 (a) One marker of 1e4 samples at 1 kHz (a release of a spring-mass with 0.1 % noise):
     ``estimate_kinematics(model="white-snap")`` (noise levels by maximum likelihood, the
     steady-state fast path), ``model="adaptive"`` (per-interval intensities) and the
-    default ``model="select"`` (every model fitted to both halves, then averaged): best of
-    3 wall-clock times and the ratios to the stationary path.
+    default ``model="select"`` (every model fitted to both halves, then averaged; also with
+    everything in one thread): best of 3 wall-clock times and the ratios to the
+    stationary path.
 (b) 5 markers x 1e5 samples at 1 kHz, ``model="adaptive"`` against
     ``model="white-snap"``, and ``model="adaptive"`` with the markers in one thread
     instead of one thread per core, best of ``--repeat`` runs each (``--quick`` leaves
@@ -24,7 +25,7 @@ from unittest import mock
 
 import numpy as np
 
-from myochain.kinematics import estimate, estimate_kinematics
+from myochain.kinematics import estimate_kinematics, pool
 
 
 def _record(n_markers: int, N: int, fs: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
@@ -65,10 +66,12 @@ def main() -> None:
         m: _best_of(lambda m=m: estimate_kinematics(t, Z, model=m))[0]
         for m in ("white-snap", "adaptive", "select")
     }
+    with mock.patch.object(pool, "cores", lambda: 1):
+        times["select, 1 thread"] = _best_of(lambda: estimate_kinematics(t, Z, model="select"))[0]
     base = times["white-snap"]
     print("(a) 1 marker x 1e4 samples, best of 3")
     for m, s in times.items():
-        print(f"    {m:12s} {s:8.3f} s   ratio to white-snap fast path {s / base:6.1f}")
+        print(f"    {m:18s} {s:8.3f} s   ratio to white-snap fast path {s / base:6.1f}")
     big = {}
     if not args.quick:
         t, Z = _record(5, 100_000)
@@ -78,7 +81,7 @@ def main() -> None:
         }
 
         def one_thread() -> None:
-            with mock.patch.object(estimate, "_cores", lambda: 1):
+            with mock.patch.object(pool, "cores", lambda: 1):
                 estimate_kinematics(t, Z, model="adaptive")
 
         runs["adaptive, 1 thread"] = one_thread

@@ -6,15 +6,12 @@ Each marker is one model handed to the estimation core (:mod:`myochain.estimatio
 
 from __future__ import annotations
 
-import os
 import re
-from collections.abc import Callable, Mapping
-from concurrent.futures import ThreadPoolExecutor
-from typing import Literal, TypeVar
+from collections.abc import Mapping
+from typing import Literal
 
 import numpy as np
 
-from .._blas import single_thread_blas
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import ParameterError, ParameterTypeError, TimeGridError
 from ..estimation import smooth
@@ -34,6 +31,7 @@ from .models import (
     process_model,
     reversed_model,
 )
+from .pool import map_threads
 from .result import KinematicsResult
 from .selection import CANDIDATES, held_out_log_density
 
@@ -44,8 +42,6 @@ __all__ = [
     "WEIGHT_CUTOFF",
     "HELD_OUT_ITER",
 ]
-
-_T = TypeVar("_T")
 
 #: Fewest observed (non-NaN) samples per marker.
 MIN_OBSERVED = DIFFUSE_SAMPLES + 6
@@ -233,8 +229,8 @@ def estimate_kinematics(
         """The noise fits of a stationary model to every marker (each fitted once)."""
         if name not in fits:
             pm = process_model(name, dt)
-            fits[name] = _map_markers(
-                lambda i: fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]), n
+            fits[name] = map_threads(
+                lambda i: fit_noise(Z[i, first[i] :], pm, r=rs[i], q=qs[i]), n, t.size
             )
         return fits[name]
 
@@ -244,11 +240,12 @@ def estimate_kinematics(
             for name in candidates:
                 fs = fitted("white-snap" if name == "adaptive" else name)
                 selection[name] = sum(
-                    _map_markers(
+                    map_threads(
                         lambda i, name=name, fs=fs: held_out_log_density(
                             Z[i], _predictor(name, t, dt, fs[i], rs[i])
                         ),
                         n,
+                        t.size,
                     )
                 )
             weights = model_weights(selection)
@@ -278,11 +275,12 @@ def estimate_kinematics(
             # adaptive model (the same likelihood up to the prior of the first samples)
             # at a fraction of its cost; on a non-uniform grid the adaptive model fits it.
             starts = [(f.q, f.r) for f in fitted("white-snap")] if uniform else [None] * n
-            adaptive = _map_markers(
+            adaptive = map_threads(
                 lambda i, starts=starts: adaptive_smooth(
                     t, Z[i], order=ADAPTIVE_ORDER, noise_var=rs[i], start=starts[i]
                 ),
                 n,
+                t.size,
             )
             for i, f in enumerate(adaptive):
                 mu[:, i], var[:, i] = f.mean[:3], f.variance[:3]
@@ -331,29 +329,6 @@ def estimate_kinematics(
         selection=selection,
         interval_intensity=None if adaptive is None else np.stack([f.intensity for f in adaptive]),
     )
-
-
-def _map_markers(fn: Callable[[int], _T], n: int) -> list[_T]:
-    """``[fn(0), ..., fn(n - 1)]``, the markers shared among threads (one per core).
-
-    The markers are independent, and the work of a fit is numpy and LAPACK calls on
-    whole records, which release the GIL; BLAS is held to one thread meanwhile, so that
-    the threads do not oversubscribe the cores. The results do not depend on the
-    threads (each marker is computed alone, in the same order of operations).
-    """
-    workers = min(n, _cores())
-    if workers <= 1:
-        return [fn(i) for i in range(n)]
-    with single_thread_blas(), ThreadPoolExecutor(workers) as pool:
-        return list(pool.map(fn, range(n)))
-
-
-def _cores() -> int:
-    """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        return os.cpu_count() or 1
 
 
 def _predictor(name: str, t: np.ndarray, dt: float, f: NoiseFit, r: float | None):  # noqa: ANN202

@@ -23,6 +23,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .pool import map_threads
+
 __all__ = ["held_out_log_density", "CANDIDATES"]
 
 #: The models ``model="select"`` compares.
@@ -51,11 +53,15 @@ def held_out_log_density(
         predicted from the odd ones.
     """
     idx = np.arange(z.size)
-    total = 0.0
-    for parity in (0, 1):
+
+    def half(parity: int) -> float:
         kept = idx % 2 == parity
         mean, var, r = fit(np.where(kept, z, np.nan), parity)
         test = ~kept & ~np.isnan(z)
         s2 = var[test] + r
-        total += -0.5 * float(np.sum(np.log(2 * np.pi * s2) + (z[test] - mean[test]) ** 2 / s2))
+        return -0.5 * float(np.sum(np.log(2 * np.pi * s2) + (z[test] - mean[test]) ** 2 / s2))
+
+    total = 0.0
+    for value in map_threads(half, 2, z.size):  # the two halves are fitted independently
+        total += value
     return total
