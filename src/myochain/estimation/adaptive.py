@@ -144,20 +144,24 @@ class _Chain:
         self.n, self.N = n, t.size
         d = np.diff(t)
         self.h = float(np.median(d))
-        self.F, C = integrator_chain(n, d / self.h)
-        self.Ci = np.linalg.inv(C)
-        self.logdetC = float(np.sum(np.linalg.slogdet(C)[1]))
+        # A uniform grid has a handful of distinct intervals (rounding): each matrix is
+        # made once per distinct interval (the same numbers as interval by interval).
+        tau, which = np.unique(d / self.h, return_inverse=True)
+        F, C = integrator_chain(n, tau)
+        Ci = np.linalg.inv(C)
+        self.F, self.Ci = F[which], Ci[which]
+        self.logdetC = float(np.sum(np.linalg.slogdet(C)[1][which]))
         self.obs = ~np.isnan(y)
         self.offset = float(np.mean(y[self.obs]))
         self.y = np.where(self.obs, y - self.offset, 0.0)
         self.n_obs = int(self.obs.sum())
         self.scale = self.h ** -np.arange(n, dtype=float)
-        F = self.F
         # Per unit precision 1/lambda_k, interval k adds F' Ci F to the diagonal block of
         # sample k, Ci to that of sample k + 1 and -Ci F below the diagonal: in the
         # lower band storage of scipy (row d of column k n + j holds J[k n + j + d, k n + j]).
-        self._CF = -(self.Ci @ F)
-        self._FtCF = -(np.swapaxes(F, 1, 2) @ self._CF)
+        CF = -(Ci @ F)
+        self._CF = CF[which]
+        self._FtCF = (-(np.swapaxes(F, 1, 2) @ CF))[which]
         N = self.N
         head = np.zeros((2 * n, N, n))  # the terms of interval k in the columns of sample k
         tail = np.zeros((2 * n, N, n))  # those of interval k - 1 in the columns of sample k
