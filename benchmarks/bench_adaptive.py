@@ -3,9 +3,9 @@
 (a) One marker of 1e4 samples at 1 kHz (a release of a spring-mass with 0.1 % noise):
     ``estimate_kinematics(model="white-snap")`` (noise levels by maximum likelihood, the
     steady-state fast path), ``model="adaptive"`` (per-interval intensities) and the
-    default ``model="select"`` (every model fitted to both halves, then averaged; also with
-    everything in one thread): best of 3 wall-clock times and the ratios to the
-    stationary path.
+    default ``model="select"`` (every model fitted to both halves, then averaged): best of
+    3 wall-clock times and the ratios to the stationary path (one thread: records this
+    short are not shared among threads).
 (b) 5 markers x 1e5 samples at 1 kHz, ``model="adaptive"`` against
     ``model="white-snap"``, and ``model="adaptive"`` with the markers in one thread
     instead of one thread per core, best of ``--repeat`` runs each (``--quick`` leaves
@@ -66,8 +66,6 @@ def main() -> None:
         m: _best_of(lambda m=m: estimate_kinematics(t, Z, model=m))[0]
         for m in ("white-snap", "adaptive", "select")
     }
-    with mock.patch.object(pool, "cores", lambda: 1):
-        times["select, 1 thread"] = _best_of(lambda: estimate_kinematics(t, Z, model="select"))[0]
     base = times["white-snap"]
     print("(a) 1 marker x 1e4 samples, best of 3")
     for m, s in times.items():
