@@ -31,9 +31,11 @@ def test_the_half_record_at_twice_the_interval_is_the_time_varying_posterior(
     # Independent route: the same half record (every other sample missing) through the
     # estimation core at dt, where the alternating gaps keep the filter in its exact
     # time-varying loop. Both are the same posterior (the recursions regrouped), so the
-    # differences are rounding: measured on several records at most 2e-11 of the sd in
-    # the means and 3e-10 relative in the variances (white-snap; 6e-13 and 4e-12 for the
-    # three-state models); asserted three times the white-snap figures.
+    # differences are rounding: measured on these records at most 1.1e-12 of the sd in
+    # the means and 1.0e-10 relative in the variances for white-snap, 2.4e-13 and 1.7e-12
+    # for the three-state models (on the transient records of the test set up to 2e-11
+    # and 3e-10 for white-snap); asserted about four times the figures here.
+    tol_mean, tol_var = (4e-12, 4e-10) if name == "white-snap" else (1e-12, 7e-12)
     z, dt = _record(N, seed=N)
     pm = process_model(name, dt)
     f = fit_noise(z, pm)
@@ -41,8 +43,8 @@ def test_the_half_record_at_twice_the_interval_is_the_time_varying_posterior(
         zh = np.where(np.arange(N) % 2 == first, z, np.nan)
         xs0, vs0 = _smooth_both_ways(zh, pm, f, "fast")
         xs1, vs1 = _smooth_both_ways(zh, pm, f, "fast", every_other=first)
-        assert np.max(np.abs(xs1 - xs0) / np.sqrt(vs0)) < 6e-11
-        assert np.max(np.abs(vs1 / vs0 - 1)) < 1e-9
+        assert np.max(np.abs(xs1 - xs0) / np.sqrt(vs0)) < tol_mean
+        assert np.max(np.abs(vs1 / vs0 - 1)) < tol_var
 
 
 def test_one_run_from_a_skipped_first_sample_matches_the_core() -> None:
