@@ -9,6 +9,7 @@ import scipy.linalg
 
 from myochain.errors import ParameterError
 from myochain.estimation import (
+    DecayWindow,
     LinearGaussianModel,
     exact_smoother,
     kalman_filter,
@@ -228,3 +229,36 @@ def test_bad_shapes_are_named() -> None:
         from myochain.estimation import rts_smoother
 
         rts_smoother(est)
+
+
+def test_smoothed_covariance_transient_is_kept_as_blocks() -> None:
+    # A constant-acceleration chain whose jerk intensity is small against a fine marker
+    # noise: the smoothed covariance goes back from the end of the record to its steady
+    # value over 1360 samples (six blocks). The fast path keeps that stretch as blocks
+    # (DecayWindow), never as an (N, n, n) array.
+    dt = 1e-3
+    A = np.array([[0, 1.0, 0], [0, 0, 1.0], [0, 0, 0]])
+    F, Q = van_loan(A, np.eye(3)[:, [2]], np.array([[1e-3]]), dt)
+    m = LinearGaussianModel(F, np.array([[1.0, 0, 0]]), Q, np.array([[1e-8]]))
+    rng = np.random.default_rng(5)
+    N = 3000
+    Y = (np.sin(np.arange(N) * 0.003) + 1e-4 * rng.standard_normal(N))[None]
+    fast = smooth(m, Y, covariances=True, keep=("predicted", "filtered"))
+    loop = exact_smoother(m, Y)
+    blocks = [w for w in fast._cov["smoothed"] if isinstance(w, DecayWindow)]
+    assert len(blocks) == 1 and len(blocks[0]._parts[3]) > 1
+    # Reference: the time-varying recursion on every sample. The fast path returns to the
+    # steady covariance where every entry of the deviation is below 1e-12 of the steady
+    # scale; measured 4.4e-11 relative in the variances, 2.3e-11 in variances of random
+    # combinations, 4.4e-11 of sd_i sd_j in every covariance entry: bound 2e-10.
+    np.testing.assert_allclose(fast.variances(), loop.variances(), rtol=2e-10)
+    M = rng.standard_normal((2, 3))
+    np.testing.assert_allclose(
+        fast.variances("smoothed", M), loop.variances("smoothed", M), rtol=2e-10
+    )
+    Ca, Cb = fast.covariances("smoothed"), loop.covariances("smoothed")
+    d = np.sqrt(np.einsum("iik->ik", Cb))
+    assert np.all(np.abs(Ca - Cb) <= 2e-10 * d[:, None, :] * d[None, :, :])
+    # one sample from the blocks is the same matrix as in the materialised array
+    for k in (0, 1641, 2000, 2998):
+        np.testing.assert_array_equal(fast.covariances("smoothed", k), Ca[:, :, k])

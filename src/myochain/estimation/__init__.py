@@ -12,10 +12,11 @@ The kinematics of one marker and the force-augmented muscle are two such models.
 
 from .kalman import exact_smoother, kalman_filter, perturbation_response, rts_smoother, smooth
 from .model import LinearGaussianModel, van_loan
-from .result import StateEstimate, Window
+from .result import DecayWindow, StateEstimate, Window
 from .steady import SteadyState, smoother_gain, solve_riccati, solve_stein, steady_state
 
 __all__ = [
+    "DecayWindow",
     "LinearGaussianModel",
     "StateEstimate",
     "SteadyState",

@@ -31,7 +31,7 @@ from ..recursion import BlockPropagator
 from .missing import MAX_ENTRIES, MAX_WORK, GapFit
 from .model import LinearGaussianModel
 from .recovery import Recovery
-from .result import StateEstimate, Window
+from .result import DecayWindow, StateEstimate, Window
 from .steady import SteadyState, joseph_update, smoother_gain, steady_state
 
 __all__ = [
@@ -820,7 +820,7 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
                     Ps_steady, piece = _steady_transient(ss, J, Ps_next, a, top)
                     if piece is not None:
                         smoothed_cov.append(piece)
-                        Ps_next = piece.cov[0]
+                        Ps_next = piece.at(0)
                     if Ps_steady:
                         Ps_next = ss.Ps
                 continue
@@ -867,7 +867,10 @@ def _steady_transient(
     The recursion runs in blocks of :data:`_TRANSIENT_BLOCK` samples in closed form: with
     ``D_k = Ps_k - ss.Ps`` and ``e`` the residual of ``ss.Ps`` in the recursion, ``D_k+m =
     J^m D_k J'^m + sum_{i<m} J^i e J'^i`` (a force component with an intensity near zero
-    has a transient over the whole record).
+    has a transient over the whole record). Only each block's last deviation is formed
+    (the next block starts from it), and the window is kept as blocks
+    (:class:`~.result.DecayWindow`): O(n^3) per block, not per sample, and no
+    (N, n, n) array.
     """
     d = np.sqrt(np.abs(np.diag(ss.Ps)))
     tol = START_TOLERANCE * np.outer(d, d)
@@ -880,28 +883,32 @@ def _steady_transient(
     for m in range(1, B):
         Jp[m] = J @ Jp[m - 1]
         Em[m] = e + J @ Em[m - 1] @ J.T
-    out = np.empty((n, *J.shape))  # filled from the end (the recursion runs backwards)
+    blocks = []  # (lo, hi, D) from the end backwards (the recursion runs backwards)
     D = Ps_next - ss.Ps
     done = 0
     reached = False
     while done < n:
         b = min(B, n - done)
-        Dm = Jp[:b] @ D @ Jp[:b].transpose(0, 2, 1) + Em[:b]
-        Dm = 0.5 * (Dm + Dm.transpose(0, 2, 1))
-        close = np.all(np.abs(Dm) <= tol, axis=(1, 2))
-        if close.any():
-            b = int(np.argmax(close))
+        end = Jp[b - 1] @ D @ Jp[b - 1].T + Em[b - 1]
+        end = 0.5 * (end + end.T)
+        if np.all(np.abs(end) <= tol):  # back at the steady value by the block's end:
+            # the first sample that is (a block whose end is not stays whole, even if an
+            # entry dips below the tolerance inside it and grows again)
+            Dm = Jp[:b] @ D @ Jp[:b].transpose(0, 2, 1) + Em[:b]
+            Dm = 0.5 * (Dm + Dm.transpose(0, 2, 1))
+            b = int(np.argmax(np.all(np.abs(Dm) <= tol, axis=(1, 2))))
             reached = True
-        out[n - done - b : n - done] = Dm[:b][::-1] + ss.Ps
+        if b:
+            blocks.append((top - done - b, top - done, D))
         done += b
         if reached:
             break
-        D = Dm[-1]
-    count = done
-    if count == 0:
+        D = end
+    if done == 0:
         return reached, None
-    cov = out[n - count :] if 2 * count > n else out[n - count :].copy()  # free the rest
-    return reached, Window(top - count, top, cov)
+    # kept as blocks (:class:`~.result.DecayWindow`): the variances of any combination
+    # come from them without an (N, n, n) array
+    return reached, DecayWindow(ss.Ps, Jp, Em, blocks[::-1])
 
 
 def smooth(

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import ParameterError
 from .steady import SteadyState
 
-__all__ = ["StateEstimate", "Window"]
+__all__ = ["StateEstimate", "Window", "DecayWindow"]
 
 _KINDS = ("predicted", "filtered", "smoothed")
 
@@ -37,6 +37,91 @@ class Window:
     start: int
     stop: int
     cov: np.ndarray
+
+    def at(self, i: int) -> np.ndarray:
+        """The covariance at sample ``start + i`` (n, n)."""
+        return self.cov[i]
+
+    def quadratic(self, M: np.ndarray) -> np.ndarray:
+        """``diag(M P_k M')`` at every sample of the window, shape (m, stop - start)."""
+        return np.sum((M @ self.cov) * M, axis=2).T
+
+    def diagonal(self) -> np.ndarray:
+        """The variances at every sample of the window, shape (n, stop - start)."""
+        return np.diagonal(self.cov, axis1=1, axis2=2).T
+
+
+class DecayWindow(Window):
+    """A covariance that returns to its steady value ``base`` in closed form: kept as
+    blocks, never as one array per sample unless :attr:`cov` is asked for.
+
+    Over a block ``[lo, hi)`` the covariance at sample ``hi - 1 - j`` is ``base +
+    sym(A_j D A_j' + E_j)`` (``sym(X) = (X + X') / 2``), with tables ``A`` and ``E``
+    shared by all blocks and one ``D`` per block: the smoothed covariance of a steady
+    stretch going back from the end of a record (``A_j = J^(j+1)``), which a force with an
+    intensity near zero keeps away from its steady value over the whole record (8 n^2 N
+    bytes as arrays: 1.6 GB for 1e6 samples of 14 states).
+
+    Parameters
+    ----------
+    base : numpy.ndarray, shape (n, n)
+        The steady covariance.
+    A, E : numpy.ndarray, shape (B, n, n)
+        The tables (at least as long as the longest block).
+    blocks : list of (int, int, numpy.ndarray)
+        ``(lo, hi, D)``, contiguous and increasing, covering the window.
+    """
+
+    def __init__(self, base: np.ndarray, A: np.ndarray, E: np.ndarray, blocks: list[tuple]) -> None:
+        object.__setattr__(self, "start", int(blocks[0][0]))
+        object.__setattr__(self, "stop", int(blocks[-1][1]))
+        object.__setattr__(self, "_parts", (base, A, E, tuple(blocks)))
+
+    def __repr__(self) -> str:
+        return f"DecayWindow(start={self.start}, stop={self.stop}, blocks={len(self._parts[3])})"
+
+    def _block(self, lo: int, hi: int, D: np.ndarray) -> np.ndarray:
+        base, A, E, _ = self._parts
+        b = hi - lo
+        Dm = A[:b] @ D @ A[:b].transpose(0, 2, 1) + E[:b]
+        return (0.5 * (Dm + Dm.transpose(0, 2, 1)))[::-1] + base
+
+    @property
+    def cov(self) -> np.ndarray:  # type: ignore[override]
+        """Every covariance of the window, shape (stop - start, n, n) (materialised)."""
+        base = self._parts[0]
+        out = np.empty((self.stop - self.start, *base.shape))
+        for lo, hi, D in self._parts[3]:
+            out[lo - self.start : hi - self.start] = self._block(lo, hi, D)
+        return out
+
+    def at(self, i: int) -> np.ndarray:
+        """The covariance at sample ``start + i`` (n, n)."""
+        base, A, E, blocks = self._parts
+        k = self.start + int(i)
+        for lo, hi, D in blocks:
+            if lo <= k < hi:
+                j = hi - 1 - k
+                X = A[j] @ D @ A[j].T + E[j]
+                return 0.5 * (X + X.T) + base
+        raise IndexError(f"sample {k} is outside the window [{self.start}, {self.stop})")
+
+    def quadratic(self, M: np.ndarray) -> np.ndarray:
+        """``diag(M P_k M')`` at every sample of the window, shape (m, stop - start)."""
+        base, A, E, blocks = self._parts
+        out = np.empty((M.shape[0], self.stop - self.start))
+        steady = np.sum((M @ base) * M, axis=1)
+        ME = np.sum((M @ E) * M, axis=2)  # (B, m): the same for every block
+        for lo, hi, D in blocks:
+            b = hi - lo
+            MA = M @ A[:b]  # (b, m, n)
+            q = np.sum((MA @ D) * MA, axis=2) + ME[:b]
+            out[:, lo - self.start : hi - self.start] = (q[::-1] + steady).T
+        return out
+
+    def diagonal(self) -> np.ndarray:
+        """The variances at every sample of the window, shape (n, stop - start)."""
+        return self.quadratic(np.eye(self._parts[0].shape[0]))
 
 
 @dataclass
@@ -155,7 +240,7 @@ class StateEstimate:
             steady = np.diag(self._steady_cov(kind))
             out = np.repeat(steady[:, None], self.n_samples, axis=1)
             for w in self._cov[kind]:
-                out[:, w.start : w.stop] = np.diagonal(w.cov, axis1=1, axis2=2).T
+                out[:, w.start : w.stop] = w.diagonal()
             if self._scale is not None:
                 out *= (self._scale**2)[:, None]
             return out
@@ -168,7 +253,7 @@ class StateEstimate:
         steady = np.einsum("ij,jk,ik->i", M, self._steady_cov(kind), M)
         out = np.repeat(steady[:, None], self.n_samples, axis=1)
         for w in self._cov[kind]:
-            out[:, w.start : w.stop] = np.sum((M @ w.cov) * M, axis=2).T
+            out[:, w.start : w.stop] = w.quadratic(M)
         return out
 
     def covariances(self, kind: str = "smoothed", k: int | None = None) -> np.ndarray:
@@ -189,7 +274,7 @@ class StateEstimate:
         steady = self._steady_cov(kind)
         if k is not None:
             k = int(k) % self.n_samples
-            inside = [w.cov[k - w.start] for w in self._cov[kind] if w.start <= k < w.stop]
+            inside = [w.at(k - w.start) for w in self._cov[kind] if w.start <= k < w.stop]
             return self._unscale(inside[0] if inside else steady)
         out = np.empty((self.n_samples,) + steady.shape)
         out[:] = steady
