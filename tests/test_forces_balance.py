@@ -74,6 +74,41 @@ def test_wrong_parameters_are_rejected(balanced):
     assert not bt.balanced
 
 
+def test_parameter_errors_within_their_standard_errors_give_no_false_verdict(balanced):
+    # Independent route: under balance, with K4 and L4 drawn from the covariance the test
+    # is given, the record's p-value is uniform. Over 300 draws (3 % standard errors,
+    # seeded noise) the share below 0.05 must be 0.05 within 3 binomial sd (0.038); the
+    # same draws judged without the covariance reject far more often (the reason for
+    # it: 2 % errors rejected 3 and 5 % errors 13 of 20 figure-C records at 0.01).
+    # Measured: 0.047 with the covariance (0.013 below 0.01), 0.53 without.
+    p0 = Muscle().params
+    K4, L4 = p0.K[4], p0.L[4]
+    C = np.diag([(0.03 * K4) ** 2, (0.03 * L4) ** 2])
+    rng = np.random.default_rng(21)
+    p_with, p_without = [], []
+    for seed in range(300):
+        dK, dL = rng.multivariate_normal([0.0, 0.0], C)
+        K = np.array(p0.K, float)
+        L = np.array(p0.L, float)
+        K[4] += dK
+        L[4] += dL
+        drawn = Muscle(p0.replace(K=K, L=L))
+        x = noisy(balanced, 5000 + seed)
+        kw = dict(noise_sd=NOISE_SD, alpha=0.05)
+        p_with.append(balance_test(drawn, T, x, balanced["P_ext"], tendon_cov=C, **kw).p_value)
+        p_without.append(balance_test(drawn, T, x, balanced["P_ext"], **kw).p_value)
+    share = np.mean(np.asarray(p_with) < 0.05)
+    assert abs(share - 0.05) <= 3 * np.sqrt(0.05 * 0.95 / 300), share
+    assert np.mean(np.asarray(p_without) < 0.05) > 2 * 0.05 + 3 * np.sqrt(0.05 * 0.95 / 300)
+    # parameters 10 % off with 2 % standard errors (5 of them) are still rejected
+    wrong = Muscle(p0.replace(K=[*p0.K[:4], 1.1 * K4], L=[*p0.L[:4], 1.1 * L4]))
+    C2 = np.diag([(0.02 * 1.1 * K4) ** 2, (0.02 * 1.1 * L4) ** 2])
+    bt = balance_test(wrong, T, noisy(balanced, 5), balanced["P_ext"], tendon_cov=C2)
+    assert not bt.balanced
+    with pytest.raises(ParameterError, match="tendon_cov"):
+        balance_test(Muscle(), T, noisy(balanced, 5), balanced["P_ext"], tendon_cov=np.eye(3))
+
+
 def test_bad_options(balanced):
     x = balanced.y[:5]
     with pytest.raises(ParameterError, match="alpha"):

@@ -169,6 +169,7 @@ def balance_test(
     alpha: float = 0.01,
     derivatives: tuple[np.ndarray, np.ndarray] | None = None,
     rtol: float = 1e-6,
+    tendon_cov: object = None,
 ) -> BalanceTest:
     """Test whether the recording is consistent with balanced internal forces (eq. 5).
 
@@ -193,6 +194,16 @@ def balance_test(
         Exact velocities (m/s) and accelerations (m/s^2), 5 x N: then the pointwise route.
     rtol : float
         Pointwise route: spread floor relative to the force scale.
+    tendon_cov : array_like, shape (2, 2), optional
+        Covariance of the origin tendon's ``K4`` (N/m) and ``L4`` (N s/m), the only
+        coefficients the statistic depends on besides the masses (taken as exact): from
+        the identification's standard errors. An error of ``(dK4, dL4)`` shifts every
+        span's statistic by ``g_i' (dK4, dL4)``, the same error in every span: the span
+        statistics then have the covariance ``diag(se_i^2) + G C G'``, their sd (and each
+        span's ``se``) includes it, and the record's statistic is ``z' Sigma^-1 z`` on
+        the spans (chi^2 with one degree of freedom per span). Without it, parameters 2 %
+        off reject balanced forces in some records and 5 % off in almost all (figure C,
+        1 kHz, 0.02 mm).
 
     Returns
     -------
@@ -229,8 +240,21 @@ def balance_test(
         )
     m = muscle.params.m
     K4, L4 = muscle.params.K[4], muscle.params.L[4]
+    C = None
+    if tendon_cov is not None:
+        C = np.asarray(tendon_cov, dtype=float)
+        if (
+            C.shape != (2, 2)
+            or not np.all(np.isfinite(C))
+            or np.any(np.linalg.eigvalsh(C) < -1e-12 * np.abs(C).max())
+        ):
+            raise ParameterError(
+                "tendon_cov must be a finite positive semi-definite 2 x 2 covariance of "
+                f"(K4 in N/m, L4 in N s/m), got {np.shape(tendon_cov)}"
+            )
     threshold = float(scipy.stats.norm.isf(alpha / 2))
     spans = []
+    stats, ses, grads = [], [], []
     if derivatives is not None:
         method = "pointwise"
         v, a = derivatives
@@ -256,9 +280,13 @@ def balance_test(
         trap = np.full(tt.size, dt)
         trap[[0, -1]] = dt / 2
         norm = T / 2  # int w dt
+        x4 = markers[4, i : j + 1]
         if method == "pointwise":
             stat = float(np.sum(trap * w * r[i : j + 1]) / norm)
             se = rtol * scale
+            # d stat / d(K4, L4): the span averages of x4 and v4
+            v4 = derivatives[0][4, i : j + 1]
+            grads.append([np.sum(trap * w * x4) / norm, np.sum(trap * w * v4) / norm])
         else:
             w1 = np.pi / T * np.sin(2 * np.pi * u)
             w2 = 2 * np.pi**2 / T**2 * np.cos(2 * np.pi * u)
@@ -270,9 +298,27 @@ def balance_test(
                 (np.sum(coef * markers[:, i : j + 1]) + np.sum(P_ext[i:j] * np.diff(Wint))) / norm
             )
             se = max(sigma * float(np.sqrt(np.sum(coef**2))) / norm, rtol * scale)
-        z = stat / se
-        p = float(2 * scipy.stats.norm.sf(abs(z)))
-        spans.append(BalanceSpan(float(tt[0]), float(tt[-1]), stat, se, z, p, abs(z) <= threshold))
-    chi2 = float(sum(s.z**2 for s in spans))
-    p_all = float(scipy.stats.chi2.sf(chi2, df=len(spans)))
-    return BalanceTest(spans, alpha, threshold, chi2, p_all, sigma, method)
+            # d stat / d(K4, L4) (weak form: int w v4 = -int w' x4)
+            grads.append([np.sum(trap * w * x4) / norm, -np.sum(trap * w1 * x4) / norm])
+        stats.append(stat)
+        ses.append(se)
+        spans.append((float(tt[0]), float(tt[-1])))
+    stat_v, se_v = np.array(stats), np.array(ses)
+    Sigma = np.diag(se_v**2)
+    if C is not None:
+        G = np.array(grads)
+        Sigma = Sigma + G @ C @ G.T
+    sd = np.sqrt(np.diag(Sigma))
+    z = stat_v / sd
+    out = []
+    for (t0, t1), st, s_i, z_i in zip(spans, stat_v, sd, z, strict=True):
+        p = float(2 * scipy.stats.norm.sf(abs(z_i)))
+        out.append(BalanceSpan(t0, t1, float(st), float(s_i), float(z_i), p, abs(z_i) <= threshold))
+    if C is None:
+        chi2 = float(np.sum(z**2))
+    else:  # the spans share the parameters' error: Mahalanobis distance
+        Lc = np.linalg.cholesky(Sigma)
+        u = np.linalg.solve(Lc, stat_v)
+        chi2 = float(u @ u)
+    p_all = float(scipy.stats.chi2.sf(chi2, df=len(out)))
+    return BalanceTest(out, alpha, threshold, chi2, p_all, sigma, method)

@@ -444,6 +444,7 @@ def invert(
     signals = {n: f[i] for i, n in enumerate(NODAL_FORCES)}
     balance = None
     if not np.isnan(markers).any() and linear is not None:
+        tendon_cov = quality.tendon_covariance(linear.params.K[4], linear.params.L[4])
         balance = balance_test(
             linear,
             t,
@@ -453,7 +454,13 @@ def invert(
             span=span,
             alpha=alpha,
             derivatives=(v, a) if exact_kin else None,
+            tendon_cov=tendon_cov,
         )
+        if tendon_cov is not None:
+            notes.append(
+                "balance test with the standard errors of K4 and L4 (the origin tendon's "
+                "coefficients, the only ones it depends on besides the masses)"
+            )
     elif np.isnan(markers).any():
         notes.append("balance test not run on the whole record: markers have gaps")
     if balance is not None and not balance.balanced:

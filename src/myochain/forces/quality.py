@@ -62,6 +62,27 @@ class ParameterQuality:
         """Which of them is used."""
         return "covariance of log K, log L" if self.covariance is not None else "K_se, L_se"
 
+    def tendon_covariance(self, K4: float, L4: float) -> np.ndarray | None:
+        """Covariance of the origin tendon's ``K4`` (N/m) and ``L4`` (N s/m), 2 x 2, or
+        None without errors (for :func:`~myochain.forces.balance.balance_test`).
+
+        Parameters
+        ----------
+        K4, L4 : float
+            Their values (the covariance of ``log K``, ``log L`` is scaled by them,
+            linearised).
+
+        Returns
+        -------
+        numpy.ndarray or None
+        """
+        if self.covariance is not None:
+            J = np.diag([float(K4), float(L4)])
+            return J @ self.covariance[np.ix_([4, 9], [4, 9])] @ J
+        if self.K_se is not None and self.L_se is not None:
+            return np.diag([float(self.K_se[4]) ** 2, float(self.L_se[4]) ** 2])
+        return None
+
     def warning(self) -> str:
         """One plain line on a flagged verdict.
 
