@@ -31,6 +31,9 @@ def test_accepts_balanced_data(balanced, seed):
     bt = balance_test(Muscle(), T, noisy(balanced, seed), balanced["P_ext"], alpha=ALPHA)
     assert bt.balanced, str(bt)
     assert bt.method == "weak form"
+    # an accepted test says what it cannot vouch for: K0..K3, L0..L3 do not enter it
+    # (K1..K3, L1..L3 10 % high on figure C: balance accepted, no warning, forces 30 % off)
+    assert "errors in K0..K3, L0..L3 change the forces" in str(bt).splitlines()[0]
 
 
 @pytest.mark.parametrize("seed", [11, 12, 13])
@@ -38,6 +41,7 @@ def test_rejects_p11_equal_1p2_p12(unbalanced, seed):
     bt = balance_test(Muscle(), T, noisy(unbalanced, seed), unbalanced["P_ext"], alpha=ALPHA)
     assert not bt.balanced, str(bt)
     assert bt.p_value < ALPHA
+    assert "K0..K3" not in str(bt)
     # the imbalance is P11 - P12 = 1 N while active; the spans inside (0, 0.4) s see it
     active = [s for s in bt.spans if s.t_end <= 0.4]
     se_mean = np.sqrt(sum(s.se**2 for s in active)) / len(active)

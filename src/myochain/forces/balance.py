@@ -126,10 +126,17 @@ class BalanceTest:
 
     def __str__(self) -> str:
         verdict = "consistent with" if self.balanced else "rejects"
+        # what an accepted test cannot vouch for: the inner coefficients do not enter it
+        untested = (
+            "; it depends on K4, L4 and the masses only: errors in K0..K3, L0..L3 change "
+            "the forces without a sign here"
+            if self.balanced
+            else ""
+        )
         lines = [
             f"Balanced-model test ({self.method}, marker noise {self.noise_sd:.3g} m): "
             f"chi2 = {self.chi2:.3g} on {len(self.spans)} spans, p = {self.p_value:.3g}: "
-            f"{verdict} balanced forces at alpha = {self.alpha:g}"
+            f"{verdict} balanced forces at alpha = {self.alpha:g}{untested}"
         ]
         for s in self.spans:
             lines.append(
