@@ -103,10 +103,10 @@ def _fill(YT: np.ndarray, obs: np.ndarray) -> None:
         return
     N = YT.shape[0]
     for i in np.flatnonzero(~obs.all(axis=1)):
-        starts, ends = _runs(~obs[i])
-        if starts.size == N or (starts.size == 1 and starts[0] == 0 and ends[0] == N):
+        if not obs[i].any():
             YT[:, i] = 0.0
             continue
+        starts, ends = _runs(~obs[i])
         col = YT[:, i]
         for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
             lo = col[a - 1] if a > 0 else col[b]

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from ..estimation import LinearGaussianModel, smooth
+from ..estimation import LinearGaussianModel, smooth, smoother_gain
 
 __all__ = ["smooth_every_other"]
 
@@ -106,7 +106,7 @@ def smooth_every_other(
         j = nxt[inner]
         P1 = Pp[inner]
         Pn = F @ P1 @ F.T + Q
-        G = np.swapaxes(np.linalg.solve(Pn, F @ P1), 1, 2)  # P_p F' P_n^-1
+        G = smoother_gain(P1, F, Pn)  # P_p F' P_n^-1, as the smoother at dt forms it
         x1 = xp[inner]
         d = xs[:, j].T - x1 @ F.T
         mean_s[inner] = x1 + np.einsum("kij,kj->ki", G, d)
