@@ -170,3 +170,61 @@ def test_bad_options_and_shapes(fine):
         JointOptions(basis="modal")
     with pytest.raises(TypeError, match="joint_options must be a JointOptions"):
         invert(Muscle(), rec, "joint", joint_options=5)
+
+
+def _repeated_figure_c(muscle, seconds, seed):
+    """Figure-C forces repeated every 0.5 s (steps at 0.4 and 0.5 s of each cycle), 1 kHz
+    markers with 0.02 mm of seeded noise."""
+    from myochain import figure_c_inputs, simulate
+
+    t = np.arange(int(round(seconds / 1e-3))) * 1e-3
+    inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in figure_c_inputs().items()}
+    sim = simulate(muscle, t, inputs)
+    Y = sim.y[:5] + NOISE_SD * np.random.default_rng(seed).standard_normal((5, t.size))
+    return t, Y, sim["P_ext"]
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        None,
+        dict(
+            K=[24000, 4500, 2000, 4000, 36000],
+            L=[2400, 450, 200, 400, 3600],
+            m=[5e-5, 0.01, 0.07, 0.012, 1.5e-4],
+        ),
+    ],
+    ids=["paper", "own"],
+)
+def test_gap_next_to_steps_adds_no_steps(params):
+    # With given intensities the detector's steps are the result. A 50 ms gap in one
+    # marker, at a load step, 50 samples before one or between two, must leave the steps
+    # near it those of the same record without the gap (within 3 samples, the slack of
+    # step times elsewhere), and keep the load steps (0.4 and 0.5 s of each cycle). The
+    # detector tests at a family-wise false-alarm probability of 0.01 per record, so
+    # over these 12 records a correct treatment of the gap adds a step only by chance
+    # (expected 0.12). Before the detector kept the gap's neighbourhood closed and
+    # refitted the steps near it exactly, 15-16 steps were added here (the remainder of
+    # a signature that the steady filter mismatches around the gap; 21-22 on 1.5 s
+    # records); measured now: none (2 on one muscle's 1.5 s records, 70-120 samples from
+    # the gap, beyond the exact refit's reach).
+    from myochain import MuscleParameters
+
+    m = Muscle() if params is None else Muscle(MuscleParameters(**params))
+    t, Y, P = _repeated_figure_c(m, 2.0, seed=22)
+    ml = joint_estimate(m, t, Y, P, prior="random-walk")
+    opts = dict(intensity=ml.intensity, noise_sd=ml.noise_sd, prior="random-walk")
+    loads = np.array([k + c for c in range(0, t.size, 500) for k in (400, 500) if k + c < t.size])
+    added = []
+    for seed in (21, 22, 23):
+        t, Y, P = _repeated_figure_c(m, 2.0, seed=seed)
+        ref = np.array([s.sample for s in joint_estimate(m, t, Y, P, **opts).steps])
+        for g in (900, 1400, 1350, 1150):
+            Yg = Y.copy()
+            Yg[seed % 5, g : g + 50] = np.nan
+            got = np.array([s.sample for s in joint_estimate(m, t, Yg, P, **opts).steps])
+            near = (got > g - 250) & (got < g + 300)
+            added += [(seed, g, k) for k in got[near] if np.min(np.abs(k - ref)) > 3]
+            lost = [k for k in loads if g - 250 < k < g + 300 and np.min(np.abs(k - got)) > 3]
+            assert not lost, (seed, g, lost)
+    assert len(added) <= 1, added

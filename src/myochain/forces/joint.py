@@ -35,8 +35,10 @@ likelihood. What the estimator does, in order:
 
 The detector reads the filter's whitened innovations (the missing rows count as zero)
 with the signatures of the steady filter; inside the windows after a gap, where the
-filter's gain still differs from the steady one, this is an approximation, and the sizes
-of the steps next to a gap are refitted on the exact filter.
+filter's gain still differs from the steady one, this is an approximation. So the
+detector takes one step per gap, and the steps within 100 samples of a gap are refitted
+on the exact filter, jointly; one whose exact statistic falls below the detection
+threshold is the remainder of a mismatched signature and is dropped.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
+import scipy.stats
 
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import IdentificationError, ParameterError
@@ -71,7 +74,7 @@ from .augmented import (
     basis_matrix,
 )
 from .observability import Observability, observability
-from .steps import Step, detect_jumps, detect_steps, signatures, start_offset
+from .steps import GAP_MARGIN, Step, detect_jumps, detect_steps, signatures, start_offset
 
 __all__ = [
     "Basis",
@@ -492,28 +495,37 @@ def _refine_near_gaps(
     q: np.ndarray,
     r: float,
     found: list[Step],
+    threshold: float,
+    reach: int,
     n: int | None = None,
 ) -> list[Step]:
-    """Step sizes near gaps by exact least squares on the time-varying filter.
+    """Step sizes near gaps by exact least squares on the time-varying filter, and only
+    the steps that this exact fit keeps significant.
 
     The detector's sizes use the steady filter's signatures, which differ inside the
     windows around a gap (the detector takes one step per gap for that reason: the rest
-    of a mismatched signature is not a new step). For the steps in or next to a gap, the
-    innovations of the exact filter are linear in their sizes: the signature of each size
-    is the innovation response of the exact filter (its gains at the gaps) to a unit step,
+    of a mismatched signature is not a new step). For the steps within ``reach`` samples
+    of a gap (twice the detector's :data:`~.steps.GAP_MARGIN`: the rest of a mismatched
+    signature peaks just outside that margin), the innovations of the exact filter are
+    linear in their sizes: the signature of each size is the innovation response of the exact filter (its gains at the gaps) to a unit step,
     from one run's covariances for all of them
     (:func:`~myochain.estimation.perturbation_response`), and the correction is the
     weighted least-squares fit of those signatures to the innovations left with the
     detected sizes (its inverse information replaces the steady covariance of the sizes).
+    A step whose exact statistic ``size' cov^-1 size`` falls below the detector's
+    ``threshold`` is the remainder of a mismatched signature: the least significant is
+    dropped (its size set to zero) and the others fitted again, until all pass.
     """
     m = prob.model
     N = prob.Y.shape[1] if n is None else n
     Y = prob.Y[:, :N]
     found = [s for s in found if s.sample < N]
-    # the steps in a gap or within 50 samples of one (where the steady signature is
-    # furthest from the filter's)
     gap_t = np.flatnonzero(np.isnan(Y).any(axis=0))
-    near = [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= 50)]
+    near = [
+        i
+        for i, s in enumerate(found)
+        if np.any((gap_t - s.sample <= reach) & (s.sample - gap_t <= reach))
+    ]
     if not near:
         return found
     jumps = [(s.sample, s.size) for s in found]
@@ -530,14 +542,34 @@ def _refine_near_gaps(
             lo, hi = max(ka, kc), min(ka + Xa.shape[1], kc + Wc.shape[1])
             A[a, c] = np.sum(Xa[:, lo - ka : hi - ka] * Wc[:, lo - kc : hi - kc]) if hi > lo else 0
     b = np.array([np.sum(Xa * out.whitened[:, ka : ka + Xa.shape[1]]) for ka, Xa, _ in cols])
-    delta = -np.linalg.lstsq(A, b, rcond=None)[0]  # e = e0 + sum X delta, fitted away
-    cov = np.linalg.pinv(A, hermitian=True)
-    found = list(found)
-    for j, i in enumerate(near):
-        s = found[i]
-        blk = slice(N_F * j, N_F * (j + 1))
-        found[i] = dataclasses.replace(s, size=s.size + delta[blk], cov=cov[blk, blk])
-    return found
+    s0 = np.concatenate([found[i].size for i in near])
+    keep = list(range(len(near)))
+    while True:
+        # sizes theta of the kept steps (the dropped ones at zero): A (theta - s0) = -b
+        rows = np.concatenate([np.arange(N_F * j, N_F * (j + 1)) for j in keep])
+        drop = np.setdiff1d(np.arange(s0.size), rows)
+        rhs = -b[rows] + A[np.ix_(rows, drop)] @ s0[drop]
+        theta = s0[rows] + np.linalg.lstsq(A[np.ix_(rows, rows)], rhs, rcond=None)[0]
+        cov = np.linalg.pinv(A[np.ix_(rows, rows)], hermitian=True)
+        stat = [
+            float(theta[blk] @ np.linalg.pinv(cov[blk, blk], hermitian=True) @ theta[blk])
+            for blk in (slice(N_F * j, N_F * (j + 1)) for j in range(len(keep)))
+        ]
+        worst = int(np.argmin(stat))
+        if stat[worst] >= threshold:
+            break
+        keep.pop(worst)
+        if not keep:
+            break
+    refined = {
+        near[jj]: dataclasses.replace(
+            found[near[jj]],
+            size=theta[N_F * j : N_F * (j + 1)],
+            cov=cov[N_F * j : N_F * (j + 1), N_F * j : N_F * (j + 1)],
+        )
+        for j, jj in enumerate(keep)
+    }
+    return [refined.get(i, s) for i, s in enumerate(found) if i in refined or i not in near]
 
 
 def _same_times(a: list[Step], b: list[Step]) -> bool:
@@ -738,7 +770,9 @@ def joint_estimate(
         out, ss = prob.run(q, r, [], mode="detect", n=n)
         steps = detect_steps(prob.model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
         if steps and prob.gaps:  # exact sizes for the steps next to a gap
-            steps = _refine_near_gaps(prob, q, r, steps, n)
+            N_det = out.innovations.shape[1]
+            threshold = scipy.stats.chi2.isf(alpha / max(N_det - 1, 1), df=N_F)
+            steps = _refine_near_gaps(prob, q, r, steps, threshold, 2 * GAP_MARGIN, n)
         return steps
 
     def as_jumps(steps: list[Step]) -> list[tuple[int, np.ndarray]]:

@@ -38,7 +38,7 @@ import scipy.stats
 from ..estimation import SteadyState
 from .augmented import N_F, AugmentedModel
 
-__all__ = ["Step", "detect_jumps", "detect_steps", "start_offset", "signatures"]
+__all__ = ["GAP_MARGIN", "Step", "detect_jumps", "detect_steps", "start_offset", "signatures"]
 
 #: Longest step signature used by the detector, samples (bounds its cost per step).
 MAX_SIGNATURE = 2000
@@ -46,6 +46,9 @@ MAX_SIGNATURE = 2000
 TIME_WINDOW = 25
 #: Steps found closer than this (samples) are one step, at the larger one's time.
 MIN_SEPARATION = 3
+#: Samples on each side of a gap within which the detector takes one step (the steady
+#: signatures do not hold there: the rest of a mismatched one is not a new step).
+GAP_MARGIN = 50
 
 
 @dataclass(frozen=True)
@@ -314,6 +317,40 @@ def detect_steps(
             out[:, : b - lo][:, ok] = np.einsum("mji,j->im", R[m[ok]], nu)
         return out
 
+    def restored(ks: list[int], lo: int, hi: int) -> np.ndarray:
+        """``d`` on [lo, hi) with the found steps at ``ks`` added back: through ``R``
+        inside the record away from gaps, else by correlating the innovations with those
+        steps' signatures restored (masked where a marker is missing)."""
+        top = min(N, hi + L - 1)
+        if all(not special[k] for k in ks) and gap_count[top] == gap_count[lo]:
+            return d[:, lo:hi] + sum(step_effect(k, found[k], lo, hi) for k in ks)
+        Wk = W[:, lo:top].copy()
+        for k in ks:
+            a, e = max(lo, k), min(top, k + L)
+            Wk[:, a - lo : e - lo] += (GS[a - k : e - k] @ found[k]).T
+        if missing is not None:
+            Wk[missing[:, lo:top]] = 0.0
+        return _correlate(Wk, Gam)[:, : hi - lo]
+
+    def pair_information(a: int, b: int) -> np.ndarray:
+        """Information (8, 8) of steps at a and b jointly: from ``Ccum`` and ``R`` inside
+        the record away from gaps, else summed over their observed samples."""
+        m = b - a
+        if not (special[a] or special[b]):
+            return np.block([[Ccum[L], R[m].T], [R[m], Ccum[L]]])
+        e = min(N, a + L + m)
+        G2 = np.zeros((e - a, p, 2 * N_F))
+        G2[: min(L, e - a), :, :N_F] = Gam[: min(L, e - a)]
+        G2[m : m + min(L, e - b), :, N_F:] = Gam[: min(L, e - b)]
+        WG = np.einsum("cd,jdk->jck", Si, G2)
+        if missing is not None:
+            for j in np.flatnonzero(missing[:, a:e].any(axis=0)):
+                ok = ~missing[:, a + j]
+                WG[j] = 0.0
+                if ok.any():
+                    WG[j][ok] = np.linalg.solve(ss.S[np.ix_(ok, ok)], G2[j][ok])
+        return np.einsum("jci,jck->ik", G2, WG)
+
     stat = statistic(0, N)
     stat[0] = 0.0  # the first sample belongs to the prior
     threshold = scipy.stats.chi2.isf(alpha / max(N - 1, 1), df=N_F)
@@ -323,6 +360,8 @@ def detect_steps(
     padded[:N] = stat
     bmax = padded.reshape(nblocks, B).max(axis=1)
     found: dict[int, np.ndarray] = {}
+    # the gaps' neighbourhoods that have their step: later updates must not reopen them
+    taken = np.zeros(N, dtype=bool)
     for _ in range(max(1, N // 20)):  # at most one step per 20 samples
         b = int(np.argmax(bmax))
         if bmax[b] <= threshold:
@@ -344,9 +383,12 @@ def detect_steps(
             d[:, lo:hi] = seg[:, : hi - lo]
         stat[lo:hi] = statistic(lo, hi)
         stat[k] = 0.0
-        close = gap_t[np.abs(gap_t - k) <= 50]
+        close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
         if close.size:  # one step per gap: the rest of its signature is not a new step
-            stat[max(0, int(close[0]) - 50) : int(close[-1]) + 51] = 0.0
+            g0, g1 = max(0, int(close[0]) - GAP_MARGIN), min(N, int(close[-1]) + GAP_MARGIN + 1)
+            taken[g0:g1] = True
+            lo, hi = min(lo, g0), max(hi, g1)
+        stat[lo:hi][taken[lo:hi]] = 0.0
         for bb in range(lo // B, (hi - 1) // B + 1):
             bmax[bb] = stat[bb * B : (bb + 1) * B].max()
     found = _merge(found, MIN_SEPARATION)
@@ -355,16 +397,14 @@ def detect_steps(
         """Two steps at a < b against one at a free time in their window: the excess of
         the pair's statistic over the best single step's, that time and that size."""
         m = b - a
-        if m > TIME_WINDOW or m >= L or special[a] or special[b]:
-            return None  # near the end or a gap, where the steady signatures do not hold
+        if m > TIME_WINDOW or m >= L:
+            return None
         lo, hi = max(1, a - TIME_WINDOW), min(N, b + TIME_WINDOW + 1)
-        dk = d[:, lo:hi] + step_effect(a, found[a], lo, hi) + step_effect(b, found[b], lo, hi)
+        dk = restored([a, b], lo, hi)
         s1 = np.array([dk[:, i] @ cinv(lo + i) @ dk[:, i] for i in range(hi - lo)])
-        G = np.block([[Ccum[L], R[m].T], [R[m], Ccum[L]]])
+        G = pair_information(a, b)
         dd = np.concatenate([dk[:, a - lo], dk[:, b - lo]])
         i = int(np.argmax(s1))
-        if special[lo + i]:
-            return None
         excess = float(dd @ np.linalg.pinv(G, hermitian=True) @ dd - s1[i])
         return excess, lo + i, cinv(lo + i) @ dk[:, i]
 
@@ -378,17 +418,27 @@ def detect_steps(
         if not tests:
             break
         (_, tau, nu), a, b = min(tests, key=lambda x: x[0][0])
-        for k, sign in ((a, 1.0), (b, 1.0), (tau, -1.0)):
-            lo, hi = max(1, k - L + 1), min(N, k + L)
-            d[:, lo:hi] += sign * step_effect(k, nu if sign < 0 else found.pop(k), lo, hi)
+        lo, hi = max(1, min(a, tau) - L + 1), min(N, max(b, tau) + L)
+        top = min(N, hi + L - 1)
+        exact = not any(special[k] for k in (a, b, tau)) and gap_count[top] == gap_count[lo]
+        for k, size in ((a, found.pop(a)), (b, found.pop(b)), (tau, -nu)):
+            n = min(L, N - k)
+            W[:, k : k + n] += (GS[:n] @ size).T
+            if exact:
+                klo, khi = max(1, k - L + 1), min(N, k + L)
+                d[:, klo:khi] += step_effect(k, size, klo, khi)
+        if missing is not None:
+            W[:, lo:top][missing[:, lo:top]] = 0.0
+        if not exact:
+            d[:, lo:hi] = _correlate(W[:, lo:top], Gam)[:, : hi - lo]
         found[tau] = nu
     steps = []
     for k, nu in sorted(found.items()):
         # the statistic of this step at the neighbouring samples, every other one removed
         lo, hi = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
-        dk = d[:, lo:hi] + step_effect(k, nu, lo, hi)
+        dk = restored([k], lo, hi)
         s = np.array([dk[:, i] @ cinv(lo + i) @ dk[:, i] for i in range(hi - lo)])
-        close = gap_t[np.abs(gap_t - k) <= 50]
+        close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
         if close.size:  # the steady signatures do not hold there: the time as found
             s = np.where(np.arange(lo, hi) == k, 0.0, -np.inf)
         w = np.exp(0.5 * (s - s.max()))
