@@ -40,12 +40,7 @@ import numpy as np
 
 from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, ParameterTypeError, RecordingError
-from ..io.kinematic_columns import (
-    EstimatedKinematics,
-    estimated_kinematics,
-    exact_derivatives,
-    has_derivatives,
-)
+from ..io.kinematic_columns import EstimatedKinematics, derivatives_kind, estimated_kinematics
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
 from ..model import Muscle, as_muscle, is_piecewise
@@ -94,9 +89,10 @@ def auto_model(rec: Recording | Mapping[str, Any]) -> tuple[Model, str]:
         One line for the user.
     """
     rec = as_recording(rec, "rec")
-    if exact_derivatives(rec):
+    kind = derivatives_kind(rec)
+    if kind == "exact":
         return "balanced", "the recording has exact v0..v4 and a0..a4, eq. 5 uses them"
-    if has_derivatives(rec):
+    if kind == "estimated":
         return "joint", (
             "v0..v4, a0..a4 are estimates (smoothed markers): eq. 5 amplifies their "
             "errors, so the joint smoother estimates the forces from the markers x0..x4"
@@ -141,7 +137,7 @@ def recording_kinematics(
         derivatives are estimates (``sd_`` columns, :mod:`myochain.io.kinematic_columns`).
     """
     rec = as_recording(rec, "rec")
-    if not exact_derivatives(rec):
+    if derivatives_kind(rec) != "exact":
         return None
     v = np.vstack([rec[n] for n in VELOCITIES])
     a = np.vstack([rec[n] for n in ACCELERATIONS])

@@ -17,7 +17,7 @@ name of one of these (e.g. the exact ``v0`` of a simulation) is kept as ``input_
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -27,9 +27,7 @@ from .recording import Recording
 __all__ = [
     "SMOOTHED_POSITIONS",
     "EstimatedKinematics",
-    "derivatives_estimated",
-    "exact_derivatives",
-    "has_derivatives",
+    "derivatives_kind",
     "estimated_kinematics",
     "smoothed_recording",
 ]
@@ -59,8 +57,8 @@ class EstimatedKinematics:
     sd_acceleration: np.ndarray
 
 
-def has_derivatives(rec: Recording) -> bool:
-    """Whether the recording has every velocity and acceleration column, v0..v4, a0..a4.
+def derivatives_kind(rec: Recording) -> Literal["exact", "estimated"] | None:
+    """Whether the recording has the velocity and acceleration columns, and of which kind.
 
     Parameters
     ----------
@@ -69,46 +67,16 @@ def has_derivatives(rec: Recording) -> bool:
 
     Returns
     -------
-    bool
-        True when all ten columns are present (exact or estimated:
-        :func:`derivatives_estimated` tells which).
+    {"exact", "estimated"} or None
+        None unless every one of ``v0..v4`` and ``a0..a4`` is present; ``"estimated"``
+        when any ``sd_v<k>``/``sd_a<k>`` column is present or the metadata say
+        ``"derivatives": "estimated"``; else ``"exact"`` (a simulation's).
     """
-    return all(n in rec for n in (*VELOCITIES, *ACCELERATIONS))
-
-
-def derivatives_estimated(rec: Recording) -> bool:
-    """Whether the recording's ``v``/``a`` columns are estimates rather than exact values.
-
-    Parameters
-    ----------
-    rec : Recording
-        The recording.
-
-    Returns
-    -------
-    bool
-        True when any ``sd_v<k>``/``sd_a<k>`` column is present or the metadata say
-        ``"derivatives": "estimated"``.
-    """
-    if rec.metadata.get("derivatives") == "estimated":
-        return True
-    return any(n in rec for n in _SD_DERIVATIVES)
-
-
-def exact_derivatives(rec: Recording) -> bool:
-    """Whether the recording has every ``v``/``a`` column and they are exact (a simulation's).
-
-    Parameters
-    ----------
-    rec : Recording
-        The recording.
-
-    Returns
-    -------
-    bool
-        :func:`has_derivatives` and not :func:`derivatives_estimated`.
-    """
-    return has_derivatives(rec) and not derivatives_estimated(rec)
+    if not all(n in rec for n in (*VELOCITIES, *ACCELERATIONS)):
+        return None
+    if rec.metadata.get("derivatives") == "estimated" or any(n in rec for n in _SD_DERIVATIVES):
+        return "estimated"
+    return "exact"
 
 
 def _stack(rec: Recording, names: tuple[str, ...]) -> np.ndarray:
@@ -126,12 +94,10 @@ def estimated_kinematics(rec: Recording) -> EstimatedKinematics | None:
     Returns
     -------
     EstimatedKinematics or None
-        None unless the derivatives are estimated (:func:`derivatives_estimated`) and
-        every ``v``, ``a``, ``sd_v`` and ``sd_a`` column is present.
+        None unless the derivatives are estimated (:func:`derivatives_kind`) and every
+        ``sd_v`` and ``sd_a`` column is present.
     """
-    if not derivatives_estimated(rec):
-        return None
-    if not has_derivatives(rec) or not all(n in rec for n in _SD_DERIVATIVES):
+    if derivatives_kind(rec) != "estimated" or not all(n in rec for n in _SD_DERIVATIVES):
         return None
     smoothed = all(n in rec for n in SMOOTHED_POSITIONS)
     position = _stack(rec, SMOOTHED_POSITIONS if smoothed else POSITIONS)
