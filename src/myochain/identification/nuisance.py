@@ -197,20 +197,14 @@ def project(
     ----------
     R : numpy.ndarray, shape (5, n)
         Raw residual, measured minus model, m (any value where ``mask`` is False).
-    mask : numpy.ndarray of bool, shape (5, n)
-        Observed samples.
-    sigma : numpy.ndarray, shape (5,)
-        Noise level of each marker, m (the weights).
-    t : numpy.ndarray, shape (n,)
-        Sample times, s.
-    drift : bool
-        Include a linear drift per marker.
-    free : numpy.ndarray, shape (n_f, 5, s), optional
-        Free responses of ``s`` unit initial states over the first ``n_f`` samples.
+    mask, sigma, t, drift, free : see :class:`Projector`
+        The observed samples, the marker noise in m (the weights), the sample times in s,
+        whether a linear drift is included, and the free responses.
 
     Returns
     -------
     Projection
+        ``Projector(mask, sigma, t, drift, free).projection(R)``.
     """
     return Projector(mask, sigma, t, drift, free).projection(R)
 
