@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from ._text import decode_utf8
 from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["MuscleParameters", "N_PARTS", "PART_NAMES"]
@@ -161,17 +162,15 @@ class MuscleParameters:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> MuscleParameters:
         """Read parameters from a JSON file."""
+        with open(path, "rb") as fh:
+            raw = fh.read()
+        text = decode_utf8(raw, os.fspath(path), ParameterError, "a JSON parameter file")
         try:
-            with open(path, encoding="utf-8") as fh:
-                data = json.load(fh, object_pairs_hook=_unique_keys)
+            data = json.loads(text, object_pairs_hook=_unique_keys)
         except json.JSONDecodeError as exc:
             raise ParameterError(
                 f"{os.fspath(path)}: not valid JSON (line {exc.lineno}, column {exc.colno}): "
                 f"{exc.msg}"
-            ) from None
-        except UnicodeDecodeError as exc:
-            raise ParameterError(
-                f"{os.fspath(path)}: not UTF-8 text (byte {exc.start}): not a JSON parameter file"
             ) from None
         except RecursionError:
             raise ParameterError(f"{os.fspath(path)}: JSON nested too deeply") from None

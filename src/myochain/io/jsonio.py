@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .._text import decode_utf8
 from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..parameters import MuscleParameters
 from .atomic import atomic_write_text
@@ -174,12 +175,7 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     where = os.fspath(path)
     with open(path, "rb") as fh:
         raw = fh.read()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise RecordingError(
-            f"{where}, byte {exc.start + 1}: not UTF-8 text ({exc.reason})"
-        ) from None
+    text = decode_utf8(raw, where, RecordingError, "JSON")
     try:
         data = json.loads(text)
         return _decode(data, where)

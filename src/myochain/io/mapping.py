@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from .._messages import listing
+from .._text import decode_utf8
 from ..errors import MappingError, ParameterError, ParameterTypeError
 from ..signals import POSITIONS
 from .projection import MarkerMap, literal_marker_map
@@ -331,7 +332,7 @@ class RecordingMapping:
         """
         where = os.fspath(path)
         with open(path, "rb") as fh:
-            raw = fh.read()
+            text = decode_utf8(fh.read(), where, ParameterError, "a JSON or TOML mapping file")
         if where.lower().endswith(".toml"):
             try:
                 import tomllib
@@ -344,14 +345,12 @@ class RecordingMapping:
                         "(pip install tomli); or write the mapping as JSON"
                     ) from None
             try:
-                data = tomllib.loads(raw.decode("utf-8"))
-            except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+                data = tomllib.loads(text)
+            except tomllib.TOMLDecodeError as exc:
                 raise ParameterError(f"{where}: not valid TOML: {exc}") from None
         else:
             try:
-                data = json.loads(raw.decode("utf-8"))
-            except UnicodeDecodeError as exc:
-                raise ParameterError(f"{where}, byte {exc.start + 1}: not UTF-8 text") from None
+                data = json.loads(text)
             except json.JSONDecodeError as exc:
                 raise ParameterError(
                     f"{where}, line {exc.lineno}, column {exc.colno}: not valid JSON: {exc.msg}"

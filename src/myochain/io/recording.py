@@ -24,6 +24,7 @@ from typing import IO, Any
 import numpy as np
 
 from .._messages import listing
+from .._text import decode_utf8
 from ..errors import ParameterTypeError, RecordingError, SignalNameError
 from ..signals import POSITIONS
 from .atomic import atomic_write, atomic_write_text
@@ -243,13 +244,7 @@ def read_recording(
     where = os.fspath(path)
     with open(path, "rb") as fh:
         raw = fh.read()
-    try:
-        # utf-8-sig: spreadsheet programs start their UTF-8 CSV files with a byte-order mark.
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise RecordingError(
-            f"{where}: not UTF-8 text (byte {exc.start}); expected a CSV recording"
-        ) from None
+    text = decode_utf8(raw, where, RecordingError, "a CSV recording", encoding="utf-8-sig")
     metadata: dict[str, Any] = {}
     n0 = 0  # lines before the header
     start = 0  # characters before the current line

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._messages import listing
+from .._text import decode_utf8
 from ..errors import MyochainWarning, RecordingError
 from .projection import MarkerMap, length_scale, marker_columns
 from .recording import Recording
@@ -246,11 +247,9 @@ def load_trc(path: str | os.PathLike[str]) -> TRCContents:
         As :func:`read_trc`.
     """
     where = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8-sig", newline="") as fh:
-            lines = fh.read().splitlines()
-    except UnicodeDecodeError as exc:
-        raise RecordingError(f"{where}: not UTF-8 text (byte {exc.start}); expected TRC") from None
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    lines = decode_utf8(raw, where, RecordingError, "TRC", encoding="utf-8-sig").splitlines()
     if len(lines) < 5:
         raise RecordingError(
             f"{where}: a TRC file needs 5 header lines, found {len(lines)} line(s)"
