@@ -62,6 +62,24 @@ _INPUT_NAMES: dict[str, tuple[str, ...]] = {
 }
 
 
+def _position(names: tuple[str, ...], name: str, what: str) -> int:
+    """Where ``name`` stands in ``names``, or a SignalNameError naming ``what`` it is not."""
+    try:
+        return names.index(name)
+    except ValueError:
+        raise SignalNameError(f"unknown {what} {name!r}; expected one of {list(names)}") from None
+
+
+def _system_property(kind: InputSet, doc: str) -> cached_property:
+    """A :class:`Muscle` attribute: ``muscle.system(kind)``, made on first use and kept."""
+
+    def named_system(self: Muscle) -> control.StateSpace:
+        return self.system(kind)
+
+    named_system.__doc__ = doc
+    return cached_property(named_system)
+
+
 class Muscle:
     """Wojnicz & Wittbrodt's five-part rheological muscle (eq. 6) as a state-space system.
 
@@ -166,26 +184,21 @@ class Muscle:
         self.stiffness_matrix, self.damping_matrix, self.force_matrix = Kmat, Lmat, F
         self.A, self.B, self.C, self.D = A, B, C, D
 
-    # -- named systems ----------------------------------------------------------------
-    @cached_property
-    def ss(self) -> control.StateSpace:
-        """Full model: inputs ``P_ext, P11..P32``, states ``x0..v4``, 19 named outputs."""
-        return self.system("full")
-
-    @cached_property
-    def balanced_ss(self) -> control.StateSpace:
-        """Balanced model of eq. 5: inputs ``P_ext, P1, P2, P3`` (P_j1 = P_j2 = P_j)."""
-        return self.system("balanced")
-
-    @cached_property
-    def unbalanced_ss(self) -> control.StateSpace:
-        """Unbalanced model of eq. 7: inputs ``P_ext, P11, P12, P2, P31, P32``."""
-        return self.system("unbalanced")
-
-    @cached_property
-    def nodal_ss(self) -> control.StateSpace:
-        """Model driven by the nodal forces: inputs ``P_ext, f1..f4`` (the documentation's numerical notes, what the motion determines)."""
-        return self.system("nodal")
+    # -- named systems: :meth:`system` of each input set, made once --------------------
+    ss = _system_property(
+        "full", "Full model: inputs ``P_ext, P11..P32``, states ``x0..v4``, 19 named outputs."
+    )
+    balanced_ss = _system_property(
+        "balanced", "Balanced model of eq. 5: inputs ``P_ext, P1, P2, P3`` (P_j1 = P_j2 = P_j)."
+    )
+    unbalanced_ss = _system_property(
+        "unbalanced", "Unbalanced model of eq. 7: inputs ``P_ext, P11, P12, P2, P31, P32``."
+    )
+    nodal_ss = _system_property(
+        "nodal",
+        "Model driven by the nodal forces: inputs ``P_ext, f1..f4`` (the documentation's "
+        "numerical notes, what the motion determines).",
+    )
 
     def input_map(self, kind: InputSet) -> np.ndarray:
         """Matrix mapping the inputs of ``kind`` onto the seven full inputs.
@@ -273,21 +286,11 @@ class Muscle:
 
     def output_index(self, name: str) -> int:
         """Row of a named output in ``C`` and ``D``."""
-        try:
-            return OUTPUTS.index(name)
-        except ValueError:
-            raise SignalNameError(
-                f"unknown output {name!r}; expected one of {list(OUTPUTS)}"
-            ) from None
+        return _position(OUTPUTS, name, "output")
 
     def input_index(self, name: str) -> int:
         """Column of a named full input in ``B`` and ``D``."""
-        try:
-            return INPUTS.index(name)
-        except ValueError:
-            raise SignalNameError(
-                f"unknown input {name!r}; expected one of {list(INPUTS)}"
-            ) from None
+        return _position(INPUTS, name, "input")
 
     def static_state(self, u: object) -> np.ndarray:
         """Equilibrium state for constant full inputs ``u`` (7 values in N).
