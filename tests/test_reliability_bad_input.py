@@ -7,6 +7,7 @@ no traceback; and no output file written half-way.
 
 from __future__ import annotations
 
+import codecs
 import json
 import os
 import re
@@ -29,6 +30,10 @@ from myochain import (
     write_csv,
 )
 from myochain.cli import main
+from myochain.errors import ParameterError, RecordingError
+from myochain.io.jsonio import read_json
+from myochain.io.mapping import RecordingMapping
+from myochain.io.trc import load_trc
 
 GOOD = {"K": [1e3] * 5, "L": [1e1] * 5, "m": [1e-2] * 5}
 MUSCLE = Muscle()
@@ -484,3 +489,26 @@ def test_cli_errors_in_a_subprocess(files, argv, needle: str) -> None:
     assert "Traceback" not in proc.stderr
     assert needle in proc.stderr.strip().splitlines()[-1]
     assert not (files / "o.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "read", "kind"),
+    [
+        ("r.csv", read_recording, RecordingError),
+        ("r.trc", load_trc, RecordingError),
+        ("r.json", read_json, RecordingError),
+        ("p.json", MuscleParameters.load, ParameterError),
+        ("m.json", RecordingMapping.load, ParameterError),
+    ],
+)
+@pytest.mark.parametrize(("prefix", "byte"), [(b"", 7), (codecs.BOM_UTF8, 10)])
+def test_text_readers_name_the_first_byte_that_is_not_utf8(
+    tmp_path, name, read, kind, prefix: bytes, byte: int
+) -> None:
+    # Counted by hand: '{"K": ' is 6 bytes, so 0xff is byte 7 (byte 10 after the 3-byte
+    # byte-order mark, which the CSV and TRC readers accept and the JSON readers do not).
+    path = tmp_path / name
+    path.write_bytes(prefix + b'{"K": \xff}')
+    with pytest.raises(kind) as info:
+        read(path)
+    assert str(info.value).startswith(f"{path}, byte {byte}: not UTF-8 text")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import codecs
 from typing import Literal
 
 __all__ = ["decode_utf8"]
@@ -43,6 +44,9 @@ def decode_utf8(
     try:
         return raw.decode(encoding)
     except UnicodeDecodeError as exc:
+        # The "utf-8-sig" decoder counts from after the byte-order mark it drops.
+        mark = encoding == "utf-8-sig" and raw.startswith(codecs.BOM_UTF8)
+        byte = exc.start + 1 + (len(codecs.BOM_UTF8) if mark else 0)
         raise error(
-            f"{where}, byte {exc.start + 1}: not UTF-8 text ({exc.reason}); expected {expected}"
+            f"{where}, byte {byte}: not UTF-8 text ({exc.reason}); expected {expected}"
         ) from None
