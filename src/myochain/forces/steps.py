@@ -208,15 +208,13 @@ def start_offset(
     Si = np.linalg.inv(ss.S)
     W = whitened[:, :L]
     d = np.einsum("jci,cj->i", Gam, W)
-    if observed is None or np.all(observed[:, :L]):
-        C = np.einsum("jci,cd,jdk->ik", Gam, Si, Gam)
-    else:
-        C = np.zeros((Gam.shape[2], Gam.shape[2]))
-        for j in range(L):
+    C = np.einsum("jci,cd,jdk->ik", Gam, Si, Gam)
+    if observed is not None:  # the samples with a missing marker: their rows' information
+        for j in np.flatnonzero(~np.all(observed[:, :L], axis=0)):
             ok = observed[:, j]
+            C -= Gam[j].T @ Si @ Gam[j]
             if ok.any():
-                Sj = np.linalg.inv(ss.S[np.ix_(ok, ok)])
-                C += Gam[j, ok].T @ Sj @ Gam[j, ok]
+                C += Gam[j, ok].T @ np.linalg.solve(ss.S[np.ix_(ok, ok)], Gam[j, ok])
     cov = np.linalg.pinv(C, hermitian=True)
     return cov @ d, cov
 
