@@ -198,16 +198,17 @@ def _repeated_figure_c(muscle, seconds, seed):
 )
 def test_gap_next_to_steps_adds_no_steps(params):
     # With given intensities the detector's steps are the result. A 50 ms gap in one
-    # marker, at a load step, 50 samples before one or between two, must leave the steps
-    # near it those of the same record without the gap (within 3 samples, the slack of
-    # step times elsewhere), and keep the load steps (0.4 and 0.5 s of each cycle). The
-    # detector tests at a family-wise false-alarm probability of 0.01 per record, so
-    # over these 12 records a correct treatment of the gap adds a step only by chance
-    # (expected 0.12). Before the detector kept the gap's neighbourhood closed and
-    # refitted the steps near it exactly, 15-16 steps were added here (the remainder of
-    # a signature that the steady filter mismatches around the gap; 21-22 on 1.5 s
-    # records); measured now: none (2 on one muscle's 1.5 s records, 70-120 samples from
-    # the gap, beyond the exact refit's reach).
+    # marker -- at a load step, ending 50 samples before one, or starting 50 samples
+    # after one and ending at the next -- must leave the steps near it those of the same
+    # record without the gap (within 3 samples, the slack of step times elsewhere), and
+    # keep the load steps (0.4 and 0.5 s of each cycle). The detector tests at a
+    # family-wise false-alarm probability of 0.01 per record, so over these 12 records
+    # a correct treatment of the gap adds a step only by chance (expected 0.12). Before
+    # the steps near a gap were refitted jointly on the exact filter and kept only while
+    # significant, 15-16 steps were added here (the remainder of a signature that the
+    # steady filter mismatches around the gap); measured now: none. A "one step per gap"
+    # rule that kept the gap's neighbourhood closed lost the load step at a gap's start
+    # when another step lay 50 samples before it (the last case).
     from myochain import MuscleParameters
 
     m = Muscle() if params is None else Muscle(MuscleParameters(**params))
@@ -219,7 +220,7 @@ def test_gap_next_to_steps_adds_no_steps(params):
     for seed in (21, 22, 23):
         t, Y, P = _repeated_figure_c(m, 2.0, seed=seed)
         ref = np.array([s.sample for s in joint_estimate(m, t, Y, P, **opts).steps])
-        for g in (900, 1400, 1350, 1150):
+        for g in (900, 1400, 1350, 1450):
             Yg = Y.copy()
             Yg[seed % 5, g : g + 50] = np.nan
             got = np.array([s.sample for s in joint_estimate(m, t, Yg, P, **opts).steps])

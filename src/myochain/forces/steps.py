@@ -358,8 +358,6 @@ def detect_steps(
     padded[:N] = stat
     bmax = padded.reshape(nblocks, B).max(axis=1)
     found: dict[int, np.ndarray] = {}
-    # the gaps' neighbourhoods that have their step: later updates must not reopen them
-    taken = np.zeros(N, dtype=bool)
     for _ in range(max(1, N // 20)):  # at most one step per 20 samples
         b = int(np.argmax(bmax))
         if bmax[b] <= threshold:
@@ -384,9 +382,8 @@ def detect_steps(
         close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
         if close.size:  # one step per gap: the rest of its signature is not a new step
             g0, g1 = max(0, int(close[0]) - GAP_MARGIN), min(N, int(close[-1]) + GAP_MARGIN + 1)
-            taken[g0:g1] = True
-            lo, hi = min(lo, g0), max(hi, g1)
-        stat[lo:hi][taken[lo:hi]] = 0.0
+            stat[g0:g1] = 0.0
+            lo, hi = min(lo, g0), max(hi, g1)  # the block maxima below cover it
         for bb in range(lo // B, (hi - 1) // B + 1):
             bmax[bb] = stat[bb * B : (bb + 1) * B].max()
     found = _merge(found, MIN_SEPARATION)
