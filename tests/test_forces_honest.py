@@ -156,6 +156,30 @@ def test_clean_steps_are_accurate_and_get_no_warning(steps):
         assert _coverage(res, truth, n) >= 0.85, n
 
 
+@pytest.mark.parametrize("params", [OWN, MuscleParameters.paper()], ids=["own", "paper"])
+def test_gap_at_a_step_keeps_its_neighbours(params):
+    # Steps 50 ms apart (0.15 s and 0.2 s), a 50 ms gap in x2 from 0.2 s: the gap holds
+    # a step and another lies at its margin. The steps found with the gap must be those
+    # found without it (within 3 samples), on both muscles: a "one step per gap" rule
+    # that closed the gap's neighbourhood for good lost the steps at 0.2 s and 0.35 s
+    # here (f4 5.2 -> 8.2 % on our muscle); measured now: the same six steps.
+    S = lambda a, b: lambda t: 1.0 * ((t >= a) & (t < b))  # noqa: E731
+    inputs = _balanced(
+        lambda t: 6 * S(0.08, 0.3)(t),
+        lambda t: 10 * S(0.15, 0.4)(t),
+        lambda t: 5 * S(0.2, 0.35)(t),
+        lambda t: 20 * S(0.05, 0.25)(t),
+    )
+    rec, truth = _record(params, inputs, seed=31)
+    base = invert(params, rec, "joint", kernel_residual=False)
+    rec.columns["x2"][200:250] = np.nan
+    res = invert(params, rec, "joint", kernel_residual=False)
+    ref = np.array([s.sample for s in base.joint.steps])
+    got = np.array([s.sample for s in res.joint.steps])
+    assert len(got) == len(ref)
+    assert np.all(np.abs(got - ref) <= 3), (got, ref)
+
+
 def test_parameter_quality_travels(steps):
     rec, _ = steps
     p = MuscleParameters(

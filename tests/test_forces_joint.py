@@ -206,9 +206,7 @@ def test_gap_next_to_steps_adds_no_steps(params):
     # a correct treatment of the gap adds a step only by chance (expected 0.12). Before
     # the steps near a gap were refitted jointly on the exact filter and kept only while
     # significant, 15-16 steps were added here (the remainder of a signature that the
-    # steady filter mismatches around the gap); measured now: none. A "one step per gap"
-    # rule that kept the gap's neighbourhood closed lost the load step at a gap's start
-    # when another step lay 50 samples before it (the last case).
+    # steady filter mismatches around the gap); measured now: none.
     from myochain import MuscleParameters
 
     m = Muscle() if params is None else Muscle(MuscleParameters(**params))
