@@ -127,15 +127,14 @@ def test_20_hz_flags_f4_and_its_band_covers(osc20):
     assert "what the markers determine" in res.summary()
 
 
+def _pulses(*spans):
+    """Balanced inputs P1, P2, P3, P_ext, each a pulse ``(size N, start s, end s)``."""
+    return _balanced(*(lambda t, a=a, b=b, c=c: c * ((t >= a) & (t < b)) for c, a, b in spans))
+
+
 @pytest.fixture(scope="module")
 def steps():
-    S = lambda a, b: lambda t: 1.0 * ((t >= a) & (t < b))  # noqa: E731
-    inputs = _balanced(
-        lambda t: 6 * S(0.08, 0.3)(t),
-        lambda t: 9 * S(0.12, 0.42)(t),
-        lambda t: 4 * S(0.2, 0.45)(t),
-        lambda t: 20 * S(0.05, 0.25)(t),
-    )
+    inputs = _pulses((6, 0.08, 0.3), (9, 0.12, 0.42), (4, 0.2, 0.45), (20, 0.05, 0.25))
     return _record(OWN, inputs, seed=8)
 
 
@@ -163,14 +162,8 @@ def test_gap_at_a_step_keeps_its_neighbours(params):
     # found without it (within 3 samples), on both muscles: a "one step per gap" rule
     # that closed the gap's neighbourhood for good lost the steps at 0.2 s and 0.35 s
     # here (f4 5.2 -> 8.2 % on our muscle); measured now: the same six steps.
-    S = lambda a, b: lambda t: 1.0 * ((t >= a) & (t < b))  # noqa: E731
-    inputs = _balanced(
-        lambda t: 6 * S(0.08, 0.3)(t),
-        lambda t: 10 * S(0.15, 0.4)(t),
-        lambda t: 5 * S(0.2, 0.35)(t),
-        lambda t: 20 * S(0.05, 0.25)(t),
-    )
-    rec, truth = _record(params, inputs, seed=31)
+    inputs = _pulses((6, 0.08, 0.3), (10, 0.15, 0.4), (5, 0.2, 0.35), (20, 0.05, 0.25))
+    rec, _ = _record(params, inputs, seed=31)
     base = invert(params, rec, "joint", kernel_residual=False)
     rec.columns["x2"][200:250] = np.nan
     res = invert(params, rec, "joint", kernel_residual=False)
