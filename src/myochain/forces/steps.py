@@ -248,9 +248,12 @@ def detect_steps(
 
     Steps are taken greedily, largest statistic first; each one is removed from the
     innovations and the statistic updated around it (through the signature's
-    autocorrelation ``R(m)``, or exactly near the end of the record), until no statistic
-    exceeds the threshold. Then, with every other step removed, the statistic of each
-    step over the neighbouring samples gives the posterior of its time.
+    autocorrelation ``R(m)``, or by correlating the innovations again near the end of
+    the record and near a missing marker), until no statistic exceeds the threshold.
+    Two steps closer than :data:`TIME_WINDOW` are kept only if they beat one step at a
+    free time (with the pair's own information near the end and near gaps). Then, with
+    every other step removed, the statistic of each step over the neighbouring samples
+    gives the posterior of its time.
 
     Parameters
     ----------
