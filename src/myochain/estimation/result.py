@@ -80,11 +80,11 @@ class DecayWindow(Window):
     def __repr__(self) -> str:
         return f"DecayWindow(start={self.start}, stop={self.stop}, blocks={len(self._parts[3])})"
 
-    def _block(self, lo: int, hi: int, D: np.ndarray) -> np.ndarray:
+    def _lags(self, D: np.ndarray, lags: slice) -> np.ndarray:
+        """``base + sym(A_j D A_j' + E_j)`` for the lags ``j`` of a block from ``D``."""
         base, A, E, _ = self._parts
-        b = hi - lo
-        Dm = A[:b] @ D @ A[:b].transpose(0, 2, 1) + E[:b]
-        return (0.5 * (Dm + Dm.transpose(0, 2, 1)))[::-1] + base
+        Dm = A[lags] @ D @ A[lags].transpose(0, 2, 1) + E[lags]
+        return 0.5 * (Dm + Dm.transpose(0, 2, 1)) + base
 
     @property
     def cov(self) -> np.ndarray:  # type: ignore[override]
@@ -92,18 +92,16 @@ class DecayWindow(Window):
         base = self._parts[0]
         out = np.empty((self.stop - self.start, *base.shape))
         for lo, hi, D in self._parts[3]:
-            out[lo - self.start : hi - self.start] = self._block(lo, hi, D)
+            out[lo - self.start : hi - self.start] = self._lags(D, slice(hi - lo))[::-1]
         return out
 
     def at(self, i: int) -> np.ndarray:
         """The covariance at sample ``start + i`` (n, n)."""
-        base, A, E, blocks = self._parts
         k = self.start + int(i)
-        for lo, hi, D in blocks:
+        for lo, hi, D in self._parts[3]:
             if lo <= k < hi:
                 j = hi - 1 - k
-                X = A[j] @ D @ A[j].T + E[j]
-                return 0.5 * (X + X.T) + base
+                return self._lags(D, slice(j, j + 1))[0]
         raise IndexError(f"sample {k} is outside the window [{self.start}, {self.stop})")
 
     def quadratic(self, M: np.ndarray) -> np.ndarray:

@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
-import scipy.stats
 
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import IdentificationError, ParameterError
@@ -74,7 +73,15 @@ from .augmented import (
     basis_matrix,
 )
 from .observability import Observability, observability
-from .steps import GAP_MARGIN, Step, detect_jumps, detect_steps, signatures, start_offset
+from .steps import (
+    GAP_MARGIN,
+    Step,
+    detect_jumps,
+    detect_steps,
+    detection_threshold,
+    signatures,
+    start_offset,
+)
 
 __all__ = [
     "Basis",
@@ -495,8 +502,7 @@ def _refine_near_gaps(
     q: np.ndarray,
     r: float,
     found: list[Step],
-    threshold: float,
-    reach: int,
+    alpha: float,
     n: int | None = None,
 ) -> list[Step]:
     """Step sizes near gaps by exact least squares on the time-varying filter, and only
@@ -504,28 +510,26 @@ def _refine_near_gaps(
 
     The detector's sizes use the steady filter's signatures, which differ inside the
     windows around a gap (the detector takes one step per gap for that reason: the rest
-    of a mismatched signature is not a new step). For the steps within ``reach`` samples
-    of a gap (twice the detector's :data:`~.steps.GAP_MARGIN`: the rest of a mismatched
-    signature peaks just outside that margin), the innovations of the exact filter are
-    linear in their sizes: the signature of each size is the innovation response of the exact filter (its gains at the gaps) to a unit step,
-    from one run's covariances for all of them
-    (:func:`~myochain.estimation.perturbation_response`), and the correction is the
+    of a mismatched signature is not a new step). For the steps within twice the
+    detector's :data:`~.steps.GAP_MARGIN` of a gap (the rest of a mismatched signature
+    peaks just outside that margin), the innovations of the exact filter are linear in
+    their sizes: the signature of each size is the innovation response of the exact
+    filter (its gains at the gaps) to a unit step, from one run's covariances for all of
+    them (:func:`~myochain.estimation.perturbation_response`), and the correction is the
     weighted least-squares fit of those signatures to the innovations left with the
     detected sizes (its inverse information replaces the steady covariance of the sizes).
     A step whose exact statistic ``size' cov^-1 size`` falls below the detector's
-    ``threshold`` is the remainder of a mismatched signature: the least significant is
-    dropped (its size set to zero) and the others fitted again, until all pass.
+    threshold at ``alpha`` (:func:`~.steps.detection_threshold`) is the remainder of a
+    mismatched signature: the least significant is dropped (its size set to zero) and the
+    others fitted again, until all pass.
     """
     m = prob.model
     N = prob.Y.shape[1] if n is None else n
     Y = prob.Y[:, :N]
     found = [s for s in found if s.sample < N]
     gap_t = np.flatnonzero(np.isnan(Y).any(axis=0))
-    near = [
-        i
-        for i, s in enumerate(found)
-        if np.any((gap_t - s.sample <= reach) & (s.sample - gap_t <= reach))
-    ]
+    reach = 2 * GAP_MARGIN
+    near = [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= reach)]
     if not near:
         return found
     jumps = [(s.sample, s.size) for s in found]
@@ -542,6 +546,7 @@ def _refine_near_gaps(
             lo, hi = max(ka, kc), min(ka + Xa.shape[1], kc + Wc.shape[1])
             A[a, c] = np.sum(Xa[:, lo - ka : hi - ka] * Wc[:, lo - kc : hi - kc]) if hi > lo else 0
     b = np.array([np.sum(Xa * out.whitened[:, ka : ka + Xa.shape[1]]) for ka, Xa, _ in cols])
+    threshold = detection_threshold(alpha, N)
     s0 = np.concatenate([found[i].size for i in near])
     keep = list(range(len(near)))
     while True:
@@ -770,9 +775,7 @@ def joint_estimate(
         out, ss = prob.run(q, r, [], mode="detect", n=n)
         steps = detect_steps(prob.model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
         if steps and prob.gaps:  # exact sizes for the steps next to a gap
-            N_det = out.innovations.shape[1]
-            threshold = scipy.stats.chi2.isf(alpha / max(N_det - 1, 1), df=N_F)
-            steps = _refine_near_gaps(prob, q, r, steps, threshold, 2 * GAP_MARGIN, n)
+            steps = _refine_near_gaps(prob, q, r, steps, alpha, n)
         return steps
 
     def as_jumps(steps: list[Step]) -> list[tuple[int, np.ndarray]]:

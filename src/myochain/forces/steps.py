@@ -38,7 +38,15 @@ import scipy.stats
 from ..estimation import SteadyState
 from .augmented import N_F, AugmentedModel
 
-__all__ = ["GAP_MARGIN", "Step", "detect_jumps", "detect_steps", "start_offset", "signatures"]
+__all__ = [
+    "GAP_MARGIN",
+    "Step",
+    "detect_jumps",
+    "detect_steps",
+    "detection_threshold",
+    "start_offset",
+    "signatures",
+]
 
 #: Longest step signature used by the detector, samples (bounds its cost per step).
 MAX_SIGNATURE = 2000
@@ -237,6 +245,25 @@ def _merge(found: dict[int, np.ndarray], sep: int) -> dict[int, np.ndarray]:
     return out
 
 
+def detection_threshold(alpha: float, N: int) -> float:
+    """The statistic a step must exceed in a record of ``N`` samples: chi^2 with 4
+    degrees of freedom at ``alpha`` Bonferroni-corrected over the ``N - 1`` candidate
+    samples (a family-wise false-alarm probability ``alpha`` per record).
+
+    Parameters
+    ----------
+    alpha : float
+        Family-wise false-alarm probability over the record.
+    N : int
+        Samples in the record.
+
+    Returns
+    -------
+    float
+    """
+    return float(scipy.stats.chi2.isf(alpha / max(N - 1, 1), df=N_F))
+
+
 def detect_steps(
     model: AugmentedModel,
     ss: SteadyState,
@@ -354,7 +381,7 @@ def detect_steps(
 
     stat = statistic(0, N)
     stat[0] = 0.0  # the first sample belongs to the prior
-    threshold = scipy.stats.chi2.isf(alpha / max(N - 1, 1), df=N_F)
+    threshold = detection_threshold(alpha, N)
     B = 1024
     nblocks = -(-N // B)
     padded = np.full(nblocks * B, -np.inf)
