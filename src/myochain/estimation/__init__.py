@@ -10,7 +10,14 @@ covariance, before gaps and at the end (:mod:`~myochain.estimation.kalman`).
 The kinematics of one marker and the force-augmented muscle are two such models.
 """
 
-from .kalman import exact_smoother, kalman_filter, perturbation_response, rts_smoother, smooth
+from .kalman import (
+    Measurements,
+    exact_smoother,
+    kalman_filter,
+    perturbation_response,
+    rts_smoother,
+    smooth,
+)
 from .model import LinearGaussianModel, van_loan
 from .result import DecayWindow, StateEstimate, Window
 from .steady import SteadyState, smoother_gain, solve_riccati, solve_stein, steady_state
@@ -18,6 +25,7 @@ from .steady import SteadyState, smoother_gain, solve_riccati, solve_stein, stea
 __all__ = [
     "DecayWindow",
     "LinearGaussianModel",
+    "Measurements",
     "StateEstimate",
     "SteadyState",
     "Window",

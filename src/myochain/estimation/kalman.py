@@ -23,18 +23,20 @@ process covariance that changes from interval to interval.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .._blas import single_thread_blas
 from ..discretization import Discretization
 from ..errors import ParameterError
 from ..recursion import BlockPropagator
-from .missing import MAX_ENTRIES, MAX_WORK, GapFit
+from .missing import MAX_ENTRIES, MAX_WORK, Cluster, GapFit, cholesky_inverse
 from .model import LinearGaussianModel
 from .recovery import Recovery
 from .result import DecayWindow, StateEstimate, Window
 from .steady import SteadyState, joseph_update, smoother_gain, steady_state
 
 __all__ = [
+    "Measurements",
     "kalman_filter",
     "rts_smoother",
     "smooth",
@@ -67,18 +69,115 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def _inputs(model: LinearGaussianModel, Y: object, U: object) -> tuple[np.ndarray, np.ndarray]:
+class Measurements:
+    """Measurements prepared once for many filter runs of one record.
+
+    The pattern of the missing values (which samples have a gap, which values are
+    missing) and the filled copy the steady pass runs over (:mod:`.missing`) depend on the
+    data only; a fit that filters the same record hundreds of times (maximum likelihood)
+    prepares them once and hands this object to :func:`kalman_filter` as ``Y``.
+
+    Parameters
+    ----------
+    Y : array_like, shape (p, N)
+        Measurements; NaN marks a missing value (any subset of rows at any sample). A
+        single row may be given as shape (N,). Copied.
+
+    Attributes
+    ----------
+    Y : numpy.ndarray, shape (p, N)
+        The measurements (read-only).
+    observed : numpy.ndarray of bool, shape (p, N)
+        Which values are there.
+    """
+
+    def __init__(self, Y: object) -> None:
+        Y = np.array(Y, dtype=float)
+        if Y.ndim == 1:
+            Y = Y[None, :]
+        if Y.ndim != 2:
+            raise ParameterError(
+                f"Y must have shape (p, N) (measurements x samples), got {Y.shape}"
+            )
+        if np.isinf(Y).any():
+            raise ParameterError("Y must not contain infinities (NaN marks a missing value)")
+        if Y.shape[1] < 1:
+            raise ParameterError("Y must have at least one sample")
+        Y.setflags(write=False)
+        self.Y = Y
+        obs = ~np.isnan(Y)
+        obs.setflags(write=False)
+        self.observed = obs
+        #: Samples with every row observed.
+        self.full = obs.all(axis=0)
+        filled = Y.T.copy()  # time-major, as the propagator reads it
+        _fill(filled, obs)
+        #: The measurements with each missing value filled, time-major (N, p).
+        self.filled = filled
+        self.full_idx = np.flatnonzero(self.full)
+        self.nonfull = np.flatnonzero(~self.full)
+        #: Start and end (exclusive) of each run of samples with a missing value.
+        self.gap_starts, self.gap_ends = _runs(~self.full)
+        #: ``(sample, row)`` of every missing value, by sample.
+        self.missing = np.argwhere(~obs.T)
+        self._clusters: dict[tuple[int, int], tuple[list[Cluster], int]] = {}
+
+    def clusters(self, k0: int, horizon: int) -> tuple[list[Cluster], int]:
+        """The gaps from sample ``k0`` on, grouped into clusters closer than ``horizon``
+        samples (the reach of a shift's signature, :attr:`.missing.GapFit.horizon`), up
+        to the first cluster too costly to regress, and the sample where that one starts
+        (N when none is). Kept for the next run with the same horizon.
+
+        Parameters
+        ----------
+        k0 : int
+            First sample.
+        horizon : int
+            Samples after which a signature has decayed.
+
+        Returns
+        -------
+        tuple
+            ``([Cluster, ...], sample)``.
+        """
+        key = (k0, horizon)
+        if key not in self._clusters:
+            self._clusters[key] = self._group(k0, horizon)
+        return self._clusters[key]
+
+    def _group(self, k0: int, horizon: int) -> tuple[list[Cluster], int]:
+        starts, ends = self.gap_starts, self.gap_ends
+        p, N = self.Y.shape
+        i = int(np.searchsorted(ends, k0, side="right"))
+        out: list[Cluster] = []
+        while i < starts.size:
+            g0, E = max(int(starts[i]), k0), int(ends[i])
+            i += 1
+            while i < starts.size and starts[i] - E < horizon:
+                E = int(ends[i])
+                i += 1
+            sel = slice(*np.searchsorted(self.missing[:, 0], [g0, E]))
+            miss = self.missing[sel]
+            k, L = miss.shape[0], E - g0
+            if k * L * p > MAX_ENTRIES or k * k * L * p > MAX_WORK:
+                return out, g0
+            out.append(Cluster(g0, E, miss))
+        return out, N
+
+
+def _inputs(model: LinearGaussianModel, Y: object, U: object) -> tuple[Measurements, np.ndarray]:
     p, m = model.n_outputs, model.n_inputs
-    Y = np.asarray(Y, dtype=float)
-    if Y.ndim == 1 and p == 1:
-        Y = Y[None, :]
-    if Y.ndim != 2 or Y.shape[0] != p:
-        raise ParameterError(f"Y must have shape ({p}, N) (measurements x samples), got {Y.shape}")
-    if np.isinf(Y).any():
-        raise ParameterError("Y must not contain infinities (NaN marks a missing value)")
-    N = Y.shape[1]
-    if N < 1:
-        raise ParameterError("Y must have at least one sample")
+    if not isinstance(Y, Measurements):
+        if np.ndim(Y) == 1 and p != 1:
+            raise ParameterError(
+                f"Y must have shape ({p}, N) (measurements x samples), got {np.shape(Y)}"
+            )
+        Y = Measurements(Y)
+    if Y.Y.shape[0] != p:
+        raise ParameterError(
+            f"Y must have shape ({p}, N) (measurements x samples), got {Y.Y.shape}"
+        )
+    N = Y.Y.shape[1]
     if U is None:
         U = np.zeros((m, N))
     else:
@@ -121,7 +220,7 @@ class _Forward:
         self,
         b: LinearGaussianModel,
         ss: SteadyState,
-        Y: np.ndarray,
+        data: Measurements,
         U: np.ndarray,
         *,
         keep_predicted: bool,
@@ -132,13 +231,15 @@ class _Forward:
         covariances: bool = True,
     ) -> None:
         self.b, self.ss = b, ss
+        self.data = data
+        Y = data.Y
         self.Y, self.U = Y, U
         n, p, m = b.n_states, b.n_outputs, b.n_inputs
         N = Y.shape[1]
         self.n, self.p, self.m, self.N = n, p, m, N
         self.G = b.G if b.G is not None else np.zeros((n, 0))
-        self.obs = ~np.isnan(Y)
-        self.full = self.obs.all(axis=0)
+        self.obs = data.observed
+        self.full = data.full
         self.count_from = count_from
         self.likelihood_only = likelihood_only
         #: keep the per-sample covariances of the windows
@@ -156,12 +257,11 @@ class _Forward:
         self._piece_f: list[np.ndarray] = []
         self._piece_start = -1
         self._patterns: dict[bytes, tuple] = {}
-        self.Si = np.linalg.inv(ss.S)
-        self.logdetS = float(np.linalg.slogdet(ss.S)[1])
+        self.Li, self.logdetS = cholesky_inverse(ss.S)  # S^-1 = Li' Li
+        self.Si = self.Li.T @ self.Li
         UYT = np.empty((N, m + p))  # time-major: contiguous chunks for the propagator
         UYT[:, :m] = U.T
-        UYT[:, m:] = Y.T
-        _fill(UYT[:, m:], self.obs)
+        UYT[:, m:] = data.filled
         self.UY = UYT.T
         K, F, H = ss.K, b.F, b.H
         IKH = np.eye(n) - K @ H
@@ -423,28 +523,6 @@ class _Forward:
             self._piece_f.append(0.5 * (Pf + np.swapaxes(Pf, 1, 2)))
         return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s[T]), D_end
 
-    def _clusters(self, k0: int) -> tuple[list[tuple[int, int, np.ndarray]], int]:
-        """The gaps from k0 on, grouped into clusters closer than the signatures' horizon:
-        ``[(g0, E, missing)]`` up to the first cluster too costly to regress, and the
-        sample where that one starts (N when none is)."""
-        fit = self.gapfit
-        starts, ends = self._nonfull_starts, self._nonfull_ends
-        i = int(np.searchsorted(ends, k0, side="right"))
-        out: list[tuple[int, int, np.ndarray]] = []
-        while i < starts.size:
-            g0, E = max(int(starts[i]), k0), int(ends[i])
-            i += 1
-            while i < starts.size and starts[i] - E < fit.horizon:
-                E = int(ends[i])
-                i += 1
-            sel = slice(*np.searchsorted(self._missing[:, 0], [g0, E]))
-            miss = self._missing[sel]
-            k, L = miss.shape[0], E - g0
-            if k * L * self.p > MAX_ENTRIES or k * k * L * self.p > MAX_WORK:
-                return out, g0
-            out.append((g0, E, miss))
-        return out, self.N
-
     def shifted_stretch(self, k0: int, x: np.ndarray) -> tuple[int, np.ndarray | None]:
         """The likelihood from k0 (filter steady there, x the predicted mean) with the gaps
         as unknown shifts (:mod:`.missing`): one steady pass over the filled data, then
@@ -454,27 +532,31 @@ class _Forward:
         if self._nonfull_ends.size == 0 or self._nonfull_ends[-1] <= k0:  # no gap left
             return self.N, self.steady_stretch(k0, self.N, x, last=True)
         if self.gapfit is None:
-            ss = self.ss
-            self.gapfit = GapFit(self.b.F, self.b.H, ss.K, ss.S, limit=self.N)
+            self.gapfit = GapFit(self.b.F, self.b.H, self.ss.K, self.Li, limit=self.N)
         fit = self.gapfit
-        clusters, k1 = self._clusters(k0)
+        clusters, k1 = self.data.clusters(k0, fit.horizon)
         if k1 == k0:
             return k0, x
         x_next = self.steady_stretch(k0, k1, x, last=k1 == self.N)
-        for g0, E, miss in clusters:
-            X, Xi = fit.regression(g0, E, miss)
-            Xf = X.reshape(miss.shape[0], -1)
-            C = Xf @ Xf.T
-            s = Xf @ (fit.Li @ self.e[:, g0:E]).T.reshape(-1)
+        for cl in clusters:
+            g0, E, k = cl.g0, cl.E, cl.missing.shape[0]
+            X, Xi = fit.regression(cl)
+            Xf = X.reshape(k, -1)
             J = min(k1 - E, fit.horizon)
+            ew = self.Li @ self.e[:, g0 : E + J]  # whitened innovations of the filled data
+            C = Xf @ Xf.T
+            s = Xf @ ew[:, : E - g0].T.reshape(-1)
             if J > 0:  # the signatures after the segment
                 C += Xi.T @ fit.gram(J) @ Xi
-                s -= Xi.T @ fit.adjoint(fit.Li @ self.e[:, E : E + J])
-            Lc = np.linalg.cholesky(C)
-            u = np.linalg.solve(Lc, s)  # C = Lc Lc': s' C^-1 s = |u|^2
+                s -= Xi.T @ fit.adjoint(ew[:, E - g0 :])
+            # C = Lc Lc': s' C^-1 s = |Lc^-1 s|^2 (LAPACK directly: one small factor)
+            Lc, info = lapack.dpotrf(C, lower=1, clean=0)
+            if info != 0:
+                raise np.linalg.LinAlgError("the gap's shift regression is singular")
+            u, info = lapack.dtrtrs(Lc, s, lower=1)
             self.quad -= float(u @ u)
-            self.logdet += 2.0 * float(np.sum(np.log(np.diag(Lc))))
-            self.n_obs -= miss.shape[0]
+            self.logdet += 2.0 * float(np.log(Lc.diagonal()).sum())
+            self.n_obs -= k
             self.e[:, g0 : E + J] = np.nan  # those of the filled data, not the record's
             self.windows.append((g0, E + J))
         return k1, x_next
@@ -489,11 +571,9 @@ class _Forward:
             scale = np.outer(d, d)
             if _close(P, ss.P, scale):
                 start = False
-        nonfull = np.flatnonzero(~self.full)
-        full_idx = np.flatnonzero(self.full)
-        starts_, ends_ = _runs(~self.full)
-        self._nonfull_starts, self._nonfull_ends = starts_, ends_
-        self._missing = np.argwhere(~self.obs.T)  # (sample, row), by sample
+        data = self.data
+        nonfull, full_idx = data.nonfull, data.full_idx
+        self._nonfull_ends = data.gap_ends
         if start:  # sample by sample from a prior far from the steady state
             k, x, D = self.start_window(x, P, scale)
         while k < N:
@@ -574,8 +654,9 @@ def kalman_filter(
     ----------
     model : LinearGaussianModel
         The model.
-    Y : array_like, shape (p, N)
+    Y : array_like, shape (p, N), or Measurements
         Measurements; NaN marks a missing value (any subset of rows at any sample).
+        :class:`Measurements` prepared once save their preparation in repeated runs.
     U : array_like, shape (m, N), optional
         Known inputs (zero when omitted).
     x0 : array_like, shape (n,), optional
@@ -974,7 +1055,8 @@ def exact_smoother(
     StateEstimate
         Every sample in one window: all covariances kept.
     """
-    Y, U = _inputs(model, Y, U)
+    data, U = _inputs(model, Y, U)
+    Y = data.Y
     n, p, N = model.n_states, model.n_outputs, Y.shape[1]
     s = np.ones(n) if model.scale is None else model.scale
     b = model.balanced()

@@ -30,10 +30,18 @@ does not grow with the record. ``O_J`` comes from a doubling table
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .recovery import row_powers
 
-__all__ = ["MAX_ENTRIES", "MAX_WORK", "HORIZON_TOLERANCE", "GapFit"]
+__all__ = [
+    "MAX_ENTRIES",
+    "MAX_WORK",
+    "HORIZON_TOLERANCE",
+    "Cluster",
+    "GapFit",
+    "cholesky_inverse",
+]
 
 #: Largest dense regression (missing values x samples x rows) fitted; beyond it the
 #: time-varying loop is used.
@@ -41,79 +49,155 @@ MAX_ENTRIES = 5_000_000
 #: Largest cost of one cluster's normal equations (missing values^2 x samples x rows,
 #: about a flop each): beyond it the time-varying loop through the gaps is cheaper.
 MAX_WORK = 20_000_000
-#: The signatures have ended where every entry of ``Phi^J`` (balanced coordinates) is
-#: below this.
+#: The signatures have ended where the Frobenius norm of ``Phi^J`` (balanced
+#: coordinates) is below this.
 HORIZON_TOLERANCE = 1e-16
 _MAX_DOUBLINGS = 62
+_NEVER = int(np.iinfo(np.int64).max)
+
+
+class Cluster:
+    """The missing values of one segment of a record, with the indices of its regression
+    (data only: prepared once for many runs).
+
+    Parameters
+    ----------
+    g0, E : int
+        The segment ``[g0, E)``: from the first sample with a missing value to the end of
+        the last gap of the cluster.
+    missing : numpy.ndarray, shape (k, 2)
+        ``(sample, row)`` of the missing values in the segment, by sample.
+    """
+
+    def __init__(self, g0: int, E: int, missing: np.ndarray) -> None:
+        self.g0, self.E, self.missing = g0, E, missing
+        r = missing[:, 1]
+        if r.size and (r == r[0]).all():  # one row: no sort
+            self.rows, self.where = r[:1].copy(), np.zeros(r.size, dtype=np.intp)
+        else:
+            self.rows, self.where = np.unique(r, return_inverse=True)
+        L = E - g0
+        #: Rows of the zero-padded lag table (row-major by (row, lag), 2 L lags per row)
+        #: that make up each missing value's signature over the segment (k, L): lag
+        #: ``j - j0`` at sample ``g0 + j`` for the value at ``g0 + j0``.
+        self.take = (self.where * (2 * L) + L - (missing[:, 0] - g0))[:, None] + np.arange(L)
+        #: Samples from each missing value to the segment's last one.
+        self.to_end = E - 1 - missing[:, 0]
+
+
+def cholesky_inverse(S: np.ndarray) -> tuple[np.ndarray, float]:
+    """``L^-1`` (lower triangular, ``S = L L'``) and ``log det S`` of a covariance.
+
+    LAPACK's ``potrf`` and ``trtri`` directly: the matrices here are small and the
+    factor is taken once per likelihood evaluation, where numpy's wrappers cost more
+    than the arithmetic.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (p, p)
+        Symmetric positive definite.
+
+    Returns
+    -------
+    tuple
+        ``(L^-1, log det S)``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When ``S`` is not positive definite.
+    """
+    c, info = lapack.dpotrf(S, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("the innovation covariance is not positive definite")
+    Li, info = lapack.dtrtri(c, lower=1)
+    return Li, 2.0 * float(np.log(np.diagonal(c)).sum())
 
 
 class GapFit:
     """Innovation and state signatures of additive shifts of the measurements.
 
+    One table of the whitened innovation responses ``L^-1 H Phi^m`` serves both the
+    signatures inside a segment and the adjoint sums after it; the Gramian comes from a
+    doubling table.
+
     Parameters
     ----------
     F, H : numpy.ndarray
         Model matrices.
-    K, S : numpy.ndarray
-        Steady-state gain and innovation covariance.
+    K : numpy.ndarray
+        Steady-state gain.
+    Li : numpy.ndarray
+        Inverse lower Cholesky factor of the steady innovation covariance (``S^-1 =
+        Li' Li``; :func:`cholesky_inverse`).
     limit : int, optional
         Samples of the record: the horizon is not sought beyond them.
     """
 
     def __init__(
-        self, F: np.ndarray, H: np.ndarray, K: np.ndarray, S: np.ndarray, limit: int | None = None
+        self, F: np.ndarray, H: np.ndarray, K: np.ndarray, Li: np.ndarray, limit: int | None = None
     ) -> None:
-        n = F.shape[0]
         self.H = H
-        self.Phi = F @ (np.eye(n) - K @ H)
-        self.Li = np.linalg.inv(np.linalg.cholesky(S))  # S^-1 = Li' Li
-        self.LH = self.Li @ H
         self.FK = F @ K
-        self.phiFK = self.FK[None]  # Phi^m F K, m = 0 ..
+        self.Phi = F - self.FK @ H
+        self.Li = Li
+        self.LH = Li @ H
         # doubling table: O[i] = O_(2^i), Pw[i] = Phi^(2^i), until Phi^(2^i) has decayed
-        O, Pw = [self.LH.T @ self.LH], [self.Phi]
+        Pw = [self.Phi]
+        O = [self.LH.T @ self.LH]
         most = _MAX_DOUBLINGS if limit is None else max(1, int(limit) - 1).bit_length() + 1
-        decayed = np.abs(Pw[-1]).max() <= HORIZON_TOLERANCE
+        tol2 = HORIZON_TOLERANCE**2
+        v = Pw[-1].reshape(-1)
+        decayed = float(v @ v) <= tol2
         while not decayed and len(Pw) < most:
-            O.append(O[-1] + Pw[-1].T @ O[-1] @ Pw[-1])
-            Pw.append(Pw[-1] @ Pw[-1])
-            decayed = np.abs(Pw[-1]).max() <= HORIZON_TOLERANCE
+            A = Pw[-1]
+            O.append(O[-1] + A.T @ O[-1] @ A)
+            Pw.append(A @ A)
+            v = Pw[-1].reshape(-1)
+            decayed = float(v @ v) <= tol2
         self._O, self._Pw = O, Pw
         #: Samples after which a shift's signature has decayed below rounding (the
         #: largest int when it does not within the record: every gap then interacts).
-        self.horizon = 2 ** (len(Pw) - 1) if decayed else np.iinfo(np.int64).max
-        self._blocks: dict[int, np.ndarray] = {}
+        self.horizon = 2 ** (len(Pw) - 1) if decayed else _NEVER
+        self._T = self.LH[None]  # L^-1 H Phi^m, m = 0 ..
 
-    def _grow(self, L: int) -> None:
-        if self.phiFK.shape[0] < L:
-            self.phiFK = row_powers(self.FK, self.Phi, L, left=False)
+    def _left(self, count: int) -> np.ndarray:
+        """``L^-1 H Phi^m`` for ``m < count`` (count, p, n)."""
+        if self._T.shape[0] < count:  # at least a block of the adjoint: one table
+            self._T = row_powers(self.LH, self.Phi, max(count, 64), squares=self._Pw)
+        return self._T[:count]
 
-    def regression(self, g0: int, E: int, missing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Whitened signatures ``X`` (k, E - g0, p) and state responses ``Xi`` (n, k).
+    def regression(self, cluster: Cluster) -> tuple[np.ndarray, np.ndarray]:
+        """Whitened signatures ``X`` (k, L, p) and state responses ``Xi`` (n, k) of a
+        segment's missing values (``L = E - g0`` samples).
 
         Parameters
         ----------
-        g0, E : int
-            The segment.
-        missing : numpy.ndarray, shape (k, 2)
-            ``(sample, row)`` of the missing values in the segment.
+        cluster : Cluster
+            The segment and its missing values.
 
         Returns
         -------
         tuple of numpy.ndarray
+            ``X[a, j]`` is the whitened innovation at sample ``g0 + j`` of a unit shift
+            of missing value ``a``.
         """
-        L = E - g0
-        self._grow(L)
+        L = cluster.E - cluster.g0
         p = self.H.shape[0]
-        # whitened signatures by lag, preceded by L zero lags: row a of X reads lags
-        # (j - tau_a) for the samples j of the segment
-        lags = np.zeros((2 * L, p, p))
-        lags[L] = self.Li  # psi_0 = e_i
-        lags[L + 1 :] = -(self.Li @ (self.H @ self.phiFK[: L - 1]))
-        j0 = missing[:, 0] - g0
-        idx = (L - j0)[:, None] + np.arange(L)[None, :]
-        X = lags[idx, :, missing[:, 1][:, None]]  # (k, L, p)
-        Xi = self.phiFK[E - 1 - missing[:, 0], :, missing[:, 1]].T  # Phi^(E-tau-1) F K e_i
+        rows, where = cluster.rows, cluster.where
+        FKr = self.FK[:, rows]
+        # whitened signatures by lag, preceded by L zero lags, per row with a missing
+        # value: lag 0 is L^-1 e_i, lag m >= 1 is -L^-1 H Phi^(m-1) F K e_i
+        lags = np.zeros((2 * L, p, rows.size))
+        lags[L] = self.Li[:, rows]
+        if L > 1:
+            np.negative(self._left(L - 1) @ FKr, out=lags[L + 1 :])
+        if rows.size > 1:
+            lags = lags.transpose(2, 0, 1).copy()
+        X = lags.reshape(-1, p).take(cluster.take, axis=0)  # (k, L, p)
+        # Phi^(E - tau - 1) F K e_i: the state a shift leaves at the segment's end
+        right = row_powers(FKr, self.Phi, L, left=False, squares=self._Pw)  # (L, n, rows)
+        Xi = right[cluster.to_end, :, where].T
         return X, Xi
 
     def gram(self, J: int) -> np.ndarray:
@@ -130,12 +214,17 @@ class GapFit:
         """
         if J >= self.horizon:
             return self._O[-1]
-        acc = np.zeros_like(self._O[0])
-        Pa = np.eye(acc.shape[0])  # Phi^a, a the samples summed so far
-        for i in range(len(self._O)):
+        acc = None
+        Pa = None  # Phi^a, a the samples summed so far (None: the identity)
+        J = int(J)
+        for i in range(J.bit_length()):
             if (J >> i) & 1:
-                acc += Pa.T @ self._O[i] @ Pa
-                Pa = self._Pw[i] @ Pa
+                Oi = self._O[i]
+                if Pa is None:
+                    acc, Pa = Oi.copy(), self._Pw[i]
+                else:
+                    acc += Pa.T @ Oi @ Pa
+                    Pa = self._Pw[i] @ Pa
         return acc
 
     def adjoint(self, ew: np.ndarray) -> np.ndarray:
@@ -154,18 +243,19 @@ class GapFit:
         numpy.ndarray
         """
         p, J = ew.shape
-        # blocks of about sqrt(J) samples (between 64 and 4096): both sums stay short
-        B = min(J, 2 ** int(np.clip(np.ceil(0.5 * np.log2(max(J, 2))), 6, 12)))
-        if B not in self._blocks:
-            self._blocks[B] = row_powers(self.LH, self.Phi, B)  # (B, p, n)
-        G = self._blocks[B]
+        # blocks of a power of two near 4 sqrt(J) samples, between 64 and 4096: few
+        # products either way (a table of B lags, J / B steps of Horner's rule), and Phi^B
+        # is in the doubling table
+        half = ((max(J, 2) - 1).bit_length() + 1) // 2
+        B = min(J, 1 << min(12, max(6, half + 2)))
+        G = self._left(B)
         nb = -(-J // B)
         pad = np.zeros((nb * B, p))  # time-major: block b is row b of a (nb, B p) matrix
         pad[:J] = ew.T
         inner = pad.reshape(nb, B * p) @ G.reshape(B * p, -1)
         z = inner[-1]
         if nb > 1:
-            i = int(np.log2(B))
+            i = B.bit_length() - 1
             PhiBT = (self._Pw[i] if i < len(self._Pw) else np.linalg.matrix_power(self.Phi, B)).T
             for b in range(nb - 2, -1, -1):
                 z = PhiBT @ z + inner[b]

@@ -60,11 +60,18 @@ def powers(A: np.ndarray, count: int) -> np.ndarray:
     return out
 
 
-def row_powers(R: np.ndarray, A: np.ndarray, count: int, left: bool = True) -> np.ndarray:
+def row_powers(
+    R: np.ndarray,
+    A: np.ndarray,
+    count: int,
+    left: bool = True,
+    squares: list[np.ndarray] | None = None,
+) -> np.ndarray:
     """Products ``R A^j`` (or ``A^j R`` with ``left=False``) for ``j`` from 0 to ``count - 1``, by doubling.
 
-    ``2 log2(count)`` batched products: the stack filled so far is multiplied by
-    ``A^filled``, which is then squared.
+    ``2 log2(count)`` products: the stack filled so far, as one ``(filled r, n)`` matrix,
+    is multiplied by ``A^filled``, which is then squared (one matrix product each, not a
+    batch of small ones). ``A^j R`` is the transpose of ``R' (A')^j``.
 
     Parameters
     ----------
@@ -73,21 +80,31 @@ def row_powers(R: np.ndarray, A: np.ndarray, count: int, left: bool = True) -> n
     count : int
     left : bool
         ``R`` on the left of the powers.
+    squares : list of numpy.ndarray, optional
+        ``A^(2^i)`` for ``i = 0, 1, ..`` where already known (a doubling table); the
+        squares beyond them are formed here.
 
     Returns
     -------
-    numpy.ndarray, shape (count, r, n) (or (count, n, r))
+    numpy.ndarray, shape (count, r, n) (or (count, n, r), a transposed view, with
+    ``left=False``)
     """
-    out = np.empty((count,) + R.shape)
+    if not left:
+        sq = None if squares is None else [S.T for S in squares]
+        return np.swapaxes(row_powers(np.ascontiguousarray(R.T), A.T, count, squares=sq), 1, 2)
+    r, n = R.shape
+    out = np.empty((count, r, n))
     out[0] = R
+    flat = out.reshape(count * r, n)
     cur = A
-    filled = 1
+    filled, i = 1, 0
     while filled < count:
         m = min(filled, count - filled)
-        out[filled : filled + m] = out[:m] @ cur if left else cur @ out[:m]
+        np.matmul(flat[: m * r], cur, out=flat[filled * r : (filled + m) * r])
         filled += m
+        i += 1
         if filled < count:
-            cur = cur @ cur
+            cur = squares[i] if squares is not None and i < len(squares) else cur @ cur
     return out
 
 

@@ -53,6 +53,7 @@ from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import IdentificationError, ParameterError
 from ..estimation import (
     LinearGaussianModel,
+    Measurements,
     StateEstimate,
     SteadyState,
     kalman_filter,
@@ -364,6 +365,13 @@ class _Problem:
         self.z0 = _initial_state(muscle, model, Y)
         self.r_guess = max(_noise_guess(Y), 1e-9) ** 2
         self.r_floor = _noise_floor(Y)
+        self._data: dict[int, Measurements] = {}  # prepared once per length filtered
+
+    def measurements(self, N: int) -> Measurements:
+        """The first ``N`` samples, prepared for repeated filter runs."""
+        if N not in self._data:
+            self._data[N] = Measurements(self.Y[:, :N])
+        return self._data[N]
 
     def run(
         self,
@@ -385,7 +393,7 @@ class _Problem:
         U = m.inputs(self.P_ext[:N], [j for j in jumps if j[0] < N])
         ssm = m.state_space(q, r)
         ss = steady_state(ssm, smoother=mode == "smooth")
-        Y = self.Y[:, :N]
+        Y = self.measurements(N)
         if mode in ("smooth", "mean"):
             cov = mode == "smooth"
             return smooth(ssm, Y, U, x0=self.z0, steady=ss, covariances=cov), ss
