@@ -11,6 +11,7 @@ from myochain.errors import ParameterError
 from myochain.estimation import (
     DecayWindow,
     LinearGaussianModel,
+    Measurements,
     exact_smoother,
     kalman_filter,
     perturbation_response,
@@ -262,3 +263,39 @@ def test_smoothed_covariance_transient_is_kept_as_blocks() -> None:
     # one sample from the blocks is the same matrix as in the materialised array
     for k in (0, 1641, 2000, 2998):
         np.testing.assert_array_equal(fast.covariances("smoothed", k), Ca[:, :, k])
+
+
+def test_prepared_measurements_give_the_same_runs() -> None:
+    # Measurements only moves the data's preparation out of the run: the same arithmetic,
+    # so the same numbers bit for bit, with gaps in one and in several rows and with
+    # the likelihood from the shifted pass
+    m = _model()
+    Y, U = _data(m, 600, seed=5)
+    for row, a, b in GAPS["several rows"]:
+        Y[row, a:b] = np.nan
+    data = Measurements(Y)
+    for options in ({"keep": ("filtered",), "whiten": True}, {"keep": (), "likelihood_only": True}):
+        a = kalman_filter(m, Y, U, **options)
+        for _ in range(2):  # and again: nothing of a run is kept in the prepared data
+            b = kalman_filter(m, data, U, **options)
+            assert a.loglik == b.loglik
+            np.testing.assert_array_equal(a.innovations, b.innovations)
+    # a copy, read-only: the caller's array may change afterwards
+    Y[0, 0] = 123.0
+    assert data.Y[0, 0] != 123.0
+    with pytest.raises(ValueError, match="read-only"):
+        data.Y[0, 0] = 1.0
+    assert data.observed.sum() == np.isfinite(data.Y).sum()
+
+
+def test_prepared_measurements_refuse_bad_input() -> None:
+    m = _model()
+    with pytest.raises(ParameterError, match="Y must not contain infinities"):
+        Measurements(np.array([[0.0, np.inf]]))
+    with pytest.raises(ParameterError, match=r"Y must have shape \(p, N\)"):
+        Measurements(np.zeros((2, 3, 4)))
+    with pytest.raises(ParameterError, match="at least one sample"):
+        Measurements(np.zeros((2, 0)))
+    # prepared for another model: the rows must match the model's outputs
+    with pytest.raises(ParameterError, match=r"Y must have shape \(2, N\)"):
+        kalman_filter(m, Measurements(np.zeros((3, 10))))

@@ -685,11 +685,13 @@ class _Bands:
         var = self.est.variances("smoothed", M @ self.Tz)
         L, N = self.L, self.N
         MA = M @ self.A  # (2 L + 1, m, 4): the response of M theta, for every step
+        ones = np.ones(MA.shape[2])
         for s in self.steps:
             k = s.sample
             lo, hi = max(0, k - L), min(N, k + L + 1)
-            seg = MA[lo - k + L : hi - k + L]
-            var[:, lo:hi] += np.sum((seg @ s.cov) * seg, axis=2).T
+            seg = MA[lo - k + L : hi - k + L]  # (hi - lo, m, 4)
+            flat = seg.reshape(-1, seg.shape[2])  # the size's covariance: two products
+            var[:, lo:hi] += (((flat @ s.cov) * flat) @ ones).reshape(hi - lo, -1).T
             s1, s2, a, b = self._time_moments(s)
             var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
         n0 = min(L, N)

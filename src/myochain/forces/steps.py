@@ -309,12 +309,21 @@ def detect_steps(
     W = np.array(whitened, dtype=float)
     d = _correlate(W, Gam)
     GS = np.einsum("cd,jdk->jck", Si, Gam)  # S^-1 Gamma_j
+    GS_rows = GS.reshape(L * p, N_F)  # the same, one row per (lag, marker): one product
+
+    def signature(first: int, stop: int, size: np.ndarray) -> np.ndarray:
+        """Whitened innovations (p, stop - first) of a step ``size`` at its lags
+        ``first .. stop - 1``."""
+        return (GS_rows[first * p : stop * p] @ size).reshape(stop - first, p).T
+
     Ccum, special, pos, Cinv_sp, gap_t = _observed_information(Gam, ss, observed, N)
     # R[m] = sum_{j < L - m} Gamma_j^T S^-1 Gamma_{j+m}, by FFT over j
     nfft = scipy.fft.next_fast_len(2 * L, real=True)
     Ga = scipy.fft.rfft(Gam, nfft, axis=0)
     Gb = scipy.fft.rfft(GS, nfft, axis=0)
     R = scipy.fft.irfft(np.einsum("fci,fck->fik", Ga.conj(), Gb), nfft, axis=0)[:L]
+    R_rows = np.ascontiguousarray(R).reshape(L * N_F, N_F)  # R(m) u as one product
+    RT_rows = np.ascontiguousarray(np.swapaxes(R, 1, 2)).reshape(L * N_F, N_F)  # R(m)' u
     Cinv_full = np.linalg.pinv(Ccum[L], hermitian=True)
     missing = None if observed is None else ~np.asarray(observed, dtype=bool)
     gap_mark = np.zeros(N + 1, dtype=np.intp)
@@ -324,25 +333,29 @@ def detect_steps(
     def cinv(k: int) -> np.ndarray:
         return Cinv_sp[pos[k]] if special[k] else Cinv_full
 
-    def statistic(lo: int, hi: int) -> np.ndarray:
-        dd = d[:, lo:hi]
+    def statistic_of(dd: np.ndarray, lo: int) -> np.ndarray:
+        """``d' C(k)^-1 d`` for the columns ``dd`` of samples ``lo, lo + 1, ..``."""
         out = np.sum(dd * (Cinv_full @ dd), axis=0)
-        ks = lo + np.flatnonzero(special[lo:hi])
+        ks = np.flatnonzero(special[lo : lo + dd.shape[1]])
         if ks.size:
-            out[ks - lo] = np.einsum("ik,kij,jk->k", d[:, ks], Cinv_sp[pos[ks]], d[:, ks])
+            out[ks] = np.einsum("ik,kij,jk->k", dd[:, ks], Cinv_sp[pos[lo + ks]], dd[:, ks])
         return out
+
+    def statistic(lo: int, hi: int) -> np.ndarray:
+        return statistic_of(d[:, lo:hi], lo)
 
     def step_effect(k: int, nu: np.ndarray, lo: int, hi: int) -> np.ndarray:
         """What a step nu at k adds to d on [lo, hi) (signature inside the record)."""
         out = np.zeros((N_F, hi - lo))
         a, e = max(lo, k), min(hi, k + L)  # the signature ends at its cut, L lags
         if a < e:
-            out[:, a - lo : e - lo] = (R[a - k : e - k] @ nu).T
-        if lo < k:
-            b = min(hi, k)
-            m = k - np.arange(lo, b)  # lags 1..
-            ok = m < L
-            out[:, : b - lo][:, ok] = np.einsum("mji,j->im", R[m[ok]], nu)
+            out[:, a - lo : e - lo] = (
+                (R_rows[(a - k) * N_F : (e - k) * N_F] @ nu).reshape(-1, N_F).T
+            )
+        b0, b = max(lo, k - L + 1), min(hi, k)  # before k: lags k - j = 1 .. L - 1
+        if b0 < b:  # sample j reads R(k - j)' nu: the lags k - b0 .. k - b + 1, reversed
+            back = RT_rows[(k - b + 1) * N_F : (k - b0 + 1) * N_F] @ nu
+            out[:, b0 - lo : b - lo] = back.reshape(-1, N_F)[::-1].T
         return out
 
     def restored(ks: list[int], lo: int, hi: int) -> np.ndarray:
@@ -355,7 +368,7 @@ def detect_steps(
         Wk = W[:, lo:top].copy()
         for k in ks:
             a, e = max(lo, k), min(top, k + L)
-            Wk[:, a - lo : e - lo] += (GS[a - k : e - k] @ found[k]).T
+            Wk[:, a - lo : e - lo] += signature(a - k, e - k, found[k])
         if missing is not None:
             Wk[missing[:, lo:top]] = 0.0
         return _correlate(Wk, Gam)[:, : hi - lo]
@@ -397,7 +410,7 @@ def detect_steps(
         nu = cinv(k) @ d[:, k]
         found[k] = found.get(k, 0.0) + nu
         lo, hi = max(1, k - L + 1), min(N, k + L)
-        W[:, k : k + n] -= (GS[:n] @ nu).T  # remove the step's signature
+        W[:, k : k + n] -= signature(0, n, nu)  # remove the step's signature
         if missing is not None:
             W[:, k : k + n][missing[:, k : k + n]] = 0.0
         top = min(N, k + 2 * L - 1)
@@ -426,7 +439,7 @@ def detect_steps(
             return None
         lo, hi = max(1, a - TIME_WINDOW), min(N, b + TIME_WINDOW + 1)
         dk = restored([a, b], lo, hi)
-        s1 = np.array([dk[:, i] @ cinv(lo + i) @ dk[:, i] for i in range(hi - lo)])
+        s1 = statistic_of(dk, lo)
         G = pair_information(a, b)
         dd = np.concatenate([dk[:, a - lo], dk[:, b - lo]])
         i = int(np.argmax(s1))
@@ -436,19 +449,35 @@ def detect_steps(
     # a step found next to another, within the time window, is a second step only if the
     # pair beats one step at a free time by the threshold (greedy detection fixes the
     # first step's time at its maximum, and a second one then takes up the rest)
+    # A test reads d and W on [a - TIME_WINDOW, b + TIME_WINDOW + L) and the two sizes;
+    # one resolution changes them on [min(a, tau) - L, max(b, tau) + 2 L): the tests of
+    # the pairs outside are kept from the round before.
+    tested: dict[tuple[int, int], tuple[tuple[float, int, np.ndarray] | None, int, int]] = {}
     while True:
         ks = sorted(found)
-        tests = [(unresolved(a, b), a, b) for a, b in zip(ks, ks[1:], strict=False)]
-        tests = [(x, a, b) for x, a, b in tests if x is not None and x[0] < threshold]
+        tests = []
+        for a, b in zip(ks, ks[1:], strict=False):
+            if (a, b) not in tested:
+                reach = (max(0, a - TIME_WINDOW), min(N, b + TIME_WINDOW + L))
+                tested[(a, b)] = (unresolved(a, b), *reach)
+            x = tested[(a, b)][0]
+            if x is not None and x[0] < threshold:
+                tests.append((x, a, b))
         if not tests:
             break
         (_, tau, nu), a, b = min(tests, key=lambda x: x[0][0])
         lo, hi = max(1, min(a, tau) - L + 1), min(N, max(b, tau) + L)
         top = min(N, hi + L - 1)
+        changed = (min(a, tau) - L, max(b, tau) + 2 * L)
+        tested = {
+            key: v
+            for key, v in tested.items()
+            if (v[2] <= changed[0] or v[1] >= changed[1]) and not {a, b} & set(key)
+        }
         exact = not any(special[k] for k in (a, b, tau)) and gap_count[top] == gap_count[lo]
         for k, size in ((a, found.pop(a)), (b, found.pop(b)), (tau, -nu)):
             n = min(L, N - k)
-            W[:, k : k + n] += (GS[:n] @ size).T
+            W[:, k : k + n] += signature(0, n, size)
             if exact:
                 klo, khi = max(1, k - L + 1), min(N, k + L)
                 d[:, klo:khi] += step_effect(k, size, klo, khi)
@@ -462,7 +491,7 @@ def detect_steps(
         # the statistic of this step at the neighbouring samples, every other one removed
         lo, hi = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
         dk = restored([k], lo, hi)
-        s = np.array([dk[:, i] @ cinv(lo + i) @ dk[:, i] for i in range(hi - lo)])
+        s = statistic_of(dk, lo)
         close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
         if close.size:  # the steady signatures do not hold there: the time as found
             s = np.where(np.arange(lo, hi) == k, 0.0, -np.inf)
