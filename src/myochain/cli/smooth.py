@@ -36,12 +36,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--model",
         choices=MODEL_CHOICES,
-        default="white-jerk",
-        help="process model (default white-jerk; select: every model weighed by how well "
-        "it predicts every other sample from the rest, reported, for records with impacts "
-        "or bursts, several times slower; adaptive: white-snap with an intensity fitted "
-        "for every sampling interval; auto: the three stationary models averaged with "
-        "their likelihood weights)",
+        default="select",
+        help="process model (default select: the stationary models and the adaptive one "
+        "weighed by how well each predicts every other sample from the rest, the choice "
+        "printed; adaptive: white-snap with an intensity fitted for every sampling "
+        "interval, for impacts and bursts; white-jerk, constant-acceleration, white-snap: "
+        "one intensity for the record, the fastest; auto: the three stationary models "
+        "averaged with their likelihood weights)",
     )
     p.add_argument(
         "--noise-sd",
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
             rec, res, {"myochain": "smooth", "source": args.recording, **res.metadata()}
         )
         write_csv(args.out, {"t": out.t, **out.columns}, metadata=out.metadata)
-    print(res.summary())
+    print(res.summary())  # with model="select", its second line is what was chosen and why
     print(f"wrote {args.out}: {out.t.size} samples x {len(out.columns) + 1} columns")
     if args.plot:
         save_plot(res, args.plot)

@@ -33,7 +33,13 @@ from .models import (
 )
 from .pool import map_threads
 from .result import KinematicsResult
-from .selection import CANDIDATES, held_out_log_density
+from .selection import (
+    CANDIDATES,
+    held_out_log_density,
+    held_out_predictions,
+    prediction_groups,
+    selection_weights,
+)
 
 __all__ = [
     "estimate_kinematics",
@@ -124,7 +130,7 @@ def estimate_kinematics(
     t: object,
     markers: object = None,
     *,
-    model: ModelChoice = "white-jerk",
+    model: ModelChoice = "select",
     noise_sd: object = None,
     intensity: object = None,
     method: Literal["fast", "filterpy"] = "fast",
@@ -155,18 +161,25 @@ def estimate_kinematics(
         recording in place of ``t``, its columns ``x0..x4`` (or every ``x<k>`` column, or
         else every column but ``t``).
     model : str
-        Process model: ``"white-jerk"`` (default), ``"constant-acceleration"``,
-        ``"white-snap"``, ``"adaptive"``, ``"auto"`` or ``"select"`` (recommended for
-        records with impacts, steps or releases; several times slower). ``"select"``
-        fits every model of :data:`~myochain.kinematics.selection.CANDIDATES` to every
-        other sample and scores how well it predicts the rest, both ways
-        (:mod:`myochain.kinematics.selection`), then averages the models with weights
-        ``exp(score - max score)``; ``selection`` of the result gives every score,
-        ``model_weights`` the weights. ``"adaptive"`` is the white-snap chain with an
-        intensity fitted for every sampling interval (:mod:`myochain.estimation.adaptive`):
-        it follows impacts and bursts. ``"auto"`` fits the three stationary models (noise
-        levels by maximum likelihood as below) and averages their smoothed estimates with
-        the posterior model probabilities (:func:`model_weights`) computed from the total
+        Process model: ``"select"`` (default), ``"white-jerk"``,
+        ``"constant-acceleration"``, ``"white-snap"``, ``"adaptive"`` or ``"auto"``.
+        ``"select"`` chooses for the record between the stationary models and the
+        adaptive one: it fits every model of
+        :data:`~myochain.kinematics.selection.CANDIDATES` to every other sample and scores
+        how well it predicts the rest, both ways (:mod:`myochain.kinematics.selection`),
+        then averages the models with weights ``exp(score - max score)``, candidates
+        that make practically the same predictions sharing one weight
+        (:func:`~myochain.kinematics.selection.selection_weights`); ``selection`` of the
+        result gives every score, ``model_weights`` the weights, :meth:`KinematicsResult.choice`
+        says it in one line. It costs several stationary fits (about ten times one);
+        give a stationary model by name for the fastest estimate. ``"adaptive"`` is the
+        white-snap chain with an intensity fitted for every sampling interval
+        (:mod:`myochain.estimation.adaptive`): it follows impacts and bursts.
+        ``"white-jerk"`` (the quintic-spline-like stationary model),
+        ``"constant-acceleration"`` and ``"white-snap"`` have one intensity for the whole
+        record. ``"auto"`` fits the three stationary models (noise levels by maximum
+        likelihood as below) and averages their smoothed estimates with the posterior
+        model probabilities (:func:`model_weights`) computed from the total
         log-likelihood of the innovations over all markers. For both averages the
         variance adds the spread between the models; ``best_model`` is the heaviest.
     noise_sd : float or array_like (n,), optional
@@ -237,18 +250,20 @@ def estimate_kinematics(
     if model == "select":
         candidates = CANDIDATES if uniform else ("adaptive",)
         if len(candidates) > 1 and np.all(observed >= 2 * MIN_OBSERVED + 1):
+            predictions = {}
             for name in candidates:
                 fs = fitted("white-snap" if name == "adaptive" else name)
-                selection[name] = sum(
-                    map_threads(
-                        lambda i, name=name, fs=fs: held_out_log_density(
-                            Z[i], _predictor(name, t, dt, fs[i], rs[i])
-                        ),
-                        n,
-                        t.size,
-                    )
+                predictions[name] = map_threads(
+                    lambda i, name=name, fs=fs: held_out_predictions(
+                        Z[i], _predictor(name, t, dt, fs[i], rs[i])
+                    ),
+                    n,
+                    t.size,
                 )
-            weights = model_weights(selection)
+                selection[name] = sum(
+                    held_out_log_density(Z[i], *p) for i, p in enumerate(predictions[name])
+                )
+            weights = selection_weights(selection, prediction_groups(predictions))
         else:
             weights = {candidates[-1] if not uniform else "white-jerk": 1.0}
     elif model == "auto":

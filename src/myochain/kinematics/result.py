@@ -206,16 +206,35 @@ class KinematicsResult:
             "estimated": ", ".join(k for k, v in self.estimated.items() if v) or "none",
         }
 
+    def choice(self) -> str:
+        """One line: what ``model="select"`` chose, with its weights, and by which criterion.
+
+        Returns
+        -------
+        str
+            E.g. ``"chose adaptive (weight 0.97; white-jerk 0.014, ...) by held-out
+            prediction ..."``; for another model just the model's name.
+        """
+        if not self.selection:
+            return f"process model: {self.model}"
+        ranked = sorted(self.model_weights, key=self.model_weights.__getitem__, reverse=True)
+        shown = [k for k in ranked[1:] if self.model_weights[k] >= 5e-4]
+        others = "".join(f", {k} {self.model_weights[k]:.2g}" for k in shown)
+        scores = ", ".join(
+            f"{k} {self.selection[k]:.2f}"
+            for k in sorted(self.selection, key=self.selection.__getitem__, reverse=True)
+        )
+        return (
+            f"chose {self.best_model} (weight {self.model_weights[self.best_model]:.2g}"
+            f"{others}) by held-out prediction (log density in nats of every other sample "
+            f"predicted from the rest: {scores})"
+        )
+
     def summary(self) -> str:
         """A few lines: model, and per marker the noise levels and log-likelihood."""
         lines = [f"process model: {self.model}"]
         if self.selection:
-            ranked = sorted(self.selection, key=self.selection.__getitem__, reverse=True)
-            lines.append(
-                "chosen because it predicts held-out samples best (every other sample "
-                "from the rest, log density in nats): "
-                + ", ".join(f"{k} {self.selection[k]:.2f}" for k in ranked)
-            )
+            lines.append(self.choice())
         if len(self.model_log_likelihood) > 1:
             lines.append(
                 "log-likelihood (weight) by model: "

@@ -2,39 +2,65 @@
 
 Every candidate model is fitted twice per marker: once to the even-indexed samples with
 the odd ones removed (set missing), once to the odd-indexed samples with the even ones
-removed. Each fit predicts the samples it did not see, as the Gaussian ``N(m_k, v_k + r)``
-with ``m_k, v_k`` the smoothed position mean and variance at the removed sample and ``r``
-the measurement variance. The score of a model is the sum of the log predictive
-densities of all removed samples over both halves and all markers (in nats). The adaptive
-model fits its interval intensities and its noise to each half anew (they never see the
-samples they are judged on); a stationary model keeps the two noise levels fitted to the
-whole record (fitting two numbers to the held-out samples too gains it about a nat).
+removed. Each fit predicts the samples it did not see, as the Gaussian ``N(m_k, s_k)``
+with ``m_k, v_k`` the smoothed position mean and variance at the removed sample, ``r``
+the measurement variance and ``s_k = v_k + r``. The score of a model is the sum of the
+log predictive densities of all removed samples over both halves and all markers (in
+nats). The adaptive model fits its interval intensities and its noise to each half anew
+(they never see the samples they are judged on); a stationary model keeps the two noise
+levels fitted to the whole record (fitting two numbers to the held-out samples too gains
+it about a nat).
 
 The estimate is the average of the models with weights ``exp(score - max score)``
 (normalised; pseudo Bayesian model averaging): a model ahead by a few nats takes
 practically all the weight, a near tie is averaged, and the spread between the models
 enters the variance. A model that follows noise, or one that blurs a burst, predicts the
-removed neighbours badly. The rule has no threshold and no setting.
+removed neighbours badly.
+
+The weights are meant over *distinguishable predictions*. Two candidates can make
+practically the same held-out predictions (white jerk and constant acceleration do on
+most records: their means differ by a part in a million of the noise) and still differ
+in acceleration; counted as two models they would double the prior weight of that one
+prediction against the others. So candidates are first grouped (:func:`prediction_groups`)
+by the Jeffreys divergence of their predictive Gaussians summed over all predicted
+samples, ``D = sum (s_a - s_b)^2 / (2 s_a s_b) + (m_a - m_b)^2 (1/s_a + 1/s_b) / 2``:
+the expected log Bayes factor for the true one of the two, were one of them true, is
+``D / 2``. A pair with ``D`` below :data:`SAME_PREDICTION` (0.1 nat: whichever model
+were true, such a record would hand it less than a twentieth of a nat, far below the
+sampling spread of the scores, about a nat or more) is one prediction. A group takes the
+weight of the best score among its members (``exp(score - max score)`` as above) and
+shares it equally among them (the data give no reason to prefer one). No threshold other
+than this one and no setting; the rule is fixed in advance.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from .pool import map_threads
 
-__all__ = ["held_out_log_density", "CANDIDATES"]
+__all__ = [
+    "held_out_log_density",
+    "held_out_predictions",
+    "prediction_groups",
+    "selection_weights",
+    "CANDIDATES",
+    "SAME_PREDICTION",
+]
 
 #: The models ``model="select"`` compares.
 CANDIDATES: tuple[str, ...] = ("white-jerk", "constant-acceleration", "white-snap", "adaptive")
+#: Jeffreys divergence (nats, summed over the predicted samples) below which two
+#: candidates make one prediction.
+SAME_PREDICTION = 0.1
 
 
-def held_out_log_density(
+def held_out_predictions(
     z: np.ndarray, fit: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray, float]]
-) -> float:
-    """Log predictive density (nats) of every other sample from a fit to the rest, both ways.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Predictive mean and variance of every sample from a fit to the other half.
 
     Parameters
     ----------
@@ -48,20 +74,104 @@ def held_out_log_density(
 
     Returns
     -------
-    float
-        Sum over the odd samples predicted from the even ones and the even samples
-        predicted from the odd ones.
+    mean, variance : numpy.ndarray, shape (N,)
+        Predictive mean (m) and variance (m^2, the smoothed variance plus ``r``) of each
+        odd sample from the even ones and of each even sample from the odd ones; NaN at
+        the missing samples.
     """
     idx = np.arange(z.size)
 
-    def half(parity: int) -> float:
+    def half(parity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         kept = idx % 2 == parity
         mean, var, r = fit(np.where(kept, z, np.nan), parity)
-        test = ~kept & ~np.isnan(z)
-        s2 = var[test] + r
-        return -0.5 * float(np.sum(np.log(2 * np.pi * s2) + (z[test] - mean[test]) ** 2 / s2))
+        return ~kept & ~np.isnan(z), mean, var + r
 
-    total = 0.0
-    for value in map_threads(half, 2, z.size):  # the two halves are fitted independently
-        total += value
-    return total
+    m, s = np.full(z.size, np.nan), np.full(z.size, np.nan)
+    # The two halves are fitted independently.
+    for test, mean, s2 in map_threads(half, 2, z.size):
+        m[test], s[test] = mean[test], s2[test]
+    return m, s
+
+
+def held_out_log_density(z: np.ndarray, mean: np.ndarray, variance: np.ndarray) -> float:
+    """Log predictive density (nats) of the samples from :func:`held_out_predictions`.
+
+    Parameters
+    ----------
+    z : numpy.ndarray, shape (N,)
+        Marker samples in m (NaN = missing).
+    mean, variance : numpy.ndarray, shape (N,)
+        Predictive means (m) and variances (m^2), NaN where not predicted.
+
+    Returns
+    -------
+    float
+        Sum of ``log N(z_k; mean_k, variance_k)`` over the predicted samples.
+    """
+    ok = ~np.isnan(mean) & ~np.isnan(z)
+    s2 = variance[ok]
+    return -0.5 * float(np.sum(np.log(2 * np.pi * s2) + (z[ok] - mean[ok]) ** 2 / s2))
+
+
+def _jeffreys(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:
+    """Symmetrised Kullback-Leibler divergence of two sets of Gaussians, summed (nats)."""
+    (ma, sa), (mb, sb) = a, b
+    ok = ~(np.isnan(ma) | np.isnan(mb))
+    ma, sa, mb, sb = ma[ok], sa[ok], mb[ok], sb[ok]
+    d = (sa - sb) ** 2 / (2 * sa * sb) + 0.5 * (ma - mb) ** 2 * (1 / sa + 1 / sb)
+    return float(np.sum(d))
+
+
+def prediction_groups(
+    predictions: Mapping[str, list[tuple[np.ndarray, np.ndarray]]],
+) -> list[list[str]]:
+    """Candidates grouped by practically equal held-out predictions.
+
+    Parameters
+    ----------
+    predictions : mapping of str to list of (mean, variance)
+        Per candidate, the :func:`held_out_predictions` of every marker (m, m^2).
+
+    Returns
+    -------
+    list of list of str
+        The groups, in the order of their first members: two candidates whose Jeffreys
+        divergence summed over all markers is below :data:`SAME_PREDICTION` are in one
+        group (and so, by chaining, are their partners).
+    """
+    names = list(predictions)
+    group = {n: i for i, n in enumerate(names)}
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            pairs = zip(predictions[a], predictions[b], strict=True)
+            if sum(_jeffreys(pa, pb) for pa, pb in pairs) < SAME_PREDICTION:
+                old, new = group[b], group[a]
+                group = {n: (new if g == old else g) for n, g in group.items()}
+    out: dict[int, list[str]] = {}
+    for n in names:
+        out.setdefault(group[n], []).append(n)
+    return list(out.values())
+
+
+def selection_weights(scores: Mapping[str, float], groups: list[list[str]]) -> dict[str, float]:
+    """Weights of the candidates: ``exp(score - max)`` per group, shared in the group.
+
+    Parameters
+    ----------
+    scores : mapping of str to float
+        Held-out log predictive density of every candidate (nats).
+    groups : list of list of str
+        :func:`prediction_groups` of the candidates.
+
+    Returns
+    -------
+    dict of str to float
+        Weights summing to one, in the order of ``scores``.
+    """
+    top = max(scores.values())
+    raw: dict[str, float] = {}
+    for g in groups:
+        w = float(np.exp(max(scores[m] for m in g) - top))
+        raw.update({m: w / len(g) for m in g})
+    total = sum(raw.values())
+    return {m: raw[m] / total for m in scores}
