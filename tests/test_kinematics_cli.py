@@ -33,7 +33,10 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     status = main(["smooth", str(path), "--out", str(out), "--plot", str(fig)])
     assert status == 0
     assert fig.stat().st_size > 0
-    assert "process model: white-jerk" in capsys.readouterr().out
+    # The default (select) says in one line what it chose and by which criterion.
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0] == "process model: select"
+    assert printed[1].startswith("chose ") and "by held-out prediction" in printed[1]
     rec = read_recording(out)
     given = read_recording(path)
     names = [f"{p}{k}" for p in ("xs", "v", "a") for k in range(5)]
@@ -41,7 +44,8 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     assert rec.keys() == [*given.keys(), *names, *(f"sd_{n}" for n in names)]
     for name in given.keys():
         np.testing.assert_array_equal(rec[name], given[name])
-    assert rec.metadata["model"] == "white-jerk" and rec.metadata["derivatives"] == "estimated"
+    assert rec.metadata["model"] == "select" and rec.metadata["derivatives"] == "estimated"
+    assert "held-out log density" in rec.metadata["selected by"]
     # Reference: the closed-form derivative of the sine, 2 pi 3 c cos(2 pi 3 t); the
     # smoothed velocity is within 5 % of its amplitude away from the ends.
     v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)

@@ -50,10 +50,10 @@ def test_automatic_model_choice_beats_published_figures(pezzack) -> None:  # noq
 
 def test_selection_beats_published_figures_and_loses_nothing(pezzack) -> None:  # noqa: ANN001
     t, z, acc = pezzack
-    res = estimate_kinematics(t, z, model="select")
-    # Acceptance: model="select" (the default of myochain smooth) at most 17 % and within 1 point of the best
-    # stationary model on this smooth record (measured 16.4 %; best stationary, the
-    # likelihood average "auto", 16.9 %). Nothing is set for this file.
+    res = estimate_kinematics(t, z)
+    # Acceptance: the default (model="select") at most 17 % and within 1 point of the
+    # best stationary model on this smooth record (measured 16.24 %; best stationary,
+    # the likelihood average "auto", 16.76 %). Nothing is set for this file.
     pct = _pct_rmse(res.acceleration[0], acc)
     assert res.model == "select" and pct <= 17.0
     stationary = ("white-jerk", "constant-acceleration", "white-snap", "auto")
