@@ -7,9 +7,12 @@ also need velocities and accelerations. Differentiating noisy samples twice ampl
 noise by orders of magnitude, so
 :func:`~myochain.kinematics.estimate.estimate_kinematics` smooths each marker with a
 Kalman filter and a Rauch-Tung-Striebel (RTS) smoother instead. The process model
-is a chain of integrators driven by white noise (white jerk by default), with no muscle
-model in it; the two noise levels (marker noise and process intensity) are estimated per
-marker by maximum likelihood. Every estimate comes with its standard deviation.
+is a chain of integrators driven by white noise, with no muscle model in it: by default
+(``model="select"``) the stationary chains (white jerk, constant acceleration, white
+snap) and an adaptive one whose intensity follows bursts are weighed by how well each
+predicts held-out samples; the noise levels (marker noise and process intensity) are
+estimated per marker by maximum likelihood. Every estimate comes with its standard
+deviation.
 
 This example samples the markers of the paper's figure C at 1 kHz, adds 0.02 mm of
 seeded white noise, and compares the smoothed velocities and accelerations with the
@@ -50,7 +53,8 @@ print(
 # The markers are given as a 5 x N array (rows ``x0..x4``, in m); a
 # :class:`~myochain.io.recording.Recording` or a mapping of names to arrays works as
 # well. Neither noise level is given, so both are estimated: the measurement sd comes
-# out close to the 0.02 mm that was added.
+# out close to the 0.02 mm that was added. The summary's second line says which model
+# the default chose, with its weight, and the held-out scores it was chosen by.
 res = estimate_kinematics(t, Z)
 print(res.summary())
 
@@ -154,8 +158,8 @@ fig.tight_layout()
 # %%
 # Choosing the process model: ``model="auto"``
 # --------------------------------------------
-# Three process models are available: ``"white-jerk"`` (the default), ``"constant-
-# acceleration"`` and ``"white-snap"``. With ``model="auto"`` each is fitted by maximum
+# Three stationary process models are available by name: ``"white-jerk"``, ``"constant-
+# acceleration"`` and ``"white-snap"`` (one intensity for the record, the fastest). With ``model="auto"`` each is fitted by maximum
 # likelihood and their estimates are averaged with the posterior model probabilities
 # (Akaike weights: every model has the same two noise parameters). A clear winner takes
 # all the weight; a near tie, as here between white jerk and constant acceleration, is
@@ -175,8 +179,8 @@ error_table(res_auto)
 # derivative. There, with nothing tuned for the file, ``model="auto"`` reaches an
 # acceleration error of 16.9 % RMSE (relative to the RMS of the accelerometer), against
 # 18.7 % for the best published method (a Whittaker smoother with generalised
-# cross-validation) and 21.5 % for the published RTS white-jerk smoother; the default
-# white-jerk model alone gives about 19.6 %. ``benchmarks/bench_kinematics.py`` prints the
+# cross-validation) and 21.5 % for the published RTS white-jerk smoother; the white-jerk
+# model alone gives about 19.6 %, the default (``model="select"``) 16.2 %. ``benchmarks/bench_kinematics.py`` prints the
 # whole table, with Savitzky-Golay and Butterworth baselines, and times the steady-state
 # smoother against filterpy's.
 plt.show()

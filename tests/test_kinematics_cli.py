@@ -87,3 +87,21 @@ def test_smooth_reports_missing_markers(tmp_path, capsys) -> None:  # noqa: ANN0
     assert main(["smooth", str(path), "--out", str(tmp_path / "o.csv")]) == 2
     err = capsys.readouterr().err
     assert "myochain smooth: error:" in err and "x1" in err
+
+
+def test_default_takes_any_spacing_and_an_intensity_means_white_jerk(recording, tmp_path) -> None:  # noqa: ANN001
+    path, t = recording
+    rec = read_recording(path)
+    table = {"t": t + 1e-4 * np.sin(t), **{k: rec[k] for k in rec.keys() if k != "t"}}
+    jittered = tmp_path / "jittered.csv"
+    write_csv(jittered, table)
+    out = tmp_path / "kin.csv"
+    # Non-uniform times: the default (select) smooths them with the adaptive model ...
+    assert main(["smooth", str(jittered), "--out", str(out), "--quiet"]) == 0
+    meta = read_recording(out).metadata
+    assert meta["model"] == "select" and "intensity [m^2/s^7]" in meta  # the adaptive q_k
+    # ... a stationary model refuses them, naming the spacing.
+    assert main(["smooth", str(jittered), "--out", str(out), "--model", "white-jerk"]) == 2
+    # An intensity without a model is white jerk's (m^2/s^5).
+    assert main(["smooth", str(path), "--out", str(out), "--intensity", "10", "--quiet"]) == 0
+    assert read_recording(out).metadata["model"] == "white-jerk"

@@ -106,7 +106,8 @@ BAD_RECORDINGS = [
 
 def _commands(rec: str) -> dict[str, list[str]]:
     return {
-        "smooth": ["smooth", rec, "--out", "o_s.csv"],
+        # A stationary model: the default (select) takes non-uniform times.
+        "smooth": ["smooth", rec, "--model", "white-jerk", "--out", "o_s.csv"],
         "identify": ["identify", rec, "--masses", MASSES, "--method", "paper", "--out", "o_i.json"],
         "invert": ["invert", rec, "--out", "o_inv.csv"],
     }

@@ -36,8 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--model",
         choices=MODEL_CHOICES,
-        default="select",
-        help="process model (default select: the stationary models and the adaptive one "
+        default=None,
+        help="process model (default select, or white-jerk when --intensity is given: "
+        "select weighs the stationary models and the adaptive one "
         "weighed by how well each predicts every other sample from the rest, the choice "
         "printed; adaptive: white-snap with an intensity fitted for every sampling "
         "interval, for impacts and bursts; white-jerk, constant-acceleration, white-snap: "
@@ -67,14 +68,16 @@ def run(args: argparse.Namespace) -> int:
     from ..kinematics import estimate_kinematics
     from ..signals import POSITIONS
 
+    # An intensity belongs to one stationary model: given alone, it is white jerk's.
+    model = args.model or ("white-jerk" if args.intensity is not None else "select")
     with Progress("smooth", 3, quiet=args.quiet) as progress:
         progress.stage(f"reading {args.recording}")
         rec = read_input(args, require=POSITIONS)
-        progress.stage(f"smoothing {len(POSITIONS)} markers ({args.model})")
+        progress.stage(f"smoothing {len(POSITIONS)} markers ({model})")
         res = estimate_kinematics(
             rec.t,
             rec,
-            model=args.model,
+            model=model,
             noise_sd=args.noise_sd,
             intensity=args.intensity,
         )

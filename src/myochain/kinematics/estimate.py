@@ -171,7 +171,7 @@ def estimate_kinematics(
         that make practically the same predictions sharing one weight
         (:func:`~myochain.kinematics.selection.selection_weights`); ``selection`` of the
         result gives every score, ``model_weights`` the weights, :meth:`KinematicsResult.choice`
-        says it in one line. It costs several stationary fits (about ten times one);
+        says it in one line. It costs about twelve stationary fits on a record of 1e4 samples;
         give a stationary model by name for the fastest estimate. ``"adaptive"`` is the
         white-snap chain with an intensity fitted for every sampling interval
         (:mod:`myochain.estimation.adaptive`): it follows impacts and bursts.
