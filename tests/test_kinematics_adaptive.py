@@ -155,7 +155,7 @@ def test_default_follows_transients(case: tuple[str, int, float]) -> None:
 @pytest.mark.slow
 def test_acceleration_band_covers_at_its_rate_on_the_test_set() -> None:
     # +-2 sd is a 95 % band; pooled over the twelve records (several thousand samples,
-    # strongly correlated) the share inside must lie in 90-99 %; measured 95.9 %.
+    # strongly correlated) the share inside must lie in 90-99 %; measured 95.7 %.
     inside = np.concatenate([_case(*c)["inside"] for c in GRID])
     assert 0.90 <= inside.mean() <= 0.99
     # No record far off: the worst measured 0.84 (load step, high noise, stationary pick).
