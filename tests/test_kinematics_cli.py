@@ -33,7 +33,10 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     status = main(["smooth", str(path), "--out", str(out), "--plot", str(fig)])
     assert status == 0
     assert fig.stat().st_size > 0
-    assert "process model: white-jerk" in capsys.readouterr().out
+    # The default (select) says in one line what it chose and by which criterion.
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0] == "process model: select"
+    assert printed[1].startswith("chose ") and "by held-out prediction" in printed[1]
     rec = read_recording(out)
     given = read_recording(path)
     names = [f"{p}{k}" for p in ("xs", "v", "a") for k in range(5)]
@@ -41,14 +44,18 @@ def test_smooth_writes_kinematics_csv_and_plot(recording, tmp_path, capsys) -> N
     assert rec.keys() == [*given.keys(), *names, *(f"sd_{n}" for n in names)]
     for name in given.keys():
         np.testing.assert_array_equal(rec[name], given[name])
-    assert rec.metadata["model"] == "white-jerk" and rec.metadata["derivatives"] == "estimated"
+    assert rec.metadata["model"] == "select" and rec.metadata["derivatives"] == "estimated"
+    assert "held-out log density" in rec.metadata["selected by"]
     # Reference: the closed-form derivative of the sine, 2 pi 3 c cos(2 pi 3 t); the
     # smoothed velocity is within 5 % of its amplitude away from the ends.
     v_true = 2 * np.pi * 3 * 1e-3 * np.cos(2 * np.pi * 3 * t)
     inner = slice(50, -50)
     assert np.max(np.abs(rec["v0"][inner] - v_true[inner])) < 0.05 * np.max(np.abs(v_true))
     assert np.all(np.isfinite(rec["xs1"]))  # the 20-sample gap is bridged
-    assert rec["sd_xs1"][110] > 1.5 * rec["sd_xs1"][300]  # and its sd grows there
+    # and its sd grows there: measured 1.44 times the sd away from the gap with the model
+    # select picks for this smooth record (white snap; white jerk gives more).
+    assert rec["sd_xs1"][110] > 1.3 * rec["sd_xs1"][300]
+    assert rec["sd_xs1"][110] > rec["sd_xs1"][100] and rec["sd_xs1"][110] > rec["sd_xs1"][120]
 
 
 def test_smooth_with_given_noise_and_model(recording, tmp_path) -> None:  # noqa: ANN001
@@ -80,3 +87,21 @@ def test_smooth_reports_missing_markers(tmp_path, capsys) -> None:  # noqa: ANN0
     assert main(["smooth", str(path), "--out", str(tmp_path / "o.csv")]) == 2
     err = capsys.readouterr().err
     assert "myochain smooth: error:" in err and "x1" in err
+
+
+def test_default_takes_any_spacing_and_an_intensity_means_white_jerk(recording, tmp_path) -> None:  # noqa: ANN001
+    path, t = recording
+    rec = read_recording(path)
+    table = {"t": t + 1e-4 * np.sin(t), **{k: rec[k] for k in rec.keys() if k != "t"}}
+    jittered = tmp_path / "jittered.csv"
+    write_csv(jittered, table)
+    out = tmp_path / "kin.csv"
+    # Non-uniform times: the default (select) smooths them with the adaptive model ...
+    assert main(["smooth", str(jittered), "--out", str(out), "--quiet"]) == 0
+    meta = read_recording(out).metadata
+    assert meta["model"] == "select" and "intensity [m^2/s^7]" in meta  # the adaptive q_k
+    # ... a stationary model refuses them, naming the spacing.
+    assert main(["smooth", str(jittered), "--out", str(out), "--model", "white-jerk"]) == 2
+    # An intensity without a model is white jerk's (m^2/s^5).
+    assert main(["smooth", str(path), "--out", str(out), "--intensity", "10", "--quiet"]) == 0
+    assert read_recording(out).metadata["model"] == "white-jerk"

@@ -36,12 +36,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--model",
         choices=MODEL_CHOICES,
-        default="white-jerk",
-        help="process model (default white-jerk; select: every model weighed by how well "
-        "it predicts every other sample from the rest, reported, for records with impacts "
-        "or bursts, several times slower; adaptive: white-snap with an intensity fitted "
-        "for every sampling interval; auto: the three stationary models averaged with "
-        "their likelihood weights)",
+        default=None,
+        help="process model (default select, or white-jerk when --intensity is given: "
+        "select weighs the stationary models and the adaptive one "
+        "weighed by how well each predicts every other sample from the rest, the choice "
+        "printed; adaptive: white-snap with an intensity fitted for every sampling "
+        "interval, for impacts and bursts; white-jerk, constant-acceleration, white-snap: "
+        "one intensity for the record, the fastest; auto: the three stationary models "
+        "averaged with their likelihood weights)",
     )
     p.add_argument(
         "--noise-sd",
@@ -66,14 +68,16 @@ def run(args: argparse.Namespace) -> int:
     from ..kinematics import estimate_kinematics
     from ..signals import POSITIONS
 
+    # An intensity belongs to one stationary model: given alone, it is white jerk's.
+    model = args.model or ("white-jerk" if args.intensity is not None else "select")
     with Progress("smooth", 3, quiet=args.quiet) as progress:
         progress.stage(f"reading {args.recording}")
         rec = read_input(args, require=POSITIONS)
-        progress.stage(f"smoothing {len(POSITIONS)} markers ({args.model})")
+        progress.stage(f"smoothing {len(POSITIONS)} markers ({model})")
         res = estimate_kinematics(
             rec.t,
             rec,
-            model=args.model,
+            model=model,
             noise_sd=args.noise_sd,
             intensity=args.intensity,
         )
@@ -82,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
             rec, res, {"myochain": "smooth", "source": args.recording, **res.metadata()}
         )
         write_csv(args.out, {"t": out.t, **out.columns}, metadata=out.metadata)
-    print(res.summary())
+    print(res.summary())  # with model="select", its second line is what was chosen and why
     print(f"wrote {args.out}: {out.t.size} samples x {len(out.columns) + 1} columns")
     if args.plot:
         save_plot(res, args.plot)
