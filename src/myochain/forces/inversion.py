@@ -176,8 +176,10 @@ def _kinematics(
                 "not available: give kinematics=, add the derivative columns, or use "
                 "model='joint'"
             ) from None
-        kinematics = estimate_kinematics(t, markers)
-        desc = "kinematics estimator (Kalman smoother of the markers)"
+        # the stationary white-jerk model: the algebraic models' figures are measured with
+        # it, and it is several times faster than the selection (kinematics= takes another)
+        kinematics = estimate_kinematics(t, markers, model="white-jerk")
+        desc = "kinematics estimator (white-jerk Kalman smoother of the markers)"
     x, v, a = kinematics_arrays(kinematics, markers.shape)
     for name, arr in (("position", x), ("velocity", v), ("acceleration", a)):
         if not np.all(np.isfinite(arr)):

@@ -333,7 +333,10 @@ def verify(
             try:
                 from ..kinematics import estimate_kinematics
 
-                kinematics = estimate_kinematics(t, markers)
+                # a stationary model, so the simulation below goes through the same
+                # smoother with the same intensity (the default selection may average
+                # models whose intensities have other units)
+                kinematics = estimate_kinematics(t, markers, model="white-jerk")
             except ImportError:
                 notes.append("velocities and accelerations not compared: no reference")
         if kinematics is not None:
@@ -350,12 +353,18 @@ def verify(
 
         sim_markers = np.vstack([sim[n] for n in POSITIONS])
         sim_markers[~np.isfinite(markers)] = np.nan
+        fixed = kinematics.model in _FIXED_MODELS
+        if not fixed:  # selected, adaptive or auto: no one intensity to apply again
+            notes.append(
+                f"the simulation's derivatives smoothed with white jerk at its own "
+                f"intensity; the recording's came from model {kinematics.model!r}"
+            )
         smoothed = estimate_kinematics(
             t,
             sim_markers,
-            model=kinematics.model if kinematics.model in _FIXED_MODELS else "white-jerk",
+            model=kinematics.model if fixed else "white-jerk",
             noise_sd=kinematics.noise_sd,
-            intensity=kinematics.intensity,
+            intensity=kinematics.intensity if fixed else None,
         )
         for i in range(len(POSITIONS)):
             simulated_derivatives[VELOCITIES[i]] = smoothed.velocity[i]

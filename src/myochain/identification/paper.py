@@ -155,8 +155,10 @@ def _kinematics(recording: Recording, X: np.ndarray, kinematics: Any) -> Kinemat
                 "v0..v4, a0..a4 columns and myochain.kinematics is not available; pass "
                 "kinematics="
             ) from None
-        kinematics = estimate_kinematics(recording.t, recording.markers)
-        source = "myochain.kinematics.estimate_kinematics"
+        # the stationary white-jerk model: eq. 4's figures are measured with it, and it is
+        # several times faster than the selection (kinematics= takes another)
+        kinematics = estimate_kinematics(recording.t, recording.markers, model="white-jerk")
+        source = "myochain.kinematics.estimate_kinematics (white jerk)"
     else:
         source = type(kinematics).__name__
     shape = (N_PARTS, recording.t.size)
