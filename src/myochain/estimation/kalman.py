@@ -31,7 +31,7 @@ from ..errors import ParameterError
 from ..recursion import BlockPropagator
 from .missing import MAX_ENTRIES, MAX_WORK, Cluster, GapFit, cholesky_inverse
 from .model import LinearGaussianModel
-from .recovery import Recovery
+from .recovery import Recovery, row_powers
 from .result import DecayWindow, StateEstimate, Window
 from .steady import SteadyState, joseph_update, smoother_gain, steady_state
 
@@ -806,21 +806,35 @@ def perturbation_response(
         ops[js[:, None], idx[None, :]] = -Hk
         ops[js[:, None], p + idx[None, :]] = -SiH
         ops[js, 2 * p :] = b.F @ (np.eye(n) - np.swapaxes(HP, 1, 2) @ SiH)
-    out: list[np.ndarray] = []
+    out: list[np.ndarray] = []  # (samples, 2 p, B) blocks
     peak = float(np.abs(X).max())
-    for j in range(end - k0):
-        if j >= last:  # steady gain from here on
-            if stop is None and j % 16 == 0:
+    steps = []
+    for j in range(min(last, end - k0)):  # the run's own gains, sample by sample
+        Z = ops[j] @ X
+        steps.append(Z[: 2 * p])
+        X = Z[2 * p :]
+    if steps:
+        out.append(np.stack(steps))
+    j = min(last, end - k0)
+    if j < end - k0:  # the steady gain from here on: blocks of outputs C Phi^m X at once
+        m_out = steady_op[: 2 * p]
+        Phi = steady_op[2 * p :]
+        block = min(_TRANSIENT_BLOCK, end - k0 - j)
+        table = row_powers(m_out, Phi, block).reshape(block * 2 * p, n)
+        Phi_block = np.linalg.matrix_power(Phi, block)
+        B = X.shape[1]
+        while j < end - k0:
+            if stop is None:  # decayed below 1e-13 of its largest value: zero from here
                 size = float(np.abs(X).max())
                 peak = max(peak, size)
                 if size <= 1e-13 * peak:
                     break
-            Z = steady_op @ X
-        else:
-            Z = ops[j] @ X
-        out.append(Z[: 2 * p])
-        X = Z[2 * p :]
-    Z = np.stack(out).transpose(2, 1, 0)  # (B, 2 p, L)
+            m = min(block, end - k0 - j)
+            out.append((table[: m * 2 * p] @ X).reshape(m, 2 * p, B))
+            j += m
+            if j < end - k0:
+                X = Phi_block @ X
+    Z = np.concatenate(out).transpose(2, 1, 0)  # (B, 2 p, L)
     return Z[:, :p], Z[:, p:]
 
 
