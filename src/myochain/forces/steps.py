@@ -36,6 +36,7 @@ import scipy.fft
 import scipy.stats
 
 from ..estimation import SteadyState
+from ..estimation.recovery import row_powers
 from .augmented import N_F, AugmentedModel
 
 __all__ = [
@@ -114,19 +115,31 @@ def signatures(
     """
     Phi = model.F @ (np.eye(model.n_states) - ss.K @ model.H)
     M = (model.Ej if E is None else E).copy()
-    out = []
-    first = None
+    H = model.H
+    p, m = H.shape[0], M.shape[1]
     # beyond MAX_SIGNATURE the signature is cut anyway: a force component whose
-    # intensity is near zero has one that barely decays, over the whole record
-    for _ in range(min(n_max, MAX_SIGNATURE)):
-        g = model.H @ M
-        out.append(g)
-        size = np.abs(g).max()
-        first = size if first is None else max(first, size)
-        if len(out) > 4 and size < 1e-6 * first:
+    # intensity is near zero has one that barely decays, over the whole record. Blocks
+    # of lags at once (H Phi^i for i < 256, then Phi^256 M), cut at the first lag after
+    # the fifth that is below 1e-6 of the largest so far.
+    count = min(n_max, MAX_SIGNATURE)
+    block = min(256, count)
+    table = row_powers(H, Phi, block).reshape(block * p, -1)
+    Phi_block = np.linalg.matrix_power(Phi, block)
+    parts, first, done = [], 0.0, 0
+    while done < count:
+        b = min(block, count - done)
+        g = (table[: b * p] @ M).reshape(b, p, m)
+        size = np.abs(g).reshape(b, -1).max(axis=1)
+        running = np.maximum.accumulate(np.maximum(size, first))
+        cut = np.flatnonzero((np.arange(done, done + b) >= 4) & (size < 1e-6 * running))
+        if cut.size:
+            parts.append(g[: cut[0] + 1])
             break
-        M = Phi @ M
-    Gam = np.array(out)
+        parts.append(g)
+        first = float(running[-1])
+        done += b
+        M = Phi_block @ M
+    Gam = np.concatenate(parts)
     # keep the part that carries all but 1e-4 of the signature's information
     energy = np.einsum("jci,cd,jdi->j", Gam, np.linalg.inv(ss.S), Gam)
     tail = np.cumsum(energy[::-1])[::-1]
@@ -179,7 +192,7 @@ def _observed_information(
             M = np.zeros((p, p))
             if ok.any():
                 M[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
-            psi[key] = np.einsum("jci,cd,jdk->jik", Gam, Si - M, Gam)
+            psi[key] = np.swapaxes(Gam, 1, 2) @ ((Si - M) @ Gam)
         ks = np.arange(max(0, tau - L + 1), tau + 1)
         C_sp[pos[ks]] -= psi[key][tau - ks]
     return Ccum, special, pos, np.linalg.pinv(C_sp, hermitian=True), gap_t
