@@ -11,7 +11,6 @@ from myochain.errors import ParameterError
 from myochain.estimation import (
     DecayWindow,
     LinearGaussianModel,
-    Measurements,
     exact_smoother,
     kalman_filter,
     perturbation_response,
@@ -21,6 +20,7 @@ from myochain.estimation import (
     steady_state,
     van_loan,
 )
+from myochain.estimation.kalman import Measurements
 from myochain.kinematics.models import process_model
 
 
