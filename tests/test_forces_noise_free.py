@@ -56,6 +56,22 @@ def test_noise_free_markers(noise_free):
     assert np.all(cover >= 0.85), cover
 
 
+def test_noise_free_fit_keeps_a_stable_filter(noise_free):
+    # The steady filter of a detectable model is stable (closed form: the Riccati
+    # solution's closed loop has every eigenvalue inside the unit circle); noise-free
+    # markers drive the intensities to where float64 loses the solution, and such a
+    # filter (measured spectral radius 1.04 on one fit) must not be the estimate.
+    est, _, _ = noise_free
+    from myochain.estimation import steady_state
+    from myochain.forces.augmented import augmented_model
+
+    model = augmented_model(Muscle(), 1e-3, est.basis, est.prior)
+    ssm = model.state_space(est.intensity, est.noise_sd**2)
+    ss = steady_state(ssm, smoother=False)
+    Phi = ssm.F @ (np.eye(ssm.F.shape[0]) - ss.K @ ssm.H)
+    assert np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0
+
+
 def _first(rec: Recording, n: int) -> Recording:
     return Recording(rec.t[:n], {k: v[:n] for k, v in rec.columns.items()})
 

@@ -352,6 +352,19 @@ def _resolves_noise(ss: SteadyState, r: float) -> bool:
     return bool(np.all(np.isfinite(S)) and np.linalg.eigvalsh(S)[0] >= 0.99 * r)
 
 
+def _stable(out: StateEstimate) -> bool:
+    """Whether the steady filter of a run is stable, ``|eig F (I - K H)| < 1``.
+
+    The steady filter of a detectable model always is; one that is not had its Riccati
+    solution lost to rounding (noise-free markers drive the intensities some 1e29 above
+    the noise), and its likelihood means nothing even when it comes out finite: its
+    powers overflow on longer records.
+    """
+    b, ss = out._context["model"], out._steady_b
+    Phi = b.F - (b.F @ ss.K) @ b.H
+    return bool(np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0)
+
+
 class _Problem:
     """One record and one prior: model, data and the likelihood of the intensities."""
 
@@ -450,7 +463,7 @@ class _Problem:
                     ll = out.loglik if r_fixed is not None else out.profile_loglik(rho_min)[0]
             except (IdentificationError, np.linalg.LinAlgError, ValueError):
                 return 1e300
-            if not _resolves_noise(ss, scale):
+            if not _resolves_noise(ss, scale) or not _stable(out):
                 return 1e300
             return -ll if np.isfinite(ll) else 1e300
 
