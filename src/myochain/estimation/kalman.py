@@ -29,11 +29,11 @@ from .._blas import single_thread_blas
 from ..discretization import Discretization
 from ..errors import ParameterError
 from ..recursion import BlockPropagator
-from .missing import MAX_ENTRIES, MAX_WORK, Cluster, GapFit, cholesky_inverse
+from .missing import MAX_ENTRIES, MAX_WORK, Cluster, GapFit
 from .model import LinearGaussianModel
 from .recovery import Recovery, row_powers
 from .result import DecayWindow, StateEstimate, Window
-from .steady import SteadyState, joseph_update, smoother_gain, steady_state
+from .steady import SteadyState, cholesky_inverse, joseph_update, smoother_gain, steady_state
 
 __all__ = [
     "Measurements",
@@ -474,7 +474,7 @@ class _Forward:
         """
         if self.recovery is None:
             ss = self.ss
-            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S, lazy=True)
+            self.recovery = Recovery(self.b.F, self.b.H, ss.P, ss.K, ss.S, lazy=True, Li=self.Li)
         rec = self.recovery
         p = self.p
         collapsed = self.likelihood_only and k0 >= self.count_from
@@ -529,7 +529,8 @@ class _Forward:
         one least-squares correction per cluster of gaps. Stops at the first cluster too
         costly to regress; returns that sample and the predicted mean there (the
         corrections of the clusters before it have decayed by then)."""
-        if self._nonfull_ends.size == 0 or self._nonfull_ends[-1] <= k0:  # no gap left
+        ends = self.data.gap_ends
+        if ends.size == 0 or ends[-1] <= k0:  # no gap left
             return self.N, self.steady_stretch(k0, self.N, x, last=True)
         if self.gapfit is None:
             self.gapfit = GapFit(self.b.F, self.b.H, self.ss.K, self.Li, limit=self.N)
@@ -573,7 +574,6 @@ class _Forward:
                 start = False
         data = self.data
         nonfull, full_idx = data.nonfull, data.full_idx
-        self._nonfull_ends = data.gap_ends
         if start:  # sample by sample from a prior far from the steady state
             k, x, D = self.start_window(x, P, scale)
         while k < N:

@@ -30,7 +30,6 @@ does not grow with the record. ``O_J`` comes from a doubling table
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .recovery import row_powers
 
@@ -40,7 +39,6 @@ __all__ = [
     "HORIZON_TOLERANCE",
     "Cluster",
     "GapFit",
-    "cholesky_inverse",
 ]
 
 #: Largest dense regression (missing values x samples x rows) fitted; beyond it the
@@ -85,35 +83,6 @@ class Cluster:
         self.to_end = E - 1 - missing[:, 0]
 
 
-def cholesky_inverse(S: np.ndarray) -> tuple[np.ndarray, float]:
-    """``L^-1`` (lower triangular, ``S = L L'``) and ``log det S`` of a covariance.
-
-    LAPACK's ``potrf`` and ``trtri`` directly: the matrices here are small and the
-    factor is taken once per likelihood evaluation, where numpy's wrappers cost more
-    than the arithmetic.
-
-    Parameters
-    ----------
-    S : numpy.ndarray, shape (p, p)
-        Symmetric positive definite.
-
-    Returns
-    -------
-    tuple
-        ``(L^-1, log det S)``.
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        When ``S`` is not positive definite.
-    """
-    c, info = lapack.dpotrf(S, lower=1, clean=1)
-    if info != 0:
-        raise np.linalg.LinAlgError("the innovation covariance is not positive definite")
-    Li, info = lapack.dtrtri(c, lower=1)
-    return Li, 2.0 * float(np.log(np.diagonal(c)).sum())
-
-
 class GapFit:
     """Innovation and state signatures of additive shifts of the measurements.
 
@@ -129,7 +98,7 @@ class GapFit:
         Steady-state gain.
     Li : numpy.ndarray
         Inverse lower Cholesky factor of the steady innovation covariance (``S^-1 =
-        Li' Li``; :func:`cholesky_inverse`).
+        Li' Li``; :func:`.steady.cholesky_inverse`).
     limit : int, optional
         Samples of the record: the horizon is not sought beyond them.
     """

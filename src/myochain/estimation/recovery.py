@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .steady import cholesky_inverse
+
 __all__ = ["TOLERANCE", "CHUNK", "Plan", "Recovery", "powers", "row_powers"]
 
 #: Largest entry of ``L^-1 (S_j - S) L^-T`` (``S = L L'``) at which the window ends.
@@ -153,6 +155,8 @@ class Recovery:
         ``Phi^0 .. Phi^CHUNK`` (:func:`powers`), if already computed.
     lazy : bool
         Compute those powers only when :meth:`plan` needs them.
+    Li : numpy.ndarray, optional
+        ``L^-1`` of ``S = L L'``, if already computed (:func:`.steady.cholesky_inverse`).
     """
 
     @property
@@ -171,6 +175,7 @@ class Recovery:
         S: np.ndarray,
         base: np.ndarray | None = None,
         lazy: bool = False,
+        Li: np.ndarray | None = None,
     ) -> None:
         n = F.shape[0]
         self.H, self.P, self.S = H, P, S
@@ -179,7 +184,7 @@ class Recovery:
         if base is None and not lazy:
             self._base = powers(self.Phi, CHUNK + 1)
         self.Si = np.linalg.inv(S)
-        self.Li = np.linalg.inv(np.linalg.cholesky(S))  # S^-1 = Li' Li
+        self.Li = cholesky_inverse(S)[0] if Li is None else Li  # S^-1 = Li' Li
 
     def _converged(self, Sj: np.ndarray) -> np.ndarray:
         W = self.Li @ (Sj - self.S) @ self.Li.T

@@ -26,11 +26,19 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import lapack
 
 from ..errors import IdentificationError
 from .model import LinearGaussianModel
 
-__all__ = ["SteadyState", "steady_state", "solve_riccati", "solve_stein", "smoother_gain"]
+__all__ = [
+    "SteadyState",
+    "steady_state",
+    "solve_riccati",
+    "solve_stein",
+    "smoother_gain",
+    "cholesky_inverse",
+]
 
 #: Relative cut-off of the pseudo-inverse of the predicted covariance in the smoother
 #: gain: the muscle's exactly flushed fast modes make ``P`` singular.
@@ -176,6 +184,35 @@ def solve_stein(A: np.ndarray, W: np.ndarray, max_iter: int = 100) -> np.ndarray
             break
         X = X_new
     return 0.5 * (X + X.T)
+
+
+def cholesky_inverse(S: np.ndarray) -> tuple[np.ndarray, float]:
+    """``L^-1`` (lower triangular, ``S = L L'``) and ``log det S`` of a covariance.
+
+    LAPACK's ``potrf`` and ``trtri`` directly: the matrices here are small and the
+    factor is taken once per likelihood evaluation, where numpy's wrappers cost more
+    than the arithmetic.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (p, p)
+        Symmetric positive definite.
+
+    Returns
+    -------
+    tuple
+        ``(L^-1, log det S)``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When ``S`` is not positive definite.
+    """
+    c, info = lapack.dpotrf(S, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("the innovation covariance is not positive definite")
+    Li, info = lapack.dtrtri(c, lower=1)
+    return Li, 2.0 * float(np.log(np.diagonal(c)).sum())
 
 
 def smoother_gain(Pf: np.ndarray, F: np.ndarray, Pp_next: np.ndarray) -> np.ndarray:

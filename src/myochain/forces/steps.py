@@ -158,18 +158,18 @@ def _correlate(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
 
 
 def _observed_information(
-    Gam: np.ndarray, ss: SteadyState, observed: np.ndarray | None, N: int
+    Gam: np.ndarray, GS: np.ndarray, ss: SteadyState, observed: np.ndarray | None, N: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The information ``C(k)`` of a step at each sample, exact where its signature is cut
     by the end of the record or meets a missing marker.
 
     Returns ``(Ccum, special, pos, Cinv_sp, gap_t)``: cumulative information over the
     signature, the samples with their own ``C(k)``, their index into ``Cinv_sp`` (its
-    pseudo-inverse there) and the samples with a missing marker.
+    pseudo-inverse there) and the samples with a missing marker. ``GS`` is
+    ``S^-1 Gamma_j``.
     """
     L, p, m = Gam.shape
     Si = np.linalg.inv(ss.S)
-    GS = np.einsum("cd,jdk->jck", Si, Gam)
     Ccum = np.concatenate(
         [np.zeros((1, m, m)), np.cumsum(np.einsum("jci,jck->jik", Gam, GS), axis=0)]
     )
@@ -329,7 +329,7 @@ def detect_steps(
         ``first .. stop - 1``."""
         return (GS_rows[first * p : stop * p] @ size).reshape(stop - first, p).T
 
-    Ccum, special, pos, Cinv_sp, gap_t = _observed_information(Gam, ss, observed, N)
+    Ccum, special, pos, Cinv_sp, gap_t = _observed_information(Gam, GS, ss, observed, N)
     # R[m] = sum_{j < L - m} Gamma_j^T S^-1 Gamma_{j+m}, by FFT over j
     nfft = scipy.fft.next_fast_len(2 * L, real=True)
     Ga = scipy.fft.rfft(Gam, nfft, axis=0)
