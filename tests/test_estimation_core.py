@@ -166,6 +166,27 @@ def test_perturbation_response_equals_the_difference_of_two_filter_runs(
             assert np.abs(dw[:, k0 : k0 + L] - w[c]).max() <= 5e-14 * np.abs(dw).max()
             if k0 + L < 600:
                 assert np.abs(de[:, k0 + L :]).max() <= 5e-14 * scale
+    # several starts in one pass: each the single start's response, on one time axis from
+    # the first start (zero before each); the same products in another grouping, so to
+    # rounding (measured 0 to 4e-17 of the largest): bound 1e-15
+    starts = [140, 295, 318]
+    e3, w3 = perturbation_response(base, starts, dX)
+    assert e3.shape[:3] == (3, 2, 2) and w3.shape == e3.shape
+    for i, k0 in enumerate(starts):
+        e, w = perturbation_response(base, k0, dX)
+        off, L = k0 - starts[0], e.shape[2]
+        assert off + L <= e3.shape[3]  # at least as long (each column until it decays)
+        assert np.all(e3[i, :, :, :off] == 0.0)
+        np.testing.assert_allclose(
+            e3[i, :, :, off : off + L], e[:, :, :L], rtol=0, atol=1e-15 * np.abs(e).max()
+        )
+        np.testing.assert_allclose(
+            w3[i, :, :, off : off + L], w[:, :, :L], rtol=0, atol=1e-15 * np.abs(w).max()
+        )
+    with pytest.raises(ParameterError, match="k0"):
+        perturbation_response(base, [], dX)
+    with pytest.raises(ParameterError, match="k0"):
+        perturbation_response(base, [1.5, 3], dX)
     with pytest.raises(ParameterError, match="dX"):
         perturbation_response(base, 10, np.ones(3))
     with pytest.raises(ParameterError, match="k0"):
@@ -286,6 +307,40 @@ def test_prepared_measurements_give_the_same_runs() -> None:
     with pytest.raises(ValueError, match="read-only"):
         data.Y[0, 0] = 1.0
     assert data.observed.sum() == np.isfinite(data.Y).sum()
+
+
+def test_window_plans_are_shared_between_runs() -> None:
+    # The matrices of a window after a gap depend on the model and the gap, not on the
+    # data: a second run of the same model over the same gaps reuses them and gives the
+    # numbers of a run that computes them afresh, bit for bit; another model or other
+    # gaps get their own.
+    from myochain.estimation import recovery
+
+    m = _model()
+    Y, U = _data(m, 600, seed=8)
+    for row, a, b in GAPS["several rows"]:
+        Y[row, a:b] = np.nan
+    Y2, _ = _data(m, 600, seed=9)  # other data over the same gaps
+    Y2[np.isnan(Y)] = np.nan
+    recovery._plans.clear()
+    first = smooth(m, Y, U, keep=("filtered",), whiten=True)
+    kept = len(recovery._plans)
+    assert kept >= 1
+    for data in (Y, Y2):
+        before = {id(p) for p in recovery._plans.values()}
+        again = smooth(m, data, U, keep=("filtered",), whiten=True)
+        assert {id(p) for p in recovery._plans.values()} == before  # from the cache
+        recovery._plans.clear()
+        fresh = smooth(m, data, U, keep=("filtered",), whiten=True)
+        assert again.loglik == fresh.loglik
+        for name in ("innovations", "whitened", "filtered", "smoothed"):
+            np.testing.assert_array_equal(getattr(again, name), getattr(fresh, name))
+        for wa, wb in zip(again._cov["predicted"], fresh._cov["predicted"], strict=True):
+            np.testing.assert_array_equal(wa.cov, wb.cov)
+    assert first.loglik != again.loglik  # other data
+    m2 = LinearGaussianModel(m.F, m.H, 2.0 * m.Q, m.R, m.G)
+    smooth(m2, Y, U)
+    assert len(recovery._plans) > kept  # another model: plans of its own
 
 
 def test_prepared_measurements_refuse_bad_input() -> None:

@@ -227,3 +227,64 @@ def test_gap_next_to_steps_adds_no_steps(params):
             lost = [k for k in loads if g - 250 < k < g + 300 and np.min(np.abs(k - got)) > 3]
             assert not lost, (seed, g, lost)
     assert len(added) <= 1, added
+
+
+def test_a_crawl_to_the_floor_ends_there(monkeypatch):
+    # A force whose intensity the record does not support makes the simplex crawl along
+    # that log-intensity towards the floor, gaining little per evaluation; the fit then
+    # tries the floor and ends there when it is at least as likely. Against the same fits
+    # without that rule, on records with and without a constant force: hardly more
+    # likelihood runs than without (a probe that fails costs one; measured at most 2
+    # more, bound 8), at least one record with
+    # 10 % fewer (measured 331 -> 268, 304 -> 282 and 568 -> 450 here), the
+    # log-likelihood lower by at most 1.5 nats (measured at most 1.23; the budget of a
+    # warm simplex already leaves about 1 nat of such a crawl) and every force's NRMSE
+    # within 1 % of the one without (measured 0.3 % at most).
+    from myochain import MuscleParameters, figure_c_inputs, simulate
+    from myochain.forces import joint as J
+
+    own = Muscle(
+        MuscleParameters(
+            K=[24000, 4500, 2000, 4000, 36000],
+            L=[2400, 450, 200, 400, 3600],
+            m=[5e-5, 0.01, 0.07, 0.012, 1.5e-4],
+        )
+    )
+    runs = {True: 0, False: 0}
+    orig = J._Problem.run
+
+    def counted(self, *a, **k):
+        runs[flag[0]] += k.get("mode") == "likelihood"
+        return orig(self, *a, **k)
+
+    monkeypatch.setattr(J._Problem, "run", counted)
+    flag = [True]
+    fewer = False
+    for muscle, zero, seed in (
+        (Muscle(), ("P31", "P32"), 2),
+        (Muscle(), ("P11", "P12"), 2),
+        (own, (), 1),
+        (own, (), 2),
+    ):
+        t = np.arange(1000) * 1e-3
+        inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in figure_c_inputs().items()}
+        for z in zero:
+            inputs[z] = np.zeros_like
+        sim = simulate(muscle, t, inputs)
+        Y = sim.y[:5] + NOISE_SD * np.random.default_rng(seed).standard_normal((5, t.size))
+        f = muscle.nodal_force_matrix @ sim.u
+        est, count = {}, {}
+        for on in (True, False):
+            flag[0] = on
+            monkeypatch.setattr(J, "_CRAWL_DROP", 1.0 if on else np.inf)
+            before = runs[on]
+            est[on] = joint_estimate(muscle, t, Y, sim["P_ext"])
+            count[on] = runs[on] - before
+        assert count[True] <= count[False] + 8
+        fewer |= count[True] <= 0.9 * count[False]
+        assert est[True].loglik >= est[False].loglik - 1.5
+        for i in range(4):
+            if np.abs(f[i]).max() > 1.0:  # a force of the record, not a constant zero
+                a, b = nrmse(f[i], est[True].forces[i]), nrmse(f[i], est[False].forces[i])
+                assert a <= 1.01 * b, (i, a, b)
+    assert fewer

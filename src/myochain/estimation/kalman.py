@@ -496,15 +496,13 @@ class _Forward:
             self.windows.append((k0, k0 + T))
             return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s_T), D_end
         s = rec.sums(plan, et)
-        Pw, M, Gam, Sj = plan.Pw, plan.M, plan.Gam, plan.Sj
+        Pw, M, Gam = plan.Pw, plan.M, plan.Gam
         delta = np.einsum("tij,tj->ti", M, s[:T])
         xp = xpt + np.einsum("tij,tj->it", Pw, delta)
         e = et.T - np.einsum("tpn,tn->tp", Gam, delta)
-        we = np.linalg.solve(Sj, e[:, :, None])[:, :, 0]
+        we = np.einsum("tpq,tq->tp", plan.Sji, e)
         if self.xf is not None or self.keep_cov:
-            Pp = self.ss.P + Pw @ M @ np.swapaxes(Pw, 1, 2)
-            Pp = 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
-            Kj = np.swapaxes(np.linalg.solve(Sj, self.b.H @ Pp), 1, 2)  # Pp H' S^-1
+            Pp, Kj, Pf = rec.gains(plan)  # Kj = Pp H' S_j^-1
         ks = slice(k0, k0 + T)
         self.e[:, ks] = e.T
         if self.w is not None:
@@ -515,12 +513,11 @@ class _Forward:
             self.xf[:, ks] = xp + np.einsum("tnp,tp->nt", Kj, e)
         cnt = np.arange(k0, k0 + T) >= self.count_from
         self.quad += float(np.sum(np.einsum("tp,tp->t", e, we)[cnt]))
-        self.logdet += float(np.sum(np.linalg.slogdet(Sj)[1][cnt]))
+        self.logdet += float(np.sum(plan.logdet[cnt]))
         self.n_obs += int(cnt.sum()) * p
         if self.keep_cov:
-            Pf = Pp - Kj @ Sj @ np.swapaxes(Kj, 1, 2)
             self._piece_p.append(Pp)
-            self._piece_f.append(0.5 * (Pf + np.swapaxes(Pf, 1, 2)))
+            self._piece_f.append(Pf)
         return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s[T]), D_end
 
     def shifted_stretch(self, k0: int, x: np.ndarray) -> tuple[int, np.ndarray | None]:
@@ -730,7 +727,7 @@ def kalman_filter(
 
 
 def perturbation_response(
-    estimate: StateEstimate, k0: int, dX: object, stop: int | None = None
+    estimate: StateEstimate, k0: object, dX: object, stop: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Innovations of a filter run when its predicted state at ``k0`` is moved by ``dX``.
 
@@ -738,15 +735,17 @@ def perturbation_response(
     column of ``dX`` changes the innovations from ``k0`` on by ``-H_k x_k``, with
     ``x_k0 = dX``, ``x_k+1 = F (I - K_k H_k) x_k`` and the run's own gains ``K_k`` (its
     missing values, its time-varying windows). Only the covariances of the run are used:
-    one pass for all the columns, instead of a filter run per column.
+    one pass for all the columns, and for all the starts when ``k0`` lists several,
+    instead of a filter run per column.
 
     Parameters
     ----------
     estimate : StateEstimate
         A run of :func:`kalman_filter` (or :func:`smooth`) that kept its covariances
         (``likelihood_only=False``).
-    k0 : int
-        Sample where the perturbation enters the predicted state.
+    k0 : int or sequence of int
+        Sample where the perturbation enters the predicted state; with several, each
+        column of ``dX`` enters at each of them (one response per start).
     dX : array_like, shape (n,) or (n, B)
         Perturbations (state units), one per column.
     stop : int, optional
@@ -756,46 +755,57 @@ def perturbation_response(
 
     Returns
     -------
-    innovations, whitened : numpy.ndarray, shape (B, p, L)
+    innovations, whitened : numpy.ndarray, shape (B, p, L), or (len(k0), B, p, L)
         The change of the innovations (measurement units) and of the whitened
         innovations ``S_k^-1 e_k`` at samples ``k0 .. k0 + L - 1``; zero on the missing
-        measurements.
+        measurements. With several starts, on one time axis from the first of them
+        (zero before each start).
     """
     if "predicted" not in estimate._cov:
         raise ParameterError("estimate must come from a run that kept its covariances")
     b = estimate._context["model"]
     ss = estimate._steady_b
     N = estimate.n_samples
-    k0 = int(k0)
+    several = np.ndim(k0) > 0
+    try:
+        starts = np.atleast_1d(np.asarray(k0)).astype(np.intp, casting="safe")
+    except TypeError:
+        raise ParameterError(f"k0 must be one or more sample indices, got {k0!r}") from None
+    if starts.ndim != 1 or starts.size == 0:
+        raise ParameterError(f"k0 must be one or more sample indices, got {k0!r}")
+    first = int(starts.min())
     end = N if stop is None else int(stop)
-    if not 0 <= k0 < end <= N:
+    if not (0 <= first and int(starts.max()) < end <= N):
         raise ParameterError(f"k0 and stop must satisfy 0 <= k0 < stop <= {N}, got {k0}, {stop}")
-    X = np.asarray(dX, dtype=float)
-    X = X[:, None] if X.ndim == 1 else X
-    if X.ndim != 2 or X.shape[0] != b.n_states or not np.all(np.isfinite(X)):
+    X0 = np.asarray(dX, dtype=float)
+    X0 = X0[:, None] if X0.ndim == 1 else X0
+    if X0.ndim != 2 or X0.shape[0] != b.n_states or not np.all(np.isfinite(X0)):
         raise ParameterError(f"dX must be finite with shape ({b.n_states}, B), got {np.shape(dX)}")
     s = np.ones(b.n_states) if estimate._scale is None else estimate._scale
-    X = X / s[:, None]  # balanced coordinates
+    X0 = X0 / s[:, None]  # balanced coordinates
     n, p = b.n_states, b.n_outputs
+    B, S_ = X0.shape[1], starts.size
     H = b.H
     obs = ~np.isnan(estimate.innovations)
     # the samples where the gain is not the steady one: in a window or with a value missing
-    windows = [w for w in estimate._cov["predicted"] if w.stop > k0 and w.start < end]
-    varying = ~obs[:, k0:end].all(axis=0)
+    windows = [w for w in estimate._cov["predicted"] if w.stop > first and w.start < end]
+    varying = ~obs[:, first:end].all(axis=0)
     for win in windows:
-        varying[max(win.start, k0) - k0 : min(win.stop, end) - k0] = True
+        varying[max(win.start, first) - first : min(win.stop, end) - first] = True
     last = int(np.flatnonzero(varying)[-1]) + 1 if varying.any() else 0
     cov = np.broadcast_to(ss.P, (last, n, n)).copy()  # up to the last varying sample only
     for win in windows:
-        lo, hi = max(win.start, k0), min(win.stop, k0 + last)
+        lo, hi = max(win.start, first), min(win.stop, first + last)
         if hi > lo:
-            cov[lo - k0 : hi - k0] = win.cov[lo - win.start : hi - win.start]
+            cov[lo - first : hi - first] = win.cov[lo - win.start : hi - win.start]
     # per sample one product [-H_k; -S_k^-1 H_k; F (I - K_k H_k)] x_k (missing rows zero)
     steady_op = np.vstack([-H, -np.linalg.solve(ss.S, H), b.F @ (np.eye(n) - ss.K @ H)])
     ops = np.broadcast_to(steady_op, (last, 2 * p + n, n)).copy()
-    for key in {obs[:, k0 + j].tobytes() for j in np.flatnonzero(varying[:last])}:
+    for key in {obs[:, first + j].tobytes() for j in np.flatnonzero(varying[:last])}:
         ok = np.frombuffer(key, dtype=bool)
-        js = np.flatnonzero(varying[:last] & (obs[:, k0 : k0 + last] == ok[:, None]).all(axis=0))
+        js = np.flatnonzero(
+            varying[:last] & (obs[:, first : first + last] == ok[:, None]).all(axis=0)
+        )
         idx = np.flatnonzero(ok)
         Hk = H[idx]
         HP = Hk @ cov[js]  # (T, p_k, n)
@@ -806,35 +816,45 @@ def perturbation_response(
         ops[js[:, None], idx[None, :]] = -Hk
         ops[js[:, None], p + idx[None, :]] = -SiH
         ops[js, 2 * p :] = b.F @ (np.eye(n) - np.swapaxes(HP, 1, 2) @ SiH)
-    out: list[np.ndarray] = []  # (samples, 2 p, B) blocks
-    peak = float(np.abs(X).max())
-    steps = []
-    for j in range(min(last, end - k0)):  # the run's own gains, sample by sample
-        Z = ops[j] @ X
-        steps.append(Z[: 2 * p])
+    # the columns of each start enter at their sample: S_ blocks of B columns, zero before
+    X = np.zeros((n, S_ * B))
+    enter = {}
+    for i, k in enumerate((starts - first).tolist()):
+        enter.setdefault(k, []).append(i)
+    peak = np.tile(np.abs(X0).max(axis=0), S_)  # per column
+    # sample by sample while the gain varies or a start is still to enter
+    loop = min(max(last, int(starts.max()) - first + 1), end - first)
+    out: list[np.ndarray] = []  # (samples, 2 p, S_ B) blocks
+    head = np.empty((loop, 2 * p, S_ * B))
+    for j in range(loop):  # the run's own gains, sample by sample
+        for i in enter.get(j, ()):
+            X[:, i * B : (i + 1) * B] = X0
+        Z = (ops[j] if j < last else steady_op) @ X
+        head[j] = Z[: 2 * p]
         X = Z[2 * p :]
-    if steps:
-        out.append(np.stack(steps))
-    j = min(last, end - k0)
-    if j < end - k0:  # the steady gain from here on: blocks of outputs C Phi^m X at once
+    out.append(head)
+    j = loop
+    if j < end - first:  # the steady gain from here on: blocks of outputs C Phi^m X at once
         m_out = steady_op[: 2 * p]
         Phi = steady_op[2 * p :]
-        block = min(_TRANSIENT_BLOCK, end - k0 - j)
+        block = min(_TRANSIENT_BLOCK, end - first - j)
         table = row_powers(m_out, Phi, block).reshape(block * 2 * p, n)
         Phi_block = np.linalg.matrix_power(Phi, block)
-        B = X.shape[1]
-        while j < end - k0:
-            if stop is None:  # decayed below 1e-13 of its largest value: zero from here
-                size = float(np.abs(X).max())
-                peak = max(peak, size)
-                if size <= 1e-13 * peak:
+        while j < end - first:
+            if stop is None:  # each decayed below 1e-13 of its largest value: zero from here
+                size = np.abs(X).max(axis=0)
+                peak = np.maximum(peak, size)
+                if np.all(size <= 1e-13 * peak):
                     break
-            m = min(block, end - k0 - j)
-            out.append((table[: m * 2 * p] @ X).reshape(m, 2 * p, B))
+            m = min(block, end - first - j)
+            out.append((table[: m * 2 * p] @ X).reshape(m, 2 * p, S_ * B))
             j += m
-            if j < end - k0:
+            if j < end - first:
                 X = Phi_block @ X
-    Z = np.concatenate(out).transpose(2, 1, 0)  # (B, 2 p, L)
+    Z = np.concatenate(out).transpose(2, 1, 0)  # (S_ B, 2 p, L)
+    if several:
+        Z = Z.reshape(S_, B, 2 * p, -1)
+        return Z[:, :, :p], Z[:, :, p:]
     return Z[:, :p], Z[:, p:]
 
 

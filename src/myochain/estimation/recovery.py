@@ -18,22 +18,45 @@ increased by ``log det(I + D0 O_T)`` (the augmented likelihood).
 Everything is a batched product over the samples of the window, not a loop. The window ends at the first sample whose innovation
 covariance equals the steady one to :data:`TOLERANCE` (whitened): from there the filter
 continues with the steady gains from the exact mean.
+
+A window's matrices depend on the model and on ``D0`` only, not on the data: runs of the
+same model over the same gaps (a detection and its refinement, a filter and its
+smoother) share them through a small cache (:data:`PLAN_CACHE_SIZE` plans of at most
+:data:`PLAN_CACHE_BYTES` each, keyed on the exact bytes of the model and ``D0``).
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 
 from .steady import cholesky_inverse
 
-__all__ = ["TOLERANCE", "CHUNK", "Plan", "Recovery", "powers", "row_powers"]
+__all__ = [
+    "TOLERANCE",
+    "CHUNK",
+    "PLAN_CACHE_SIZE",
+    "PLAN_CACHE_BYTES",
+    "Plan",
+    "Recovery",
+    "powers",
+    "row_powers",
+]
 
 #: Largest entry of ``L^-1 (S_j - S) L^-T`` (``S = L L'``) at which the window ends.
 TOLERANCE = 1e-13
 #: Samples processed together.
 CHUNK = 256
+#: Window plans kept for runs of the same model over the same gaps.
+PLAN_CACHE_SIZE = 8
+#: Largest plan kept (bytes of its per-sample arrays).
+PLAN_CACHE_BYTES = 32 * 2**20
+
+_plans: OrderedDict[tuple, Plan] = OrderedDict()
+_plans_lock = threading.Lock()
 
 
 def powers(A: np.ndarray, count: int) -> np.ndarray:
@@ -129,6 +152,12 @@ class Plan:
         ``M_T`` and ``Phi^T``.
     Pw, M, Sj : numpy.ndarray
         Per sample ``Phi^j`` (T, n, n), ``M_j`` (T, n, n) and ``S_j`` (T, p, p).
+    Sji, logdet : numpy.ndarray
+        Per sample ``S_j^-1`` (T, p, p) and ``log det S_j`` (T,) (empty for the
+        likelihood-only plans of :meth:`Recovery.plan_sums`).
+    Pp, Kj, Pf : numpy.ndarray or None
+        Per sample predicted covariance (T, n, n), gain ``Pp H' S_j^-1`` (T, n, p) and
+        filtered covariance (T, n, n), once :meth:`Recovery.gains` has formed them.
     """
 
     T: int
@@ -140,6 +169,16 @@ class Plan:
     Pw: np.ndarray
     M: np.ndarray
     Sj: np.ndarray
+    Sji: np.ndarray
+    logdet: np.ndarray
+    Pp: np.ndarray | None = None
+    Kj: np.ndarray | None = None
+    Pf: np.ndarray | None = None
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the per-sample arrays."""
+        return sum(a.nbytes for a in (self.Gam, self.Pw, self.M, self.Sj))
 
 
 class Recovery:
@@ -185,6 +224,7 @@ class Recovery:
             self._base = powers(self.Phi, CHUNK + 1)
         self.Si = np.linalg.inv(S)
         self.Li = cholesky_inverse(S)[0] if Li is None else Li  # S^-1 = Li' Li
+        self._key = (F.tobytes(), H.tobytes(), P.tobytes(), K.tobytes(), S.tobytes(), F.shape)
 
     def _converged(self, Sj: np.ndarray) -> np.ndarray:
         W = self.Li @ (Sj - self.S) @ self.Li.T
@@ -192,6 +232,9 @@ class Recovery:
 
     def plan(self, D0: np.ndarray, limit: int) -> Plan:
         """Find where the window starting with deviation ``D0`` ends (at most ``limit``).
+
+        The same model, ``D0`` and ``limit`` give the same plan: it is kept for the next
+        run (module notes); treat its arrays as read-only.
 
         Parameters
         ----------
@@ -204,6 +247,43 @@ class Recovery:
         -------
         Plan
         """
+        key = (self._key, np.ascontiguousarray(D0).tobytes(), int(limit))
+        with _plans_lock:
+            plan = _plans.get(key)
+            if plan is not None:
+                _plans.move_to_end(key)
+                return plan
+        plan = self._plan(D0, limit)
+        if plan.nbytes <= PLAN_CACHE_BYTES:
+            with _plans_lock:
+                _plans[key] = plan
+                while len(_plans) > PLAN_CACHE_SIZE:
+                    _plans.popitem(last=False)
+        return plan
+
+    def gains(self, plan: Plan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-sample predicted covariance ``Pp`` (T, n, n), gain ``Pp H' S_j^-1``
+        (T, n, p) and filtered covariance (T, n, n) of a window, formed once per plan.
+
+        Parameters
+        ----------
+        plan : Plan
+            From :meth:`plan`.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+        """
+        if plan.Pp is None or plan.Kj is None or plan.Pf is None:
+            Pw, M, Sj = plan.Pw, plan.M, plan.Sj
+            Pp = self.P + Pw @ M @ np.swapaxes(Pw, 1, 2)
+            Pp = 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
+            Kj = np.swapaxes(self.H @ Pp, 1, 2) @ plan.Sji
+            Pf = Pp - Kj @ Sj @ np.swapaxes(Kj, 1, 2)
+            plan.Pp, plan.Kj, plan.Pf = Pp, Kj, 0.5 * (Pf + np.swapaxes(Pf, 1, 2))
+        return plan.Pp, plan.Kj, plan.Pf
+
+    def _plan(self, D0: np.ndarray, limit: int) -> Plan:
         n = D0.shape[0]
         I = np.eye(n)
         O = np.zeros((n, n))
@@ -231,14 +311,22 @@ class Recovery:
             T += stop
             cat = np.concatenate
             if stop < L:
+                Sj = cat(sjs)
+                forms = self._forms(Sj)
                 return Plan(
-                    T, True, cat(gams), Oj[stop], M[stop], Pw[stop], cat(pws), cat(ms), cat(sjs)
+                    T, True, cat(gams), Oj[stop], M[stop], Pw[stop], cat(pws), cat(ms), Sj, *forms
                 )
             O = Oj[-1] + A[-1]
             j_phi = self.base[L] @ j_phi
         M_end = np.linalg.solve(I + D0 @ O, D0)
         cat = np.concatenate
-        return Plan(T, False, cat(gams), O, M_end, j_phi, cat(pws), cat(ms), cat(sjs))
+        Sj = cat(sjs)
+        return Plan(T, False, cat(gams), O, M_end, j_phi, cat(pws), cat(ms), Sj, *self._forms(Sj))
+
+    @staticmethod
+    def _forms(Sj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``S_j^-1`` and ``log det S_j`` per sample."""
+        return np.linalg.inv(Sj), np.linalg.slogdet(Sj)[1]
 
     def sums(self, plan: Plan, et: np.ndarray) -> np.ndarray:
         """Per-sample ``s_j`` (exclusive prefix sums, (T + 1, n)) of ``Gamma_j' S^-1 e~_j``.
@@ -301,7 +389,7 @@ class Recovery:
             cur = (cur @ cur) if m == T else np.linalg.matrix_power(self.Phi, m) @ cur
             T += m
         empty = np.empty((0, n, n))
-        return Plan(T, converged, Gw[:T], O, M_end, cur, empty, empty, empty)
+        return Plan(T, converged, Gw[:T], O, M_end, cur, empty, empty, empty, empty, np.empty(0))
 
     def total(self, plan: Plan, ew: np.ndarray) -> np.ndarray:
         """``s_T``, the sum of ``Gamma_j' S^-1 e~_j`` over the window of :meth:`plan_sums`.

@@ -117,10 +117,20 @@ _SHIFT_RANGE = 12.0
 #: about 0.01 nats per evaluation (1 nat over the last 100 of 200 measured): the budget
 #: stops that crawl, not the fit.
 _WARM_EVALUATIONS = 120
+#: The simplex crawls towards the floor along one log-intensity when, over this many
+#: iterations, that coordinate of its best point fell by at least :data:`_CRAWL_DROP`, every
+#: other moved less than half as far and the likelihood rose by less than
+#: :data:`_CRAWL_GAIN` nats: the floor itself is then tried (once per coordinate and fit).
+_CRAWL_ITERATIONS = 8
+_CRAWL_DROP = 1.0
+_CRAWL_GAIN = 1.0
 #: Fewest steps between distinct marker values that reveal a record's quantisation.
 _MIN_LEVELS = 10
 #: Factor on the random walk's intensity for the first step detection.
 _FIRST_QUIET = 0.1
+#: Near steps closer than this (samples) share one pass of the exact filter's response
+#: in :func:`_refine_near_gaps` (one pass costs about a loop over its samples).
+_RESPONSE_GROUP = 2048
 
 
 @dataclass
@@ -467,6 +477,36 @@ class _Problem:
                 return 1e300
             return -ll if np.isfinite(ll) else 1e300
 
+        best: list[tuple[float, np.ndarray]] = []  # the best point of each iteration
+        tried: set[int] = set()
+        at_floor: list[tuple[float, np.ndarray]] = []
+
+        def crawl(intermediate_result: scipy.optimize.OptimizeResult) -> None:
+            """End the simplex at the floor of a log-intensity it crawls down to it (a
+            likelihood that keeps rising as an intensity falls is highest at the floor):
+            when the floor is at least as likely as the simplex's best point."""
+            best.append((float(intermediate_result.fun), np.array(intermediate_result.x)))
+            if len(best) <= _CRAWL_ITERATIONS:
+                return
+            (f_old, x_old), (f_new, x_new) = best[-1 - _CRAWL_ITERATIONS], best[-1]
+            drop = x_old - x_new
+            i = int(np.argmax(drop))
+            others = np.abs(np.delete(drop, i))
+            if (
+                i in tried
+                or drop[i] < _CRAWL_DROP
+                or others.max(initial=0.0) >= 0.5 * drop[i]
+                or f_old - f_new >= _CRAWL_GAIN
+            ):
+                return
+            tried.add(i)
+            probe = x_new.copy()
+            probe[i] = floor
+            f_probe = objective(probe)
+            if f_probe <= f_new:
+                at_floor.append((f_probe, probe))
+                raise StopIteration
+
         x0 = np.maximum(x0, floor)
         # first a common shift of all log-intensities (one bounded scalar search): new
         # steps lower every intensity by about the same factor (e^6 when the first steps
@@ -491,7 +531,10 @@ class _Problem:
                 "maxfev": 1000 if step >= 2.0 else _WARM_EVALUATIONS,
                 "initial_simplex": simplex,
             },
+            callback=crawl,
         )
+        if at_floor:  # the crawl ended at the floor (see crawl)
+            opt.fun, opt.x = at_floor[0]
         qt = np.exp(np.clip(opt.x, floor, 80.0))
         if r_fixed is not None:
             return qt * r_fixed, r_fixed, -float(opt.fun)
@@ -556,17 +599,33 @@ def _refine_near_gaps(
     jumps = [(s.sample, s.size) for s in found]
     out, _ = prob.run(q, r, jumps, mode="detect", n=N, covariances=True)
     dX = m.state_space(q, r).G[:, 1 : 1 + N_F]  # a unit step of each force at k
-    cols = []  # (start, innovations -X, whitened -S^-1 X) of a unit step of each force
-    for i in near:
-        k = found[i].sample
-        sig, wsig = perturbation_response(out, k, dX)
-        cols += [(k, sig[c], wsig[c]) for c in range(N_F)]
-    A = np.empty((len(cols), len(cols)))
-    for a, (ka, Xa, _) in enumerate(cols):
-        for c, (kc, _, Wc) in enumerate(cols):
-            lo, hi = max(ka, kc), min(ka + Xa.shape[1], kc + Wc.shape[1])
-            A[a, c] = np.sum(Xa[:, lo - ka : hi - ka] * Wc[:, lo - kc : hi - kc]) if hi > lo else 0
-    b = np.array([np.sum(Xa * out.whitened[:, ka : ka + Xa.shape[1]]) for ka, Xa, _ in cols])
+    # the responses (innovations -X, whitened -S^-1 X) of a unit step of each force at
+    # each near step, in one pass per group of near steps (those of one gap): groups
+    # (start, X, W), each (steps x forces, p, samples) on one time axis from its start
+    ks = [found[i].sample for i in near]
+    groups, first = [], 0
+    for j in range(1, len(ks) + 1):
+        if j == len(ks) or ks[j] - ks[j - 1] > _RESPONSE_GROUP:
+            sig, wsig = perturbation_response(out, ks[first:j], dX)
+            shape = (-1, *sig.shape[2:])
+            groups.append((ks[first], sig.reshape(shape), wsig.reshape(shape)))
+            first = j
+    # the normal equations: sums over the samples where two responses overlap
+    blocks_A, blocks_b = [], []
+    for ka, Xa, _ in groups:
+        row = []
+        for kc, _, Wc in groups:
+            lo, hi = max(ka, kc), min(ka + Xa.shape[2], kc + Wc.shape[2])
+            if hi > lo:
+                xa = Xa[:, :, lo - ka : hi - ka].reshape(Xa.shape[0], -1)
+                row.append(xa @ Wc[:, :, lo - kc : hi - kc].reshape(Wc.shape[0], -1).T)
+            else:
+                row.append(np.zeros((Xa.shape[0], Wc.shape[0])))
+        blocks_A.append(row)
+        w = out.whitened[:, ka : ka + Xa.shape[2]]
+        blocks_b.append(Xa.reshape(Xa.shape[0], -1) @ w.reshape(-1))
+    A = np.block(blocks_A)
+    b = np.concatenate(blocks_b)
     threshold = detection_threshold(alpha, N)
     s0 = np.concatenate([found[i].size for i in near])
     keep = list(range(len(near)))

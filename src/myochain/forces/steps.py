@@ -184,17 +184,29 @@ def _observed_information(
     pos = np.full(N, -1, dtype=np.intp)
     pos[sp] = np.arange(sp.size)
     C_sp = Ccum[np.minimum(L, N - sp)].copy()
+    # the information the missing rows would have given, per lag: over a run [a, b) of
+    # samples with the same rows missing, a step at k loses the lags a - k .. b - 1 - k
+    # of it, a difference of its prefix sums over the lags
     psi: dict[bytes, np.ndarray] = {}
-    for tau in gap_t:
-        ok = observed[:, tau]
-        key = ok.tobytes()
-        if key not in psi:  # information the missing rows would have given, per lag
-            M = np.zeros((p, p))
-            if ok.any():
-                M[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
-            psi[key] = np.swapaxes(Gam, 1, 2) @ ((Si - M) @ Gam)
-        ks = np.arange(max(0, tau - L + 1), tau + 1)
-        C_sp[pos[ks]] -= psi[key][tau - ks]
+    if gap_t.size:
+        keys = [observed[:, tau].tobytes() for tau in gap_t.tolist()]
+        cuts = [0] + [
+            i
+            for i in range(1, gap_t.size)
+            if gap_t[i] != gap_t[i - 1] + 1 or keys[i] != keys[i - 1]
+        ]
+        for c0, c1 in zip(cuts, [*cuts[1:], gap_t.size], strict=True):
+            key = keys[c0]
+            if key not in psi:
+                ok = observed[:, gap_t[c0]]
+                M = np.zeros((p, p))
+                if ok.any():
+                    M[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
+                lost = np.swapaxes(Gam, 1, 2) @ ((Si - M) @ Gam)
+                psi[key] = np.concatenate([np.zeros((1, m, m)), np.cumsum(lost, axis=0)])
+            a, b = int(gap_t[c0]), int(gap_t[c1 - 1]) + 1
+            ks = np.arange(max(0, a - L + 1), b)
+            C_sp[pos[ks]] -= psi[key][np.minimum(b - ks, L)] - psi[key][np.maximum(a - ks, 0)]
     return Ccum, special, pos, np.linalg.pinv(C_sp, hermitian=True), gap_t
 
 
