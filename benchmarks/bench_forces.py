@@ -20,21 +20,24 @@ KalmanFilter loop and rts_smoother timed on 2000 samples and scaled to the same 
 Part 3, gaps. The default joint estimate (ML intensities, step detection) of a 1 s and a
 5 s record at 1 kHz (figure-C forces repeated every 0.5 s, 0.02 mm noise) with one 50 ms
 gap in marker x2, between two load steps and starting at one, side by side with the same
-record without the gap: wall-time and CPU-time ratios (best of 3; the CPU time is the
-process's own, whatever else the machine runs) and nodal-force NRMSE. Before the
+record without the gap: wall-time and CPU-time ratios (best of 5, the two interleaved:
+identical runs of one record spread by up to a third on a shared machine; the CPU time
+is the process's own, whatever else the machine runs), likelihood runs of each estimate
+and nodal-force NRMSE. Before the
 estimation core, such a gap switched the whole record to the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 
 import numpy as np
 
 from myochain import Muscle, figure_c, simulate
 from myochain.estimation import steady_state
-from myochain.forces import JointOptions, invert, joint_estimate
+from myochain.forces import JointOptions, invert, joint, joint_estimate
 from myochain.forces.joint import augmented_model
 from myochain.inputs import figure_c_inputs
 from myochain.presets import figure_c_recording
@@ -168,7 +171,24 @@ def _repeated_figure_c(muscle: Muscle, seconds: float, seed: int) -> tuple:
     return t, Y, sim["P_ext"], muscle.nodal_force_matrix @ sim.u
 
 
-def gaps(repeats: int = 3) -> None:
+@contextlib.contextmanager
+def _counting_runs():
+    """Count the joint estimate's filter runs (likelihood, detection, smoothing)."""
+    count = [0]
+    run = joint._Problem.run
+
+    def counted(self, *args, **kwargs):
+        count[0] += 1
+        return run(self, *args, **kwargs)
+
+    joint._Problem.run = counted
+    try:
+        yield count
+    finally:
+        joint._Problem.run = run
+
+
+def gaps(repeats: int = 5) -> None:
     muscle = Muscle()
     print(
         "\nOne 50 ms gap in marker x2 (default joint estimate: ML intensities, step "
@@ -190,13 +210,17 @@ def gaps(repeats: int = 3) -> None:
         Yg[2, g0 : g0 + 50] = np.nan
         best = {"no gap": np.inf, "gap": np.inf}
         cpu = {"no gap": np.inf, "gap": np.inf}  # the process's own work, whatever else runs
-        est = {}
+        est, runs = {}, {}
         for _ in range(repeats):
             for name, data in (("no gap", Y), ("gap", Yg)):
                 t0, c0 = time.perf_counter(), time.process_time()
                 est[name] = joint_estimate(muscle, t, data, P)
                 best[name] = min(best[name], time.perf_counter() - t0)
                 cpu[name] = min(cpu[name], time.process_time() - c0)
+        for name, data in (("no gap", Y), ("gap", Yg)):  # the filter runs, counted apart
+            with _counting_runs() as count:
+                joint_estimate(muscle, t, data, P)
+            runs[name] = count[0]
         err = {k: [nrmse(f_true[i], e.forces[i]) for i in range(4)] for k, e in est.items()}
         worst = max(g / b for g, b in zip(err["gap"], err["no gap"], strict=True))
         steps = f"{len(est['no gap'].jumps)}/{len(est['gap'].jumps)}"
@@ -207,7 +231,7 @@ def gaps(repeats: int = 3) -> None:
             + " ".join(f"{100 * e:.2f}" for e in err["no gap"])
             + " | "
             + " ".join(f"{100 * e:.2f}" for e in err["gap"])
-            + f" (x{worst:.2f})"
+            + f" (x{worst:.2f}); filter runs {runs['no gap']}/{runs['gap']}"
         )
 
 
@@ -215,7 +239,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--samples", type=int, default=1_000_000)
-    p.add_argument("--repeats", type=int, default=3, help="repeats of the gap timings")
+    p.add_argument("--repeats", type=int, default=5, help="repeats of the gap timings")
     p.add_argument("--parts", default="accuracy,speed,gaps", help="comma-separated parts to run")
     args = p.parse_args()
     parts = args.parts.split(",")

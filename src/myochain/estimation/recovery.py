@@ -155,9 +155,9 @@ class Plan:
     Sji, logdet : numpy.ndarray
         Per sample ``S_j^-1`` (T, p, p) and ``log det S_j`` (T,) (empty for the
         likelihood-only plans of :meth:`Recovery.plan_sums`).
-    Pp, Kj, Pf : numpy.ndarray or None
-        Per sample predicted covariance (T, n, n), gain ``Pp H' S_j^-1`` (T, n, p) and
-        filtered covariance (T, n, n), once :meth:`Recovery.gains` has formed them.
+    window_gains : tuple of numpy.ndarray, or None
+        Per sample predicted covariance ``Pp`` (T, n, n), gain ``Pp H' S_j^-1`` (T, n, p)
+        and filtered covariance (T, n, n), once :meth:`Recovery.gains` has formed them.
     """
 
     T: int
@@ -171,9 +171,7 @@ class Plan:
     Sj: np.ndarray
     Sji: np.ndarray
     logdet: np.ndarray
-    Pp: np.ndarray | None = None
-    Kj: np.ndarray | None = None
-    Pf: np.ndarray | None = None
+    window_gains: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def nbytes(self) -> int:
@@ -274,14 +272,14 @@ class Recovery:
         -------
         tuple of numpy.ndarray
         """
-        if plan.Pp is None or plan.Kj is None or plan.Pf is None:
+        if plan.window_gains is None:
             Pw, M, Sj = plan.Pw, plan.M, plan.Sj
             Pp = self.P + Pw @ M @ np.swapaxes(Pw, 1, 2)
             Pp = 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
             Kj = np.swapaxes(self.H @ Pp, 1, 2) @ plan.Sji
             Pf = Pp - Kj @ Sj @ np.swapaxes(Kj, 1, 2)
-            plan.Pp, plan.Kj, plan.Pf = Pp, Kj, 0.5 * (Pf + np.swapaxes(Pf, 1, 2))
-        return plan.Pp, plan.Kj, plan.Pf
+            plan.window_gains = (Pp, Kj, 0.5 * (Pf + np.swapaxes(Pf, 1, 2)))
+        return plan.window_gains
 
     def _plan(self, D0: np.ndarray, limit: int) -> Plan:
         n = D0.shape[0]
