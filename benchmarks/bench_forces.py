@@ -20,11 +20,13 @@ KalmanFilter loop and rts_smoother timed on 2000 samples and scaled to the same 
 Part 3, gaps. The default joint estimate (ML intensities, step detection) of a 1 s and a
 5 s record at 1 kHz (figure-C forces repeated every 0.5 s, 0.02 mm noise) with one 50 ms
 gap in marker x2, between two load steps and starting at one, side by side with the same
-record without the gap: wall-time and CPU-time ratios (best of 5, the two interleaved:
-identical runs of one record spread by up to a third on a shared machine; the CPU time
-is the process's own, whatever else the machine runs), likelihood runs of each estimate
-and nodal-force NRMSE. Before the
-estimation core, such a gap switched the whole record to the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
+record without the gap: the ratio of the best wall times and of the best CPU times (of
+5; the CPU time is the process's own, whatever else the machine runs), and the median
+of the ratios of the 5 pairs run back to back, in alternating order ("paired": on a
+shared machine, identical runs of one record spread by up to a half over tens of
+seconds, and a pair shares its moment); the filter runs of each estimate and the
+nodal-force NRMSE. Before the estimation core, such a gap switched the whole record to
+the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
 """
 
 from __future__ import annotations
@@ -196,7 +198,7 @@ def gaps(repeats: int = 5) -> None:
     )
     print(
         f"  {'record':7s} {'no gap [s]':>10s} {'gap [s]':>8s} {'ratio':>6s} {'CPU ratio':>9s} "
-        f"{'steps':>6s}   NRMSE f1..f4 [%] no gap | gap (worst ratio)"
+        f"{'paired':>6s} {'steps':>6s}   NRMSE f1..f4 [%] no gap | gap (worst ratio)"
     )
     for seconds, start, where in (
         (1.0, 0.25, "between steps"),
@@ -210,13 +212,17 @@ def gaps(repeats: int = 5) -> None:
         Yg[2, g0 : g0 + 50] = np.nan
         best = {"no gap": np.inf, "gap": np.inf}
         cpu = {"no gap": np.inf, "gap": np.inf}  # the process's own work, whatever else runs
-        est, runs = {}, {}
-        for _ in range(repeats):
-            for name, data in (("no gap", Y), ("gap", Yg)):
+        est, runs, pairs = {}, {}, []
+        for i in range(repeats):
+            wall = {}
+            order = (("no gap", Y), ("gap", Yg))
+            for name, data in order if i % 2 == 0 else order[::-1]:
                 t0, c0 = time.perf_counter(), time.process_time()
                 est[name] = joint_estimate(muscle, t, data, P)
-                best[name] = min(best[name], time.perf_counter() - t0)
+                wall[name] = time.perf_counter() - t0
+                best[name] = min(best[name], wall[name])
                 cpu[name] = min(cpu[name], time.process_time() - c0)
+            pairs.append(wall["gap"] / wall["no gap"])
         for name, data in (("no gap", Y), ("gap", Yg)):  # the filter runs, counted apart
             with _counting_runs() as count:
                 joint_estimate(muscle, t, data, P)
@@ -227,7 +233,8 @@ def gaps(repeats: int = 5) -> None:
         print(f"  gap at {start:g} s ({where}):")
         print(
             f"  {seconds:4.0f} s  {best['no gap']:10.2f} {best['gap']:8.2f} "
-            f"{best['gap'] / best['no gap']:6.2f} {cpu['gap'] / cpu['no gap']:9.2f} {steps:>6s}   "
+            f"{best['gap'] / best['no gap']:6.2f} {cpu['gap'] / cpu['no gap']:9.2f} "
+            f"{np.median(pairs):6.2f} {steps:>6s}   "
             + " ".join(f"{100 * e:.2f}" for e in err["no gap"])
             + " | "
             + " ".join(f"{100 * e:.2f}" for e in err["gap"])
