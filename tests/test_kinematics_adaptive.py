@@ -269,3 +269,38 @@ def test_bad_input_is_named() -> None:
         adaptive_smooth(t, np.sin(t), max_iter=0)
     with pytest.raises(ParameterError, match="tol"):
         adaptive_smooth(t, np.sin(t), tol=-1.0)
+
+
+def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
+    # Independent route: the Kalman filter of the stationary white snap computes the same
+    # likelihood as the banded posterior at one intensity, up to the prior of the first
+    # samples (flat there, practically diffuse here) and rounding: measured 1e-5 to 3e-4
+    # nats per sample where the noise is up to 1e7 times the process variance of one
+    # sample (1.1e-5 on the impact at 500 Hz, 0.1 % noise: bound 1e-3). A load step at
+    # 1 kHz in 1 % noise puts that ratio at 5e10 and the banded precision loses the
+    # motions only the measurements pin down: 21 nats per sample, 2127 % acceleration
+    # RMSE (bound: more than 10 per sample).
+    from myochain.errors import PrecisionError
+    from myochain.estimation.adaptive import precision_loss
+    from myochain.kinematics.likelihood import fit_noise
+
+    for kind, fs, noise, bad in (("impact", 500, LOW, False), ("force step", 1000, HIGH, True)):
+        t, z, _, a = transient(kind, fs, noise)
+        f = fit_noise(z, process_model("white-snap", t[1] - t[0]))
+        loss = precision_loss(t, z, f.q, f.r, f.log_likelihood)
+        assert (loss > 10.0) if bad else (loss <= 1e-3), (kind, loss)
+        res = estimate_kinematics(t, z)
+        if not bad:
+            assert res.left_out == {} and "left out" not in res.choice()
+            continue
+        # the default leaves it out and says so in its one line; asked for by name, it
+        # is an error that names the option that helps
+        assert set(res.left_out) == {"adaptive"} and "adaptive" not in res.selection
+        assert "adaptive left out" in res.choice() and "nats per sample off" in res.choice()
+        # and the stationary models it chooses among are as good as they are alone (the
+        # rule for high noise of test_default_follows_transients: within 1.5 points of
+        # white jerk; measured 65.47 % against 65.17 %)
+        wj = pct_rmse(estimate_kinematics(t, z, model="white-jerk").acceleration[0], a)
+        assert pct_rmse(res.acceleration[0], a) <= wj + 1.5
+        with pytest.raises(PrecisionError, match=r"model='adaptive'.*model='select'"):
+            estimate_kinematics(t, z, model="adaptive")

@@ -23,6 +23,7 @@ __all__ = [
     "RecordingError",
     "MappingError",
     "IdentificationError",
+    "PrecisionError",
     "MyochainWarning",
     "warning_text",
 ]
@@ -80,6 +81,12 @@ def _rebuild_mapping_error(message: str, field: str) -> MappingError:
 
 class IdentificationError(MyochainError, ValueError):
     """An identification step cannot be carried out on the data given."""
+
+
+class PrecisionError(MyochainError, ValueError):
+    """A method cannot compute its result accurately on the data given: a limit of the
+    method in floating point, not a mistake in the input. The message says how far off
+    it would be and which option computes the result instead."""
 
 
 #: The parameters section that every subclass of MyochainWarning inherits in its docstring.

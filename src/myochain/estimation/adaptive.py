@@ -58,12 +58,27 @@ __all__ = [
     "AdaptiveFit",
     "adaptive_smooth",
     "integrator_chain",
+    "precision_loss",
     "MIN_ORDER",
     "MAX_ORDER",
+    "PRECISION_TOLERANCE",
 ]
 
 #: Smallest and largest number of states of the chain (white jerk: 3, white snap: 4).
 MIN_ORDER, MAX_ORDER = 2, 6
+#: Largest difference, in nats per observed sample, between the banded posterior's
+#: log-likelihood and the Kalman filter's at the same stationary intensity, up to which
+#: the banded posterior is computed at all. The two differ only by the prior of the
+#: first samples (flat here, practically diffuse there) and by rounding, which grows with
+#: the noise variance over the process variance of one sample and with the length of the
+#: record: measured 1e-5 to 0.04 nats per sample on 29 records (transients of 160-800
+#: samples at 200 Hz to 1 kHz, a sine, releases of 2e4 and 1e5 samples at 1 kHz), where
+#: the means are within 0.4 posterior sd of the Kalman smoother's up to a ratio of 1e7
+#: and up to 2.8 sd beyond (not refused: a loss of accuracy, noted in the guide); and 21
+#: nats per sample where the ratio is 5e10: the precision matrix, formed in floating
+#: point, has lost the polynomial motions that only the measurements pin down (means 130
+#: sd off, 2127 % acceleration error).
+PRECISION_TOLERANCE = 1.0
 #: Floor of every ``q_k`` relative to the largest (keeps ``J`` well conditioned).
 _FLOOR = 1e-8
 _STEP0 = 64.0
@@ -418,6 +433,44 @@ def adaptive_smooth(
         iterations=iterations,
         converged=converged,
     )
+
+
+def precision_loss(
+    t: np.ndarray, y: np.ndarray, q: float, r: float, loglik: float, order: int = 4
+) -> float:
+    """How far the banded posterior's log-likelihood is from a Kalman filter's (nats).
+
+    At one intensity for all intervals the banded posterior and the Kalman filter compute
+    the same likelihood up to the prior of the first samples; a larger difference than
+    :data:`PRECISION_TOLERANCE` per observed sample means the banded precision matrix
+    has lost its accuracy in floating point (the noise variance many decades above the
+    process variance of one sample), and :func:`adaptive_smooth` would be meaningless on
+    this signal.
+
+    Parameters
+    ----------
+    t, y : numpy.ndarray, shape (N,)
+        Sample times in s and samples in m (NaN = missing).
+    q, r : float
+        Stationary intensity (m^2/s^(2 order - 1)) and measurement variance (m^2).
+    loglik : float
+        The Kalman filter's log-likelihood of ``y`` at ``q, r`` (e.g.
+        :attr:`myochain.kinematics.likelihood.NoiseFit.log_likelihood`).
+    order : int
+        Number of states of the chain.
+
+    Returns
+    -------
+    float
+        ``|log-likelihood (banded) - loglik|`` per observed sample.
+    """
+    chain = _Chain(np.asarray(t, dtype=float), np.asarray(y, dtype=float), order)
+    lam = np.full(chain.N - 1, float(q) * chain.h ** (2 * order - 1))
+    try:
+        sol = chain.solve(lam, float(r), full=False)
+    except np.linalg.LinAlgError:
+        return float("inf")
+    return abs(float(sol["ll"]) - float(loglik)) / max(chain.n_obs, 1)
 
 
 def _rms(x: np.ndarray) -> float:

@@ -13,9 +13,9 @@ from typing import Literal
 import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
-from ..errors import ParameterError, ParameterTypeError, TimeGridError
+from ..errors import ParameterError, ParameterTypeError, PrecisionError, TimeGridError
 from ..estimation import smooth
-from ..estimation.adaptive import adaptive_smooth
+from ..estimation.adaptive import PRECISION_TOLERANCE, adaptive_smooth, precision_loss
 from ..io.recording import Recording, as_recording
 from ..signals import POSITIONS
 from .filter import filterpy_smoother
@@ -247,8 +247,40 @@ def estimate_kinematics(
             )
         return fits[name]
 
+    def adaptive_inaccuracy() -> str | None:
+        """Why the adaptive model is not accurate on this record, or None (uniform grids:
+        its banded posterior against the Kalman filter of the stationary white snap)."""
+        if not uniform:
+            return None
+        fs = fitted("white-snap")
+        loss = [
+            precision_loss(t[first[i] :], Z[i, first[i] :], f.q, f.r, f.log_likelihood)
+            for i, f in enumerate(fs)
+        ]
+        worst = int(np.argmax(loss))
+        if loss[worst] <= PRECISION_TOLERANCE:
+            return None
+        ratio = fs[worst].r / (fs[worst].q * dt ** (2 * ADAPTIVE_ORDER - 1))
+        return (
+            f"on marker {names[worst]!r} its banded posterior is {loss[worst]:.3g} nats per "
+            f"sample off the Kalman likelihood (noise {ratio:.1e} x process variance per sample)"
+        )
+
+    left_out: dict[str, str] = {}
+    if model == "adaptive":
+        why = adaptive_inaccuracy()
+        if why is not None:
+            raise PrecisionError(
+                f"model='adaptive' cannot be computed accurately here: {why}; "
+                "use model='select' (the default) or a stationary model"
+            )
     if model == "select":
         candidates = CANDIDATES if uniform else ("adaptive",)
+        if "adaptive" in candidates and len(candidates) > 1:
+            why = adaptive_inaccuracy()
+            if why is not None:
+                left_out["adaptive"] = why
+                candidates = tuple(c for c in candidates if c != "adaptive")
         if len(candidates) > 1 and np.all(observed >= 2 * MIN_OBSERVED + 1):
             predictions = {}
             for name in candidates:
@@ -342,6 +374,7 @@ def estimate_kinematics(
         best_model=best,
         intensity_unit=unit,
         selection=selection,
+        left_out=left_out,
         interval_intensity=None if adaptive is None else np.stack([f.intensity for f in adaptive]),
     )
 

@@ -113,6 +113,9 @@ class KinematicsResult:
     selection : dict of str to float
         With ``model="select"``: every candidate's held-out log predictive density in nats
         (:mod:`myochain.kinematics.selection`); the largest was chosen. Empty otherwise.
+    left_out : dict of str to str
+        With ``model="select"``: candidates not scored, and why (the adaptive model where
+        its banded posterior is not accurate in floating point). Empty otherwise.
     interval_intensity : numpy.ndarray, shape (n, N - 1), optional
         With the adaptive model: the intensity of every sampling interval
         (m^2/s^7); :attr:`intensity` is then their median.
@@ -137,6 +140,7 @@ class KinematicsResult:
     best_model: str = ""
     intensity_unit: str = "m^2/s^5"
     selection: dict[str, float] = field(default_factory=dict)
+    left_out: dict[str, str] = field(default_factory=dict)
     interval_intensity: np.ndarray | None = None
 
     def _index(self) -> dict[str, np.ndarray]:
@@ -224,10 +228,13 @@ class KinematicsResult:
             f"{k} {self.selection[k]:.2f}"
             for k in sorted(self.selection, key=self.selection.__getitem__, reverse=True)
         )
+        dropped = "".join(
+            f"; {k} left out as inaccurate here ({why})" for k, why in self.left_out.items()
+        )
         return (
             f"chose {self.best_model} (weight {self.model_weights[self.best_model]:.2g}"
             f"{others}) by held-out prediction (log density in nats of every other sample "
-            f"predicted from the rest: {scores})"
+            f"predicted from the rest: {scores}){dropped}"
         )
 
     def summary(self) -> str:
