@@ -450,8 +450,10 @@ class _Problem:
         ``step`` in each log-intensity (smaller when warm-started), to 0.3 in each
         log-intensity and 0.3 in the log-likelihood. A direction the record does not
         determine (a force whose intensity may fall to the floor) is flat, and a tighter
-        ``x`` tolerance only makes the simplex crawl along it; a warm-started simplex
-        stops after :data:`_WARM_EVALUATIONS` evaluations.
+        ``x`` tolerance only makes the simplex crawl along it: when it crawls down one
+        log-intensity (:data:`_CRAWL_ITERATIONS`) the floor is tried and the fit ends
+        there if it is at least as likely; a warm-started simplex stops after
+        :data:`_WARM_EVALUATIONS` evaluations.
         """
         # Runs use R = scale I, Q = scale q~; with the noise free, the likelihood is
         # profiled over a common factor of both, so the fitted r is scale * rho_hat.
@@ -482,9 +484,9 @@ class _Problem:
         at_floor: list[tuple[float, np.ndarray]] = []
 
         def crawl(intermediate_result: scipy.optimize.OptimizeResult) -> None:
-            """End the simplex at the floor of a log-intensity it crawls down to it (a
-            likelihood that keeps rising as an intensity falls is highest at the floor):
-            when the floor is at least as likely as the simplex's best point."""
+            """End the simplex at the floor of a log-intensity it is crawling down
+            towards (a likelihood that keeps rising as an intensity falls is highest at
+            the floor), when the floor is at least as likely as the simplex's best point."""
             best.append((float(intermediate_result.fun), np.array(intermediate_result.x)))
             if len(best) <= _CRAWL_ITERATIONS:
                 return
