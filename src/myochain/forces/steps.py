@@ -398,6 +398,22 @@ def detect_steps(
             Wk[missing[:, lo:top]] = 0.0
         return _correlate(Wk, Gam)[:, : hi - lo]
 
+    inverses: dict[bytes, np.ndarray] = {}
+
+    def observed_inverse(miss: np.ndarray) -> dict[bytes, np.ndarray]:
+        """``S^-1`` of the observed rows (zero on the missing ones), per pattern of the
+        columns of ``miss`` (missing rows, one column per sample)."""
+        out = {}
+        for key in {(~miss[:, j]).tobytes() for j in range(miss.shape[1])}:
+            if key not in inverses:
+                ok = np.frombuffer(key, dtype=bool)
+                Mi = np.zeros((p, p))
+                if ok.any():
+                    Mi[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
+                inverses[key] = Mi
+            out[key] = inverses[key]
+        return out
+
     def pair_information(a: int, b: int) -> np.ndarray:
         """Information (8, 8) of steps at a and b jointly: from ``Ccum`` and ``R`` inside
         the record away from gaps, else summed over their observed samples."""
@@ -410,11 +426,12 @@ def detect_steps(
         G2[m : m + min(L, e - b), :, N_F:] = Gam[: min(L, e - b)]
         WG = np.einsum("cd,jdk->jck", Si, G2)
         if missing is not None:
-            for j in np.flatnonzero(missing[:, a:e].any(axis=0)):
-                ok = ~missing[:, a + j]
-                WG[j] = 0.0
-                if ok.any():
-                    WG[j][ok] = np.linalg.solve(ss.S[np.ix_(ok, ok)], G2[j][ok])
+            js = np.flatnonzero(missing[:, a:e].any(axis=0))
+            for key, Mi in observed_inverse(missing[:, a + js]).items():
+                sel = js[
+                    (~missing[:, a + js] == np.frombuffer(key, dtype=bool)[:, None]).all(axis=0)
+                ]
+                WG[sel] = Mi @ G2[sel]  # S^-1 of the observed rows, zero on the missing
         return np.einsum("jci,jck->ik", G2, WG)
 
     stat = statistic(0, N)
