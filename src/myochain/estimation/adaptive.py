@@ -71,7 +71,7 @@ MIN_ORDER, MAX_ORDER = 2, 6
 #: the banded posterior is computed at all. The two differ only by the prior of the
 #: first samples (flat here, practically diffuse there) and by rounding, which grows with
 #: the noise variance over the process variance of one sample and with the length of the
-#: record: measured 1e-5 to 0.04 nats per sample on 29 records (transients of 160-800
+#: record: measured 1e-5 to 0.04 nats per sample on 28 records (transients of 160-800
 #: samples at 200 Hz to 1 kHz, a sine, releases of 2e4 and 1e5 samples at 1 kHz), where
 #: the means are within 0.4 posterior sd of the Kalman smoother's up to a ratio of 1e7
 #: and up to 2.8 sd beyond (not refused: a loss of accuracy, noted in the guide); and 21
