@@ -21,8 +21,9 @@ continues with the steady gains from the exact mean.
 
 A window's matrices depend on the model and on ``D0`` only, not on the data: runs of the
 same model over the same gaps (a detection and its refinement, a filter and its
-smoother) share them through a small cache (:data:`PLAN_CACHE_SIZE` plans of at most
-:data:`PLAN_CACHE_BYTES` each, keyed on the exact bytes of the model and ``D0``).
+smoother) share them through a small cache (at most :data:`PLAN_CACHE_SIZE` plans and
+:data:`PLAN_CACHE_BYTES` in all, the least recently used dropped first; keyed on the
+exact bytes of the model and ``D0``).
 """
 
 from __future__ import annotations
@@ -52,8 +53,8 @@ TOLERANCE = 1e-13
 CHUNK = 256
 #: Window plans kept for runs of the same model over the same gaps.
 PLAN_CACHE_SIZE = 8
-#: Largest plan kept (bytes of its per-sample arrays).
-PLAN_CACHE_BYTES = 32 * 2**20
+#: Bytes the kept plans may take in all (their per-sample arrays).
+PLAN_CACHE_BYTES = 64 * 2**20
 
 _plans: OrderedDict[tuple, Plan] = OrderedDict()
 _plans_lock = threading.Lock()
@@ -175,8 +176,9 @@ class Plan:
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the per-sample arrays."""
-        return sum(a.nbytes for a in (self.Gam, self.Pw, self.M, self.Sj))
+        """Bytes of the per-sample arrays (with the covariances, once formed)."""
+        arrays = (self.Gam, self.Pw, self.M, self.Sj, self.Sji, *(self.window_gains or ()))
+        return sum(a.nbytes for a in arrays)
 
 
 class Recovery:
@@ -252,10 +254,12 @@ class Recovery:
                 _plans.move_to_end(key)
                 return plan
         plan = self._plan(D0, limit)
-        if plan.nbytes <= PLAN_CACHE_BYTES:
+        if 3 * plan.nbytes <= PLAN_CACHE_BYTES:  # room for its covariances, formed later
             with _plans_lock:
                 _plans[key] = plan
-                while len(_plans) > PLAN_CACHE_SIZE:
+                while len(_plans) > PLAN_CACHE_SIZE or (
+                    len(_plans) > 1 and sum(p.nbytes for p in _plans.values()) > PLAN_CACHE_BYTES
+                ):
                     _plans.popitem(last=False)
         return plan
 
