@@ -222,8 +222,8 @@ class Recovery:
         self._base = base
         if base is None and not lazy:
             self._base = powers(self.Phi, CHUNK + 1)
-        self.Si = np.linalg.inv(S)
         self.Li = cholesky_inverse(S)[0] if Li is None else Li  # S^-1 = Li' Li
+        self.Si = self.Li.T @ self.Li
         self._key = (F.tobytes(), H.tobytes(), P.tobytes(), K.tobytes(), S.tobytes(), F.shape)
 
     def _converged(self, Sj: np.ndarray) -> np.ndarray:

@@ -157,6 +157,14 @@ def _correlate(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
     return scipy.fft.irfft(np.einsum("cf,cif->if", Wf, Gf), nfft, axis=1)[:, L - 1 : L - 1 + N]
 
 
+def _observed_precision(S: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """``S^-1`` of the rows ``ok`` observed, zero on the missing ones (p, p)."""
+    Mi = np.zeros(S.shape)
+    if ok.any():
+        Mi[np.ix_(ok, ok)] = np.linalg.inv(S[np.ix_(ok, ok)])
+    return Mi
+
+
 def _observed_information(
     Gam: np.ndarray, GS: np.ndarray, ss: SteadyState, observed: np.ndarray | None, N: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -198,10 +206,7 @@ def _observed_information(
         for c0, c1 in zip(cuts, [*cuts[1:], gap_t.size], strict=True):
             key = keys[c0]
             if key not in psi:
-                ok = observed[:, gap_t[c0]]
-                M = np.zeros((p, p))
-                if ok.any():
-                    M[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
+                M = _observed_precision(ss.S, observed[:, gap_t[c0]])
                 lost = np.swapaxes(Gam, 1, 2) @ ((Si - M) @ Gam)
                 psi[key] = np.concatenate([np.zeros((1, m, m)), np.cumsum(lost, axis=0)])
             a, b = int(gap_t[c0]), int(gap_t[c1 - 1]) + 1
@@ -398,21 +403,7 @@ def detect_steps(
             Wk[missing[:, lo:top]] = 0.0
         return _correlate(Wk, Gam)[:, : hi - lo]
 
-    inverses: dict[bytes, np.ndarray] = {}
-
-    def observed_inverse(miss: np.ndarray) -> dict[bytes, np.ndarray]:
-        """``S^-1`` of the observed rows (zero on the missing ones), per pattern of the
-        columns of ``miss`` (missing rows, one column per sample)."""
-        out = {}
-        for key in {(~miss[:, j]).tobytes() for j in range(miss.shape[1])}:
-            if key not in inverses:
-                ok = np.frombuffer(key, dtype=bool)
-                Mi = np.zeros((p, p))
-                if ok.any():
-                    Mi[np.ix_(ok, ok)] = np.linalg.inv(ss.S[np.ix_(ok, ok)])
-                inverses[key] = Mi
-            out[key] = inverses[key]
-        return out
+    precisions: dict[bytes, np.ndarray] = {}  # per pattern of observed rows
 
     def pair_information(a: int, b: int) -> np.ndarray:
         """Information (8, 8) of steps at a and b jointly: from ``Ccum`` and ``R`` inside
@@ -427,11 +418,13 @@ def detect_steps(
         WG = np.einsum("cd,jdk->jck", Si, G2)
         if missing is not None:
             js = np.flatnonzero(missing[:, a:e].any(axis=0))
-            for key, Mi in observed_inverse(missing[:, a + js]).items():
-                sel = js[
-                    (~missing[:, a + js] == np.frombuffer(key, dtype=bool)[:, None]).all(axis=0)
-                ]
-                WG[sel] = Mi @ G2[sel]  # S^-1 of the observed rows, zero on the missing
+            seen = ~missing[:, a + js]  # observed rows, one column per such sample
+            for key in {seen[:, j].tobytes() for j in range(js.size)}:
+                ok = np.frombuffer(key, dtype=bool)
+                if key not in precisions:
+                    precisions[key] = _observed_precision(ss.S, ok)
+                sel = js[(seen == ok[:, None]).all(axis=0)]
+                WG[sel] = precisions[key] @ G2[sel]  # zero on the missing rows
         return np.einsum("jci,jck->ik", G2, WG)
 
     stat = statistic(0, N)
