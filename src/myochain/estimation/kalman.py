@@ -33,7 +33,14 @@ from .missing import MAX_ENTRIES, MAX_WORK, Cluster, GapFit
 from .model import LinearGaussianModel
 from .recovery import Recovery, row_powers
 from .result import DecayWindow, StateEstimate, Window
-from .steady import SteadyState, cholesky_inverse, joseph_update, smoother_gain, steady_state
+from .steady import (
+    PINV_RCOND,
+    SteadyState,
+    cholesky_inverse,
+    joseph_update,
+    smoother_gain,
+    steady_state,
+)
 
 __all__ = [
     "Measurements",
@@ -253,8 +260,14 @@ class _Forward:
         self.windows: list[tuple[int, int]] = []
         self.cov_p: list[Window] = []
         self.cov_f: list[Window] = []
+        #: per window: the gains (T, n, p) and the innovation precisions (T, p, p), zero
+        #: on the missing rows (for the smoother)
+        self.gain_k: list[Window] = []
+        self.prec_s: list[Window] = []
         self._piece_p: list[np.ndarray] = []
         self._piece_f: list[np.ndarray] = []
+        self._piece_k: list[np.ndarray] = []
+        self._piece_s: list[np.ndarray] = []
         self._piece_start = -1
         self._patterns: dict[bytes, tuple] = {}
         self.Li, self.logdetS = cholesky_inverse(ss.S)  # S^-1 = Li' Li
@@ -286,9 +299,12 @@ class _Forward:
         a = self._piece_start
         self.windows.append((a, k))
         if self.keep_cov:
-            self.cov_p.append(Window(a, k, np.concatenate(self._piece_p)))
-            self.cov_f.append(Window(a, k, np.concatenate(self._piece_f)))
-        self._piece_p, self._piece_f = [], []
+            cat = np.concatenate
+            self.cov_p.append(Window(a, k, cat(self._piece_p)))
+            self.cov_f.append(Window(a, k, cat(self._piece_f)))
+            self.gain_k.append(Window(a, k, cat(self._piece_k)))
+            self.prec_s.append(Window(a, k, cat(self._piece_s)))
+        self._piece_p, self._piece_f, self._piece_k, self._piece_s = [], [], [], []
         self._piece_start = -1
 
     # -- the pieces --------------------------------------------------------------------
@@ -343,6 +359,11 @@ class _Forward:
             self.xp[:, k] = x
         ok = self.obs[:, k]
         Pp = P
+        if self.keep_cov:
+            Kpad = np.zeros((self.n, self.p))
+            Spad = np.zeros((self.p, self.p))
+            self._piece_k.append(Kpad[None])
+            self._piece_s.append(Spad[None])
         if ok.any():
             key = ok.tobytes()
             if key not in self._patterns:
@@ -363,6 +384,9 @@ class _Forward:
                 e = float(self.Y[idx[0], k] - h @ x)
                 x = x + K * e
                 self.e[idx[0], k] = e
+                if self.keep_cov:
+                    Kpad[:, idx[0]] = K
+                    Spad[idx[0], idx[0]] = 1.0 / S
                 if self.w is not None:
                     self.w[idx[0], k] = e / S
                 if k >= self.count_from:
@@ -372,22 +396,27 @@ class _Forward:
             else:
                 if joseph:
                     P, K, S = joseph_update(P, Hk, Rk)
-                    Si = np.linalg.inv(S)
+                    Li, logdetS = cholesky_inverse(S)  # S^-1 = Li' Li
+                    Si = Li.T @ Li
                 else:
                     HP = Hk @ P
                     S = HP @ HkT + Rk
-                    Si = np.linalg.inv(S)
+                    Li, logdetS = cholesky_inverse(S)
+                    Si = Li.T @ Li
                     K = HP.T @ Si
                     P = P - K @ HP
                 e = self.Y[idx, k] - Hk @ x
                 x = x + K @ e
                 self.e[idx, k] = e
+                if self.keep_cov:
+                    Kpad[:, idx] = K
+                    Spad[np.ix_(idx, idx)] = Si
                 we = Si @ e
                 if self.w is not None:
                     self.w[idx, k] = we
                 if k >= self.count_from:
                     self.quad += float(e @ we)
-                    self.logdet += float(np.linalg.slogdet(S)[1])
+                    self.logdet += logdetS
                     self.n_obs += idx.size
         if self.xf is not None:
             self.xf[:, k] = x
@@ -451,6 +480,8 @@ class _Forward:
                 if keep:
                     self._piece_p.append(Pp[None])
                     self._piece_f.append(P[None])
+                    self._piece_k.append(K[None, :, None])
+                    self._piece_s.append(np.full((1, 1, 1), 1.0 / S))
                 x = F @ x
                 if self.m:
                     x = x + self.G @ self.U[:, k]
@@ -480,10 +511,7 @@ class _Forward:
         collapsed = self.likelihood_only and k0 >= self.count_from
         plan = rec.plan_sums(D0, k1 - k0) if collapsed else rec.plan(D0, k1 - k0)
         T = plan.T
-        D_end = None
-        if not plan.converged:
-            D_end = plan.Phi_end @ plan.M_end @ plan.Phi_end.T
-            D_end = 0.5 * (D_end + D_end.T)
+        D_end = None if plan.converged else plan.D_end
         if T == 0:
             return k0, x, D_end
         self._open(k0)
@@ -492,14 +520,13 @@ class _Forward:
             self._count(k0, k0 + T, et, self.Si @ et)
             s_T = rec.total(plan, rec.Li @ et)
             self.logdet += float(np.linalg.slogdet(np.eye(self.n) + D0 @ plan.O)[1])
-            self.quad -= float(s_T @ (plan.M_end @ s_T))
+            self.quad -= float(s_T @ (plan.C_end @ s_T))
             self.windows.append((k0, k0 + T))
-            return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s_T), D_end
-        s = rec.sums(plan, et)
-        Pw, M, Gam = plan.Pw, plan.M, plan.Gam
-        delta = np.einsum("tij,tj->ti", M, s[:T])
-        xp = xpt + np.einsum("tij,tj->it", Pw, delta)
-        e = et.T - np.einsum("tpn,tn->tp", Gam, delta)
+            return k0 + T, xt_end + plan.PZ_end @ (plan.C_end @ s_T), D_end
+        s = rec.sums(plan, et)  # Z' s_j
+        c = np.einsum("tij,tj->ti", plan.C, s[:T])  # C_j Z' s_j: M_j s_j = Z c_j
+        xp = xpt + np.einsum("tnr,tr->nt", plan.PZ, c)
+        e = et.T - np.einsum("tpr,tr->tp", plan.GZ, c)
         we = np.einsum("tpq,tq->tp", plan.Sji, e)
         if self.xf is not None or self.keep_cov:
             Pp, Kj, Pf = rec.gains(plan)  # Kj = Pp H' S_j^-1
@@ -518,7 +545,9 @@ class _Forward:
         if self.keep_cov:
             self._piece_p.append(Pp)
             self._piece_f.append(Pf)
-        return k0 + T, xt_end + plan.Phi_end @ (plan.M_end @ s[T]), D_end
+            self._piece_k.append(Kj)
+            self._piece_s.append(plan.Sji)
+        return k0 + T, xt_end + plan.PZ_end @ (plan.C_end @ s[T]), D_end
 
     def shifted_stretch(self, k0: int, x: np.ndarray) -> tuple[int, np.ndarray | None]:
         """The likelihood from k0 (filter steady there, x the predicted mean) with the gaps
@@ -706,7 +735,10 @@ def kalman_filter(
         fwd.run(x, P)
     ll = -0.5 * (fwd.logdet + fwd.quad + fwd.n_obs * _LOG2PI)
     sc = None if model.scale is None else s
-    cov = {"predicted": fwd.cov_p, "filtered": fwd.cov_f} if fwd.keep_cov else {}
+    cov = {}
+    if fwd.keep_cov:
+        cov = {"predicted": fwd.cov_p, "filtered": fwd.cov_f, "gain": fwd.gain_k}
+        cov["precision"] = fwd.prec_s
     return StateEstimate(
         predicted=None if fwd.xp is None else fwd.xp * s[:, None],
         filtered=None if fwd.xf is None else fwd.xf * s[:, None],
@@ -904,7 +936,11 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
     xs = np.empty((n, N))
     xs[:, N - 1] = xf[:, N - 1]
     wins = estimate._cov["filtered"]
-    preds = {w.start: w for w in estimate._cov["predicted"]}
+    gains = {w.start: w for w in estimate._cov["gain"]}
+    precs = {w.start: w for w in estimate._cov["precision"]}
+    H, HT = b.H, b.H.T
+    E = np.nan_to_num(estimate.innovations)  # zero where a marker is missing
+    P_pinv = None  # of the steady predicted covariance, for the adjoint at a window's end
     bounds = [(w.start, w.stop, w) for w in wins]
     # intervals from the end: steady [stop_i, start_{i+1}) and windows
     intervals = []
@@ -939,24 +975,38 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
                     if Ps_steady:
                         Ps_next = ss.Ps
                 continue
-            Pf = w.cov
-            Pp = preds[a].cov
-            Pp_next = np.empty_like(Pp)
-            Pp_next[:-1] = Pp[1:]
-            Pp_next[-1] = ss.P  # the sample after a window is steady (or the end)
-            Jk = smoother_gain(Pf, F, Pp_next)
-            if z == N:
-                Jk[-1] = 0.0
-            Ps = np.empty_like(Pf) if covariances else None
-            if covariances and z == N:
-                Ps[-1] = Pf[-1]
-            for k in range(top - 1, a - 1, -1):
-                i = k - a
-                xs[:, k] = xf[:, k] + Jk[i] @ (xs[:, k + 1] - F @ xf[:, k] - G @ U[:, k])
+            # Inside a window, the smoother in its adjoint form (de Jong 1989): with ``r_k``
+            # such that ``xs_k+1 = xp_k+1 + Pp_k+1 r_k``, ``xs_k = xf_k + Pf_k F' r_k`` and
+            # ``r_k-1 = H' S_k^-1 e_k + (I - K_k H)' F' r_k`` (and ``N_k`` likewise for
+            # the covariances): no inverse of the predicted covariances, which are
+            # singular along the muscle's flushed fast modes.
+            Pf, Kw, Sw = w.cov, gains[a].cov, precs[a].cov
+            Hw = HT @ np.einsum("tpq,qt->pt", Sw, E[:, a:z])  # H' S_k^-1 e_k (n, T)
+            FPf = F @ Pf  # xs_k = xf_k + (F Pf_k)' r_k
+            Lt = np.swapaxes(F @ (np.eye(n) - Kw @ H), 1, 2)  # (F (I - K_k H))'
+            r = np.zeros(n)
+            Nk = np.zeros((n, n))
+            if z < N:  # the sample after the window is steady: Pp = P there
+                if P_pinv is None:
+                    P_pinv = np.linalg.pinv(ss.P, rcond=PINV_RCOND, hermitian=True)
+                r = P_pinv @ (xs[:, z] - F @ xf[:, z - 1] - G @ U[:, z - 1])
                 if covariances:
-                    nxt = Ps[i + 1] if k + 1 < z else Ps_next
-                    Pk = Pf[i] + Jk[i] @ (nxt - Pp_next[i]) @ Jk[i].T
-                    Ps[i] = 0.5 * (Pk + Pk.T)
+                    Nk = P_pinv @ (ss.P - Ps_next) @ P_pinv
+            if covariances:
+                Ps = np.empty_like(Pf)
+                HSH = HT @ Sw @ H
+                for k in range(z - 1, a - 1, -1):
+                    i = k - a
+                    xs[:, k] = xf[:, k] + FPf[i].T @ r
+                    r = Hw[:, i] + Lt[i] @ r
+                    Ps[i] = Pf[i] - FPf[i].T @ Nk @ FPf[i]
+                    Nk = HSH[i] + Lt[i] @ Nk @ Lt[i].T
+                Ps = 0.5 * (Ps + np.swapaxes(Ps, 1, 2))
+            else:
+                for k in range(z - 1, a - 1, -1):
+                    i = k - a
+                    xs[:, k] = xf[:, k] + FPf[i].T @ r
+                    r = Hw[:, i] + Lt[i] @ r
             if covariances:
                 smoothed_cov.append(Window(a, z, Ps))
                 Ps_next = Ps[0]

@@ -41,8 +41,11 @@ __all__ = [
     "CHUNK",
     "PLAN_CACHE_SIZE",
     "PLAN_CACHE_BYTES",
+    "RANK_TOLERANCE",
     "Plan",
     "Recovery",
+    "factor",
+    "spd_inverse",
     "powers",
     "row_powers",
 ]
@@ -51,6 +54,9 @@ __all__ = [
 TOLERANCE = 1e-13
 #: Samples processed together.
 CHUNK = 256
+#: Eigenvalues of a deviation, scaled to the variances it was formed from, below this are
+#: rounding (:func:`factor`).
+RANK_TOLERANCE = 1e-14
 #: Window plans kept for runs of the same model over the same gaps.
 PLAN_CACHE_SIZE = 8
 #: Bytes the kept plans may take in all (their per-sample arrays).
@@ -138,6 +144,11 @@ def row_powers(
 class Plan:
     """The data-independent part of one window: where it ends and its matrices.
 
+    The correction is kept in the factored form ``M_j = Z C_j Z'``: with ``D0 = Z Z'``
+    of rank ``r`` (positive semidefinite, as after a gap), ``C_j = (I + Z' O_j Z)^-1``
+    is ``r x r`` and symmetric positive definite (eigenvalues in (0, 1]); otherwise
+    ``Z = I`` and ``C_j = M_j``.
+
     Attributes
     ----------
     T : int
@@ -145,17 +156,20 @@ class Plan:
         ``converged``).
     converged : bool
         Whether the covariance is back at the steady state at sample ``T``.
-    Gam : numpy.ndarray, shape (T, p, n)
-        ``H Phi^j``.
-    O : numpy.ndarray, shape (n, n)
-        ``O_T``.
-    M_end, Phi_end : numpy.ndarray, shape (n, n)
-        ``M_T`` and ``Phi^T``.
-    Pw, M, Sj : numpy.ndarray
-        Per sample ``Phi^j`` (T, n, n), ``M_j`` (T, n, n) and ``S_j`` (T, p, p).
-    Sji, logdet : numpy.ndarray
-        Per sample ``S_j^-1`` (T, p, p) and ``log det S_j`` (T,) (empty for the
+    Z : numpy.ndarray, shape (n, r)
+        The factor of ``D0``.
+    GZ : numpy.ndarray, shape (T, p, r)
+        ``H Phi^j Z`` (whitened, ``L^-1 H Phi^j`` with ``Z = I``, for the
         likelihood-only plans of :meth:`Recovery.plan_sums`).
+    PZ, C : numpy.ndarray
+        Per sample ``Phi^j Z`` (T, n, r) and ``C_j`` (T, r, r).
+    Sj, Sji, logdet : numpy.ndarray
+        Per sample ``S_j`` (T, p, p), ``S_j^-1`` (T, p, p) and ``log det S_j`` (T,)
+        (empty for the likelihood-only plans).
+    O : numpy.ndarray, shape (n, n)
+        ``O_T`` (likelihood-only plans; empty otherwise).
+    C_end, PZ_end : numpy.ndarray
+        ``C_T`` (r, r) and ``Phi^T Z`` (n, r).
     window_gains : tuple of numpy.ndarray, or None
         Per sample predicted covariance ``Pp`` (T, n, n), gain ``Pp H' S_j^-1`` (T, n, p)
         and filtered covariance (T, n, n), once :meth:`Recovery.gains` has formed them.
@@ -163,22 +177,99 @@ class Plan:
 
     T: int
     converged: bool
-    Gam: np.ndarray
-    O: np.ndarray
-    M_end: np.ndarray
-    Phi_end: np.ndarray
-    Pw: np.ndarray
-    M: np.ndarray
+    Z: np.ndarray
+    GZ: np.ndarray
+    PZ: np.ndarray
+    C: np.ndarray
     Sj: np.ndarray
     Sji: np.ndarray
     logdet: np.ndarray
+    O: np.ndarray
+    C_end: np.ndarray
+    PZ_end: np.ndarray
     window_gains: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def nbytes(self) -> int:
         """Bytes of the per-sample arrays (with the covariances, once formed)."""
-        arrays = (self.Gam, self.Pw, self.M, self.Sj, self.Sji, *(self.window_gains or ()))
+        arrays = (self.GZ, self.PZ, self.C, self.Sj, self.Sji, *(self.window_gains or ()))
         return sum(a.nbytes for a in arrays)
+
+    @property
+    def D_end(self) -> np.ndarray:
+        """Deviation of the predicted covariance from the steady one at sample ``T``."""
+        D = self.PZ_end @ self.C_end @ self.PZ_end.T
+        return 0.5 * (D + D.T)
+
+
+def spd_inverse(B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses and log-determinants of a stack of symmetric positive definite matrices.
+
+    numpy's batched ``inv`` solves against the identity, at 4-20 microseconds per small
+    matrix; here one batched Cholesky factor and the inverse of the triangular factors
+    by substitution, vectorised over the stack (``r`` steps for ``r x r`` matrices).
+
+    Parameters
+    ----------
+    B : numpy.ndarray, shape (T, r, r)
+
+    Returns
+    -------
+    inverse : numpy.ndarray, shape (T, r, r)
+    logdet : numpy.ndarray, shape (T,)
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If a matrix is not positive definite.
+    """
+    L = np.linalg.cholesky(B)
+    T, r, _ = L.shape
+    diag = L[:, np.arange(r), np.arange(r)]
+    d = 1.0 / diag
+    X = np.zeros_like(L)  # L^-1, lower triangular, row by row
+    for i in range(r):
+        X[:, i, i] = d[:, i]
+        if i:
+            X[:, i, :i] = -np.einsum("tk,tkj->tj", L[:, i, :i], X[:, :i, :i]) * d[:, i, None]
+    return np.swapaxes(X, 1, 2) @ X, 2.0 * np.log(diag).sum(axis=1)
+
+
+def factor(D0: np.ndarray, P: np.ndarray) -> np.ndarray | None:
+    """``Z`` with ``D0 = Z Z'`` to rounding (``n x r``), or None if ``D0`` is indefinite.
+
+    ``D0`` is the difference of two covariances, ``P + D0`` and ``P``, so its entries are
+    known to the rounding of those, not to their own: the eigenvalues of ``D0`` scaled by
+    the diagonal of ``P + D0`` below :data:`RANK_TOLERANCE` are rounding, and their
+    directions are left out. A deviation left by a gap is positive semidefinite and, in
+    floating point, of low rank (a 50 ms gap in one marker of the 14-state joint model:
+    7-8 of 14).
+
+    Parameters
+    ----------
+    D0 : numpy.ndarray, shape (n, n)
+        The deviation.
+    P : numpy.ndarray, shape (n, n)
+        The steady covariance it deviates from.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, r), or None
+    """
+    D = 0.5 * (D0 + D0.T)
+    v = np.diag(P) + np.diag(D)
+    pos = v > 0.0
+    if not pos.any() or np.any(D[~pos] != 0.0):
+        return None
+    s = np.zeros_like(v)
+    s[pos] = 1.0 / np.sqrt(v[pos])
+    w, U = np.linalg.eigh(s[:, None] * D * s[None, :])
+    if w[0] < -RANK_TOLERANCE:
+        return None
+    keep = w > RANK_TOLERANCE
+    root = np.zeros_like(v)
+    root[pos] = np.sqrt(v[pos])
+    return root[:, None] * U[:, keep] * np.sqrt(w[keep])
 
 
 class Recovery:
@@ -277,8 +368,8 @@ class Recovery:
         tuple of numpy.ndarray
         """
         if plan.window_gains is None:
-            Pw, M, Sj = plan.Pw, plan.M, plan.Sj
-            Pp = self.P + Pw @ M @ np.swapaxes(Pw, 1, 2)
+            PZ, Sj = plan.PZ, plan.Sj
+            Pp = self.P + PZ @ plan.C @ np.swapaxes(PZ, 1, 2)
             Pp = 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
             Kj = np.swapaxes(self.H @ Pp, 1, 2) @ plan.Sji
             Pf = Pp - Kj @ Sj @ np.swapaxes(Kj, 1, 2)
@@ -287,51 +378,67 @@ class Recovery:
 
     def _plan(self, D0: np.ndarray, limit: int) -> Plan:
         n = D0.shape[0]
-        I = np.eye(n)
-        O = np.zeros((n, n))
-        j_phi = I
+        Z = factor(D0, self.P)
+        low_rank = Z is not None
+        if not low_rank:  # indefinite (a start from a prior below the steady one)
+            Z = np.eye(n)
+        r = Z.shape[1]
+        I_n, I_r = np.eye(n), np.eye(r)
+        B = I_r.copy() if low_rank else np.zeros((n, n))  # I + Z' O_T Z, or O_T
+        jZ = Z  # Phi^T Z
         T = 0
-        gams, pws, ms, sjs = [], [], [], []
+        gzs, pzs, cs, sjs = [], [], [], []
         while T < limit:
             L = min(CHUNK, limit - T)
-            Pw = self.base[:L] @ j_phi
-            Gam = self.H @ Pw
-            A = np.swapaxes(Gam, 1, 2) @ (self.Si @ Gam)
-            Oj = np.empty((L, n, n))
-            Oj[0] = O
-            if L > 1:
-                np.cumsum(A[:-1], axis=0, out=Oj[1:])
-                Oj[1:] += O
-            M = np.linalg.solve(I + D0 @ Oj, np.broadcast_to(D0, (L, n, n)))
-            Sj = self.S + Gam @ M @ np.swapaxes(Gam, 1, 2)
+            PZ = self.base[:L] @ jZ
+            GZ = self.H @ PZ
+            A = np.swapaxes(GZ, 1, 2) @ (self.Si @ GZ)
+            Bj = np.empty((L + 1, r, r))  # B at samples T .. T + L
+            Bj[0] = B
+            np.cumsum(A, axis=0, out=Bj[1:])
+            Bj[1:] += B
+            if low_rank:  # C_j = (I + Z' O_j Z)^-1
+                Cj = spd_inverse(Bj)[0]
+            else:  # M_j = (I + D0 O_j)^-1 D0, with B = O_j
+                Cj = np.linalg.solve(I_n + D0 @ Bj, np.broadcast_to(D0, (L + 1, n, n)))
+            C = Cj[:L]
+            Sj = self.S + GZ @ C @ np.swapaxes(GZ, 1, 2)
             conv = self._converged(Sj)
             stop = int(np.argmax(conv)) if conv.any() else L
-            gams.append(Gam[:stop])
-            pws.append(Pw[:stop])
-            ms.append(M[:stop])
+            gzs.append(GZ[:stop])
+            pzs.append(PZ[:stop])
+            cs.append(C[:stop])
             sjs.append(Sj[:stop])
             T += stop
-            cat = np.concatenate
             if stop < L:
-                Sj = cat(sjs)
-                forms = self._forms(Sj)
-                return Plan(
-                    T, True, cat(gams), Oj[stop], M[stop], Pw[stop], cat(pws), cat(ms), Sj, *forms
-                )
-            O = Oj[-1] + A[-1]
-            j_phi = self.base[L] @ j_phi
-        M_end = np.linalg.solve(I + D0 @ O, D0)
+                return self._finish(T, True, Z, gzs, pzs, cs, sjs, Cj[stop], PZ[stop])
+            B = Bj[L]
+            jZ = self.base[L] @ jZ
+        return self._finish(T, False, Z, gzs, pzs, cs, sjs, Cj[L], jZ)
+
+    def _finish(
+        self,
+        T: int,
+        converged: bool,
+        Z: np.ndarray,
+        gzs: list[np.ndarray],
+        pzs: list[np.ndarray],
+        cs: list[np.ndarray],
+        sjs: list[np.ndarray],
+        C_end: np.ndarray,
+        PZ_end: np.ndarray,
+    ) -> Plan:
         cat = np.concatenate
         Sj = cat(sjs)
-        return Plan(T, False, cat(gams), O, M_end, j_phi, cat(pws), cat(ms), Sj, *self._forms(Sj))
-
-    @staticmethod
-    def _forms(Sj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``S_j^-1`` and ``log det S_j`` per sample."""
-        return np.linalg.inv(Sj), np.linalg.slogdet(Sj)[1]
+        Sji, logdet = spd_inverse(Sj)
+        empty = np.empty((0, 0))
+        return Plan(
+            T, converged, Z, cat(gzs), cat(pzs), cat(cs), Sj, Sji, logdet, empty, C_end, PZ_end
+        )
 
     def sums(self, plan: Plan, et: np.ndarray) -> np.ndarray:
-        """Per-sample ``s_j`` (exclusive prefix sums, (T + 1, n)) of ``Gamma_j' S^-1 e~_j``.
+        """Per-sample ``Z' s_j`` (exclusive prefix sums, (T + 1, r)) of
+        ``Z' Gamma_j' S^-1 e~_j``.
 
         Parameters
         ----------
@@ -341,9 +448,9 @@ class Recovery:
 
         Returns
         -------
-        numpy.ndarray, shape (T + 1, n)
+        numpy.ndarray, shape (T + 1, r)
         """
-        b = np.einsum("tpn,pt->tn", self.Si @ plan.Gam, et)
+        b = np.einsum("tpr,pt->tr", self.Si @ plan.GZ, et)
         out = np.zeros((plan.T + 1, b.shape[1]))
         np.cumsum(b, axis=0, out=out[1:])
         return out
@@ -366,8 +473,8 @@ class Recovery:
         Returns
         -------
         Plan
-            ``Gam`` holds the whitened ``L^-1 H Phi^j`` (``S = L L'``); no per-sample
-            arrays (empty).
+            With ``Z = I``: ``GZ`` holds the whitened ``L^-1 H Phi^j`` (``S = L L'``),
+            ``C_end`` is ``M_T``; no other per-sample arrays (empty).
         """
         n = D0.shape[0]
         I = np.eye(n)
@@ -390,8 +497,8 @@ class Recovery:
             O = O + flat.T @ flat
             cur = (cur @ cur) if m == T else np.linalg.matrix_power(self.Phi, m) @ cur
             T += m
-        empty = np.empty((0, n, n))
-        return Plan(T, converged, Gw[:T], O, M_end, cur, empty, empty, empty, empty, np.empty(0))
+        e3, e2 = np.empty((0, n, n)), np.empty((0, LH.shape[0], LH.shape[0]))
+        return Plan(T, converged, np.eye(n), Gw[:T], e3, e3, e2, e2, np.empty(0), O, M_end, cur)
 
     def total(self, plan: Plan, ew: np.ndarray) -> np.ndarray:
         """``s_T``, the sum of ``Gamma_j' S^-1 e~_j`` over the window of :meth:`plan_sums`.
@@ -399,7 +506,7 @@ class Recovery:
         Parameters
         ----------
         plan : Plan
-            From :meth:`plan_sums` (whitened ``Gam``).
+            From :meth:`plan_sums` (whitened ``GZ``).
         ew : numpy.ndarray, shape (p, T)
             Whitened steady innovations ``L^-1 e~`` over the window.
 
@@ -407,5 +514,5 @@ class Recovery:
         -------
         numpy.ndarray, shape (n,)
         """
-        T, p, n = plan.Gam.shape
-        return plan.Gam.reshape(T * p, n).T @ ew.T.reshape(T * p)
+        T, p, n = plan.GZ.shape
+        return plan.GZ.reshape(T * p, n).T @ ew.T.reshape(T * p)

@@ -388,13 +388,57 @@ def detect_steps(
             out[:, b0 - lo : b - lo] = back.reshape(-1, N_F)[::-1].T
         return out
 
+    if missing is not None:  # the missing values in time order: (sample, row)
+        miss_t, miss_c = np.nonzero(missing.T)
+    else:
+        miss_t = miss_c = np.empty(0, dtype=np.intp)
+
+    def missing_effect(steps: list[tuple[int, np.ndarray]], lo: int, hi: int) -> np.ndarray:
+        """What the signatures of ``steps`` (sample, size) would have added to d on
+        [lo, hi) at the missing values, which carry none: subtracted from
+        :func:`step_effect` it gives the correlation of the masked signatures exactly,
+        by one short convolution per marker with missing values instead of a
+        correlation of the whole segment."""
+        out = np.zeros((N_F, hi - lo))
+        i0, i1 = np.searchsorted(miss_t, [lo, min(N, hi + L - 1)])
+        if i0 == i1:
+            return out
+        t, c = miss_t[i0:i1], miss_c[i0:i1]
+        v = np.zeros(t.size)  # the whitened signatures at the missing values
+        for k, nu in steps:
+            lag = t - k
+            ok = (lag >= 0) & (lag < L)
+            if ok.any():
+                v[ok] += GS[lag[ok], c[ok]] @ nu
+        for row in np.unique(c):  # per marker: its values against its signature rows
+            sel = c == row
+            tr, vr = t[sel], v[sel]
+            t0, span = int(tr[0]), int(tr[-1]) - int(tr[0]) + 1
+            dense = np.zeros(span)
+            dense[tr - t0] = vr
+            # sum_a dense[a] Gam[t0 + a - j] for j = t1 (= t0 + span - 1) down to t0 - L + 1
+            conv = np.stack([np.convolve(Gam[:, row, i], dense[::-1]) for i in range(N_F)])[:, ::-1]
+            j0 = t0 - L + 1  # the first sample conv covers
+            a0, a1 = max(lo, j0), min(hi, t0 + span)
+            if a0 < a1:
+                out[:, a0 - lo : a1 - lo] += conv[:, a0 - j0 : a1 - j0]
+        return out
+
+    def inside(k: int) -> bool:
+        """Whether a step at k has all L lags of its signature inside the record."""
+        return k + L <= N
+
     def restored(ks: list[int], lo: int, hi: int) -> np.ndarray:
-        """``d`` on [lo, hi) with the found steps at ``ks`` added back: through ``R``
-        inside the record away from gaps, else by correlating the innovations with those
+        """``d`` on [lo, hi) with the found steps at ``ks`` added back: through ``R``,
+        less what their signatures would have given at missing values, where the
+        signatures are inside the record; else by correlating the innovations with those
         steps' signatures restored (masked where a marker is missing)."""
         top = min(N, hi + L - 1)
-        if all(not special[k] for k in ks) and gap_count[top] == gap_count[lo]:
-            return d[:, lo:hi] + sum(step_effect(k, found[k], lo, hi) for k in ks)
+        if all(inside(k) for k in ks):
+            out = d[:, lo:hi] + sum(step_effect(k, found[k], lo, hi) for k in ks)
+            if gap_count[top] != gap_count[lo]:
+                out -= missing_effect([(k, found[k]) for k in ks], lo, hi)
+            return out
         Wk = W[:, lo:top].copy()
         for k in ks:
             a, e = max(lo, k), min(top, k + L)
@@ -406,11 +450,31 @@ def detect_steps(
     precisions: dict[bytes, np.ndarray] = {}  # per pattern of observed rows
 
     def pair_information(a: int, b: int) -> np.ndarray:
-        """Information (8, 8) of steps at a and b jointly: from ``Ccum`` and ``R`` inside
-        the record away from gaps, else summed over their observed samples."""
+        """Information (8, 8) of steps at a and b jointly: from ``Ccum`` and ``R`` where
+        both signatures are inside the record, less what the missing rows would have
+        given at the samples of a gap; else summed over their observed samples."""
         m = b - a
-        if not (special[a] or special[b]):
-            return np.block([[Ccum[L], R[m].T], [R[m], Ccum[L]]])
+        if b + L <= N:
+            info = np.block([[Ccum[L], R[m].T], [R[m], Ccum[L]]])
+            if not (special[a] or special[b]):
+                return info
+            i0, i1 = np.searchsorted(gap_t, [a, a + L + m])
+            js = gap_t[i0:i1] - a  # lags of the samples with a missing row
+            G2 = np.zeros((js.size, p, 2 * N_F))
+            in_a = js < L
+            G2[in_a, :, :N_F] = Gam[js[in_a]]
+            jb = js - m
+            in_b = (jb >= 0) & (jb < L)
+            G2[in_b, :, N_F:] = Gam[jb[in_b]]
+            seen = ~missing[:, a + js]
+            for key in {seen[:, j].tobytes() for j in range(js.size)}:
+                ok = np.frombuffer(key, dtype=bool)
+                if key not in precisions:
+                    precisions[key] = _observed_precision(ss.S, ok)
+                sel = (seen == ok[:, None]).all(axis=0)
+                lost = (precisions[key] - Si) @ G2[sel]  # minus the missing rows' share
+                info += np.einsum("jci,jck->ik", G2[sel], lost)
+            return info
         e = min(N, a + L + m)
         G2 = np.zeros((e - a, p, 2 * N_F))
         G2[: min(L, e - a), :, :N_F] = Gam[: min(L, e - a)]
@@ -448,10 +512,8 @@ def detect_steps(
         W[:, k : k + n] -= signature(0, n, nu)  # remove the step's signature
         if missing is not None:
             W[:, k : k + n][missing[:, k : k + n]] = 0.0
-        top = min(N, k + 2 * L - 1)
-        if k + 2 * L - 2 < N and gap_count[top] == gap_count[lo]:
-            # signature and every affected sum inside the record, no missing marker
-            d[:, lo:hi] -= step_effect(k, nu, lo, hi)
+        if inside(k):  # the signature inside the record: through R, less the gaps
+            d[:, lo:hi] -= step_effect(k, nu, lo, hi) - missing_effect([(k, nu)], lo, hi)
         else:  # near the end: correlate the corrected innovations again
             seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
             d[:, lo:hi] = seg[:, : hi - lo]
@@ -509,13 +571,14 @@ def detect_steps(
             for key, v in tested.items()
             if (v[2] <= changed[0] or v[1] >= changed[1]) and not {a, b} & set(key)
         }
-        exact = not any(special[k] for k in (a, b, tau)) and gap_count[top] == gap_count[lo]
+        exact = all(inside(k) for k in (a, b, tau))
         for k, size in ((a, found.pop(a)), (b, found.pop(b)), (tau, -nu)):
             n = min(L, N - k)
             W[:, k : k + n] += signature(0, n, size)
             if exact:
                 klo, khi = max(1, k - L + 1), min(N, k + L)
                 d[:, klo:khi] += step_effect(k, size, klo, khi)
+                d[:, klo:khi] -= missing_effect([(k, size)], klo, khi)
         if missing is not None:
             W[:, lo:top][missing[:, lo:top]] = 0.0
         if not exact:
