@@ -369,8 +369,9 @@ class _Forward:
             if key not in self._patterns:
                 idx = np.flatnonzero(ok)
                 Hk = b.H[idx]
-                self._patterns[key] = (idx, Hk, np.ascontiguousarray(Hk.T), b.R[np.ix_(idx, idx)])
-            idx, Hk, HkT, Rk = self._patterns[key]
+                block = np.ix_(idx, idx)
+                self._patterns[key] = (idx, Hk, np.ascontiguousarray(Hk.T), b.R[block], block)
+            idx, Hk, HkT, Rk, block = self._patterns[key]
             if idx.size == 1:  # one measurement: scalars, no linear algebra calls
                 h, r = Hk[0], float(Rk[0, 0])
                 Ph = P @ h
@@ -410,7 +411,7 @@ class _Forward:
                 self.e[idx, k] = e
                 if self.keep_cov:
                     Kpad[:, idx] = K
-                    Spad[np.ix_(idx, idx)] = Si
+                    Spad[block] = Si
                 we = Si @ e
                 if self.w is not None:
                     self.w[idx, k] = we

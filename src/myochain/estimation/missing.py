@@ -111,20 +111,19 @@ class GapFit:
         self.Phi = F - self.FK @ H
         self.Li = Li
         self.LH = Li @ H
-        # doubling table: O[i] = O_(2^i), Pw[i] = Phi^(2^i), until Phi^(2^i) has decayed
+        # doubling table: Pw[i] = Phi^(2^i), until Phi^(2^i) has decayed; O[i] = O_(2^i)
+        # formed when a Gramian needs it (:meth:`gram`)
         Pw = [self.Phi]
-        O = [self.LH.T @ self.LH]
         most = _MAX_DOUBLINGS if limit is None else max(1, int(limit) - 1).bit_length() + 1
         tol2 = HORIZON_TOLERANCE**2
-        v = Pw[-1].reshape(-1)
+        v = Pw[-1].ravel()
         decayed = float(v @ v) <= tol2
         while not decayed and len(Pw) < most:
-            A = Pw[-1]
-            O.append(O[-1] + A.T @ O[-1] @ A)
-            Pw.append(A @ A)
-            v = Pw[-1].reshape(-1)
+            A = Pw[-1] @ Pw[-1]
+            Pw.append(A)
+            v = A.ravel()
             decayed = float(v @ v) <= tol2
-        self._O, self._Pw = O, Pw
+        self._O, self._Pw = [self.LH.T @ self.LH], Pw
         #: Samples after which a shift's signature has decayed below rounding (the
         #: largest int when it does not within the record: every gap then interacts).
         self.horizon = 2 ** (len(Pw) - 1) if decayed else _NEVER
@@ -181,11 +180,16 @@ class GapFit:
         -------
         numpy.ndarray
         """
+        J = int(J)
+        levels = len(self._Pw) if J >= self.horizon else J.bit_length()
+        O = self._O
+        while len(O) < levels:  # O_(2^(i+1)) = O_(2^i) + Phi^(2^i)' O_(2^i) Phi^(2^i)
+            A = self._Pw[len(O) - 1]
+            O.append(O[-1] + A.T @ O[-1] @ A)
         if J >= self.horizon:
-            return self._O[-1]
+            return O[-1]
         acc = None
         Pa = None  # Phi^a, a the samples summed so far (None: the identity)
-        J = int(J)
         for i in range(J.bit_length()):
             if (J >> i) & 1:
                 Oi = self._O[i]
