@@ -15,6 +15,11 @@ For the likelihood alone the window needs only sums: over ``T`` samples it is th
 one of ``e~`` with ``sum e~' S^-1 e~`` reduced by ``s_T' M_T s_T`` and ``sum log det S``
 increased by ``log det(I + D0 O_T)`` (the augmented likelihood).
 
+A gap leaves a deviation ``D0`` that is positive semidefinite and, in floating point, of
+low rank: with ``D0 = Z Z'`` (:func:`factor`), ``M_j = Z C_j Z'`` with
+``C_j = (I + Z' O_j Z)^-1``, an ``r x r`` inverse of a matrix whose eigenvalues are at
+least 1 (:class:`Plan`).
+
 Everything is a batched product over the samples of the window, not a loop. The window ends at the first sample whose innovation
 covariance equals the steady one to :data:`TOLERANCE` (whitened): from there the filter
 continues with the steady gains from the exact mean.
