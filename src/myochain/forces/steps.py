@@ -29,6 +29,7 @@ generalised least-squares fit is the estimate under a diffuse prior (:func:`star
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -549,28 +550,43 @@ def detect_steps(
     # A test reads d and W on [a - TIME_WINDOW, b + TIME_WINDOW + L) and the two sizes;
     # one resolution changes them on [min(a, tau) - L, max(b, tau) + 2 L): the tests of
     # the pairs outside are kept from the round before.
-    tested: dict[tuple[int, int], tuple[tuple[float, int, np.ndarray] | None, int, int]] = {}
-    while True:
-        ks = sorted(found)
-        tests = []
-        for a, b in zip(ks, ks[1:], strict=False):
-            if (a, b) not in tested:
+    # Only the pairs whose reach meets the changed stretch are tested again, found by
+    # bisection in the sorted step times (a record of 1e6 samples has thousands of steps).
+    Test = tuple[tuple[float, int, np.ndarray] | None, int, int]
+    tested: dict[tuple[int, int], Test] = {}
+    candidates: dict[tuple[int, int], tuple[float, int, np.ndarray]] = {}  # below threshold
+    ks = sorted(found)
+
+    def pairs_near(lo_t: int, hi_t: int) -> range:
+        """Indices i of the pairs (ks[i], ks[i + 1]) whose reach may meet [lo_t, hi_t)."""
+        i0 = bisect.bisect_left(ks, lo_t - TIME_WINDOW - L) - 1
+        i1 = bisect.bisect_right(ks, hi_t + TIME_WINDOW) + 1
+        return range(max(0, i0), min(len(ks) - 1, i1))
+
+    def retest(where: range, changed: tuple[int, int] | None, gone: set[int]) -> None:
+        """Test the pairs ``where`` again unless their test is kept: its reach outside the
+        changed stretch and neither step of the pair gone."""
+        for i in where:
+            a, b = ks[i], ks[i + 1]
+            v = tested.get((a, b))
+            if v is not None and changed is not None:
+                outside = v[2] <= changed[0] or v[1] >= changed[1]
+                if not outside or a in gone or b in gone:
+                    v = None
+            if v is None:
                 reach = (max(0, a - TIME_WINDOW), min(N, b + TIME_WINDOW + L))
-                tested[(a, b)] = (unresolved(a, b), *reach)
-            x = tested[(a, b)][0]
-            if x is not None and x[0] < threshold:
-                tests.append((x, a, b))
-        if not tests:
-            break
-        (_, tau, nu), a, b = min(tests, key=lambda x: x[0][0])
+                v = tested[(a, b)] = (unresolved(a, b), *reach)
+            if v[0] is not None and v[0][0] < threshold:
+                candidates[(a, b)] = v[0]
+
+    retest(range(len(ks) - 1), None, set())
+    while candidates:  # the most ambiguous pair first (the earlier one on a tie)
+        (a, b), (_, tau, nu) = min(candidates.items(), key=lambda c: (c[1][0], c[0][0]))
         lo, hi = max(1, min(a, tau) - L + 1), min(N, max(b, tau) + L)
         top = min(N, hi + L - 1)
         changed = (min(a, tau) - L, max(b, tau) + 2 * L)
-        tested = {
-            key: v
-            for key, v in tested.items()
-            if (v[2] <= changed[0] or v[1] >= changed[1]) and not {a, b} & set(key)
-        }
+        for i in pairs_near(*changed):
+            candidates.pop((ks[i], ks[i + 1]), None)
         exact = all(inside(k) for k in (a, b, tau))
         for k, size in ((a, found.pop(a)), (b, found.pop(b)), (tau, -nu)):
             n = min(L, N - k)
@@ -583,7 +599,12 @@ def detect_steps(
             W[:, lo:top][missing[:, lo:top]] = 0.0
         if not exact:
             d[:, lo:hi] = _correlate(W[:, lo:top], Gam)[:, : hi - lo]
+        for k in (a, b):
+            del ks[bisect.bisect_left(ks, k)]
+        if tau not in found:
+            bisect.insort(ks, tau)
         found[tau] = nu
+        retest(pairs_near(*changed), changed, {a, b})
     steps = []
     for k, nu in sorted(found.items()):
         # the statistic of this step at the neighbouring samples, every other one removed
