@@ -566,17 +566,21 @@ class _Forward:
         if k1 == k0:
             return k0, x
         x_next = self.steady_stretch(k0, k1, x, last=k1 == self.N)
-        for cl in clusters:
+        tails = [min(k1 - cl.E, fit.horizon) for cl in clusters]
+        if clusters:  # one table of the whitened responses for every cluster
+            need = [max(c.E - c.g0 - 1, fit.block(J)) for c, J in zip(clusters, tails, strict=True)]
+            fit.reserve(max(need))
+        for cl, J in zip(clusters, tails, strict=True):
             g0, E, k = cl.g0, cl.E, cl.missing.shape[0]
             X, Xi = fit.regression(cl)
             Xf = X.reshape(k, -1)
-            J = min(k1 - E, fit.horizon)
             ew = self.Li @ self.e[:, g0 : E + J]  # whitened innovations of the filled data
             C = Xf @ Xf.T
             s = Xf @ ew[:, : E - g0].T.reshape(-1)
             if J > 0:  # the signatures after the segment
-                C += Xi.T @ fit.gram(J) @ Xi
-                s -= Xi.T @ fit.adjoint(ew[:, E - g0 :])
+                O_J, z = fit.tail(ew[:, E - g0 :])
+                C += Xi.T @ O_J @ Xi
+                s -= Xi.T @ z
             # C = Lc Lc': s' C^-1 s = |Lc^-1 s|^2 (LAPACK directly: one small factor)
             Lc, info = lapack.dpotrf(C, lower=1, clean=0)
             if info != 0:

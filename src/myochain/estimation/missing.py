@@ -23,8 +23,8 @@ entered with the filter at its steady state:
 So the likelihood of a record with gaps is that of one steady pass over the filled data,
 corrected by one least-squares problem per cluster of gaps (gaps closer than the horizon
 form one cluster): no time-varying loop, no second pass, and the cost of the correction
-does not grow with the record. ``O_J`` comes from a doubling table
-(``O_{a+b} = O_a + Phi^a' O_b Phi^a``) and ``z`` from blocks of the whitened signatures.
+does not grow with the record. ``O_J`` and ``z`` come from one table of the whitened
+signatures over a block of samples, summed block by block by Horner's rule.
 """
 
 from __future__ import annotations
@@ -87,8 +87,7 @@ class GapFit:
     """Innovation and state signatures of additive shifts of the measurements.
 
     One table of the whitened innovation responses ``L^-1 H Phi^m`` serves both the
-    signatures inside a segment and the adjoint sums after it; the Gramian comes from a
-    doubling table.
+    signatures inside a segment and the sums after it (:meth:`tail`).
 
     Parameters
     ----------
@@ -111,8 +110,7 @@ class GapFit:
         self.Phi = F - self.FK @ H
         self.Li = Li
         self.LH = Li @ H
-        # doubling table: Pw[i] = Phi^(2^i), until Phi^(2^i) has decayed; O[i] = O_(2^i)
-        # formed when a Gramian needs it (:meth:`gram`)
+        # doubling table: Pw[i] = Phi^(2^i), until Phi^(2^i) has decayed
         Pw = [self.Phi]
         most = _MAX_DOUBLINGS if limit is None else max(1, int(limit) - 1).bit_length() + 1
         tol2 = HORIZON_TOLERANCE**2
@@ -123,7 +121,7 @@ class GapFit:
             Pw.append(A)
             v = A.ravel()
             decayed = float(v @ v) <= tol2
-        self._O, self._Pw = [self.LH.T @ self.LH], Pw
+        self._Pw = Pw
         #: Samples after which a shift's signature has decayed below rounding (the
         #: largest int when it does not within the record: every gap then interacts).
         self.horizon = 2 ** (len(Pw) - 1) if decayed else _NEVER
@@ -168,43 +166,29 @@ class GapFit:
         Xi = right[cluster.to_end, :, where].T
         return X, Xi
 
-    def gram(self, J: int) -> np.ndarray:
-        """``O_J = sum_{j<J} Phi^j' H' S^-1 H Phi^j`` (n, n), from the doubling table.
+    @staticmethod
+    def block(J: int) -> int:
+        """Samples per block of :meth:`tail` over ``J`` samples: a power of two near
+        ``4 sqrt(J)``, between 64 and 4096 (few products either way: a table of that many
+        lags, ``J / block`` steps of Horner's rule, and the block's power of ``Phi`` is in
+        the doubling table)."""
+        half = ((max(J, 2) - 1).bit_length() + 1) // 2
+        return min(J, 1 << min(12, max(6, half + 2)))
 
-        Parameters
-        ----------
-        J : int
-            Samples summed (at least 1); from the horizon on, the infinite sum.
+    def reserve(self, count: int) -> None:
+        """Form the table of ``L^-1 H Phi^m`` for ``m < count`` at once (the regression and
+        :meth:`tail` of a record's gaps read it; one table instead of one each)."""
+        self._left(count)
 
-        Returns
-        -------
-        numpy.ndarray
-        """
-        J = int(J)
-        levels = len(self._Pw) if J >= self.horizon else J.bit_length()
-        O = self._O
-        while len(O) < levels:  # O_(2^(i+1)) = O_(2^i) + Phi^(2^i)' O_(2^i) Phi^(2^i)
-            A = self._Pw[len(O) - 1]
-            O.append(O[-1] + A.T @ O[-1] @ A)
-        if J >= self.horizon:
-            return O[-1]
-        acc = None
-        Pa = None  # Phi^a, a the samples summed so far (None: the identity)
-        for i in range(J.bit_length()):
-            if (J >> i) & 1:
-                Oi = self._O[i]
-                if Pa is None:
-                    acc, Pa = Oi.copy(), self._Pw[i]
-                else:
-                    acc += Pa.T @ Oi @ Pa
-                    Pa = self._Pw[i] @ Pa
-        return acc
+    def tail(self, ew: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The signatures' sums over the ``J`` samples after a segment: the Gramian
+        ``O_J = sum_{j<J} Phi^j' H' S^-1 H Phi^j`` (n, n) and the adjoint
+        ``z = sum_j Phi^j' H' L^-T ew_j`` (n,).
 
-    def adjoint(self, ew: np.ndarray) -> np.ndarray:
-        """``z = sum_j Phi^j' H' L^-T ew_j`` over the columns of ``ew`` (n,).
-
-        Blocks of ``B`` samples: ``z = sum_b Phi^(bB)' (sum_i (L^-1 H Phi^i)' ew_(bB+i))``,
-        the inner sums as one product, the outer one by Horner's rule.
+        Blocks of ``B`` samples (:meth:`block`): with ``G`` the table of the whitened
+        responses ``L^-1 H Phi^i`` (i < B), ``z = sum_b Phi^(bB)' (G' ew_b)`` and
+        ``O_J = sum_b Phi^(bB)' (G_b' G_b) Phi^(bB)``, both by Horner's rule from the last
+        (possibly partial) block.
 
         Parameters
         ----------
@@ -213,23 +197,25 @@ class GapFit:
 
         Returns
         -------
-        numpy.ndarray
+        tuple of numpy.ndarray
+            ``(O_J, z)``.
         """
         p, J = ew.shape
-        # blocks of a power of two near 4 sqrt(J) samples, between 64 and 4096: few
-        # products either way (a table of B lags, J / B steps of Horner's rule), and Phi^B
-        # is in the doubling table
-        half = ((max(J, 2) - 1).bit_length() + 1) // 2
-        B = min(J, 1 << min(12, max(6, half + 2)))
-        G = self._left(B)
+        B = self.block(J)
+        G = self._left(B).reshape(B * p, -1)
         nb = -(-J // B)
         pad = np.zeros((nb * B, p))  # time-major: block b is row b of a (nb, B p) matrix
         pad[:J] = ew.T
-        inner = pad.reshape(nb, B * p) @ G.reshape(B * p, -1)
+        inner = pad.reshape(nb, B * p) @ G
+        last = G[: (J - (nb - 1) * B) * p]  # the last block's rows
+        O = last.T @ last
         z = inner[-1]
         if nb > 1:
+            OB = G.T @ G
             i = B.bit_length() - 1
-            PhiBT = (self._Pw[i] if i < len(self._Pw) else np.linalg.matrix_power(self.Phi, B)).T
+            PhiB = self._Pw[i] if i < len(self._Pw) else np.linalg.matrix_power(self.Phi, B)
+            PhiBT = PhiB.T
             for b in range(nb - 2, -1, -1):
                 z = PhiBT @ z + inner[b]
-        return z
+                O = OB + PhiBT @ O @ PhiB
+        return O, z
