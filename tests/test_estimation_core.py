@@ -354,3 +354,65 @@ def test_prepared_measurements_refuse_bad_input() -> None:
     # prepared for another model: the rows must match the model's outputs
     with pytest.raises(ParameterError, match=r"Y must have shape \(2, N\)"):
         kalman_filter(m, Measurements(np.zeros((3, 10))))
+
+
+def test_factored_window_equals_the_general_solve(monkeypatch: pytest.MonkeyPatch) -> None:
+    # After a gap the window's correction M_j = (I + D0 O_j)^-1 D0 is carried as
+    # Z C_j Z' with D0 = Z Z' (of low rank after a gap of the joint model). The same plan
+    # with the factor refused (the general solve, used for an indefinite D0) is the
+    # independent route: the innovation covariances, their inverses and log-determinants,
+    # and the covariance correction Phi^j M_j Phi^j' agree to rounding (measured at most
+    # 1.0e-15 relative, the log-determinants exactly): bound 1e-14. Two deviations: the one a 30-sample gap in row 0
+    # leaves (full rank here) and one of rank 2.
+    from myochain.estimation import recovery
+
+    m = _model()
+    ss = steady_state(m)
+    rec = recovery.Recovery(m.F, m.H, ss.P, ss.K, ss.S)
+    P, H1, R1 = ss.P, m.H[1:], m.R[1:, 1:]
+    for _ in range(30):  # a gap in row 0: only row 1 updates
+        P = P - P @ H1.T @ np.linalg.solve(H1 @ P @ H1.T + R1, H1 @ P)
+        P = m.F @ P @ m.F.T + m.Q
+    V = np.random.default_rng(4).standard_normal((4, 2)) * np.sqrt(np.diag(ss.P))[:, None]
+    for D0, rank in ((P - ss.P, 4), (V @ V.T, 2)):
+        Z = recovery.factor(D0, ss.P)
+        assert Z is not None and Z.shape == (4, rank)
+        s = np.sqrt(np.diag(ss.P + D0))
+        # Z Z' = D0 to rounding of the variances (measured 8e-16): bound 5e-15
+        np.testing.assert_allclose((Z @ Z.T - D0) / np.outer(s, s), 0.0, atol=5e-15)
+        fac = rec._plan(D0, 400)
+        with monkeypatch.context() as mp:
+            mp.setattr(recovery, "factor", lambda D0, P: None)
+            gen = rec._plan(D0, 400)
+        assert gen.Z.shape == (4, 4) and fac.T == gen.T and fac.converged == gen.converged
+        for name in ("Sj", "Sji"):
+            a, b = getattr(fac, name), getattr(gen, name)
+            assert np.abs(a - b).max() <= 1e-14 * np.abs(b).max(), name
+        np.testing.assert_allclose(fac.logdet, gen.logdet, rtol=1e-14)
+        corr_f = fac.PZ @ fac.C @ np.swapaxes(fac.PZ, 1, 2)
+        corr_g = gen.PZ @ gen.C @ np.swapaxes(gen.PZ, 1, 2)
+        assert np.abs(corr_f - corr_g).max() <= 1e-14 * np.abs(corr_g).max()
+        np.testing.assert_allclose(fac.D_end, gen.D_end, rtol=0, atol=1e-14 * np.abs(D0).max())
+    # an indefinite deviation is refused (the general solve takes it)
+    assert recovery.factor(-(V @ V.T), ss.P) is None
+
+
+def test_batched_spd_inverse_equals_numpy() -> None:
+    # spd_inverse: one batched Cholesky and a vectorised triangular inverse. Reference:
+    # numpy's inv and slogdet, matrix by matrix; condition numbers up to 1e6, so rounding
+    # of about 1e-16 * 1e6 (measured: log-determinants 2.6e-11 apart, inverses 1.1e-11 of
+    # the largest entry): bounds 2e-10 and 1e-10.
+    from myochain.estimation.recovery import spd_inverse
+
+    rng = np.random.default_rng(3)
+    for r in (1, 3, 5, 8):
+        X = rng.standard_normal((50, r, r))
+        w = 10.0 ** rng.uniform(-3, 3, (50, r))
+        Q = np.linalg.qr(X)[0]
+        B = Q @ (w[:, :, None] * np.swapaxes(Q, 1, 2))
+        inv, logdet = spd_inverse(B)
+        np.testing.assert_allclose(logdet, np.linalg.slogdet(B)[1], rtol=0, atol=2e-10)
+        ref = np.linalg.inv(B)
+        assert np.abs(inv - ref).max() <= 1e-10 * np.abs(ref).max()
+    with pytest.raises(np.linalg.LinAlgError):
+        spd_inverse(-np.eye(3)[None])
