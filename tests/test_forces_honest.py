@@ -163,7 +163,7 @@ def test_gap_at_a_step_keeps_its_neighbours(params):
     # that closed the gap's neighbourhood for good lost the steps at 0.2 s and 0.35 s
     # here (f4 5.2 -> 8.2 % on our muscle); measured now: the same six steps.
     inputs = _pulses((6, 0.08, 0.3), (10, 0.15, 0.4), (5, 0.2, 0.35), (20, 0.05, 0.25))
-    rec, _ = _record(params, inputs, seed=31)
+    rec, truth = _record(params, inputs, seed=31)
     base = invert(params, rec, "joint", kernel_residual=False)
     rec.columns["x2"][200:250] = np.nan
     res = invert(params, rec, "joint", kernel_residual=False)
@@ -171,6 +171,15 @@ def test_gap_at_a_step_keeps_its_neighbours(params):
     got = np.array([s.sample for s in res.joint.steps])
     assert len(got) == len(ref)
     assert np.all(np.abs(got - ref) <= 3), (got, ref)
+    # The forces as accurate as without the gap (the gap rule: within 1.2 times). The
+    # step at the gap's start takes its time posterior from the exact filter; with the
+    # time as found, a step two samples early made f4 6.4 -> 8.2 % (x1.28) on the
+    # paper's muscle. Measured now: at most x1.00 per force on both muscles, and that
+    # step's time sd 0.85 / 1.19 samples (0 as found).
+    for n in NODAL_FORCES:
+        assert _nrmse(res, truth, n) <= 1.2 * _nrmse(base, truth, n), n
+    at_gap = [s for s in res.joint.steps if abs(s.sample - 200) <= 3]
+    assert len(at_gap) == 1 and at_gap[0].time_sd > 0.3
 
 
 def test_parameter_quality_travels(steps):

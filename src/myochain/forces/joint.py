@@ -76,6 +76,7 @@ from .augmented import (
 from .observability import Observability, observability
 from .steps import (
     GAP_MARGIN,
+    TIME_WINDOW,
     Step,
     detect_jumps,
     detect_steps,
@@ -659,6 +660,49 @@ def _refine_near_gaps(
     return [refined.get(i, s) for i, s in enumerate(found) if i in refined or i not in near]
 
 
+def _gap_step_times(prob: _Problem, q: np.ndarray, r: float, found: list[Step]) -> list[Step]:
+    """The time posterior of the steps near gaps, from the exact filter.
+
+    The detector takes a step within :data:`~.steps.GAP_MARGIN` of a gap at the time it
+    found (its steady signatures do not hold there), so its estimate jumps there with no
+    spread and no band for the time. Here, for each step within twice that margin, with
+    every other step at its size, the exact statistic ``b' A^-1 b`` of one step at each
+    candidate time within :data:`~.steps.TIME_WINDOW` (``A``, ``b``: the information
+    and the score of its size from the exact filter's responses to a unit step there,
+    :func:`~myochain.estimation.perturbation_response`, over the detector's signature
+    length) gives the posterior of its time, as the detector's statistic does away from
+    gaps. The size and its covariance are those of :func:`_refine_near_gaps`.
+    """
+    m = prob.model
+    N = prob.Y.shape[1]
+    gap_t = np.flatnonzero(np.isnan(prob.Y).any(axis=0))
+    near = [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= 2 * GAP_MARGIN)]
+    if not near:
+        return found
+    jumps = [(s.sample, s.size) for s in found]
+    out, _ = prob.run(q, r, jumps, mode="detect", covariances=True)
+    dX = m.state_space(q, r).G[:, 1 : 1 + N_F]
+    L = signatures_length(prob, q, r)
+    steps = list(found)
+    for i in near:
+        s = found[i]
+        k = s.sample
+        taus = np.arange(max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1))
+        t0, stop = int(taus[0]), min(N, int(taus[-1]) + L)
+        sig, wsig = perturbation_response(out, taus, dX, stop=stop)  # (times, 4, p, T)
+        T = sig.shape[3]
+        own = int(np.flatnonzero(taus == k)[0])
+        # the whitened innovations with this step removed, every other one kept
+        w_res = out.whitened[:, t0 : t0 + T] - np.einsum("cpt,c->pt", wsig[own], s.size)
+        A = np.einsum("jcpt,jdpt->jcd", sig, wsig)
+        b = np.einsum("jcpt,pt->jc", sig, w_res)
+        stat = np.einsum("jc,jcd,jd->j", b, np.linalg.pinv(A, hermitian=True), b)
+        w = np.exp(0.5 * (stat - stat.max()))
+        keep = w >= 1e-4 * w.sum()
+        steps[i] = dataclasses.replace(s, offsets=taus[keep] - k, weights=w[keep] / w[keep].sum())
+    return steps
+
+
 def _same_times(a: list[Step], b: list[Step]) -> bool:
     """Whether two sets of steps have the same times (within :data:`TIME_SLACK` samples)."""
     if len(a) != len(b):
@@ -918,6 +962,8 @@ def joint_estimate(
     model = prob.model
     if jumps and q_given is None and N > n_ml:  # the whole record, with the same detector
         found = detect(prob, q_det, r_det)
+    if found and prob.gaps:  # the times of the steps next to a gap, from the exact filter
+        found = _gap_step_times(prob, q_det, r_det, found)
     start_cov = prob.correct_start(q, r, as_jumps(found))
     out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
     lev = slice(N_MUSCLE, N_MUSCLE + N_F)
