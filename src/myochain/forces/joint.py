@@ -660,6 +660,11 @@ def _refine_near_gaps(
     return [refined.get(i, s) for i, s in enumerate(found) if i in refined or i not in near]
 
 
+#: Candidate times either side of a step next to a gap tried first (:func:`_gap_step_times`):
+#: the posteriors measured there have an sd of about one sample.
+_GAP_TIME_FIRST = 4
+
+
 def _gap_step_times(prob: _Problem, q: np.ndarray, r: float, found: list[Step]) -> list[Step]:
     """The time posterior of the steps near gaps, from the exact filter.
 
@@ -671,7 +676,9 @@ def _gap_step_times(prob: _Problem, q: np.ndarray, r: float, found: list[Step]) 
     and the score of its size from the exact filter's responses to a unit step there,
     :func:`~myochain.estimation.perturbation_response`, over the detector's signature
     length) gives the posterior of its time, as the detector's statistic does away from
-    gaps. The size and its covariance are those of :func:`_refine_near_gaps`.
+    gaps: first over :data:`_GAP_TIME_FIRST` samples either side, over the whole window
+    when the posterior reaches the first one's ends. The size and its covariance are those
+    of :func:`_refine_near_gaps`.
     """
     m = prob.model
     N = prob.Y.shape[1]
@@ -687,18 +694,21 @@ def _gap_step_times(prob: _Problem, q: np.ndarray, r: float, found: list[Step]) 
     for i in near:
         s = found[i]
         k = s.sample
-        taus = np.arange(max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1))
-        t0, stop = int(taus[0]), min(N, int(taus[-1]) + L)
-        sig, wsig = perturbation_response(out, taus, dX, stop=stop)  # (times, 4, p, T)
-        T = sig.shape[3]
-        own = int(np.flatnonzero(taus == k)[0])
-        # the whitened innovations with this step removed, every other one kept
-        w_res = out.whitened[:, t0 : t0 + T] - np.einsum("cpt,c->pt", wsig[own], s.size)
-        A = np.einsum("jcpt,jdpt->jcd", sig, wsig)
-        b = np.einsum("jcpt,pt->jc", sig, w_res)
-        stat = np.einsum("jc,jcd,jd->j", b, np.linalg.pinv(A, hermitian=True), b)
-        w = np.exp(0.5 * (stat - stat.max()))
-        keep = w >= 1e-4 * w.sum()
+        for half in (_GAP_TIME_FIRST, TIME_WINDOW):  # the full window if the first is short
+            taus = np.arange(max(1, k - half), min(N, k + half + 1))
+            t0, stop = int(taus[0]), min(N, int(taus[-1]) + L)
+            sig, wsig = perturbation_response(out, taus, dX, stop=stop)  # (times, 4, p, T)
+            T = sig.shape[3]
+            own = int(np.flatnonzero(taus == k)[0])
+            # the whitened innovations with this step removed, every other one kept
+            w_res = out.whitened[:, t0 : t0 + T] - np.einsum("cpt,c->pt", wsig[own], s.size)
+            A = np.einsum("jcpt,jdpt->jcd", sig, wsig)
+            b = np.einsum("jcpt,pt->jc", sig, w_res)
+            stat = np.einsum("jc,jcd,jd->j", b, np.linalg.pinv(A, hermitian=True), b)
+            w = np.exp(0.5 * (stat - stat.max()))
+            keep = w >= 1e-4 * w.sum()
+            if not (keep[0] and taus[0] > 1) and not (keep[-1] and taus[-1] < N - 1):
+                break
         steps[i] = dataclasses.replace(s, offsets=taus[keep] - k, weights=w[keep] / w[keep].sum())
     return steps
 
