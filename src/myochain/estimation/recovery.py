@@ -247,8 +247,8 @@ def factor(D0: np.ndarray, P: np.ndarray) -> np.ndarray | None:
     known to the rounding of those, not to their own: the eigenvalues of ``D0`` scaled by
     the diagonal of ``P + D0`` below :data:`RANK_TOLERANCE` are rounding, and their
     directions are left out. A deviation left by a gap is positive semidefinite and, in
-    floating point, of low rank (a 50 ms gap in one marker of the 14-state joint model:
-    7-8 of 14).
+    floating point, of low rank (a 50 ms gap in one marker of the joint model: 7-9 of its
+    14 or 18 states).
 
     Parameters
     ----------
