@@ -27,6 +27,11 @@ shared machine, identical runs of one record spread by up to a half over tens of
 seconds, and a pair shares its moment); the filter runs of each estimate and the
 nodal-force NRMSE. Before the estimation core, such a gap switched the whole record to
 the time-varying loop with step detection off (1 s: 5 s -> 62 s; 5 s: 100 s).
+
+Part 4, window. The exact window after a gap (the longest of the joint estimate of a 5 s
+record of the paper's muscle with a 50 ms gap in x4, where a slow pole keeps the windows
+open for seconds): its plan in the factored form ``M_j = Z C_j Z'`` against the general solve ``(I + D0 O_j)^-1 D0``
+of the same plan, side by side (best of the repeats), and their largest difference.
 """
 
 from __future__ import annotations
@@ -242,12 +247,58 @@ def gaps(repeats: int = 5) -> None:
         )
 
 
+def window(repeats: int = 5) -> None:
+    from myochain.estimation import recovery
+
+    muscle = Muscle()
+    t, Y, P, _ = _repeated_figure_c(muscle, 5.0, seed=8)
+    Y[4, 1460:1510] = np.nan
+    calls = []
+    plan = recovery.Recovery._plan
+
+    def record(self, D0, limit):
+        calls.append((self, D0, limit))
+        return plan(self, D0, limit)
+
+    recovery.Recovery._plan = record
+    try:
+        joint_estimate(muscle, t, Y, P)
+    finally:
+        recovery.Recovery._plan = plan
+    rec, D0, limit = max(calls, key=lambda c: plan(*c).T)  # the longest window
+
+    def best() -> tuple[float, recovery.Plan]:
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = plan(rec, D0, limit)
+            times.append(time.perf_counter() - t0)
+        return min(times), out
+
+    t_fac, fac = best()
+    factor = recovery.factor
+    recovery.factor = lambda D0, P: None  # the general solve
+    try:
+        t_gen, gen = best()
+    finally:
+        recovery.factor = factor
+    diff = np.abs(fac.Sj - gen.Sj).max() / np.abs(gen.Sj).max()
+    print(
+        f"\nThe window after a 50 ms gap in x4 (5 s, paper's muscle; {fac.T} samples, "
+        f"deviation of rank {fac.Z.shape[1]} of {D0.shape[0]}; best of {repeats}):\n"
+        f"  factored {1e3 * t_fac:.1f} ms, general solve {1e3 * t_gen:.1f} ms "
+        f"(x{t_gen / t_fac:.1f}); innovation covariances within {diff:.1e} of the largest"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--samples", type=int, default=1_000_000)
     p.add_argument("--repeats", type=int, default=5, help="repeats of the gap timings")
-    p.add_argument("--parts", default="accuracy,speed,gaps", help="comma-separated parts to run")
+    p.add_argument(
+        "--parts", default="accuracy,speed,gaps,window", help="comma-separated parts to run"
+    )
     args = p.parse_args()
     parts = args.parts.split(",")
     if "accuracy" in parts:
@@ -256,6 +307,8 @@ def main() -> None:
         speed(args.samples)
     if "gaps" in parts:
         gaps(args.repeats)
+    if "window" in parts:
+        window(args.repeats)
 
 
 if __name__ == "__main__":
