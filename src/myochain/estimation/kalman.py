@@ -944,7 +944,7 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
     gains = {w.start: w for w in estimate._cov["gain"]}
     precs = {w.start: w for w in estimate._cov["precision"]}
     H, HT = b.H, b.H.T
-    E = np.nan_to_num(estimate.innovations)  # zero where a marker is missing
+    E = estimate.innovations
     P_pinv = None  # of the steady predicted covariance, for the adjoint at a window's end
     bounds = [(w.start, w.stop, w) for w in wins]
     # intervals from the end: steady [stop_i, start_{i+1}) and windows
@@ -986,7 +986,8 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
             # the covariances): no inverse of the predicted covariances, which are
             # singular along the muscle's flushed fast modes.
             Pf, Kw, Sw = w.cov, gains[a].cov, precs[a].cov
-            Hw = HT @ np.einsum("tpq,qt->pt", Sw, E[:, a:z])  # H' S_k^-1 e_k (n, T)
+            Ew = np.nan_to_num(E[:, a:z])  # zero where a marker is missing
+            Hw = HT @ np.einsum("tpq,qt->pt", Sw, Ew)  # H' S_k^-1 e_k (n, T)
             FPf = F @ Pf  # xs_k = xf_k + (F Pf_k)' r_k
             Lt = np.swapaxes(F @ (np.eye(n) - Kw @ H), 1, 2)  # (F (I - K_k H))'
             r = np.zeros(n)

@@ -564,6 +564,14 @@ def signatures_length(prob: _Problem, q: np.ndarray, r: float) -> int:
     return int(signatures(prob.model, ss, prob.Y.shape[1]).shape[0])
 
 
+def _near_gaps(Y: np.ndarray, found: list[Step]) -> list[int]:
+    """Indices of the steps within twice the detector's :data:`~.steps.GAP_MARGIN` of a
+    sample with a missing marker (the rest of a mismatched signature peaks just outside
+    that margin)."""
+    gap_t = np.flatnonzero(np.isnan(Y).any(axis=0))
+    return [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= 2 * GAP_MARGIN)]
+
+
 def _refine_near_gaps(
     prob: _Problem,
     q: np.ndarray,
@@ -594,9 +602,7 @@ def _refine_near_gaps(
     N = prob.Y.shape[1] if n is None else n
     Y = prob.Y[:, :N]
     found = [s for s in found if s.sample < N]
-    gap_t = np.flatnonzero(np.isnan(Y).any(axis=0))
-    reach = 2 * GAP_MARGIN
-    near = [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= reach)]
+    near = _near_gaps(Y, found)
     if not near:
         return found
     jumps = [(s.sample, s.size) for s in found]
@@ -682,8 +688,7 @@ def _gap_step_times(prob: _Problem, q: np.ndarray, r: float, found: list[Step]) 
     """
     m = prob.model
     N = prob.Y.shape[1]
-    gap_t = np.flatnonzero(np.isnan(prob.Y).any(axis=0))
-    near = [i for i, s in enumerate(found) if np.any(np.abs(gap_t - s.sample) <= 2 * GAP_MARGIN)]
+    near = _near_gaps(prob.Y, found)
     if not near:
         return found
     jumps = [(s.sample, s.size) for s in found]

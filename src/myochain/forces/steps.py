@@ -394,8 +394,8 @@ def detect_steps(
     else:
         miss_t = miss_c = np.empty(0, dtype=np.intp)
 
-    def missing_effect(steps: list[tuple[int, np.ndarray]], lo: int, hi: int) -> np.ndarray:
-        """What the signatures of ``steps`` (sample, size) would have added to d on
+    def missing_effect(sized: list[tuple[int, np.ndarray]], lo: int, hi: int) -> np.ndarray:
+        """What the signatures of the steps ``sized`` (sample, size) would have added to d on
         [lo, hi) at the missing values, which carry none: subtracted from
         :func:`step_effect` it gives the correlation of the masked signatures exactly,
         by one short convolution per marker with missing values instead of a
@@ -406,7 +406,7 @@ def detect_steps(
             return out
         t, c = miss_t[i0:i1], miss_c[i0:i1]
         v = np.zeros(t.size)  # the whitened signatures at the missing values
-        for k, nu in steps:
+        for k, nu in sized:
             lag = t - k
             ok = (lag >= 0) & (lag < L)
             if ok.any():
