@@ -70,15 +70,18 @@ def test_steady_state_against_scipy() -> None:
     m = _model()
     ss = steady_state(m)
     # Reference: scipy's Riccati and Lyapunov solvers on this small, well-scaled model
-    # (where they are accurate): the solutions agree to 1e-15 of their largest entry, the
-    # gain J (a pseudo-inverse against an inverse) and Ps to 2e-13 (measured): bounds
-    # 1e-13 and 1e-12 of the largest entry.
+    # (where they are accurate): the solutions agree to 1e-15 of their largest entry and
+    # the gain J (a pseudo-inverse against an inverse) to 2e-13 to 6e-13 (measured with
+    # two numpy/scipy releases): bounds 1e-13 and 1e-12 of the largest entry. Ps is
+    # compared with scipy's Lyapunov solution for the same J (measured 1.3e-16, bound
+    # 1e-15): through the other J it differs by up to 1.9e-12, the J difference
+    # amplified by the Lyapunov equation, which says nothing about either solver.
     P = scipy.linalg.solve_discrete_are(m.F.T, m.H.T, m.Q, m.R)
     np.testing.assert_allclose(ss.P, P, rtol=0, atol=1e-13 * np.abs(P).max())
     J = ss.Pf @ m.F.T @ np.linalg.inv(ss.P)
     np.testing.assert_allclose(ss.J, J, rtol=0, atol=1e-12 * np.abs(J).max())
-    Ps = scipy.linalg.solve_discrete_lyapunov(J, ss.Pf - J @ ss.P @ J.T)
-    np.testing.assert_allclose(ss.Ps, Ps, rtol=0, atol=1e-12 * np.abs(Ps).max())
+    Ps = scipy.linalg.solve_discrete_lyapunov(ss.J, ss.Pf - ss.J @ ss.P @ ss.J.T)
+    np.testing.assert_allclose(ss.Ps, Ps, rtol=0, atol=1e-15 * np.abs(Ps).max())
     X = solve_stein(J, np.eye(4))
     np.testing.assert_allclose(X, scipy.linalg.solve_discrete_lyapunov(J, np.eye(4)), rtol=1e-12)
 

@@ -113,19 +113,24 @@ def _clustered_muscle(eps: float) -> Muscle:
     [
         # eigenvector condition 44: every modal kernel passes its check
         (1e-6, 1e10, {"modal"}),
-        # condition 3.9e3 and 1.4e4, below the default limit, but some modal kernels lose
+        # condition 6e2-3.9e3 and 1.4e4-3.6e4 (two machines), below the default limit, but
+        # some modal kernels lose
         # digits: those (only those) fall back after failing their check against expm
         (1e-9, 1e10, {"modal", "state-space"}),
         (1e-12, 1e10, {"modal", "state-space"}),
-        # the same muscle with a limit below its condition (3.9e3): no modal kernel at all
-        (1e-9, 1e3, {"state-space"}),
+        # the same muscle with a limit at half its condition: no modal kernel at all (the
+        # condition of nearly repeated eigenvectors depends on the LAPACK build: 3.9e3 and
+        # 6.1e2 measured on two machines, so the limit is taken from the muscle's own)
+        (1e-9, None, {"state-space"}),
     ],
 )
-def test_kernels_near_repeated_poles(eps: float, cond_limit: float, expected: set) -> None:
+def test_kernels_near_repeated_poles(eps: float, cond_limit: float | None, expected: set) -> None:
     """Nearly repeated poles: whatever method is declared, the values match expm; a failed
     check or an eigenvector matrix beyond ``cond_limit`` engages the state-space fallback,
     with a warning."""
     muscle = _clustered_muscle(eps)
+    if cond_limit is None:
+        cond_limit = 0.5 * _kernels(muscle)[0].eigenvector_condition
     ks, warned = _kernels(muscle, cond_limit=cond_limit)
     t = _kernel_times(muscle)
     ref = reference_kernels(muscle, t)

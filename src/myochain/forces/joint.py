@@ -543,7 +543,28 @@ class _Problem:
             return qt * r_fixed, r_fixed, -float(opt.fun)
         out, _ = self.run(qt * scale, scale, jumps, mode="likelihood", n=n)
         ll, rho = out.profile_loglik(rho_min)
+        # The profiled factor changes the absolute scale of Q and R, not their ratio, yet
+        # where the intensities dwarf the noise (noise-free markers) the Riccati solution
+        # at the new scale can lose in float64 what it kept at the scale the search
+        # checked (a closed loop of spectral radius 1.14 measured): then the checked
+        # scale is kept, with its likelihood.
+        if rho != 1.0 and not self.valid_filter(qt * scale * rho, scale * rho):
+            ll, rho = out.loglik_at_scale(1.0), 1.0
         return qt * scale * rho, scale * rho, float(ll)
+
+    def valid_filter(self, q: np.ndarray, r: float) -> bool:
+        """Whether the steady filter at intensities ``q`` and noise ``r`` keeps the noise
+        (:func:`_resolves_noise`) and is stable."""
+        ssm = self.model.state_space(q, r)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            try:
+                ss = steady_state(ssm, smoother=False)
+            except (IdentificationError, np.linalg.LinAlgError, ValueError):
+                return False
+            if not _resolves_noise(ss, r):
+                return False
+            Phi = ssm.F - (ssm.F @ ss.K) @ ssm.H
+            return bool(np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0)
 
     def correct_start(
         self, q: np.ndarray, r: float, jumps: list[tuple[int, np.ndarray]]
