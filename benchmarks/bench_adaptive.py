@@ -12,6 +12,12 @@
     (b) out); the CPU time over the wall time shows how far the threads overlap.
     Targets: (b) in at most 30 s, and ``adaptive`` at most 10 times the stationary path
     in (a). The load average is printed: the machine may be shared.
+(c) The refined mean against the plain banded solve, side by side: at the stationary
+    white-snap fit of the records of (a) and (b) (one marker; the noise is 4e6 and 5e7
+    times the process variance of one sample there) and of a load step at 500 Hz in 1 %
+    noise (6e8), the largest distance of either from the Kalman-RTS smoother's means at
+    the same noise levels (in posterior sd, position to acceleration) and the time of one
+    solve of each, best of 5.
 
 Run from the repository root: ``python benchmarks/bench_adaptive.py [--quick]``.
 """
@@ -25,6 +31,7 @@ from unittest import mock
 
 import numpy as np
 
+import myochain.estimation.adaptive as adaptive
 from myochain.kinematics import estimate_kinematics, pool
 
 
@@ -97,6 +104,47 @@ def main() -> None:
         f"targets: adaptive on (b) {big.get('adaptive', float('nan')):.1f} s (at most 30 s); "
         f"adaptive / white-snap on (a) {times['adaptive'] / base:.1f} (at most 10)"
     )
+    refinement()
+
+
+def _load_step() -> tuple[np.ndarray, np.ndarray]:
+    """Marker x1 of a heavy muscle under a load step, 500 Hz, 1 % noise (the test set's)."""
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+    from _transients import transient
+
+    t, z, _, _ = transient("force step", 500, 1e-2)
+    return t, z
+
+
+def refinement() -> None:
+    print("(c) one solve at the stationary white-snap fit: refined mean against the plain one")
+    records = {"(a) 1e4 at 1 kHz": _record(1, 10_000), "load step 500 Hz": _load_step()}
+    records["(b) 1e5 at 1 kHz"] = _record(1, 100_000)
+    for label, (t, Z) in records.items():
+        z = np.atleast_2d(Z)[0]
+        kal = estimate_kinematics(t, z, model="white-snap")
+        chain = adaptive._Chain(t, z, 4)
+        lam = np.full(t.size - 1, kal.intensity[0] * chain.h**7)
+        r = kal.noise_sd[0] ** 2
+        ref = (kal.position[0], kal.velocity[0], kal.acceleration[0])
+        sds = (kal.sd_position[0], kal.sd_velocity[0], kal.sd_acceleration[0])
+        row = []
+        for steps in (0, adaptive.REFINE_STEPS):
+            with mock.patch.object(adaptive, "REFINE_STEPS", steps):
+                wall, _ = _best_of(lambda c=chain, q=lam, v=r: c.solve(q, v), 5)
+                mu = chain.solve(lam, r)["mu"].T[:3] * chain.scale[:3, None]
+            mu[0] += chain.offset
+            dev = max(
+                float(np.max(np.abs(m - e) / s)) for m, e, s in zip(mu, ref, sds, strict=True)
+            )
+            row.append((dev, wall))
+        (d0, w0), (d1, w1) = row
+        print(
+            f"    {label:18s} plain {d0:9.2e} sd {1e3 * w0:7.1f} ms   refined {d1:9.2e} sd "
+            f"{1e3 * w1:7.1f} ms   time ratio {w1 / w0:4.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -180,7 +180,7 @@ error_table(res_auto)
 # acceleration error of 16.9 % RMSE (relative to the RMS of the accelerometer), against
 # 18.7 % for the best published method (a Whittaker smoother with generalised
 # cross-validation) and 21.5 % for the published RTS white-jerk smoother; the white-jerk
-# model alone gives about 19.6 %, the default (``model="select"``) 16.2 %. ``benchmarks/bench_kinematics.py`` prints the
+# model alone gives about 19.6 %, the default (``model="select"``) 16.8 %. ``benchmarks/bench_kinematics.py`` prints the
 # whole table, with Savitzky-Golay and Butterworth baselines, and times the steady-state
 # smoother against filterpy's.
 plt.show()

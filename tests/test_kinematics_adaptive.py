@@ -13,7 +13,12 @@ from myochain.estimation import exact_smoother
 from myochain.estimation.adaptive import _Chain, adaptive_smooth, integrator_chain
 from myochain.kinematics import estimate_kinematics
 from myochain.kinematics.models import diffuse_prior, process_model
-from myochain.kinematics.selection import prediction_groups, selection_weights
+from myochain.kinematics.selection import (
+    PREFERENCE_SE,
+    prediction_groups,
+    prefer_adaptive,
+    selection_weights,
+)
 
 STATIONARY = ("white-jerk", "constant-acceleration", "white-snap", "auto")
 LOW, HIGH = 1e-3, 1e-2  # noise sd as a fraction of the displacement range
@@ -57,6 +62,47 @@ def test_banded_posterior_is_the_kalman_rts_posterior() -> None:
     sd = np.sqrt(sol["S"][:, 2, 2]) / chain.h**2
     assert np.max(np.abs(acc - ref.acceleration[0])) < 5e-5 * np.std(ref.acceleration[0])
     np.testing.assert_allclose(sd[10:-10], ref.sd_acceleration[0, 10:-10], rtol=5e-7)
+
+
+def test_refined_mean_keeps_its_digits_where_the_noise_dwarfs_the_process(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Independent route: the Kalman filter + RTS smoother of the estimation core (steady
+    # gains, run both ways) for the stationary white snap at the same intensity and
+    # noise. A load step at 500 Hz in 1 % noise puts the noise at 6e8 times the process
+    # variance of one sample. The banded factor's solve alone is then 2.0 posterior sd
+    # off (measured; asserted more than 0.5, so that this test can fail); refined, the
+    # means are within 2.5e-6 sd (asserted 1e-4).
+    import myochain.estimation.adaptive as adaptive
+
+    t, z, _, _ = transient("force step", 500, HIGH)
+    ref = estimate_kinematics(t, z, model="white-snap")
+    q, r = ref.intensity[0], ref.noise_sd[0] ** 2
+    kal = estimate_kinematics(t, z, model="white-snap", noise_sd=np.sqrt(r), intensity=q)
+    chain = _Chain(t, z, 4)
+    lam = np.full(t.size - 1, q * chain.h**7)
+
+    def deviation() -> tuple[float, bool]:
+        sol = chain.solve(lam, r)
+        mean = sol["mu"].T[:3] * chain.scale[:3, None]
+        mean[0] += chain.offset
+        dev = max(
+            float(np.max(np.abs(mean[i] - est) / sd))
+            for i, (est, sd) in enumerate(
+                (
+                    (kal.position[0], kal.sd_position[0]),
+                    (kal.velocity[0], kal.sd_velocity[0]),
+                    (kal.acceleration[0], kal.sd_acceleration[0]),
+                )
+            )
+        )
+        return dev, sol["refined"]
+
+    dev, refined = deviation()
+    assert refined and dev <= 1e-4
+    monkeypatch.setattr(adaptive, "REFINE_STEPS", 0)
+    dev, refined = deviation()
+    assert not refined and dev > 0.5
 
 
 def test_banded_posterior_with_interval_intensities_is_the_exact_rts_posterior() -> None:
@@ -129,9 +175,10 @@ def test_selected_inverse_is_the_inverse() -> None:
 
 #: Measured margins of the default over the best stationary model (points of %RMSE,
 #: stationary minus default) at 200 and 500 Hz, low noise: impact 12.3 and 17.6, load
-#: step 3.6 and 4.2, release 1.8 and 1.9. At the high noise the burst is buried in the
-#: noise and the held-out criterion weighs the stationary models: impact 2.4 and 5.0,
-#: load step -0.7 and -1.0, release -0.1 and 0.9.
+#: step 3.7 and 4.4, release 1.8 and 1.9. At the high noise the burst is buried in the
+#: noise: impact 3.3 and 5.1, load step 1.5 and -0.6, release 0.1 and 0.8 (the default
+#: keeps the adaptive model on all twelve records: no stationary model predicts the
+#: held-out samples better by more than two standard errors).
 MARGIN_LOW = {"impact": 6.0, "force step": 1.8, "release": 0.9}
 #: How much worse than the best stationary model the default may be at the high noise.
 BOUND_HIGH = 1.5
@@ -144,7 +191,7 @@ def test_default_follows_transients(case: tuple[str, int, float]) -> None:
     # white-snap or their likelihood average, whichever is best in hindsight). Asserted:
     # at the low noise the default beats it by half the smallest margin measured for
     # that kind (MARGIN_LOW); at the high noise it is never worse by more than
-    # BOUND_HIGH (measured at most 1.0).
+    # BOUND_HIGH (measured at most 0.6).
     c = _case(*case)
     if case[2] == LOW:
         assert c["default"] <= c["stationary"] - MARGIN_LOW[case[0]]
@@ -155,10 +202,11 @@ def test_default_follows_transients(case: tuple[str, int, float]) -> None:
 @pytest.mark.slow
 def test_acceleration_band_covers_at_its_rate_on_the_test_set() -> None:
     # +-2 sd is a 95 % band; pooled over the twelve records (several thousand samples,
-    # strongly correlated) the share inside must lie in 90-99 %; measured 95.7 %.
+    # strongly correlated) the share inside must lie in 90-99 %; measured 95.1 %.
     inside = np.concatenate([_case(*c)["inside"] for c in GRID])
     assert 0.90 <= inside.mean() <= 0.99
-    # No record far off: the worst measured 0.84 (load step, high noise, stationary pick).
+    # No record far off: the worst measured 0.81 (the load step at 200 Hz in the high
+    # noise, where every model rounds the step over tens of milliseconds).
     assert min(_case(*c)["inside"].mean() for c in GRID) >= 0.80
 
 
@@ -170,16 +218,36 @@ def test_band_covers_on_the_fast_records() -> None:
 
 def test_selection_reports_what_it_chose_and_why() -> None:
     c = _case("impact", 200, LOW)["result"]
-    assert c.model == "select" and set(c.selection) == {
-        "white-jerk",
-        "constant-acceleration",
-        "white-snap",
-        "adaptive",
-    }
-    # The weights follow from the scores: exp(score - max) per group of candidates with
-    # the same predictions, shared equally in the group (white jerk and constant
-    # acceleration form one on this record: their held-out means differ by 3e-6 of
-    # the noise), normalised.
+    stationary = {"white-jerk", "constant-acceleration", "white-snap"}
+    assert c.model == "select" and set(c.selection) == stationary | {"adaptive"}
+    # The impact: every stationary model predicts the held-out samples worse than the
+    # adaptive one (by 17-35 nats here), so the adaptive model is kept, alone; each
+    # reported margin is the score difference, and its standard error is positive.
+    assert set(c.preference) == stationary
+    for name, (diff, se) in c.preference.items():
+        assert diff == pytest.approx(c.selection[name] - c.selection["adaptive"], rel=1e-12)
+        assert diff <= PREFERENCE_SE * se and se > 0
+    assert c.model_weights == {"adaptive": 1.0} | dict.fromkeys(stationary, 0.0)
+    assert c.best_model == "adaptive" and c.interval_intensity.shape == (1, c.t.size - 1)
+    text = c.summary()
+    line = text.splitlines()[1]
+    assert "held-out" in line and line.startswith("chose adaptive") and "standard errors" in line
+    assert c.choice() == line
+    assert "selected by" in c.metadata()
+
+
+def test_selection_weighs_the_models_when_a_stationary_one_predicts_better() -> None:
+    # A smooth record sampled finely with little noise (a 1.5 Hz sine at 500 Hz, 0.2 %
+    # of the amplitude): white snap predicts the held-out samples better than the adaptive model by
+    # more than two standard errors (measured +10.2 +- 3.5 nats), so the models are
+    # averaged with weights exp(score - max) per group of candidates with the same
+    # predictions (white jerk and constant acceleration form one: their held-out means
+    # differ by about 1e-6 of the noise), shared equally in the group, normalised.
+    t = np.arange(1000) / 500.0
+    z = 0.01 * np.sin(2 * np.pi * 1.5 * t)
+    z = z + 2e-5 * np.random.default_rng(5).standard_normal(t.size)
+    c = estimate_kinematics(t, z)
+    assert max(d - PREFERENCE_SE * se for d, se in c.preference.values()) > 0
     s = c.selection
     group = np.exp(max(s["white-jerk"], s["constant-acceleration"]) - max(s.values()))
     raw = {
@@ -190,11 +258,27 @@ def test_selection_reports_what_it_chose_and_why() -> None:
     }
     for k, v in raw.items():
         assert c.model_weights[k] == pytest.approx(v / sum(raw.values()), rel=1e-12, abs=1e-300)
-    assert c.best_model == "adaptive" and c.interval_intensity.shape == (1, c.t.size - 1)
-    text = c.summary()
-    assert "held-out" in text and "chose adaptive" in text.splitlines()[1]
-    assert c.choice() == text.splitlines()[1]
-    assert "selected by" in c.metadata()
+    assert c.choice().startswith(f"chose {c.best_model} (weight")
+    assert "minus the adaptive model's" in c.choice()
+
+
+def test_adaptive_is_kept_unless_clearly_out_predicted() -> None:
+    # Closed form: the margin of a candidate is the sum of its pointwise differences to
+    # the adaptive model, its standard error sqrt(n) * sd of those differences (NaN
+    # samples left out). Differences 0.12 +- 0.5 over 100 samples: margin 12, se 5, so
+    # 12 > 2 se = 10 and the adaptive model is not kept; at 0.08: margin 8 < 10, kept.
+    base = np.zeros(101)
+    base[-1] = np.nan
+    wiggle = 0.5 * np.where(np.arange(101) % 2 == 0, 1.0, -1.0)
+    for mean, kept in ((0.12, False), (0.08, True)):
+        other = base + mean + wiggle
+        other[-1] = 3.0  # not predicted by the adaptive model: left out
+        keep, margins = prefer_adaptive({"adaptive": base, "white-jerk": other})
+        diff, se = margins["white-jerk"]
+        assert keep is kept
+        assert diff == pytest.approx(100 * mean, rel=1e-12)
+        assert se == pytest.approx(np.sqrt(100) * 0.5, rel=1e-12)
+    assert prefer_adaptive({"white-jerk": base}) == (False, {})
 
 
 def test_same_predictions_share_one_weight() -> None:
@@ -274,12 +358,12 @@ def test_bad_input_is_named() -> None:
 def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
     # Independent route: the Kalman filter of the stationary white snap computes the same
     # likelihood as the banded posterior at one intensity, up to the prior of the first
-    # samples (flat there, practically diffuse here) and rounding: measured 1e-5 to 3e-4
-    # nats per sample where the noise is up to 1e7 times the process variance of one
-    # sample (1.1e-5 on the impact at 500 Hz, 0.1 % noise: bound 1e-3). A load step at
-    # 1 kHz in 1 % noise puts that ratio at 5e10 and the banded precision loses the
-    # motions only the measurements pin down: 21 nats per sample, 2127 % acceleration
-    # RMSE (bound: more than 10 per sample).
+    # samples (flat there, practically diffuse here) and rounding: with the refined mean,
+    # measured 3e-6 to 2e-4 nats per sample on 52 transients with ratios of the noise to
+    # the process variance of one sample up to 1e9 (1.1e-5 on the impact at 500 Hz,
+    # 0.1 % noise: bound 1e-3). A load step at 1 kHz in 1 % noise puts that ratio at 5e10:
+    # the refinement of the mean does not converge there (unrefined, the means were 130
+    # sd off and the acceleration error 2127 %), and the loss is infinite.
     from myochain.errors import PrecisionError
     from myochain.estimation.adaptive import precision_loss
     from myochain.kinematics.likelihood import fit_noise
@@ -288,7 +372,7 @@ def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
         t, z, _, a = transient(kind, fs, noise)
         f = fit_noise(z, process_model("white-snap", t[1] - t[0]))
         loss = precision_loss(t, z, f.q, f.r, f.log_likelihood)
-        assert (loss > 10.0) if bad else (loss <= 1e-3), (kind, loss)
+        assert (loss == np.inf) if bad else (loss <= 1e-3), (kind, loss)
         res = estimate_kinematics(t, z)
         if not bad:
             assert res.left_out == {} and "left out" not in res.choice()
@@ -296,7 +380,7 @@ def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
         # the default leaves it out and says so in its one line; asked for by name, it
         # is an error that names the option that helps
         assert set(res.left_out) == {"adaptive"} and "adaptive" not in res.selection
-        assert "adaptive left out" in res.choice() and "nats per sample off" in res.choice()
+        assert "adaptive left out" in res.choice() and "ill-conditioned" in res.choice()
         # and the stationary models it chooses among are as good as they are alone (the
         # rule for high noise of test_default_follows_transients: within 1.5 points of
         # white jerk; measured 65.47 % against 65.17 %)

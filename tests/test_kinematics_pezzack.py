@@ -52,8 +52,9 @@ def test_selection_beats_published_figures_and_loses_nothing(pezzack) -> None:  
     t, z, acc = pezzack
     res = estimate_kinematics(t, z)
     # Acceptance: the default (model="select") at most 17 % and within 1 point of the
-    # best stationary model on this smooth record (measured 16.24 %; best stationary,
-    # constant acceleration, 16.76 %; "auto" 16.87 %). Nothing is set for this file.
+    # best stationary model on this smooth record (measured 16.76 %, the adaptive model;
+    # best stationary, constant acceleration, 16.76 %; "auto" 16.87 %). Nothing is set
+    # for this file.
     pct = _pct_rmse(res.acceleration[0], acc)
     assert res.model == "select" and pct <= 17.0
     stationary = ("white-jerk", "constant-acceleration", "white-snap", "auto")

@@ -36,8 +36,14 @@ EM converges linearly and slowly; it is extrapolated by SQUAREM with a safeguard
 keeps the likelihood rising (:func:`_squarem`). Intervals the data do not need fall
 towards the floor; intervals with a burst keep a large intensity. The likelihood keeps
 creeping up as the quiet intervals fall, long after the estimate has settled, so the
-iteration is stopped on a budget of posterior solves (``max_iter``) or when a cycle gains
-less than ``tol`` nats per sample.
+iteration is stopped on a budget of posterior solves (``max_iter``) or when two cycles
+gain less than ``tol`` nats per sample each on average.
+
+Where the noise variance is many decades above the process variance of one sample the
+precision is so ill-conditioned that the solve by its banded factor alone is off by up
+to several posterior sd; the mean is refined from the residual of the unformed
+precision (:meth:`_Chain.precision_times`), a few extra banded solves with the same
+factor.
 
 The marginal variances returned are those of the posterior with every ``q_k`` raised to
 the largest within ``n`` intervals (a margin for the uncertainty of where a burst
@@ -71,14 +77,14 @@ MIN_ORDER, MAX_ORDER = 2, 6
 #: the banded posterior is computed at all. The two differ only by the prior of the
 #: first samples (flat here, practically diffuse there) and by rounding, which grows with
 #: the noise variance over the process variance of one sample and with the length of the
-#: record: measured 1e-5 to 0.04 nats per sample on 28 records (transients of 160-800
-#: samples at 200 Hz to 1 kHz, a sine, releases of 2e4 and 1e5 samples at 1 kHz), where
-#: the means are within 0.4 posterior sd of the Kalman smoother's up to a ratio of 1e7
-#: and up to 2.8 sd beyond (not refused: a loss of accuracy, noted in the guide); and 21
-#: nats per sample where the ratio is 5e10: the precision matrix, formed in floating
-#: point, has lost the polynomial motions that only the measurements pin down (means 130
-#: sd off, 2127 % acceleration error).
-PRECISION_TOLERANCE = 1.0
+#: record. With the refined mean (:data:`REFINE_STEPS`), measured on transients of
+#: 160-800 samples at 200 Hz to 1 kHz with 0.1-1 % noise (two seeds, ratios up to 1e9):
+#: 2.7e-6 to 1.9e-4 per sample; 4.3e-3 and 100 per sample where the ratio is 4e10-5e10
+#: (a load step at 1 kHz in 1 % noise), where the refinement does not converge either.
+PRECISION_TOLERANCE = 1e-3
+#: Most refinement steps of the posterior mean per solve, and the change of the mean, in
+#: posterior sd of each state, below which refinement stops (:meth:`_Chain._refined_mean`).
+REFINE_STEPS, REFINE_TOLERANCE = 6, 1e-3
 #: Floor of every ``q_k`` relative to the largest (keeps ``J`` well conditioned).
 _FLOOR = 1e-8
 _STEP0 = 64.0
@@ -165,6 +171,14 @@ class _Chain:
         F, C = integrator_chain(n, tau)
         Ci = np.linalg.inv(C)
         self.F, self.Ci = F[which], Ci[which]
+        # For J x (precision_times): F_k = diag(tau^-i) F(1) diag(tau^j) and
+        # Ci_k = tau^-(2 n - 1) diag(tau^i) Ci(1) diag(tau^j), one matrix each.
+        tk = (d / self.h)[:, None]
+        self._pow = tk ** np.arange(n)
+        self._ipow = 1.0 / self._pow
+        self._cscale = tk[:, 0] ** -(2 * n - 1)
+        F1, C1 = integrator_chain(n, np.ones(1))
+        self._F1, self._Ci1 = F1[0], np.linalg.inv(C1[0])
         self.logdetC = float(np.sum(np.linalg.slogdet(C)[1][which]))
         self.obs = ~np.isnan(y)
         self.offset = float(np.mean(y[self.obs]))
@@ -215,9 +229,6 @@ class _Chain:
         c = scipy.linalg.cholesky_banded(ab, lower=True, overwrite_ab=True, check_finite=False)
         rhs = np.zeros((N, n))
         rhs[:, 0] = self.y / r
-        mu = scipy.linalg.cho_solve_banded(
-            (c, True), rhs.ravel(), overwrite_b=True, check_finite=False
-        ).reshape(N, n)
         c3 = c.reshape(2 * n, N, n).transpose(1, 0, 2)  # (N, 2 n, n) view
         L = c3[:, self._diag_rows, self._cols] * self._diag_mask
         B = c3[:-1, self._low_rows, self._cols] * self._low_mask
@@ -226,6 +237,8 @@ class _Chain:
         M = np.zeros((N, n, n))
         np.matmul(B, Li[:-1], out=M[:-1])
         S = _suffix_scan(W, M)
+        sd = np.sqrt(np.maximum(np.einsum("kii->ki", S), 0.0))
+        mu, refined = self._refined_mean(c, rhs, lam, r, sd)
         logdet = 2.0 * float(np.sum(np.log(c[0])))
         w = mu[1:] - np.einsum("kij,kj->ki", self.F, mu[:-1])
         a = np.einsum("ki,kij,kj->k", w, self.Ci, w)
@@ -239,7 +252,7 @@ class _Chain:
             + logdet
             + quad
         )
-        out = {"mu": mu, "S": S, "res2": res**2, "ll": ll}
+        out = {"mu": mu, "S": S, "res2": res**2, "ll": ll, "refined": refined}
         if full:
             # tr(Ci_k Cov w_k) with w_k = x_{k+1} - F_k x_k: the traces of the blocks of
             # the interval's precision against the joint covariance of the two samples,
@@ -252,6 +265,59 @@ class _Chain:
             )
             out.update(a=a, tr=tr)
         return out
+
+    def precision_times(self, x: np.ndarray, lam: np.ndarray, r: float) -> np.ndarray:
+        """``J x`` for states ``x`` (N, n), from the intervals' differences
+        ``x_{k+1} - F_k x_k`` rather than from the formed band of ``J`` (the interval
+        matrices as scalings of those of the unit interval)."""
+        _, g = self._interval_noise(x, lam)
+        back = self._pow * ((self._ipow * g) @ self._F1)
+        out = np.zeros_like(x)
+        out[1:] += g
+        out[:-1] -= back
+        out[:, 0] += self._noise * x[:, 0] / r
+        return out
+
+    def _interval_noise(self, x: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``w_k = x_{k+1} - F_k x_k`` and ``Ci_k w_k / lambda_k`` (each (N - 1, n))."""
+        p, ip = self._pow, self._ipow
+        w = x[1:] - ip * ((p * x[:-1]) @ self._F1.T)
+        g = p * ((p * w) @ self._Ci1) * (self._cscale / lam)[:, None]  # Ci(1) is symmetric
+        return w, g
+
+    def _refined_mean(
+        self, c: np.ndarray, rhs: np.ndarray, lam: np.ndarray, r: float, sd: np.ndarray
+    ) -> tuple[np.ndarray, bool]:
+        """The posterior mean ``J^-1 rhs`` by the banded factor ``c`` of ``J``, refined.
+
+        Where the noise variance is many decades above the process variance of one
+        sample, ``J`` is so ill-conditioned that the solve by its factor is off by up to
+        several posterior sd (the factor has lost the slow polynomial motions that only
+        the measurements pin down). The residual ``rhs - J mu``, formed from the
+        intervals' differences (:meth:`precision_times`) and solved by the same factor,
+        corrects it: :data:`REFINE_STEPS` at most, until a correction moves no state by
+        more than :data:`REFINE_TOLERANCE` of its posterior sd ``sd`` (N, n) and no
+        interval's noise ``w_k`` by more than that share of its prior sd (``w' Ci w /
+        lambda``; the fit of the intensities reads the means through ``w_k``, a small
+        difference of strongly correlated states). Returns the mean and whether the
+        refinement converged (if not, the factor is too inaccurate for it).
+        """
+        N, n = rhs.shape
+        mu = scipy.linalg.cho_solve_banded((c, True), rhs.ravel(), check_finite=False)
+        mu = mu.reshape(N, n)
+        tol = REFINE_TOLERANCE * sd
+        for _ in range(REFINE_STEPS):
+            res = rhs - self.precision_times(mu, lam, r)
+            step = scipy.linalg.cho_solve_banded(
+                (c, True), res.ravel(), overwrite_b=True, check_finite=False
+            ).reshape(N, n)
+            mu += step
+            dw, g = self._interval_noise(step, lam)
+            if np.all(np.abs(step) <= tol) and np.all(
+                np.einsum("ki,ki->k", dw, g) <= REFINE_TOLERANCE**2
+            ):
+                return mu, True
+        return mu, False
 
 
 def _lower_inverse(L: np.ndarray) -> np.ndarray:
@@ -346,8 +412,8 @@ def adaptive_smooth(
         Most posterior solves of the per-interval stage (each accelerated EM cycle takes
         two; at least 1).
     tol : float
-        Stop when an accelerated EM cycle raises the log-likelihood by less than ``tol``
-        nats per observed sample.
+        Stop when two accelerated EM cycles raise the log-likelihood by less than ``tol``
+        nats per observed sample each on average.
     start : tuple of float, optional
         ``(q, r)``: the stationary maximum-likelihood intensity (m^2/s^(2 order - 1)) and
         measurement variance (m^2), e.g. of the steady-state white-snap fit
@@ -462,13 +528,16 @@ def precision_loss(
     Returns
     -------
     float
-        ``|log-likelihood (banded) - loglik|`` per observed sample.
+        ``|log-likelihood (banded) - loglik|`` per observed sample; infinite if the
+        precision does not factor or the refinement of its mean does not converge.
     """
     chain = _Chain(np.asarray(t, dtype=float), np.asarray(y, dtype=float), order)
     lam = np.full(chain.N - 1, float(q) * chain.h ** (2 * order - 1))
     try:
         sol = chain.solve(lam, float(r), full=False)
     except np.linalg.LinAlgError:
+        return float("inf")
+    if not sol["refined"]:
         return float("inf")
     return abs(float(sol["ll"]) - float(loglik)) / max(chain.n_obs, 1)
 
@@ -506,8 +575,12 @@ def _squarem(
     jump that lowers the likelihood below that at ``theta_1`` is dropped (the next cycle
     starts from ``theta_1``, whose step is known) and the largest allowed ``alpha``
     shrinks four-fold; an accepted one at the largest grows it four-fold. The likelihood
-    never falls. The iteration stops when a cycle gains less than ``tol`` nats per
-    observed sample; at most ``max_iter`` posterior solves.
+    never falls (in exact arithmetic). The iteration stops when two cycles gain less than
+    ``tol`` nats per observed sample each on average; at most ``max_iter`` posterior
+    solves. Two, not one: the start is the stationary maximum, where the first cycle
+    gains little however far the intensities will move, and where the noise is many
+    decades above the process variance of one sample the log-likelihood carries
+    rounding errors of a few hundredths of a nat that one cycle's gain can drown in.
 
     Returns the solve at the final point, the point, the number of solves and whether
     the stopping rule was met.
@@ -528,6 +601,7 @@ def _squarem(
 
     sol0, lam0, lam1, r1 = em(lam, r)
     step_max, solves, converged = _STEP0, 1, False
+    history = [float(sol0["ll"])]  # the log-likelihood after each cycle
     while solves + 2 <= max_iter:
         sol1, lam1, lam2, r2 = em(lam1, r1)
         th0, th1, th2 = pack(lam0, r), pack(lam1, r1), pack(lam2, r2)
@@ -537,7 +611,6 @@ def _squarem(
         lam_c, r_c = unpack(th0 + 2 * alpha * d1 + alpha**2 * dd)
         sol_c, lam_c, lam_c1, r_c1 = em(lam_c, r_c)
         solves += 2
-        gain = float(sol0["ll"])
         if float(sol_c["ll"]) >= float(sol1["ll"]):
             sol0, lam0, r, lam1, r1 = sol_c, lam_c, r_c, lam_c1, r_c1
             if alpha == step_max:
@@ -545,7 +618,8 @@ def _squarem(
         else:  # the jump lowered the likelihood: keep the plain EM step
             sol0, lam0, r, lam1, r1 = sol1, lam1, r1, lam2, r2
             step_max = max(1.0, step_max / 4.0)
-        if float(sol0["ll"]) - gain < tol * chain.n_obs:
+        history.append(float(sol0["ll"]))
+        if len(history) >= 3 and history[-1] - history[-3] < 2 * tol * chain.n_obs:
             converged = True
             break
     return sol0, lam0, r, solves, converged

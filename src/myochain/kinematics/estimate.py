@@ -35,9 +35,10 @@ from .pool import map_threads
 from .result import KinematicsResult
 from .selection import (
     CANDIDATES,
-    held_out_log_density,
+    held_out_log_densities,
     held_out_predictions,
     prediction_groups,
+    prefer_adaptive,
     selection_weights,
 )
 
@@ -235,6 +236,7 @@ def estimate_kinematics(
             "stationary model to set one)"
         )
     selection: dict[str, float] = {}
+    preference: dict[str, tuple[float, float]] = {}
     first = [int(np.flatnonzero(~np.isnan(Z[i]))[0]) for i in range(n)]
     fits: dict[str, list[NoiseFit]] = {}
 
@@ -261,9 +263,13 @@ def estimate_kinematics(
         if loss[worst] <= PRECISION_TOLERANCE:
             return None
         ratio = fs[worst].r / (fs[worst].q * dt ** (2 * ADAPTIVE_ORDER - 1))
+        what = (
+            f"its banded posterior is {loss[worst]:.3g} nats per sample off the Kalman likelihood"
+            if np.isfinite(loss[worst])
+            else "its banded precision is too ill-conditioned for its mean to be refined"
+        )
         return (
-            f"on marker {names[worst]!r} its banded posterior is {loss[worst]:.3g} nats per "
-            f"sample off the Kalman likelihood (noise {ratio:.1e} x process variance per sample)"
+            f"on marker {names[worst]!r} {what} (noise {ratio:.1e} x process variance per sample)"
         )
 
     left_out: dict[str, str] = {}
@@ -282,7 +288,7 @@ def estimate_kinematics(
                 left_out["adaptive"] = why
                 candidates = tuple(c for c in candidates if c != "adaptive")
         if len(candidates) > 1 and np.all(observed >= 2 * MIN_OBSERVED + 1):
-            predictions = {}
+            predictions, pointwise = {}, {}
             for name in candidates:
                 fs = fitted("white-snap" if name == "adaptive" else name)
                 predictions[name] = map_threads(
@@ -292,10 +298,15 @@ def estimate_kinematics(
                     n,
                     t.size,
                 )
-                selection[name] = sum(
-                    held_out_log_density(Z[i], *p) for i, p in enumerate(predictions[name])
+                pointwise[name] = np.concatenate(
+                    [held_out_log_densities(Z[i], *p) for i, p in enumerate(predictions[name])]
                 )
-            weights = selection_weights(selection, prediction_groups(predictions))
+                selection[name] = float(np.nansum(pointwise[name]))
+            keep, preference = prefer_adaptive(pointwise)
+            if keep:
+                weights = {name: float(name == "adaptive") for name in candidates}
+            else:
+                weights = selection_weights(selection, prediction_groups(predictions))
         else:
             weights = {candidates[-1] if not uniform else "white-jerk": 1.0}
     elif model == "auto":
@@ -376,6 +387,7 @@ def estimate_kinematics(
         selection=selection,
         left_out=left_out,
         interval_intensity=None if adaptive is None else np.stack([f.intensity for f in adaptive]),
+        preference=preference,
     )
 
 
@@ -383,18 +395,25 @@ def _predictor(name: str, t: np.ndarray, dt: float, f: NoiseFit, r: float | None
     """``fit(z_half, first) -> (position mean, position variance, r)`` of one model (selection).
 
     ``f`` is the noise fit of the model (of white-snap for the adaptive model) to the
-    whole record. The adaptive model starts from it and fits its interval intensities
-    and noise to ``z_half``; a stationary model keeps these two noise levels (two
-    numbers: their fit to the held-out samples gains them about one nat, against the
-    adaptive model) and smooths the kept samples as a record at ``2 dt``
-    (:mod:`.halfgrid`).
+    whole record. Every model keeps its measurement variance (``r`` if given, else
+    ``f.r``), so that the held-out samples are judged against the same noise level
+    whichever model predicts them. The adaptive model starts from ``f`` and fits its
+    interval intensities to ``z_half``; a stationary model keeps its one intensity (its
+    fit to the held-out samples would gain it about a nat) and smooths the kept samples
+    as a record at ``2 dt`` (:mod:`.halfgrid`).
     """
     pm = process_model("white-snap" if name == "adaptive" else name, dt)
     if name == "adaptive":
+        noise = f.r if r is None else r
 
         def fit_adaptive(zh: np.ndarray, kept: int) -> tuple[np.ndarray, np.ndarray, float]:
             a = adaptive_smooth(
-                t, zh, order=ADAPTIVE_ORDER, noise_var=r, start=(f.q, f.r), max_iter=HELD_OUT_ITER
+                t,
+                zh,
+                order=ADAPTIVE_ORDER,
+                noise_var=noise,
+                start=(f.q, f.r),
+                max_iter=HELD_OUT_ITER,
             )
             return a.mean[0], a.variance[0], a.noise_var
 

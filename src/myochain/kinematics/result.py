@@ -10,6 +10,7 @@ import numpy as np
 
 from .._plotting import plot_doc
 from ..errors import ParameterError, ParameterTypeError, SignalNameError
+from .selection import PREFERENCE_SE
 
 __all__ = ["KinematicsResult", "derivative_names", "kinematics_arrays"]
 
@@ -119,6 +120,10 @@ class KinematicsResult:
     interval_intensity : numpy.ndarray, shape (n, N - 1), optional
         With the adaptive model: the intensity of every sampling interval
         (m^2/s^7); :attr:`intensity` is then their median.
+    preference : dict of str to (float, float)
+        With ``model="select"``: for every stationary candidate, its held-out score
+        minus the adaptive model's and the standard error of that difference (nats;
+        :func:`~myochain.kinematics.selection.prefer_adaptive`). Empty otherwise.
     """
 
     t: np.ndarray
@@ -142,6 +147,7 @@ class KinematicsResult:
     selection: dict[str, float] = field(default_factory=dict)
     left_out: dict[str, str] = field(default_factory=dict)
     interval_intensity: np.ndarray | None = None
+    preference: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def _index(self) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
@@ -231,10 +237,19 @@ class KinematicsResult:
         dropped = "".join(
             f"; {k} left out as inaccurate here ({why})" for k, why in self.left_out.items()
         )
+        margins = ", ".join(f"{k} {d:+.2f} +- {se:.2f}" for k, (d, se) in self.preference.items())
+        if self.model_weights.get("adaptive", 0.0) == 1.0 and self.preference:
+            return (
+                "chose adaptive by held-out prediction: no stationary model predicts every "
+                f"other sample from the rest better by more than {PREFERENCE_SE:g} standard "
+                f"errors (its log density minus the adaptive model's, nats: {margins})"
+                f"{dropped}"
+            )
+        against = f"; minus the adaptive model's: {margins}" if margins else ""
         return (
             f"chose {self.best_model} (weight {self.model_weights[self.best_model]:.2g}"
             f"{others}) by held-out prediction (log density in nats of every other sample "
-            f"predicted from the rest: {scores}){dropped}"
+            f"predicted from the rest: {scores}{against}){dropped}"
         )
 
     def summary(self) -> str:

@@ -6,13 +6,27 @@ removed. Each fit predicts the samples it did not see, as the Gaussian ``N(m_k, 
 with ``m_k, v_k`` the smoothed position mean and variance at the removed sample, ``r``
 the measurement variance and ``s_k = v_k + r``. The score of a model is the sum of the
 log predictive densities of all removed samples over both halves and all markers (in
-nats). The adaptive model fits its interval intensities and its noise to each half anew
-(they never see the samples they are judged on); a stationary model keeps the two noise
-levels fitted to the whole record (fitting two numbers to the held-out samples too gains
-it about a nat).
+nats). Every model keeps the measurement variance fitted to the whole record, so that
+all of them are judged against the same noise level. The adaptive model fits its
+interval intensities to each half anew (they never see the samples they are judged on);
+a stationary model keeps its one intensity fitted to the whole record (fitting it to the
+held-out samples too gains it about a nat).
 
-The estimate is the average of the models with weights ``exp(score - max score)``
-(normalised; pseudo Bayesian model averaging): a model ahead by a few nats takes
+**The adaptive model unless the data say otherwise** (:func:`prefer_adaptive`). The
+adaptive model contains the stationary white-snap model (every interval at one
+intensity) and its fit starts there; where a record has no transient its intensities
+stay close to that one, and its estimate close to the stationary ones. The two ways of
+being wrong are not alike: on 67 simulated records (impacts, load steps, releases at 200
+Hz to 1 kHz, 0.1-1 % noise; smooth sines; Pezzack's record) a stationary model chosen
+for a transient lost up to 17 points of acceleration RMSE against the adaptive model,
+and the adaptive model chosen for a smooth record lost at most 0.3 points. So it is kept
+unless a stationary model predicts the held-out samples better by more than
+:data:`PREFERENCE_SE` standard errors of the paired difference (the sum of the pointwise
+differences of the log densities, its standard error ``sqrt(n) sd(d)`` from the spread
+of those differences), a rule fixed before it was tried on records kept aside for that.
+
+Otherwise the estimate is the average of the models with weights ``exp(score - max
+score)`` (normalised; pseudo Bayesian model averaging): a model ahead by a few nats takes
 practically all the weight, a near tie is averaged, and the spread between the models
 enters the variance. A model that follows noise, or one that blurs a burst, predicts the
 removed neighbours badly.
@@ -43,6 +57,9 @@ from .pool import map_threads
 
 __all__ = [
     "held_out_log_density",
+    "held_out_log_densities",
+    "prefer_adaptive",
+    "PREFERENCE_SE",
     "held_out_predictions",
     "prediction_groups",
     "selection_weights",
@@ -55,6 +72,9 @@ CANDIDATES: tuple[str, ...] = ("white-jerk", "constant-acceleration", "white-sna
 #: Jeffreys divergence (nats, summed over the predicted samples) below which two
 #: candidates make one prediction.
 SAME_PREDICTION = 0.1
+#: Standard errors of the paired held-out difference by which a stationary model must
+#: predict better than the adaptive model to be weighed against it.
+PREFERENCE_SE = 2.0
 
 
 def held_out_predictions(
@@ -93,6 +113,28 @@ def held_out_predictions(
     return m, s
 
 
+def held_out_log_densities(z: np.ndarray, mean: np.ndarray, variance: np.ndarray) -> np.ndarray:
+    """Log predictive density (nats) of each sample from :func:`held_out_predictions`.
+
+    Parameters
+    ----------
+    z : numpy.ndarray, shape (N,)
+        Marker samples in m (NaN = missing).
+    mean, variance : numpy.ndarray, shape (N,)
+        Predictive means (m) and variances (m^2), NaN where not predicted.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        ``log N(z_k; mean_k, variance_k)``; NaN where a sample is missing or not predicted.
+    """
+    out = np.full(z.shape, np.nan)
+    ok = ~np.isnan(mean) & ~np.isnan(z)
+    s2 = variance[ok]
+    out[ok] = -0.5 * (np.log(2 * np.pi * s2) + (z[ok] - mean[ok]) ** 2 / s2)
+    return out
+
+
 def held_out_log_density(z: np.ndarray, mean: np.ndarray, variance: np.ndarray) -> float:
     """Log predictive density (nats) of the samples from :func:`held_out_predictions`.
 
@@ -106,11 +148,47 @@ def held_out_log_density(z: np.ndarray, mean: np.ndarray, variance: np.ndarray) 
     Returns
     -------
     float
-        Sum of ``log N(z_k; mean_k, variance_k)`` over the predicted samples.
+        Sum of :func:`held_out_log_densities` over the predicted samples.
     """
-    ok = ~np.isnan(mean) & ~np.isnan(z)
-    s2 = variance[ok]
-    return -0.5 * float(np.sum(np.log(2 * np.pi * s2) + (z[ok] - mean[ok]) ** 2 / s2))
+    return float(np.nansum(held_out_log_densities(z, mean, variance)))
+
+
+def prefer_adaptive(
+    pointwise: Mapping[str, np.ndarray], adaptive: str = "adaptive"
+) -> tuple[bool, dict[str, tuple[float, float]]]:
+    """Whether the adaptive model is kept: no other candidate predicts clearly better.
+
+    Parameters
+    ----------
+    pointwise : mapping of str to numpy.ndarray
+        Per candidate, the :func:`held_out_log_densities` of all markers, concatenated in
+        the same order for every candidate (nats; NaN where not predicted).
+    adaptive : str
+        The adaptive candidate's name.
+
+    Returns
+    -------
+    keep : bool
+        True if ``adaptive`` is a candidate and no other one predicts better by more than
+        :data:`PREFERENCE_SE` standard errors; False otherwise.
+    margins : dict of str to (float, float)
+        For every other candidate, the sum of its pointwise log densities minus the
+        adaptive model's over the samples both predict, and that sum's standard error
+        ``sqrt(n) * sd`` of the pointwise differences (nats); empty without ``adaptive``.
+    """
+    if adaptive not in pointwise:
+        return False, {}
+    ref = np.asarray(pointwise[adaptive], dtype=float)
+    margins: dict[str, tuple[float, float]] = {}
+    for name, lp in pointwise.items():
+        if name == adaptive:
+            continue
+        d = np.asarray(lp, dtype=float) - ref
+        d = d[~np.isnan(d)]
+        se = float(np.sqrt(d.size) * np.std(d)) if d.size > 1 else float("inf")
+        margins[name] = (float(np.sum(d)), se)
+    keep = all(diff <= PREFERENCE_SE * se for diff, se in margins.values())
+    return keep, margins
 
 
 def _jeffreys(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:
