@@ -16,14 +16,14 @@ held-out samples too gains it about a nat).
 adaptive model contains the stationary white-snap model (every interval at one
 intensity) and its fit starts there; where a record has no transient its intensities
 stay close to that one, and its estimate close to the stationary ones. The two ways of
-being wrong are not alike: on 67 simulated records (impacts, load steps, releases at 200
-Hz to 1 kHz, 0.1-1 % noise; smooth sines; Pezzack's record) a stationary model chosen
-for a transient lost up to 17 points of acceleration RMSE against the adaptive model,
-and the adaptive model chosen for a smooth record lost at most 0.3 points. So it is kept
-unless a stationary model predicts the held-out samples better by more than
-:data:`PREFERENCE_SE` standard errors of the paired difference (the sum of the pointwise
-differences of the log densities, its standard error ``sqrt(n) sd(d)`` from the spread
-of those differences), a rule fixed before it was tried on records kept aside for that.
+being wrong are not alike: on 104 simulated transients (impacts, load steps, releases at
+200 Hz to 1 kHz, 0.05-1 % noise) the best stationary model, in hindsight, was worse than
+the adaptive model by up to 19.6 points of acceleration %RMSE and better on 9 (by up to
+10.4, a load step buried in 1 % noise); on smooth records (sines, Pezzack's record) the
+adaptive model lost at most 0.3 points. So it is kept unless a stationary model predicts
+the held-out samples better by more than :data:`PREFERENCE_SE` standard errors of the
+paired difference (the sum of the pointwise differences of the log densities, its
+standard error ``sqrt(n) sd(d)`` from the spread of those differences).
 
 Otherwise the estimate is the average of the models with weights ``exp(score - max
 score)`` (normalised; pseudo Bayesian model averaging): a model ahead by a few nats takes
@@ -56,7 +56,6 @@ import numpy as np
 from .pool import map_threads
 
 __all__ = [
-    "held_out_log_density",
     "held_out_log_densities",
     "prefer_adaptive",
     "PREFERENCE_SE",
@@ -133,24 +132,6 @@ def held_out_log_densities(z: np.ndarray, mean: np.ndarray, variance: np.ndarray
     s2 = variance[ok]
     out[ok] = -0.5 * (np.log(2 * np.pi * s2) + (z[ok] - mean[ok]) ** 2 / s2)
     return out
-
-
-def held_out_log_density(z: np.ndarray, mean: np.ndarray, variance: np.ndarray) -> float:
-    """Log predictive density (nats) of the samples from :func:`held_out_predictions`.
-
-    Parameters
-    ----------
-    z : numpy.ndarray, shape (N,)
-        Marker samples in m (NaN = missing).
-    mean, variance : numpy.ndarray, shape (N,)
-        Predictive means (m) and variances (m^2), NaN where not predicted.
-
-    Returns
-    -------
-    float
-        Sum of :func:`held_out_log_densities` over the predicted samples.
-    """
-    return float(np.nansum(held_out_log_densities(z, mean, variance)))
 
 
 def prefer_adaptive(
