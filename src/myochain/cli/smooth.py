@@ -38,9 +38,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=MODEL_CHOICES,
         default=None,
         help="process model (default select, or white-jerk when --intensity is given: "
-        "select weighs the stationary models and the adaptive one "
-        "weighed by how well each predicts every other sample from the rest, the choice "
-        "printed; adaptive: white-snap with an intensity fitted for every sampling "
+        "select judges the stationary models and the adaptive one by how well each "
+        "predicts every other sample from the rest, keeps the adaptive one unless a "
+        "stationary one predicts better by more than 2 standard errors, and prints the "
+        "choice; adaptive: white-snap with an intensity fitted for every sampling "
         "interval, for impacts and bursts; white-jerk, constant-acceleration, white-snap: "
         "one intensity for the record, the fastest; auto: the three stationary models "
         "averaged with their likelihood weights)",

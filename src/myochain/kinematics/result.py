@@ -222,8 +222,11 @@ class KinematicsResult:
         Returns
         -------
         str
-            E.g. ``"chose adaptive (weight 0.97; white-jerk 0.014, ...) by held-out
-            prediction ..."``; for another model just the model's name.
+            E.g. ``"chose adaptive by held-out prediction: no stationary model predicts
+            every other sample from the rest better by more than 2 standard errors
+            (...)"``, or ``"chose white-snap (weight 1) by held-out prediction (... ;
+            minus the adaptive model's: ...)"`` with the weights of the others above
+            5e-4; for another model just the model's name.
         """
         if not self.selection:
             return f"process model: {self.model}"
@@ -245,7 +248,13 @@ class KinematicsResult:
                 f"errors (its log density minus the adaptive model's, nats: {margins})"
                 f"{dropped}"
             )
-        against = f"; minus the adaptive model's: {margins}" if margins else ""
+        against = (
+            f"; a stationary model predicts better than the adaptive one by more than "
+            f"{PREFERENCE_SE:g} standard errors (log density minus the adaptive model's: "
+            f"{margins})"
+            if margins
+            else ""
+        )
         return (
             f"chose {self.best_model} (weight {self.model_weights[self.best_model]:.2g}"
             f"{others}) by held-out prediction (log density in nats of every other sample "
@@ -257,7 +266,7 @@ class KinematicsResult:
         lines = [f"process model: {self.model}"]
         if self.selection:
             lines.append(self.choice())
-        if len(self.model_log_likelihood) > 1:
+        if self.model == "auto" and len(self.model_log_likelihood) > 1:
             lines.append(
                 "log-likelihood (weight) by model: "
                 + ", ".join(
@@ -265,6 +274,7 @@ class KinematicsResult:
                     for k, v in self.model_log_likelihood.items()
                 )
             )
+        if len(self.model_weights) > 1:
             lines.append(f"noise levels below: the best model, {self.best_model}")
         for i, name in enumerate(self.names):
             lines.append(
