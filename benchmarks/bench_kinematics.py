@@ -101,14 +101,19 @@ def accuracy() -> None:
     t, z, acc = load_pezzack()
     dt = (t[-1] - t[0]) / (t.size - 1)
     rows = []
-    for model in ("white-jerk", "constant-acceleration", "white-snap", "auto"):
+    for model in ("white-jerk", "constant-acceleration", "white-snap", "auto", "adaptive"):
         res = estimate_kinematics(t, z, model=model)
         label = f"RTS {model}, ML noise"
         if model == "auto":
             label = "RTS auto (model average, ML weights and noise)"
             print("    model log-likelihoods:", res.model_log_likelihood)
             print("    model weights:        ", res.model_weights)
+        if model == "adaptive":
+            label = "adaptive (an intensity per interval, type-II ML)"
         rows.append((label, *pct_rmse(res.acceleration[0], acc)))
+    res = estimate_kinematics(t, z)
+    print("    the default:", res.choice())
+    rows.append(("the default, select (held-out prediction)", *pct_rmse(res.acceleration[0], acc)))
     rows.append(("Savitzky-Golay order 4, window 11", *pct_rmse(savitzky_golay(z, dt), acc)))
     a_bw, fc = butterworth_winter(z, dt)
     rows.append((f"Butterworth 2nd order, Winter cut-off {fc:.2f} Hz", *pct_rmse(a_bw, acc)))

@@ -79,8 +79,9 @@ MIN_ORDER, MAX_ORDER = 2, 6
 #: the noise variance over the process variance of one sample and with the length of the
 #: record. With the refined mean (:data:`REFINE_STEPS`), measured on transients of
 #: 160-800 samples at 200 Hz to 1 kHz with 0.1-1 % noise (two seeds, ratios up to 1e9):
-#: 2.7e-6 to 1.9e-4 per sample; 4.3e-3 and 100 per sample where the ratio is 4e10-5e10
-#: (a load step at 1 kHz in 1 % noise), where the refinement does not converge either.
+#: 2.7e-6 to 1.9e-4 per sample on 52 of 54; on the other two, where the ratio is
+#: 4e10-5e10 (a load step at 1 kHz in 1 % noise), the refinement does not converge and
+#: :func:`precision_loss` is infinite.
 PRECISION_TOLERANCE = 1e-3
 #: Most refinement steps of the posterior mean per solve, and the change of the mean, in
 #: posterior sd of each state, below which refinement stops (:meth:`_Chain._refined_mean`).

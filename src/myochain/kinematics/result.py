@@ -224,9 +224,10 @@ class KinematicsResult:
         str
             E.g. ``"chose adaptive by held-out prediction: no stationary model predicts
             every other sample from the rest better by more than 2 standard errors
-            (...)"``, or ``"chose white-snap (weight 1) by held-out prediction (... ;
-            minus the adaptive model's: ...)"`` with the weights of the others above
-            5e-4; for another model just the model's name.
+            (...)"``, or ``"chose white-snap (weight 1) by held-out prediction (...; a
+            stationary model predicts better than the adaptive one by more than 2
+            standard errors (...))"`` with the weights of the others above 5e-4; for
+            another model just the model's name.
         """
         if not self.selection:
             return f"process model: {self.model}"
