@@ -85,7 +85,7 @@ def test_active_component_forms_agree():
     rng = np.random.default_rng(3)
     P = {n: rng.normal(size=t.size) for n in ("P11", "P12", "P2", "P31", "P32")}
     Pa = active_component(kern, t, P)
-    # Same forces given as the six element forces and as nodal forces (DESIGN.md section 5).
+    # Same forces given as the six element forces and as nodal forces (docs/model.rst).
     six = {
         "P11": P["P11"],
         "P12": P["P12"],

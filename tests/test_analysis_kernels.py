@@ -51,7 +51,7 @@ def sup_rel(a, ref):
     return np.max(np.abs(a - ref)) / np.max(np.abs(ref))
 
 
-# nodal force produced by each force (DESIGN.md section 2 and 5)
+# nodal force produced by each force (docs/conventions.rst and docs/model.rst)
 NODAL = {
     "P11": [1, 0, 0, 0],
     "P12": [0, -1, 0, 0],
@@ -93,7 +93,7 @@ def test_kernels_match_state_space(params):
 def test_coefficients_A_closed_form():
     kern = ConvolutionKernels.from_muscle(Muscle())
     K0, L0, m0, m1 = PAPER.K[0], PAPER.L[0], PAPER.m[0], PAPER.m[1]
-    # DESIGN.md section 4: A2 = -m0, A1 = -L0, A0 = L0^2/m1 - K0.
+    # docs/guides/analysis.rst: A2 = -m0, A1 = -L0, A0 = L0^2/m1 - K0.
     np.testing.assert_allclose(kern.A, [L0**2 / m1 - K0, -L0, -m0], rtol=1e-14)
 
 
@@ -139,7 +139,7 @@ def test_clamped_system_is_named_and_static_force_is_series_stiffness():
 @pytest.mark.parametrize("params", [PAPER, UNDERDAMPED], ids=["paper", "underdamped"])
 def test_unbalanced_kernels_sum_to_zero(params):
     kern = ConvolutionKernels.from_muscle(Muscle(params))
-    # DESIGN.md section 5: (P12, P2, P31) += delta leaves every nodal force unchanged.
+    # docs/model.rst: (P12, P2, P31) += delta leaves every nodal force unchanged.
     total = kern.D["P12"] + kern.D["P2"] + kern.D["P31"]
     scale = max(np.max(np.abs(kern.D[n])) for n in ("P12", "P2", "P31"))
     assert np.max(np.abs(total)) <= 1e-12 * scale

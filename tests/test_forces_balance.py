@@ -1,4 +1,4 @@
-"""Consistency test of the balanced model (eq. 5; DESIGN.md section 5) on seeded noise."""
+"""Consistency test of the balanced model (eq. 5; docs/model.rst) on seeded noise."""
 
 import numpy as np
 import pytest

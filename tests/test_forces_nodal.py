@@ -29,7 +29,7 @@ def test_exact_derivatives_recover_nodal_forces(fine, model):
 
 
 def test_balanced_model_reproduces_figure_c_element_forces(fine):
-    # figure C: P1 = P3 = 5 N, P2 = 10 N while active (DESIGN.md section 2)
+    # figure C: P1 = P3 = 5 N, P2 = 10 N while active (docs/conventions.rst)
     res = invert(Muscle(), exact_recording(fine, step=10), "balanced")
     truth = true_forces(fine, step=10)
     for name, ref in (("P1", "P11"), ("P2", "P21"), ("P3", "P31")):
@@ -41,14 +41,14 @@ def test_balanced_model_reproduces_figure_c_element_forces(fine):
 def test_rank_four_and_null_direction():
     diag = unbalanced_rank(Muscle())
     assert diag.rank == 4
-    expected = np.array([0, 1, 1, 1, 0]) / np.sqrt(3)  # closed form, DESIGN.md section 5
+    expected = np.array([0, 1, 1, 1, 0]) / np.sqrt(3)  # closed form, docs/model.rst
     assert np.allclose(diag.null_direction, expected, atol=1e-9)
     assert diag.names == ("P11", "P12", "P2", "P31", "P32")
 
 
 @pytest.mark.parametrize("omega", [0.0, 3.0, 100.0, 5e3])
 def test_line1_kernels_sum_to_zero_along_null_direction(omega):
-    # k_P12 + k_P2 + k_P31 = 0 (DESIGN.md section 5); relative to the largest kernel
+    # k_P12 + k_P2 + k_P31 = 0 (docs/model.rst); relative to the largest kernel
     k = line1_transfer(Muscle(), 1j * omega)
     assert abs(k[1] + k[2] + k[3]) <= 1e-9 * np.abs(k).max()
 

@@ -85,7 +85,7 @@ def test_matrices_against_eq6_written_out():
 
 
 def test_sign_convention_pull_gives_ordered_negative_displacements():
-    # DESIGN.md section 2: a pulling P_ext > 0 gives, at rest, x0 < x1 < x2 < x3 < x4 < 0.
+    # docs/conventions.rst: a pulling P_ext > 0 gives, at rest, x0 < x1 < x2 < x3 < x4 < 0.
     m = Muscle()
     t = np.arange(0, 3.0, 1e-3)  # 30 time constants of 0.1 s
     r = simulate(m, t, {"P_ext": 10.0})
@@ -167,7 +167,7 @@ def test_poles_are_eigenvalues_and_stable():
     m = Muscle()
     assert m.poles.shape == (10,)
     assert np.all(m.poles.real < 0)
-    # DESIGN.md section 3: eigenvalues from about -6.2e7 to -10 1/s.
+    # docs/numerics.rst: eigenvalues from about -6.2e7 to -10 1/s.
     assert m.poles.real.min() == pytest.approx(-6.2e7, rel=0.01)
     assert m.poles.real.max() == pytest.approx(-10.0, rel=0.01)
 

@@ -1,4 +1,4 @@
-"""MuscleParameters: validation and JSON in the schema of DESIGN.md section 7."""
+"""MuscleParameters: validation and JSON in the schema of docs/conventions.rst."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""Recording CSV (DESIGN.md section 7): every column kept, NaN as missing, errors say where."""
+"""Recording CSV (docs/conventions.rst): every column kept, NaN as missing, errors say where."""
 
 import numpy as np
 import pandas as pd

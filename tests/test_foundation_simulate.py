@@ -46,7 +46,7 @@ def test_agrees_with_control_forced_response():
 
 
 def test_figure_c_values_from_design_notes():
-    # DESIGN.md section 2 (read off the paper's figure C): at t = 0.099 s, x0 = x1 = +5.45 mm,
+    # docs/conventions.rst (read off the paper's figure C): at t = 0.099 s, x0 = x1 = +5.45 mm,
     # x2 = +4.82 mm, x3 = +0.63 mm, x4 = 0, to 3 digits.
     r = figure_c()
     i = int(np.argmin(np.abs(r.t - 0.099)))

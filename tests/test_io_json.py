@@ -18,7 +18,7 @@ def test_parameters_round_trip(tmp_path):
     path = tmp_path / "p.json"
     write_json(path, p)
     raw = json.loads(path.read_text())
-    assert raw["K"] == [31000.0, 5000.0, 1500.0, 5000.0, 31000.0]  # DESIGN.md section 7 schema
+    assert raw["K"] == [31000.0, 5000.0, 1500.0, 5000.0, 31000.0]  # docs/conventions.rst schema
     assert read_parameters(path) == p
     assert MuscleParameters.load(path) == p
 

@@ -1,4 +1,4 @@
-"""3-D markers to line-of-action displacements (DESIGN.md section 2 sign convention)."""
+"""3-D markers to line-of-action displacements (docs/conventions.rst sign convention)."""
 
 from __future__ import annotations
 

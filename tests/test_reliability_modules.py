@@ -2,7 +2,7 @@
 
 References: the true parameters and forces used to simulate (identification and
 inversion), and ``c expm(A t) b`` of a clamped subsystem built here from the model
-matrices (kernels of eqs. 8-9, DESIGN.md section 4).
+matrices (kernels of eqs. 8-9, docs/guides/analysis.rst).
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def test_kernels_match_expm_where_declared_modal(muscle: Muscle) -> None:
 
 
 def test_passive_kernel_direct_terms() -> None:
-    """A0 = L0^2/m1 - K0, A1 = -L0, A2 = -m0 (DESIGN.md section 4), paper's muscle."""
+    """A0 = L0^2/m1 - K0, A1 = -L0, A2 = -m0 (docs/guides/analysis.rst), paper's muscle."""
     p = MuscleParameters.paper()
     ks, _ = _kernels(Muscle(p))
     np.testing.assert_allclose(ks.A, [p.L[0] ** 2 / p.m[1] - p.K[0], -p.L[0], -p.m[0]], rtol=1e-14)
@@ -259,8 +259,8 @@ def _random_forces(seed: int, t: np.ndarray) -> dict[str, np.ndarray]:
 def test_invert_recovers_nodal_forces_noise_free(muscle: Muscle, seed: int, model: str) -> None:
     """Simulate with known forces, record exact x, v, a and P_ext, invert.
 
-    Reference: the nodal forces of the forces used to simulate, f = N u (DESIGN.md
-    section 5); tolerance 1e-8 of their range (the inertial and spring terms cancel to
+    Reference: the nodal forces of the forces used to simulate, f = N u
+    (docs/model.rst); tolerance 1e-8 of their range (the inertial and spring terms cancel to
     about eps times the stiffness ratio)."""
     t = np.arange(400) * 1e-3
     forces = _random_forces(seed, t)
@@ -311,7 +311,7 @@ def test_invert_from_noise_free_markers_only(seed: int) -> None:
 
 # -- frequency domain ----------------------------------------------------------------------
 def _series_compliance(K: np.ndarray, force: str) -> np.ndarray:
-    """Static x0..x4 per unit force, from the series-spring chain (DESIGN.md section 5):
+    """Static x0..x4 per unit force, from the series-spring chain (docs/model.rst):
     spring k carries T_k = P_ext - (f1 + ... + f_k); x4 = -T4/K4, x_k = x_(k+1) - T_k/K_k."""
     T = np.ones(5) if force == "P_ext" else np.where(np.arange(5) >= int(force[1]), -1.0, 0.0)
     x = np.empty(5)

@@ -96,7 +96,7 @@ def _series_spring_state(K: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Static displacements from the closed form of a chain of springs in series.
 
     Spring k carries the tension ``T_k = P_ext - (f1 + ... + f_k)`` (f: nodal forces of
-    DESIGN.md section 5), and ``x4 = -T_4/K4``, ``x_k = x_(k+1) - T_k/K_k``.
+    docs/model.rst), and ``x4 = -T_4/K4``, ``x_k = x_(k+1) - T_k/K_k``.
     """
     P_ext, P11, P12, P21, P22, P31, P32 = u
     f = [P11, P21 - P12, P31 - P22, -P32]
@@ -136,7 +136,7 @@ def test_static_deflection_matches_series_springs(muscle: Muscle, seed: int) -> 
 @settings(max_examples=40)
 @given(muscle=muscles, p_ext=st.floats(0.01, 1e3))
 def test_pulling_orders_the_masses(muscle: Muscle, p_ext: float) -> None:
-    """Sign convention (DESIGN.md section 2): P_ext > 0 gives x0 < x1 < ... < x4 < 0."""
+    """Sign convention (docs/conventions.rst): P_ext > 0 gives x0 < x1 < ... < x4 < 0."""
     x = muscle.static_state([p_ext, 0, 0, 0, 0, 0, 0])[:5]
     assert np.all(np.diff(x) > 0) and x[4] < 0
     # Closed form of the whole chain: x0 = -P_ext * sum(1/K).
