@@ -371,8 +371,13 @@ def _stable(out: StateEstimate) -> bool:
     the noise), and its likelihood means nothing even when it comes out finite: its
     powers overflow on longer records.
     """
-    b, ss = out._context["model"], out._steady_b
-    Phi = b.F - (b.F @ ss.K) @ b.H
+    b = out._context["model"]
+    return _closed_loop_stable(b.F, out._steady_b.K, b.H)
+
+
+def _closed_loop_stable(F: np.ndarray, K: np.ndarray, H: np.ndarray) -> bool:
+    """``|eig F (I - K H)| < 1``: the steady filter with gain ``K`` is stable."""
+    Phi = F - (F @ K) @ H
     return bool(np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0)
 
 
@@ -561,10 +566,7 @@ class _Problem:
                 ss = steady_state(ssm, smoother=False)
             except (IdentificationError, np.linalg.LinAlgError, ValueError):
                 return False
-            if not _resolves_noise(ss, r):
-                return False
-            Phi = ssm.F - (ssm.F @ ss.K) @ ssm.H
-            return bool(np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0)
+            return _resolves_noise(ss, r) and _closed_loop_stable(ssm.F, ss.K, ssm.H)
 
     def correct_start(
         self, q: np.ndarray, r: float, jumps: list[tuple[int, np.ndarray]]
