@@ -257,15 +257,16 @@ def window(repeats: int = 5) -> None:
     plan = recovery.Recovery._plan
 
     def record(self, D0, limit):
-        calls.append((self, D0, limit))
-        return plan(self, D0, limit)
+        out = plan(self, D0, limit)
+        calls.append((out.T, self, D0, limit))
+        return out
 
     recovery.Recovery._plan = record
     try:
         joint_estimate(muscle, t, Y, P)
     finally:
         recovery.Recovery._plan = plan
-    rec, D0, limit = max(calls, key=lambda c: plan(*c).T)  # the longest window
+    _, rec, D0, limit = max(calls, key=lambda c: c[0])  # the longest window
 
     def best() -> tuple[float, recovery.Plan]:
         times = []
