@@ -81,12 +81,33 @@ def test_smooth_adaptive(recording, tmp_path) -> None:  # noqa: ANN001
     assert np.max(np.abs(rec["v0"][50:-50] - v_true[50:-50])) < 0.05 * np.max(np.abs(v_true))
 
 
-def test_smooth_reports_missing_markers(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_smooth_reports_a_recording_without_markers(tmp_path, capsys) -> None:  # noqa: ANN001
     path = tmp_path / "bad.csv"
-    write_csv(path, {"t": np.arange(20) * 1e-3, "x0": np.zeros(20)})
+    write_csv(path, {"t": np.arange(20) * 1e-3})
     assert main(["smooth", str(path), "--out", str(tmp_path / "o.csv")]) == 2
     err = capsys.readouterr().err
-    assert "myochain smooth: error:" in err and "x1" in err
+    assert "myochain smooth: error:" in err and "no marker column" in err
+
+
+@pytest.mark.parametrize("name", ["disp", "x0"])
+def test_smooth_takes_a_record_of_one_displacement(tmp_path, name) -> None:  # noqa: ANN001
+    # One displacement of any name (a record from outside the muscle chain): a 1.3 Hz
+    # sine of 10 mm at 250 Hz with 0.01 mm noise; the acceleration's closed form is the
+    # reference. Measured: 0.86 % RMSE of its RMS, the +-2 sd band covering every sample.
+    rng = np.random.default_rng(3)
+    t = np.arange(500) / 250.0
+    w = 2 * np.pi * 1.3
+    x = 0.01 * np.sin(w * t)
+    path, out = tmp_path / "one.csv", tmp_path / "one_kin.csv"
+    write_csv(path, {"t": t, name: x + 1e-5 * rng.standard_normal(t.size)})
+    assert main(["smooth", str(path), "--out", str(out), "--quiet"]) == 0
+    rec = read_recording(out)
+    xs, v, a = ("xs0", "v0", "a0") if name == "x0" else (f"xs_{name}", f"v_{name}", f"a_{name}")
+    assert set(rec.keys()) == {"t", name, xs, v, a, f"sd_{xs}", f"sd_{v}", f"sd_{a}"}
+    a_true = -(w**2) * x
+    err = rec[a] - a_true
+    assert np.sqrt(np.mean(err**2)) <= 0.02 * np.sqrt(np.mean(a_true**2))
+    assert np.mean(np.abs(err) <= 2 * rec[f"sd_{a}"]) >= 0.9
 
 
 def test_default_takes_any_spacing_and_an_intensity_means_white_jerk(recording, tmp_path) -> None:  # noqa: ANN001

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 __all__ = [
     "INPUTS",
     "BALANCED_INPUTS",
@@ -17,6 +19,8 @@ __all__ = [
     "NODAL_FORCES",
     "UNITS",
     "unit_of",
+    "derivative_names",
+    "smoothed_name",
 ]
 
 #: Inputs of the full model (eq. 6): external force and the six element forces, N.
@@ -66,3 +70,42 @@ def unit_of(name: str) -> str:
     """
     base = name[3:] if name.startswith("sd_") else name
     return UNITS.get(base, "")
+
+
+_INDEXED = re.compile(r"x(\d+)")
+
+
+def derivative_names(name: str) -> tuple[str, str]:
+    """Velocity and acceleration names of a marker: ``x<k>`` gives ``v<k>``, ``a<k>``.
+
+    Parameters
+    ----------
+    name : str
+        Marker (position) name; any name ``m`` other than ``x<k>`` gives ``v_m``, ``a_m``.
+
+    Returns
+    -------
+    tuple of str
+        The velocity and the acceleration names.
+    """
+    match = _INDEXED.fullmatch(name)
+    if match:
+        return f"v{match.group(1)}", f"a{match.group(1)}"
+    return f"v_{name}", f"a_{name}"
+
+
+def smoothed_name(name: str) -> str:
+    """Name of a marker's smoothed position: ``x<k>`` gives ``xs<k>``, any other ``m``
+    gives ``xs_m`` (the raw marker keeps its name).
+
+    Parameters
+    ----------
+    name : str
+        Marker (position) name.
+
+    Returns
+    -------
+    str
+    """
+    match = _INDEXED.fullmatch(name)
+    return f"xs{match.group(1)}" if match else f"xs_{name}"

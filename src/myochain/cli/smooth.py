@@ -16,15 +16,18 @@ __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 MODEL_CHOICES = ("white-jerk", "constant-acceleration", "white-snap", "adaptive", "auto", "select")
 
 
-HELP = "Kalman-RTS positions, velocities and accelerations of the markers x0..x4"
+HELP = "Kalman-RTS positions, velocities and accelerations of markers (x0..x4 or any)"
 DESCRIPTION = (
-    "Smooth the markers x0..x4 of a recording (CSV: t in s, markers in m, "
-    "empty cell or nan = missing sample; or C3D, TRC with a marker mapping) with a Kalman filter and RTS smoother per "
-    "marker, noise levels by maximum likelihood unless given. Writes every column of "
+    "Smooth the markers of a recording (CSV: t in s, markers in m, empty cell or nan = "
+    "missing sample; or C3D, TRC with a marker mapping) with a Kalman filter and RTS "
+    "smoother per marker, noise levels by maximum likelihood unless given. The markers "
+    "are x0..x4 when the recording has them all; else every column x<k> it has; else "
+    "every column but t (a record of one displacement, say). Writes every column of "
     "the recording unchanged (so that invert, identify and verify read the output as "
-    "they read the input) and adds the smoothed positions xs0..xs4, the velocities "
-    "v0..v4, the accelerations a0..a4 and the standard deviation sd_<name> of each "
-    "(SI); the sd_ columns mark v and a as estimates."
+    "they read the input) and adds, per marker, the smoothed position (xs0..xs4; xs_<m> "
+    "for a marker m of another name), the velocity (v0..v4; v_<m>), the acceleration "
+    "(a0..a4; a_<m>) and the standard deviation sd_<name> of each (SI); the sd_ columns "
+    "mark v and a as estimates."
 )
 
 
@@ -66,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     check_figure_path(args.plot)
     from ..io import write_csv
     from ..io.kinematic_columns import smoothed_recording
+    from ..io.readers import recording_format
     from ..kinematics import estimate_kinematics
     from ..signals import POSITIONS
 
@@ -73,10 +77,12 @@ def run(args: argparse.Namespace) -> int:
     model = args.model or ("white-jerk" if args.intensity is not None else "select")
     with Progress("smooth", 3, quiet=args.quiet) as progress:
         progress.stage(f"reading {args.recording}")
-        rec = read_input(args, require=POSITIONS)
-        progress.stage(f"smoothing {len(POSITIONS)} markers ({model})")
+        # A TRC or C3D file's markers become x0..x4 by its mapping; a CSV file's are its columns.
+        csv = recording_format(args.recording) == "CSV"
+        rec = read_input(args, require=() if csv else POSITIONS)
+        progress.stage(f"smoothing the markers ({model})")
+        # The recording alone: its markers x0..x4, else its x<k>, else its other columns.
         res = estimate_kinematics(
-            rec.t,
             rec,
             model=model,
             noise_sd=args.noise_sd,

@@ -21,7 +21,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..signals import ACCELERATIONS, POSITIONS, VELOCITIES
+from ..signals import ACCELERATIONS, POSITIONS, VELOCITIES, derivative_names, smoothed_name
 from .recording import Recording
 
 __all__ = [
@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 #: Columns of the smoothed marker positions (m).
-SMOOTHED_POSITIONS = tuple(f"xs{k}" for k in range(len(POSITIONS)))
+SMOOTHED_POSITIONS = tuple(smoothed_name(n) for n in POSITIONS)
 _SD_DERIVATIVES = tuple(f"sd_{n}" for n in VELOCITIES + ACCELERATIONS)
 
 
@@ -125,25 +125,30 @@ def smoothed_recording(
     Parameters
     ----------
     rec : Recording
-        The input, with markers ``x0..x4``.
+        The input, with the markers that were smoothed (``x0..x4``, or any others).
     kinematics : KinematicsResult
         From :func:`myochain.kinematics.estimate_kinematics` on ``rec`` (anything with
-        ``position``, ``velocity``, ``acceleration`` and their ``sd_`` arrays, 5 x N).
+        ``position``, ``velocity``, ``acceleration`` and their ``sd_`` arrays, n x N, and
+        the marker ``names``; without ``names`` the markers are ``x0..x4``).
     metadata : dict, optional
         Added to the recording's metadata (with ``"derivatives": "estimated"``).
 
     Returns
     -------
     Recording
-        Every input column unchanged; then ``xs0..xs4``, ``v0..v4``, ``a0..a4`` and
-        ``sd_xs0..sd_xs4``, ``sd_v0..sd_v4``, ``sd_a0..sd_a4`` (SI). Input columns with
-        those names are kept as ``input_<name>``.
+        Every input column unchanged; then, for markers ``x0..x4``, ``xs0..xs4``,
+        ``v0..v4``, ``a0..a4`` and ``sd_xs0..sd_xs4``, ``sd_v0..sd_v4``, ``sd_a0..sd_a4``
+        (SI); for a marker of another name ``m``, ``xs_m``, ``v_m``, ``a_m`` and their
+        ``sd_`` columns (:func:`myochain.signals.smoothed_name`,
+        :func:`myochain.signals.derivative_names`). Input columns with those names are
+        kept as ``input_<name>``.
     """
-    groups = (
-        (SMOOTHED_POSITIONS, "position"),
-        (VELOCITIES, "velocity"),
-        (ACCELERATIONS, "acceleration"),
-    )
+    markers = tuple(getattr(kinematics, "names", POSITIONS))
+    named = [(smoothed_name(m), *derivative_names(m)) for m in markers]
+    groups = [
+        (tuple(n[j] for n in named), attr)
+        for j, attr in enumerate(("position", "velocity", "acceleration"))
+    ]
     added: dict[str, np.ndarray] = {}
     for names, attr in groups:
         arr = np.asarray(getattr(kinematics, attr), dtype=float)

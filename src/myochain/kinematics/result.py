@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,11 +9,10 @@ import numpy as np
 
 from .._plotting import plot_doc
 from ..errors import ParameterError, ParameterTypeError, SignalNameError
+from ..signals import derivative_names
 from .selection import PREFERENCE_SE
 
 __all__ = ["KinematicsResult", "derivative_names", "kinematics_arrays"]
-
-_INDEXED = re.compile(r"x(\d+)")
 
 
 def kinematics_arrays(
@@ -54,25 +52,6 @@ def kinematics_arrays(
         if arr.shape != tuple(shape):
             raise ParameterError(f"kinematics.{name} must have shape {shape}, got {arr.shape}")
     return arrays
-
-
-def derivative_names(name: str) -> tuple[str, str]:
-    """Velocity and acceleration names of a marker: ``x<k>`` gives ``v<k>``, ``a<k>``.
-
-    Parameters
-    ----------
-    name : str
-        Marker (position) name; any name ``m`` other than ``x<k>`` gives ``v_m``, ``a_m``.
-
-    Returns
-    -------
-    tuple of str
-        The velocity and the acceleration names.
-    """
-    match = _INDEXED.fullmatch(name)
-    if match:
-        return f"v{match.group(1)}", f"a{match.group(1)}"
-    return f"v_{name}", f"a_{name}"
 
 
 @dataclass
