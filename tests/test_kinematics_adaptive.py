@@ -388,3 +388,33 @@ def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
         assert pct_rmse(res.acceleration[0], a) <= wj + 1.5
         with pytest.raises(PrecisionError, match=r"model='adaptive'.*model='select'"):
             estimate_kinematics(t, z, model="adaptive")
+
+
+def _jittered_sine(fs: float, seed: int = 7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 1.5 Hz sine of 10 mm with 0.1 mm noise, intervals uniform in 0.7-1.3 / fs."""
+    rng = np.random.default_rng(seed)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.7, 1.3, 799) / fs)])
+    w = 2 * np.pi * 1.5
+    y = 0.01 * np.sin(w * t) + 1e-4 * rng.standard_normal(t.size)
+    return t, y, -(w**2) * 0.01 * np.sin(w * t)
+
+
+def test_uneven_time_stamps_beyond_the_banded_precision_are_refused() -> None:
+    # At 1 kHz the noise is some 1e10 times the process variance of one sample: the
+    # banded precision does not factor at the stationary intensity, and raising the
+    # intensity until it does gave an acceleration 1e4 % off with nothing said (the
+    # record of a user's trial). Uneven stamps leave no stationary model to fall back on,
+    # so the estimate is refused, naming the marker and what to give.
+    from myochain.errors import PrecisionError
+
+    t, y, _ = _jittered_sine(1000.0)
+    assert not adaptive_smooth(t, y).accurate
+    with pytest.raises(PrecisionError, match=r"marker 'x0'.*uniform time stamps"):
+        estimate_kinematics(t, y)
+    # At 200 Hz the same motion is within the precision: computed, and against the closed
+    # form within 10 % (measured 4.6 %; the stationary white snap on the even grid of the
+    # same rate gives 3.4 % on this sine; the uneven stamps cost about a point).
+    t, y, a = _jittered_sine(200.0)
+    fit = adaptive_smooth(t, y)
+    assert fit.accurate
+    assert pct_rmse(estimate_kinematics(t, y).acceleration[0], a) <= 10.0

@@ -143,6 +143,11 @@ class AdaptiveFit:
         Fixed-point iterations run (stationary start included).
     converged : bool
         True if the stopping rule was met before ``max_iter``.
+    accurate : bool
+        False if the banded posterior lost its accuracy in floating point: the stationary
+        stage's precision did not factor at the intensity asked, or the final mean could
+        not be refined (the noise variance too many decades above the process variance
+        of one sample); the estimate is then meaningless.
     """
 
     mean: np.ndarray
@@ -152,6 +157,7 @@ class AdaptiveFit:
     log_likelihood: float
     iterations: int
     converged: bool
+    accurate: bool = True
 
     @property
     def active(self) -> int:
@@ -463,11 +469,15 @@ def adaptive_smooth(
         lam = np.full(K, q0 * chain.h ** (2 * n - 1))
         r = float(noise_var) if noise_var is not None else r0
     iterations = 0
+    accurate = True
     if start is None:
         # Stage 1: one intensity for all intervals (the stationary model).
         prev = None
         for _ in range(30):
-            sol, lam = _solve(chain, lam, r)
+            sol, raised = _solve(chain, lam, r)
+            # one intensity raised until the precision factors: no longer the fit's
+            accurate &= raised is lam
+            lam = raised
             iterations += 1
             g = np.clip(n - sol["tr"] / lam, 1e-9, n)
             lam = _constrain(np.full(K, float(np.sum(sol["a"]) / np.sum(g))), n, None)
@@ -499,6 +509,7 @@ def adaptive_smooth(
         log_likelihood=float(sol["ll"]),
         iterations=iterations,
         converged=converged,
+        accurate=bool(accurate and sol["refined"]),
     )
 
 

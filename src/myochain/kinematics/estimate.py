@@ -264,12 +264,12 @@ def estimate_kinematics(
             return None
         ratio = fs[worst].r / (fs[worst].q * dt ** (2 * ADAPTIVE_ORDER - 1))
         what = (
-            f"its banded posterior is {loss[worst]:.3g} nats per sample off the Kalman likelihood"
+            f"{loss[worst]:.3g} nats per sample off the Kalman likelihood"
             if np.isfinite(loss[worst])
-            else "its banded precision is too ill-conditioned for its mean to be refined"
+            else "too ill-conditioned"
         )
         return (
-            f"on marker {names[worst]!r} {what} (noise {ratio:.1e} x process variance per sample)"
+            f"marker {names[worst]!r}: noise {ratio:.1e} x the process variance per sample, {what}"
         )
 
     left_out: dict[str, str] = {}
@@ -277,7 +277,7 @@ def estimate_kinematics(
         why = adaptive_inaccuracy()
         if why is not None:
             raise PrecisionError(
-                f"model='adaptive' cannot be computed accurately here: {why}; "
+                f"model='adaptive' is inaccurate here ({why}); "
                 "use model='select' (the default) or a stationary model"
             )
     if model == "select":
@@ -341,6 +341,12 @@ def estimate_kinematics(
                 t.size,
             )
             for i, f in enumerate(adaptive):
+                if not f.accurate:  # on a uniform grid the check above has run
+                    raise PrecisionError(
+                        f"marker {names[i]!r}: the adaptive model, the one model for uneven "
+                        "time stamps, is too ill-conditioned here (noise far above the motion "
+                        "between samples); give uniform time stamps"
+                    )
                 mu[:, i], var[:, i] = f.mean[:3], f.variance[:3]
         else:
             pm = process_model(name, dt)
