@@ -231,3 +231,13 @@ def test_in_a_browser(run, tmp_path):
     pixels = mpimg.imread(shot)[..., :3]
     assert pixels.std() > 0.05  # a blank page is one colour (std 0)
     assert (pixels < 0.5).mean() > 0.01  # some dark text and curves
+
+
+def test_the_kinematics_command_reproduces_the_model_shown(run):
+    # The report smooths with white jerk (what invert and verify use on markers without
+    # derivatives); myochain smooth's default is select, so the command it lists must name
+    # the model, or it would give other kinematics than those shown.
+    _, out, _, _ = run
+    text, _ = _page(out)
+    assert "myochain smooth recording.csv --model white-jerk --out kinematics.csv" in text
+    assert "the default of myochain smooth" not in text

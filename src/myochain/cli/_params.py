@@ -29,13 +29,14 @@ def nonnegative_int(text: str) -> int:
     return value
 
 
-def add_params_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--params p.json`` (the paper's parameters by default)."""
+def add_params_option(parser: argparse.ArgumentParser, *, default: bool = True) -> None:
+    """Add ``--params p.json`` (the paper's parameters by default, unless ``default`` is
+    False: a command whose parameters come from this option or another)."""
     parser.add_argument(
         "--params",
         metavar="P.JSON",
-        help='muscle parameters as JSON {"K": [5], "L": [5], "m": [5]} in SI '
-        "(default: the paper's figure-C values)",
+        help='muscle parameters as JSON {"K": [5], "L": [5], "m": [5]} in SI'
+        + (" (default: the paper's figure-C values)" if default else ""),
     )
 
 

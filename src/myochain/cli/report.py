@@ -7,6 +7,7 @@ import sys
 
 from ._params import add_params_option, load_params
 from ._recording import add_recording_arguments
+from .smooth import MODEL_CHOICES
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "print_summary"]
 
@@ -30,13 +31,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="M0,M1,M2,M3,M4",
         help="the five masses in kg: K and L are identified from the recording",
     )
-    add_params_option(group)
+    add_params_option(group, default=False)
     p.add_argument(
         "--kinematics-model",
-        choices=("white-jerk", "constant-acceleration", "white-snap", "auto"),
+        choices=MODEL_CHOICES,
         default="white-jerk",
-        help="process model of the marker smoother (default white-jerk; auto: the three "
-        "weighed by their likelihood)",
+        help="process model of the marker smoother (default white-jerk, the one invert and "
+        "verify use on markers without derivatives; select: chosen for the record by "
+        "held-out prediction, smooth's default; see myochain smooth --help)",
     )
 
 

@@ -47,6 +47,8 @@ def away_from_load_steps(
 
 
 def _why(res: Any) -> str:
+    if res.model == "select":
+        return f"Process model: {res.choice()}"
     if len(res.model_weights) > 1:
         weights = ", ".join(f"{k} {v:.3g}" for k, v in res.model_weights.items())
         return (
@@ -54,10 +56,10 @@ def _why(res: Any) -> str:
             f"{weights}); the data favour {res.best_model}."
         )
     return (
-        f"Process model: {res.model}, the default of myochain smooth (markers as a chain of "
-        "integrators driven by white jerk); noise sd and intensity per marker by maximum "
-        "likelihood. The report's --kinematics-model auto (smooth --model auto) weighs "
-        "three models by their likelihood."
+        f"Process model: {res.model}; noise sd and intensity per marker by maximum "
+        "likelihood. White jerk (the report's default) is what invert and verify smooth "
+        "markers without derivatives with; myochain smooth's default, select (the report's "
+        "--kinematics-model select), chooses the model for the record by held-out prediction."
     )
 
 
@@ -164,7 +166,7 @@ def kinematics_section(ctx: ReportContext, model: str = "white-jerk") -> Section
             "sub-millisecond transients of the stiff tendons that the markers cannot "
             "resolve, and the process model smooths the kinks."
         )
-    model_opt = [] if model == "white-jerk" else ["--model", model]
+    model_opt = [] if model == "select" else ["--model", model]  # smooth's default: select
     return Section(
         "Kinematics from the markers (Kalman filter + RTS smoother)",
         "\n".join(lines),
