@@ -321,22 +321,48 @@ def test_edges_are_clean() -> None:
 
 def test_rounded_time_stamps_and_gaps() -> None:
     # Time stamps rounded to 0.1 ms (up to 2.6 % of the interval at 512 Hz) and 10 % of the
-    # samples missing plus a gap of 8: the stationary models refuse the grid, "select"
-    # uses the adaptive model with the stamps as given. Reference: the adaptive model on
-    # the exact uniform stamps and complete data; within 3 points.
+    # samples missing plus a gap of 8: the stamps are taken as the uniform grid they round
+    # (myochain.kinematics.timegrid), so every model applies and "select" compares them.
+    # Reference: the default on the exact uniform stamps and complete data; within 3 points
+    # (measured 13.8 % against 11.9 %).
     t, z, _, a = transient("release", 512, LOW)
     rng = np.random.default_rng(11)
     zg = z.copy()
     zg[rng.random(z.size) < 0.1] = np.nan
     zg[200:208] = np.nan
     tr = np.round(t, 4)
-    with pytest.raises(TimeGridError, match="model='adaptive'"):
-        estimate_kinematics(tr, zg, model="white-jerk")
+    assert estimate_kinematics(tr, zg, model="white-jerk").notes  # the grid, rebuilt
     res = estimate_kinematics(tr, zg, model="select")
-    assert res.best_model == "adaptive" and not res.selection
-    ref = pct_rmse(estimate_kinematics(t, z, model="adaptive").acceleration[0], a)
+    assert res.selection and res.notes
+    ref = pct_rmse(estimate_kinematics(t, z).acceleration[0], a)
     assert pct_rmse(res.acceleration[0], a) <= ref + 3.0
     # In the gap the band widens (the bridge is less certain than its ends).
+    sd = res.sd_acceleration[0]
+    assert sd[204] > sd[195] and sd[204] > sd[215]
+
+
+def test_uneven_time_stamps_and_gaps() -> None:
+    # Intervals drawn from 0.9-1.1 of 1/512 s (no uniform grid to round to) and the same
+    # gaps: the stationary models refuse the grid, "select" uses the adaptive model with
+    # the stamps as given. Reference: the adaptive model on the exact uniform stamps and
+    # complete data; within 3 points (the record is resampled at the uneven times; measured
+    # 13.4 % against 11.9 %).
+    from _transients import _release
+
+    rng = np.random.default_rng(11)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.9, 1.1, 409) / 512)])
+    x, a = _release(t)
+    z = x + LOW * np.ptp(x) * rng.standard_normal(t.size)
+    zg = z.copy()
+    zg[rng.random(z.size) < 0.1] = np.nan
+    zg[200:208] = np.nan
+    with pytest.raises(TimeGridError, match="model='adaptive'"):
+        estimate_kinematics(t, zg, model="white-jerk")
+    res = estimate_kinematics(t, zg, model="select")
+    assert res.best_model == "adaptive" and not res.selection
+    tu, zu, _, au = transient("release", 512, LOW)
+    ref = pct_rmse(estimate_kinematics(tu, zu, model="adaptive").acceleration[0], au)
+    assert pct_rmse(res.acceleration[0], a) <= ref + 3.0
     sd = res.sd_acceleration[0]
     assert sd[204] > sd[195] and sd[204] > sd[215]
 

@@ -41,6 +41,7 @@ from .selection import (
     prefer_adaptive,
     selection_weights,
 )
+from .timegrid import rounded_grid
 
 __all__ = [
     "estimate_kinematics",
@@ -111,20 +112,35 @@ def _per_marker(value: object, name: str, n: int, square: bool) -> list[float | 
     return [float(v * v if square else v) for v in arr]
 
 
-def _time_grid(t: object, model: str) -> tuple[np.ndarray, float, bool]:
-    """Times, sampling interval (the median one) and whether the grid is uniform."""
+def _time_grid(t: object, model: str) -> tuple[np.ndarray, float, bool, str]:
+    """Times, sampling interval (the median one), whether the grid is uniform, and a note
+    when the times were taken as the uniform grid that rounded stamps come from."""
     try:
         t, dt = check_time_grid(t, min_samples=MIN_OBSERVED)
-        return t, dt, True
+        return t, dt, True, ""
     except TimeGridError as exc:
         arr = as_finite_array(t, "t", ndim=1)
+        if arr.size >= MIN_OBSERVED and np.all(np.diff(arr) > 0):
+            found = rounded_grid(arr)
+            if found is not None:
+                grid, dt, q = found
+                return (
+                    grid,
+                    dt,
+                    True,
+                    (
+                        f"time stamps printed to {q:g} s and uneven by up to "
+                        f"{float(np.max(np.abs(arr - grid))):.3g} s: taken as the uniform grid of "
+                        f"{dt:.9g} s they are a rounding of"
+                    ),
+                )
         if model not in ("adaptive", "select") or arr.size < MIN_OBSERVED:
             raise TimeGridError(
                 f"{exc}; model='adaptive' (or 'select') takes any spacing"
             ) from None
         if np.any(np.diff(arr) <= 0):
             raise
-        return arr, float(np.median(np.diff(arr))), False
+        return arr, float(np.median(np.diff(arr))), False, ""
 
 
 def estimate_kinematics(
@@ -218,7 +234,7 @@ def estimate_kinematics(
                 "(Recording, mapping or DataFrame with a 't' column) alone"
             )
         t, markers = _split_recording(t)
-    t, dt, uniform = _time_grid(t, model)
+    t, dt, uniform, time_note = _time_grid(t, model)
     names, Z = _markers(markers, t.size)
     n = Z.shape[0]
     observed = np.sum(~np.isnan(Z), axis=1)
@@ -273,6 +289,7 @@ def estimate_kinematics(
         )
 
     left_out: dict[str, str] = {}
+    reason = ""  # why select chose without comparing models
     if model == "adaptive":
         why = adaptive_inaccuracy()
         if why is not None:
@@ -307,8 +324,15 @@ def estimate_kinematics(
                 weights = {name: float(name == "adaptive") for name in candidates}
             else:
                 weights = selection_weights(selection, prediction_groups(predictions))
+        elif not uniform:
+            weights = {"adaptive": 1.0}
+            reason = "the adaptive model, the one model for uneven time stamps"
         else:
-            weights = {candidates[-1] if not uniform else "white-jerk": 1.0}
+            weights = {"white-jerk": 1.0}
+            reason = (
+                f"white-jerk: fewer than {2 * MIN_OBSERVED + 1} observed samples on a marker, "
+                "too few to predict every other one from the rest"
+            )
     elif model == "auto":
         weights = dict.fromkeys(MODELS, 1.0)
     else:
@@ -394,6 +418,8 @@ def estimate_kinematics(
         left_out=left_out,
         interval_intensity=None if adaptive is None else np.stack([f.intensity for f in adaptive]),
         preference=preference,
+        notes=(time_note,) if time_note else (),
+        reason=reason,
     )
 
 

@@ -103,6 +103,13 @@ class KinematicsResult:
         With ``model="select"``: for every stationary candidate, its held-out score
         minus the adaptive model's and the standard error of that difference (nats;
         :func:`~myochain.kinematics.selection.prefer_adaptive`). Empty otherwise.
+    notes : tuple of str
+        What was done to the input that a user should know (e.g. rounded time stamps
+        taken as the uniform grid they come from, :mod:`myochain.kinematics.timegrid`);
+        printed by :meth:`summary`.
+    reason : str
+        With ``model="select"`` when it chose without comparing models (uneven time
+        stamps, too few samples): what it chose and why; :meth:`choice` says it.
     """
 
     t: np.ndarray
@@ -127,6 +134,8 @@ class KinematicsResult:
     left_out: dict[str, str] = field(default_factory=dict)
     interval_intensity: np.ndarray | None = None
     preference: dict[str, tuple[float, float]] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+    reason: str = ""
 
     def _index(self) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
@@ -189,6 +198,10 @@ class KinematicsResult:
         if len(self.model_weights) > 1:
             out["model weights"] = ", ".join(f"{k} {v:.4g}" for k, v in self.model_weights.items())
             out["best model"] = self.best_model
+        if self.reason:
+            out["chosen"] = self.reason
+        if self.notes:
+            out["time"] = "; ".join(self.notes)
         return out | {
             "noise_sd [m]": " ".join(f"{v:.6g}" for v in self.noise_sd),
             f"intensity [{self.intensity_unit}]": " ".join(f"{v:.6g}" for v in self.intensity),
@@ -209,6 +222,8 @@ class KinematicsResult:
             another model just the model's name.
         """
         if not self.selection:
+            if self.reason:
+                return f"chose {self.reason}"
             return f"process model: {self.model}"
         ranked = sorted(self.model_weights, key=self.model_weights.__getitem__, reverse=True)
         shown = [k for k in ranked[1:] if self.model_weights[k] >= 5e-4]
@@ -243,8 +258,8 @@ class KinematicsResult:
 
     def summary(self) -> str:
         """A few lines: model, and per marker the noise levels and log-likelihood."""
-        lines = [f"process model: {self.model}"]
-        if self.selection:
+        lines = [f"process model: {self.model}", *self.notes]
+        if self.selection or self.reason:
             lines.append(self.choice())
         if self.model == "auto" and len(self.model_log_likelihood) > 1:
             lines.append(
@@ -256,9 +271,10 @@ class KinematicsResult:
             )
         if len(self.model_weights) > 1:
             lines.append(f"noise levels below: the best model, {self.best_model}")
+        what = "median interval intensity" if self.best_model == "adaptive" else "intensity"
         for i, name in enumerate(self.names):
             lines.append(
-                f"{name}: noise sd {self.noise_sd[i]:.4g} m, intensity "
+                f"{name}: noise sd {self.noise_sd[i]:.4g} m, {what} "
                 f"{self.intensity[i]:.4g} {self.intensity_unit}, "
                 f"log-likelihood {self.log_likelihood[i]:.3f}"
             )

@@ -1,0 +1,66 @@
+"""Time stamps printed rounded: the uniform grid they come from.
+
+Software that writes recordings often prints the time rounded to a fixed number of
+decimals (a 300 Hz record to 1 ms: 0.000, 0.003, 0.007, 0.010, ...). The printed stamps
+are then uneven by up to one printed digit although the samples were taken on a uniform
+grid, and a smoother that takes them at face value puts each sample up to half a digit
+off its time. :func:`rounded_grid` recognises such stamps and gives the grid back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["rounded_grid", "MAX_DECIMALS"]
+
+#: Most decimals (of a second) looked for in the printed stamps.
+MAX_DECIMALS = 9
+
+
+def rounded_grid(t: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+    """The uniform grid that increasing stamps ``t`` are a rounding of, if there is one.
+
+    The stamps' resolution ``q`` is the coarsest decimal step ``10^-d`` (``d`` up to
+    :data:`MAX_DECIMALS`) of which every stamp is a multiple. The grid is the least-squares
+    line ``t0 + k dt`` through the stamps; it is accepted when every stamp lies within
+    ``q / 2`` of it, plus three standard errors of the fitted line at its ends (stamps
+    rounded from a uniform grid deviate from the true line by at most ``q / 2``, and from
+    the fitted one by that plus the line's own error: residual sd ``q / sqrt(12)``, the
+    line's sd at most ``2 / sqrt(N)`` times that), and when ``q`` is finer than half the
+    interval (coarser stamps say too little).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times in s, increasing, at least 3.
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, float, float) or None
+        The grid ``t0 + k dt`` (s), ``dt`` (s) and the resolution ``q`` (s); None if the
+        stamps are not a rounding of a uniform grid (or are uniform already).
+    """
+    t = np.asarray(t, dtype=float)
+    N = t.size
+    if N < 3:
+        return None
+    k = np.arange(N, dtype=float)
+    kc = k - k.mean()
+    dt = float(np.dot(kc, t - t.mean()) / np.dot(kc, kc))
+    if not dt > 0:
+        return None
+    grid = t.mean() + kc * dt
+    dev = float(np.max(np.abs(t - grid)))
+    scale = float(np.max(np.abs(t)))
+    q = None
+    for d in range(MAX_DECIMALS + 1):
+        step = 10.0**-d
+        if np.all(np.abs(t / step - np.rint(t / step)) <= 1e-6 + 1e-12 * scale / step):
+            q = step
+            break
+    if q is None or q >= 0.5 * dt:
+        return None
+    tol = 0.5 * q + 3.0 * (q / np.sqrt(12.0)) * 2.0 / np.sqrt(N)
+    if dev > tol:
+        return None
+    return grid, dt, q

@@ -1,0 +1,76 @@
+"""Rounded time stamps: the uniform grid they come from (myochain.kinematics.timegrid).
+
+Reference: the exact grid the stamps were rounded from (known by construction), and the
+estimate on the exact stamps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from myochain.errors import TimeGridError
+from myochain.kinematics import estimate_kinematics
+from myochain.kinematics.timegrid import rounded_grid
+
+
+def _sine(t: np.ndarray, seed: int = 2) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return 0.01 * np.sin(2 * np.pi * 1.1 * t) + 2e-5 * rng.standard_normal(t.size)
+
+
+@pytest.mark.parametrize(
+    ("fs", "decimals", "n"), [(300.0, 3, 240), (120.0, 3, 600), (2000.0, 4, 999)]
+)
+def test_rounded_stamps_give_back_their_grid(fs: float, decimals: int, n: int) -> None:
+    t = 0.25 + np.arange(n) / fs
+    found = rounded_grid(np.round(t, decimals))
+    assert found is not None
+    grid, dt, q = found
+    assert q == pytest.approx(10.0**-decimals)
+    # The least-squares line through stamps rounded to q: its error at the ends is of the
+    # order of q / sqrt(N) (a few 1e-5 s here); measured 1e-6-1e-5 s. Asserted q / 10.
+    assert np.max(np.abs(grid - t)) <= q / 10
+    assert dt == pytest.approx(1 / fs, rel=1e-3)
+
+
+def test_uneven_or_coarse_stamps_are_not_a_grid() -> None:
+    rng = np.random.default_rng(4)
+    jittered = np.cumsum(rng.uniform(0.7, 1.3, 500)) * 1e-3  # +-30 % intervals
+    assert rounded_grid(np.round(jittered, 6)) is None
+    # printed to 0.01 s at 300 Hz: the resolution is coarser than half the interval
+    assert rounded_grid(np.round(np.arange(300) / 300.0, 2)) is None
+
+
+def test_rounded_stamps_smooth_as_the_exact_ones() -> None:
+    # 300 Hz stamps printed to 1 ms are uneven by up to 0.33 ms; taken at face value, the
+    # samples sit up to a tenth of an interval off their times. Taken as the grid they
+    # round, the estimate is the exact stamps' but for the rebuilt interval, which the
+    # line through stamps rounded to 1 ms puts 7e-6 relative off 1/300 s: accelerations
+    # scale as 1/dt^2, so they differ by about 1.4e-5 of their size (measured 7.4e-6
+    # m/s^2, 1.3e-3 of the smallest sd; asserted 1e-2). The stationary models accept the
+    # record, and the summary says what was done.
+    t = np.arange(240) / 300.0
+    z = _sine(t)
+    exact = estimate_kinematics(t, z)
+    rounded = estimate_kinematics(np.round(t, 3), z)
+    assert np.max(np.abs(rounded.acceleration - exact.acceleration)) <= 1e-2 * np.min(
+        exact.sd_acceleration
+    )
+    assert any("printed to 0.001 s" in n for n in rounded.notes)
+    assert "taken as the uniform grid" in rounded.summary()
+    assert rounded.notes and not exact.notes
+    jerk = estimate_kinematics(np.round(t, 3), z, model="white-jerk")  # refused before
+    assert jerk.best_model == "white-jerk"
+    with pytest.raises(TimeGridError, match="takes any spacing"):
+        rng = np.random.default_rng(1)
+        estimate_kinematics(np.cumsum(rng.uniform(0.7, 1.3, 240)) / 300, z, model="white-jerk")
+
+
+def test_select_says_why_it_chose_without_comparing() -> None:
+    rng = np.random.default_rng(6)
+    t = np.cumsum(rng.uniform(0.7, 1.3, 400)) * 5e-3
+    res = estimate_kinematics(t, _sine(t))
+    assert res.choice() == "chose the adaptive model, the one model for uneven time stamps"
+    assert res.choice() in res.summary() and "median interval intensity" in res.summary()
+    assert res.metadata()["chosen"].startswith("the adaptive model")
