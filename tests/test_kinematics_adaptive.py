@@ -322,7 +322,7 @@ def test_edges_are_clean() -> None:
 def test_rounded_time_stamps_and_gaps() -> None:
     # Time stamps rounded to 0.1 ms (up to 2.6 % of the interval at 512 Hz) and 10 % of the
     # samples missing plus a gap of 8: the stamps are taken as the uniform grid they round
-    # (myochain.kinematics.timegrid), so every model applies and "select" compares them.
+    # (myochain.io.timegrid), so every model applies and "select" compares them.
     # Reference: the default on the exact uniform stamps and complete data; within 3 points
     # (measured 13.8 % against 11.9 %).
     t, z, _, a = transient("release", 512, LOW)

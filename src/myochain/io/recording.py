@@ -227,7 +227,9 @@ def read_recording(
     Returns
     -------
     Recording
-        With every column of the file.
+        With every column of the file. Time stamps printed rounded (uneven by up to one
+        printed digit) are taken as the uniform grid they are a rounding of, and the
+        metadata ``time`` says so (:func:`myochain.io.timegrid.rebuilt_grid`).
 
     Raises
     ------
@@ -289,6 +291,11 @@ def read_recording(
     side = read_sidecar_document(path, header, int(t.size))
     if side is not None and isinstance(side.get("metadata"), dict):
         metadata.update(side["metadata"])
+    from .timegrid import rebuilt_grid
+
+    t, note = rebuilt_grid(t)
+    if note:
+        metadata["time"] = note
     rec = Recording(t, cols, metadata=metadata, source=where)
     rec.require(require)
     return rec

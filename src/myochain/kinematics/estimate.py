@@ -17,6 +17,7 @@ from ..errors import ParameterError, ParameterTypeError, PrecisionError, TimeGri
 from ..estimation import smooth
 from ..estimation.adaptive import PRECISION_TOLERANCE, adaptive_smooth, precision_loss
 from ..io.recording import Recording, as_recording
+from ..io.timegrid import rebuilt_grid
 from ..signals import POSITIONS
 from .filter import filterpy_smoother
 from .halfgrid import smooth_every_other
@@ -41,7 +42,6 @@ from .selection import (
     prefer_adaptive,
     selection_weights,
 )
-from .timegrid import rounded_grid
 
 __all__ = [
     "estimate_kinematics",
@@ -120,20 +120,9 @@ def _time_grid(t: object, model: str) -> tuple[np.ndarray, float, bool, str]:
         return t, dt, True, ""
     except TimeGridError as exc:
         arr = as_finite_array(t, "t", ndim=1)
-        if arr.size >= MIN_OBSERVED and np.all(np.diff(arr) > 0):
-            found = rounded_grid(arr)
-            if found is not None:
-                grid, dt, q = found
-                return (
-                    grid,
-                    dt,
-                    True,
-                    (
-                        f"time stamps printed to {q:g} s and uneven by up to "
-                        f"{float(np.max(np.abs(arr - grid))):.3g} s: taken as the uniform grid of "
-                        f"{dt:.9g} s they are a rounding of"
-                    ),
-                )
+        grid, note = rebuilt_grid(arr)
+        if note and grid.size >= MIN_OBSERVED:
+            return grid, float(grid[1] - grid[0]), True, note
         if model not in ("adaptive", "select") or arr.size < MIN_OBSERVED:
             raise TimeGridError(
                 f"{exc}; model='adaptive' (or 'select') takes any spacing"

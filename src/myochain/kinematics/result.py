@@ -105,7 +105,7 @@ class KinematicsResult:
         :func:`~myochain.kinematics.selection.prefer_adaptive`). Empty otherwise.
     notes : tuple of str
         What was done to the input that a user should know (e.g. rounded time stamps
-        taken as the uniform grid they come from, :mod:`myochain.kinematics.timegrid`);
+        taken as the uniform grid they come from, :mod:`myochain.io.timegrid`);
         printed by :meth:`summary`.
     reason : str
         With ``model="select"`` when it chose without comparing models (uneven time

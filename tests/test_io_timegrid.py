@@ -1,4 +1,4 @@
-"""Rounded time stamps: the uniform grid they come from (myochain.kinematics.timegrid).
+"""Rounded time stamps: the uniform grid they come from (myochain.io.timegrid).
 
 Reference: the exact grid the stamps were rounded from (known by construction), and the
 estimate on the exact stamps.
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from myochain.errors import TimeGridError
+from myochain.io.timegrid import rounded_grid
 from myochain.kinematics import estimate_kinematics
-from myochain.kinematics.timegrid import rounded_grid
 
 
 def _sine(t: np.ndarray, seed: int = 2) -> np.ndarray:
@@ -74,3 +74,23 @@ def test_select_says_why_it_chose_without_comparing() -> None:
     assert res.choice() == "chose the adaptive model, the one model for uneven time stamps"
     assert res.choice() in res.summary() and "median interval intensity" in res.summary()
     assert res.metadata()["chosen"].startswith("the adaptive model")
+
+
+def test_the_csv_reader_rebuilds_rounded_stamps(tmp_path) -> None:  # noqa: ANN001
+    # A 300 Hz record printed to 1 ms (as exporters print it): read as the uniform grid,
+    # the printed stamps within half a millisecond of it, and the metadata says so; a
+    # record with exact stamps is read as it is, with no note.
+    from myochain.io import read_recording
+
+    t = np.arange(240) / 300.0
+    path = tmp_path / "rounded.csv"
+    lines = ["t,x0"] + [f"{v:.3f},{x:.17g}" for v, x in zip(t, _sine(t), strict=True)]
+    path.write_text("\n".join(lines) + "\n")
+    rec = read_recording(path)
+    assert rec.dt == pytest.approx(1 / 300, rel=1e-4)
+    assert np.max(np.abs(rec.t - t)) <= 1e-4
+    assert "printed to 0.001 s" in rec.metadata["time"]
+    exact = tmp_path / "exact.csv"
+    exact.write_text("\n".join(["t,x0"] + [f"{v:.17g},0" for v in t]) + "\n")
+    plain = read_recording(exact)
+    assert "time" not in plain.metadata and np.array_equal(plain.t, t)

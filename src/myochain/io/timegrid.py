@@ -3,15 +3,18 @@
 Software that writes recordings often prints the time rounded to a fixed number of
 decimals (a 300 Hz record to 1 ms: 0.000, 0.003, 0.007, 0.010, ...). The printed stamps
 are then uneven by up to one printed digit although the samples were taken on a uniform
-grid, and a smoother that takes them at face value puts each sample up to half a digit
-off its time. :func:`rounded_grid` recognises such stamps and gives the grid back.
+grid, and an estimator that takes them at face value puts each sample up to half a digit
+off its time (or refuses the grid as not uniform). :func:`rounded_grid` recognises such
+stamps and gives the grid back; :func:`rebuilt_grid` does it where the stamps are not
+uniform already, with a line that says so. The CSV reader and the kinematics estimator
+use it (the TRC reader rebuilds its times from the frame numbers and the data rate).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rounded_grid", "MAX_DECIMALS"]
+__all__ = ["rounded_grid", "rebuilt_grid", "MAX_DECIMALS"]
 
 #: Most decimals (of a second) looked for in the printed stamps.
 MAX_DECIMALS = 9
@@ -64,3 +67,41 @@ def rounded_grid(t: np.ndarray) -> tuple[np.ndarray, float, float] | None:
     if dev > tol:
         return None
     return grid, dt, q
+
+
+def rebuilt_grid(t: np.ndarray) -> tuple[np.ndarray, str]:
+    """``t`` as the uniform grid it is a rounding of, when it is not uniform already.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times in s (finite).
+
+    Returns
+    -------
+    t : numpy.ndarray
+        The grid of :func:`rounded_grid`, or ``t`` itself (uniform already, decreasing,
+        or not a rounding of a uniform grid).
+    note : str
+        What was done (empty when nothing was).
+    """
+    from .._validation import check_time_grid
+    from ..errors import TimeGridError
+
+    t = np.asarray(t, dtype=float)
+    try:
+        check_time_grid(t)
+        return t, ""
+    except TimeGridError:
+        pass
+    if t.size < 3 or np.any(np.diff(t) <= 0):
+        return t, ""
+    found = rounded_grid(t)
+    if found is None:
+        return t, ""
+    grid, dt, q = found
+    return grid, (
+        f"time stamps printed to {q:g} s and uneven by up to "
+        f"{float(np.max(np.abs(t - grid))):.3g} s: taken as the uniform grid of {dt:.9g} s "
+        "they are a rounding of"
+    )
