@@ -113,11 +113,27 @@ def _commands(rec: str) -> dict[str, list[str]]:
     }
 
 
-@pytest.mark.parametrize(("rec", "needle"), BAD_RECORDINGS)
-@pytest.mark.parametrize("command", ["smooth", "identify", "invert"])
+@pytest.mark.parametrize(
+    ("command", "rec", "needle"),
+    [
+        (command, rec, needle)
+        for command in ("smooth", "identify", "invert")
+        for rec, needle in BAD_RECORDINGS
+        # smooth smooths the markers a recording has (below)
+        if (command, rec) != ("smooth", "nox3.csv")
+    ],
+)
 def test_bad_recordings_are_refused(files, capsys, monkeypatch, command, rec, needle) -> None:
     status, err = _run(_commands(rec)[command], files, capsys, monkeypatch)
     _assert_refused(status, err, needle, files)
+
+
+def test_smooth_takes_the_markers_a_recording_has(files, capsys, monkeypatch) -> None:
+    # Without x3, smooth smooths x0, x1, x2 and x4 (invert and identify refuse, above).
+    status, err = _run(_commands("nox3.csv")["smooth"], files, capsys, monkeypatch)
+    assert status == 0, err
+    cols = read_recording(files / "o_s.csv").keys()
+    assert {"xs0", "xs1", "xs2", "xs4", "a4"} <= set(cols) and "xs3" not in cols
 
 
 @pytest.mark.parametrize(

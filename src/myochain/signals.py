@@ -48,6 +48,7 @@ OUTPUTS = POSITIONS + VELOCITIES + ACCELERATIONS + FORCE_OUTPUTS
 
 UNITS: dict[str, str] = {"t": "s"}
 UNITS.update({n: "m" for n in POSITIONS})
+UNITS.update({f"xs{k}": "m" for k in range(len(POSITIONS))})  # smoothed positions
 UNITS.update({n: "m/s" for n in VELOCITIES})
 UNITS.update({n: "m/s^2" for n in ACCELERATIONS})
 UNITS.update(

@@ -11,7 +11,9 @@ filter's start-up (the first :data:`SKIP` samples):
 * **whiteness**: the Ljung-Box statistic of the standardised innovations over
   :data:`LAGS` lags (chi^2 with ``LAGS`` degrees of freedom), at the same level: a
   correlated innovation is a slow error the model does not explain (wrong parameters, a
-  force the prior cannot follow, drift in the markers).
+  force the prior cannot follow, drift in the markers faster than the forces' prior
+  follows: a slow drift of one marker is a slow balanced force pattern to the joint
+  model, which absorbs it without a sign here).
 """
 
 from __future__ import annotations
