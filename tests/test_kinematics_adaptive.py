@@ -390,7 +390,6 @@ def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
     # 0.1 % noise: bound 1e-3). A load step at 1 kHz in 1 % noise puts that ratio at 5e10:
     # the refinement of the mean does not converge there (unrefined, the means were 130
     # sd off and the acceleration error 2127 %), and the loss is infinite.
-    from myochain.errors import PrecisionError
     from myochain.estimation.adaptive import precision_loss
     from myochain.kinematics.likelihood import fit_noise
 
@@ -404,7 +403,7 @@ def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
             assert res.left_out == {} and "left out" not in res.choice()
             continue
         # the default leaves it out and says so in its one line; asked for by name, it
-        # is an error that names the option that helps
+        # runs on the Kalman filter's route (below)
         assert set(res.left_out) == {"adaptive"} and "adaptive" not in res.selection
         assert "adaptive left out" in res.choice() and "ill-conditioned" in res.choice()
         # and the stationary models it chooses among are as good as they are alone (the
@@ -412,8 +411,11 @@ def test_the_adaptive_model_refuses_a_record_it_cannot_compute() -> None:
         # white jerk; measured 65.47 % against 65.17 %)
         wj = pct_rmse(estimate_kinematics(t, z, model="white-jerk").acceleration[0], a)
         assert pct_rmse(res.acceleration[0], a) <= wj + 1.5
-        with pytest.raises(PrecisionError, match=r"model='adaptive'.*model='select'"):
-            estimate_kinematics(t, z, model="adaptive")
+        # by name: the time-varying Kalman filter and smoother, which keeps its digits at
+        # that ratio; the same rule against white jerk (measured 64.71 % against 65.17 %)
+        ada = estimate_kinematics(t, z, model="adaptive")
+        assert pct_rmse(ada.acceleration[0], a) <= wj + 1.5
+        assert not adaptive_smooth(t, z, route="banded").accurate
 
 
 def _jittered_sine(fs: float, seed: int = 7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -425,22 +427,64 @@ def _jittered_sine(fs: float, seed: int = 7) -> tuple[np.ndarray, np.ndarray, np
     return t, y, -(w**2) * 0.01 * np.sin(w * t)
 
 
-def test_uneven_time_stamps_beyond_the_banded_precision_are_refused() -> None:
+def test_uneven_time_stamps_beyond_the_banded_precision_take_the_kalman_route() -> None:
     # At 1 kHz the noise is some 1e10 times the process variance of one sample: the
     # banded precision does not factor at the stationary intensity, and raising the
-    # intensity until it does gave an acceleration 1e4 % off with nothing said (the
-    # record of a user's trial). Uneven stamps leave no stationary model to fall back on,
-    # so the estimate is refused, naming the marker and what to give.
-    from myochain.errors import PrecisionError
-
-    t, y, _ = _jittered_sine(1000.0)
-    assert not adaptive_smooth(t, y).accurate
-    with pytest.raises(PrecisionError, match=r"marker 'x0'.*uniform time stamps"):
-        estimate_kinematics(t, y)
-    # At 200 Hz the same motion is within the precision: computed, and against the closed
-    # form within 10 % (measured 4.6 %; the stationary white snap on the even grid of the
-    # same rate gives 3.4 % on this sine; the uneven stamps cost about a point).
+    # intensity until it did gave an acceleration 1e4 % off with nothing said (a user's
+    # trial). Uneven stamps leave no stationary model to fall back on; the fit sees that
+    # it is inaccurate and runs again on the time-varying Kalman filter and smoother.
+    # Reference: the closed form; on the even grid of the same rate the stationary white
+    # snap gives 2.1 % on this sine; within 8 % (measured 4.2 %, the band covering 99.8 %).
+    t, y, a = _jittered_sine(1000.0)
+    assert not adaptive_smooth(t, y, route="banded").accurate
+    fit = adaptive_smooth(t, y)
+    assert fit.accurate and fit.route == "Kalman filter"
+    assert pct_rmse(fit.mean[2], a) <= 8.0
+    assert np.mean(np.abs(fit.mean[2] - a) <= 2 * np.sqrt(fit.variance[2])) >= 0.9
+    # At 200 Hz the same motion is within the banded precision: computed on that route,
+    # and against the closed form within 10 % (measured 4.6 %; the stationary white snap
+    # on the even grid of the same rate gives 3.4 %; the uneven stamps cost about a point).
     t, y, a = _jittered_sine(200.0)
     fit = adaptive_smooth(t, y)
-    assert fit.accurate
+    assert fit.accurate and fit.route == "banded"
     assert pct_rmse(estimate_kinematics(t, y).acceleration[0], a) <= 10.0
+
+
+def test_kalman_route_is_the_exact_rts_posterior() -> None:
+    # Independent route: the estimation core's time-varying Kalman filter + RTS smoother in
+    # its plain loop (exact_smoother) for the same chain and fixed q_k as the banded test
+    # above (a decade of spread, a burst, two missing samples). Measured (samples 20 to
+    # N - 20, relative to each state's spread): means 4e-8 to 1.2e-6 (position to jerk),
+    # sd 2.7e-6 relative; the intervals' tr(Ci Cov w) against the banded posterior's
+    # 6.7e-6 relative (the banded one forms it as a difference of state covariances).
+    # Asserted 7-8 times that.
+    from myochain.estimation.adaptive import _KalmanChain
+
+    rng = np.random.default_rng(7)
+    N, dt = 300, 0.005
+    t = np.arange(N) * dt
+    x = 0.01 * np.tanh((t - 0.7) / 0.02) + 0.02 * np.sin(2 * np.pi * 1.1 * t)
+    r = (2e-4) ** 2
+    y = x + np.sqrt(r) * rng.standard_normal(N)
+    y[[40, 41, 150]] = np.nan
+    q0 = 1e3
+    qk = q0 * 10.0 ** rng.uniform(-1, 0, N - 1)
+    qk[135:142] *= 10
+    pm = process_model("white-snap", dt)
+    m = pm.state_space(r, q0)
+    x0, P0 = diffuse_prior(pm, y, r)
+    ref = exact_smoother(m, y[None, :], x0=x0, P0=P0, Q=(qk / q0)[:, None, None] * m.Q[None])
+    banded = _Chain(t, y, 4)
+    kal = _KalmanChain(banded)
+    sol = kal.solve(qk * banded.h**7, r)
+    mean = sol["mu"].T * banded.scale[:, None]
+    mean[0] += banded.offset
+    sd = np.sqrt(np.einsum("kii->ik", sol["S"])) * banded.scale[:, None]
+    inner = slice(20, -20)
+    xs, sds = ref.smoothed, np.sqrt(ref.variances("smoothed"))
+    for i in range(4):
+        err = np.max(np.abs(mean[i, inner] - xs[i, inner])) / np.std(xs[i])
+        assert err <= 1e-5, (i, err)
+    np.testing.assert_allclose(sd[:, inner], sds[:, inner], rtol=2e-5)
+    tr_b = banded.solve(qk * banded.h**7, r)["tr"][20:-20]
+    np.testing.assert_allclose(sol["tr"][20:-20], tr_b, rtol=5e-5)

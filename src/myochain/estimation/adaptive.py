@@ -89,6 +89,8 @@ REFINE_STEPS, REFINE_TOLERANCE = 6, 1e-3
 #: Floor of every ``q_k`` relative to the largest (keeps ``J`` well conditioned).
 _FLOOR = 1e-8
 _STEP0 = 64.0
+#: Prior variance of the first state of :class:`_KalmanChain`, per variance of the data.
+_DIFFUSE = 1e6
 
 
 def integrator_chain(n: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -147,7 +149,11 @@ class AdaptiveFit:
         False if the banded posterior lost its accuracy in floating point: the stationary
         stage's precision did not factor at the intensity asked, or the final mean could
         not be refined (the noise variance too many decades above the process variance
-        of one sample); the estimate is then meaningless.
+        of one sample) and the Kalman filter's route was not accurate either.
+    route : str
+        ``"banded"`` (the banded posterior) or ``"Kalman filter"`` (the time-varying
+        filter and smoother that takes over where the banded precision is inaccurate;
+        some 40 us per sample and solve).
     """
 
     mean: np.ndarray
@@ -158,6 +164,7 @@ class AdaptiveFit:
     iterations: int
     converged: bool
     accurate: bool = True
+    route: str = "banded"
 
     @property
     def active(self) -> int:
@@ -327,6 +334,93 @@ class _Chain:
         return mu, False
 
 
+class _KalmanChain:
+    """The same posterior as :class:`_Chain`, by a time-varying Kalman filter and RTS
+    smoother in a plain loop over the samples (the covariance form keeps its digits at
+    any ratio of the noise to the process variance, where the banded precision does not
+    factor); about 40 us per sample and solve, so it runs only where the banded one is
+    inaccurate. The prior of the first state is practically flat (variance
+    :data:`_DIFFUSE` times the data's spread in every balanced state); its likelihood
+    then differs from the banded one by a constant of that prior.
+    """
+
+    def __init__(self, chain: _Chain) -> None:
+        self.n, self.N, self.h = chain.n, chain.N, chain.h
+        self.obs, self.y, self.n_obs = chain.obs, chain.y, chain.n_obs
+        self.offset, self.scale = chain.offset, chain.scale
+        self.F, self.Ci = chain.F, chain.Ci
+        self.C = np.linalg.inv(chain.Ci)
+        self.C = 0.5 * (self.C + np.swapaxes(self.C, 1, 2))
+        self._CF, self._FtCF = chain._CF, chain._FtCF
+        spread = float(np.var(self.y[self.obs])) or 1.0
+        self._P0 = _DIFFUSE * spread * np.eye(self.n)
+        self._x0 = np.zeros(self.n)
+        self._x0[0] = float(self.y[self.obs][0])
+
+    def solve(self, lam: np.ndarray, r: float, full: bool = True) -> dict[str, np.ndarray | float]:
+        """Means and marginal covariances (balanced units), and the intervals' ``a_k`` and
+        ``tr(Ci_k Cov w_k)`` for ``lambda_k, r``.
+
+        The filter in prediction form and de Jong's backward recursion (``r_k``, ``N_k``:
+        the information on ``x_{k+1}`` from the samples after ``k``); the disturbance
+        of interval ``k`` then has mean ``Q_k r_k`` and covariance ``Q_k - Q_k N_k Q_k``,
+        so that ``tr(Ci_k Cov w_k) = n lambda_k - lambda_k^2 tr(C_k N_k)`` keeps its digits
+        where ``Cov w_k`` is a small difference of large state covariances.
+        """
+        n, N = self.n, self.N
+        F, C, y, obs = self.F, self.C, self.y, self.obs
+        ap, Pp = np.empty((N, n)), np.empty((N, n, n))  # predicted
+        af, Pf = np.empty((N, n)), np.empty((N, n, n))  # filtered
+        v, Sinv = np.zeros(N), np.zeros(N)
+        Kg = np.zeros((N, n))  # F_k P_k H' S^-1 (prediction form)
+        x, P = self._x0.copy(), self._P0.copy()
+        eye = np.eye(n)
+        ll = 0.0
+        for k in range(N):
+            ap[k], Pp[k] = x, P
+            if obs[k]:
+                S = P[0, 0] + r
+                v[k], Sinv[k] = y[k] - x[0], 1.0 / S
+                gain = P[:, 0] / S
+                x = x + gain * v[k]
+                A = eye.copy()
+                A[:, 0] -= gain
+                P = A @ P @ A.T + r * np.outer(gain, gain)  # Joseph form
+                ll -= 0.5 * (np.log(2 * np.pi * S) + v[k] ** 2 / S)
+                if k < N - 1:
+                    Kg[k] = F[k] @ gain
+            af[k], Pf[k] = x, P
+            if k < N - 1:
+                x = F[k] @ x
+                P = F[k] @ P @ F[k].T + lam[k] * C[k]
+                P = 0.5 * (P + P.T)
+        mu, Sm = af.copy(), Pf.copy()
+        rv, Nm = np.zeros(n), np.zeros((n, n))  # r_k, N_k: what the samples after k say
+        a, tr = np.zeros(N - 1), np.zeros(N - 1)
+        for k in range(N - 1, -1, -1):
+            if k < N - 1:
+                # RTS for the states; the disturbance of interval k from r_k, N_k
+                G = np.linalg.solve(Pp[k + 1], F[k] @ Pf[k]).T  # Pf F' Pp^-1
+                mu[k] = af[k] + G @ (mu[k + 1] - ap[k + 1])
+                Vk = Pf[k] + G @ (Sm[k + 1] - Pp[k + 1]) @ G.T
+                Sm[k] = 0.5 * (Vk + Vk.T)
+                m = lam[k] * (C[k] @ rv)
+                a[k] = float(m @ self.Ci[k] @ m)
+                tr[k] = n * lam[k] - lam[k] ** 2 * float(np.einsum("ij,ji->", C[k], Nm))
+                L = F[k].copy()
+                L[:, 0] -= Kg[k]
+                rv = L.T @ rv
+                Nm = L.T @ Nm @ L
+            if obs[k]:
+                rv[0] += Sinv[k] * v[k]
+                Nm[0, 0] += Sinv[k]
+        res = np.where(obs, y - mu[:, 0], 0.0)
+        out = {"mu": mu, "S": Sm, "res2": res**2, "ll": float(ll), "refined": True}
+        if full:
+            out.update(a=a, tr=tr)
+        return out
+
+
 def _lower_inverse(L: np.ndarray) -> np.ndarray:
     """Inverses of a stack of lower-triangular matrices ``(K, n, n)`` by substitution."""
     n = L.shape[1]
@@ -402,6 +496,7 @@ def adaptive_smooth(
     max_iter: int = 11,
     tol: float = 1e-4,
     start: tuple[float, float] | None = None,
+    route: str = "auto",
 ) -> AdaptiveFit:
     """Smooth one signal with per-interval process intensities fitted by type-II likelihood.
 
@@ -427,6 +522,12 @@ def adaptive_smooth(
         (:func:`myochain.kinematics.likelihood.fit_noise`); the per-interval stage starts
         from it. When None the stationary stage is fitted here (a crude start from the
         fourth differences, then up to 30 fixed-point iterations on the banded posterior).
+    route : {"auto", "banded", "kalman"}
+        ``"banded"``: the banded posterior; ``"kalman"``: the time-varying Kalman filter
+        and smoother (:class:`_KalmanChain`, some 70 us per sample and solve, accurate at
+        any ratio of the noise to the process variance); ``"auto"``: banded, and the
+        Kalman filter's route where the banded one turns out inaccurate
+        (:attr:`AdaptiveFit.accurate`).
 
     Returns
     -------
@@ -456,60 +557,77 @@ def adaptive_smooth(
         raise ParameterError(f"y needs at least {order + 2} observed (non-NaN) samples")
     if noise_var is not None and not (np.isfinite(noise_var) and noise_var > 0):
         raise ParameterError(f"noise_var must be finite and positive (m^2), got {noise_var!r}")
-    chain = _Chain(t, y, order)
-    n, K = order, t.size - 1
-    obs_y = chain.y[chain.obs]
-    spread = float(np.var(obs_y)) or 1.0
-    r = float(noise_var) if noise_var is not None else _initial_noise(obs_y, spread)
-    lam = np.full(K, r * 1e-3)
-    if start is not None:
-        q0, r0 = (float(v) for v in start)
-        if not (np.isfinite(q0) and q0 > 0 and np.isfinite(r0) and r0 > 0):
-            raise ParameterError(f"start must be two positive numbers (q, r), got {start!r}")
-        lam = np.full(K, q0 * chain.h ** (2 * n - 1))
-        r = float(noise_var) if noise_var is not None else r0
-    iterations = 0
-    accurate = True
-    if start is None:
-        # Stage 1: one intensity for all intervals (the stationary model).
-        prev = None
-        for _ in range(30):
-            sol, raised = _solve(chain, lam, r)
-            # one intensity raised until the precision factors: no longer the fit's
-            accurate &= raised is lam
-            lam = raised
-            iterations += 1
-            g = np.clip(n - sol["tr"] / lam, 1e-9, n)
-            lam = _constrain(np.full(K, float(np.sum(sol["a"]) / np.sum(g))), n, None)
-            if noise_var is None:
-                r = _noise_update(chain, sol, r, spread)
-            cur = sol["mu"][:, max(n - 2, 0)]
-            if prev is not None and _rms(cur - prev) < 1e-3 * (_rms(cur) or 1.0):
-                break
-            prev = cur
-    edge = float(lam[0])
-    # Stage 2: one intensity per interval by EM, accelerated.
-    sol, lam, r, evaluations, converged = _squarem(
-        chain, lam, r, edge, fit_r=noise_var is None, spread=spread, max_iter=max_iter, tol=tol
-    )
-    iterations += evaluations
-    scale = chain.scale
-    mean = sol["mu"].T * scale[:, None]
-    mean[0] += chain.offset
-    # The band: the posterior variance with every q_k raised to the largest within
-    # `order` intervals (the fitted q_k locate a burst only to within a few samples).
-    wide = _dilate(lam, n) if K > 2 * n else lam
-    S = chain.solve(wide, r, full=False)["S"] if wide is not lam else sol["S"]
-    var = np.einsum("kii->ik", S) * (scale**2)[:, None]
+    if route not in ("auto", "banded", "kalman"):
+        raise ParameterError(f"route must be 'auto', 'banded' or 'kalman', got {route!r}")
+
+    def fit(chain: _Chain | _KalmanChain) -> tuple:
+        n, K = order, t.size - 1
+        obs_y = chain.y[chain.obs]
+        spread = float(np.var(obs_y)) or 1.0
+        r = float(noise_var) if noise_var is not None else _initial_noise(obs_y, spread)
+        lam = np.full(K, r * 1e-3)
+        if start is not None:
+            q0, r0 = (float(v) for v in start)
+            if not (np.isfinite(q0) and q0 > 0 and np.isfinite(r0) and r0 > 0):
+                raise ParameterError(f"start must be two positive numbers (q, r), got {start!r}")
+            lam = np.full(K, q0 * chain.h ** (2 * n - 1))
+            r = float(noise_var) if noise_var is not None else r0
+        iterations = 0
+        accurate = True
+        if start is None:
+            # Stage 1: one intensity for all intervals (the stationary model).
+            prev = None
+            for _ in range(30):
+                sol, raised = _solve(chain, lam, r)
+                # one intensity raised until the precision factors: no longer the fit's
+                accurate &= raised is lam
+                lam = raised
+                iterations += 1
+                g = np.clip(n - sol["tr"] / lam, 1e-9, n)
+                lam = _constrain(np.full(K, float(np.sum(sol["a"]) / np.sum(g))), n, None)
+                if noise_var is None:
+                    r = _noise_update(chain, sol, r, spread)
+                cur = sol["mu"][:, max(n - 2, 0)]
+                if prev is not None and _rms(cur - prev) < 1e-3 * (_rms(cur) or 1.0):
+                    break
+                prev = cur
+        edge = float(lam[0])
+        # Stage 2: one intensity per interval by EM, accelerated.
+        sol, lam, r, evaluations, converged = _squarem(
+            chain, lam, r, edge, fit_r=noise_var is None, spread=spread, max_iter=max_iter, tol=tol
+        )
+        iterations += evaluations
+        scale = chain.scale
+        mean = sol["mu"].T * scale[:, None]
+        mean[0] += chain.offset
+        # The band: the posterior variance with every q_k raised to the largest within
+        # `order` intervals (the fitted q_k locate a burst only to within a few samples).
+        wide = _dilate(lam, n) if K > 2 * n else lam
+        S = chain.solve(wide, r, full=False)["S"] if wide is not lam else sol["S"]
+        var = np.einsum("kii->ik", S) * (scale**2)[:, None]
+        accurate = bool(accurate and sol["refined"])
+        return mean, var, lam, r, sol, iterations, converged, accurate
+
+    banded = _Chain(t, y, order)
+    chain: _Chain | _KalmanChain = banded
+    iterations, accurate, used = 0, False, "banded"
+    if route != "kalman":
+        mean, var, lam, r, sol, iterations, converged, accurate = fit(chain)
+    if not accurate and route != "banded":  # the Kalman filter's route
+        chain = _KalmanChain(banded)
+        mean, var, lam, r, sol, more, converged, accurate = fit(chain)
+        iterations += more
+        used = "Kalman filter"
     return AdaptiveFit(
         mean=mean,
         variance=np.maximum(var, 0.0),
-        intensity=lam / chain.h ** (2 * n - 1),
+        intensity=lam / chain.h ** (2 * order - 1),
         noise_var=float(r),
         log_likelihood=float(sol["ll"]),
         iterations=iterations,
         converged=converged,
-        accurate=bool(accurate and sol["refined"]),
+        accurate=accurate,
+        route=used,
     )
 
 

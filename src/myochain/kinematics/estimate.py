@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
-from ..errors import ParameterError, ParameterTypeError, PrecisionError, TimeGridError
+from ..errors import ParameterError, ParameterTypeError, TimeGridError
 from ..estimation import smooth
 from ..estimation.adaptive import PRECISION_TOLERANCE, adaptive_smooth, precision_loss
 from ..io.recording import Recording, as_recording
@@ -279,13 +279,9 @@ def estimate_kinematics(
 
     left_out: dict[str, str] = {}
     reason = ""  # why select chose without comparing models
-    if model == "adaptive":
-        why = adaptive_inaccuracy()
-        if why is not None:
-            raise PrecisionError(
-                f"model='adaptive' is inaccurate here ({why}); "
-                "use model='select' (the default) or a stationary model"
-            )
+    route = "auto"
+    if model == "adaptive" and adaptive_inaccuracy() is not None:
+        route = "kalman"  # the banded posterior would lose its digits: the filter's route
     if model == "select":
         candidates = CANDIDATES if uniform else ("adaptive",)
         if "adaptive" in candidates and len(candidates) > 1:
@@ -348,17 +344,16 @@ def estimate_kinematics(
             starts = [(f.q, f.r) for f in fitted("white-snap")] if uniform else [None] * n
             adaptive = map_threads(
                 lambda i, starts=starts: adaptive_smooth(
-                    t, Z[i], order=ADAPTIVE_ORDER, noise_var=rs[i], start=starts[i]
+                    t, Z[i], order=ADAPTIVE_ORDER, noise_var=rs[i], start=starts[i], route=route
                 ),
                 n,
                 t.size,
             )
             for i, f in enumerate(adaptive):
-                if not f.accurate:  # on a uniform grid the check above has run
-                    raise PrecisionError(
-                        f"marker {names[i]!r}: the adaptive model, the one model for uneven "
-                        "time stamps, is too ill-conditioned here (noise far above the motion "
-                        "between samples); give uniform time stamps"
+                if not f.accurate:  # pragma: no cover - the Kalman route keeps its digits
+                    raise RuntimeError(
+                        f"marker {names[i]!r}: the adaptive model lost its accuracy on the "
+                        "Kalman filter's route too"
                     )
                 mu[:, i], var[:, i] = f.mean[:3], f.variance[:3]
         else:
