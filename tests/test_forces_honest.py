@@ -94,6 +94,13 @@ def test_innovation_checks():
         E3[1, k] = 0.5 * E3[1, k - 1] + E[1, k] * np.sqrt(0.75)
     chk = check_innovations(E3, S)
     assert "correlated innovations at x1" in chk.warning() and "x0" not in chk.warning()
+    # a marker half as noisy as the filter expects (a ratio near 1/4): not "the model does
+    # not explain", but a filter that expects too much
+    E4 = E.copy()
+    E4[2] *= 0.5
+    line = check_innovations(E4, S).warning()
+    assert line.startswith("innovations smaller than the filter predicts at x2")
+    assert "wider than the errors" in line and "wrong K or L" not in line
 
 
 @pytest.fixture(scope="module")

@@ -266,3 +266,31 @@ def test_leading_and_trailing_gaps_mirror_under_time_reversal(model: str) -> Non
     # The uncertainty grows monotonically away from the data into both gaps.
     sd = fwd.sd_position[0]
     assert np.all(np.diff(sd[:31]) < 0) and np.all(np.diff(sd[-46:]) > 0)
+
+
+def test_samples_missing_at_an_end_are_said_to_be_extrapolated() -> None:
+    # 50 ms missing at the start of one marker (a user's trial: there the acceleration
+    # band covered 0-24 % of the truth): the summary names the marker and the span; a
+    # record without such gaps gets no line.
+    rng = np.random.default_rng(9)
+    t = np.arange(500) * 2e-3
+    z = 0.005 * np.sin(2 * np.pi * 3 * t) + 5e-5 * rng.standard_normal((2, t.size))
+    clean = estimate_kinematics(t, z, model="white-jerk")
+    assert clean.notes == ()
+    z[1, :25] = np.nan
+    res = estimate_kinematics(t, z, model="white-jerk")
+    assert len(res.notes) == 1 and res.notes[0].startswith("x1: no samples in the first 0.05 s")
+    assert res.notes[0] in res.summary()
+
+
+def test_the_slower_route_is_refused_on_long_records() -> None:
+    # Smooth motion at 1 kHz with 0.02 mm noise: the banded posterior is inaccurate, and
+    # 2e4 samples and more would keep the Kalman filter's route busy for minutes.
+    from myochain.errors import PrecisionError
+    from myochain.kinematics.estimate import KALMAN_MAX_SAMPLES
+
+    rng = np.random.default_rng(2)
+    t = np.arange(KALMAN_MAX_SAMPLES + 1) * 1e-3
+    z = 0.01 * np.sin(2 * np.pi * 0.5 * t) + 2e-5 * rng.standard_normal(t.size)
+    with pytest.raises(PrecisionError, match=r"too long for its slower route.*model='select'"):
+        estimate_kinematics(t, z, model="adaptive")

@@ -45,6 +45,13 @@ to several posterior sd; the mean is refined from the residual of the unformed
 precision (:meth:`_Chain.precision_times`), a few extra banded solves with the same
 factor.
 
+Where the noise variance is some 1e10 times the process variance of one sample (smooth
+motion sampled at 1 kHz) the banded precision does not factor at all. The same posterior
+then comes from a time-varying Kalman filter and RTS smoother in a loop over the samples
+(:class:`_KalmanChain`), with de Jong's backward recursion for the noise of each interval
+(``route`` of :func:`adaptive_smooth`); it keeps its digits at any ratio, at about 0.1 ms
+per sample and solve.
+
 The marginal variances returned are those of the posterior with every ``q_k`` raised to
 the largest within ``n`` intervals (a margin for the uncertainty of where a burst
 starts; the uncertainty of the ``q_k`` is not otherwise included).
@@ -140,7 +147,8 @@ class AdaptiveFit:
         Measurement variance ``r`` in m^2 (fitted unless given).
     log_likelihood : float
         Log marginal likelihood of the observed samples at the fitted values (flat prior
-        on the first state; comparable between fits of the same samples and order only).
+        on the first state, practically flat on the Kalman filter's route; comparable
+        between fits of the same samples, order and route only).
     iterations : int
         Fixed-point iterations run (stationary start included).
     converged : bool
@@ -153,7 +161,7 @@ class AdaptiveFit:
     route : str
         ``"banded"`` (the banded posterior) or ``"Kalman filter"`` (the time-varying
         filter and smoother that takes over where the banded precision is inaccurate;
-        some 40 us per sample and solve).
+        about 0.1 ms per sample and solve).
     """
 
     mean: np.ndarray
@@ -338,7 +346,7 @@ class _KalmanChain:
     """The same posterior as :class:`_Chain`, by a time-varying Kalman filter and RTS
     smoother in a plain loop over the samples (the covariance form keeps its digits at
     any ratio of the noise to the process variance, where the banded precision does not
-    factor); about 40 us per sample and solve, so it runs only where the banded one is
+    factor); about 0.1 ms per sample and solve, so it runs only where the banded one is
     inaccurate. The prior of the first state is practically flat (variance
     :data:`_DIFFUSE` times the data's spread in every balanced state); its likelihood
     then differs from the banded one by a constant of that prior.
@@ -524,7 +532,7 @@ def adaptive_smooth(
         fourth differences, then up to 30 fixed-point iterations on the banded posterior).
     route : {"auto", "banded", "kalman"}
         ``"banded"``: the banded posterior; ``"kalman"``: the time-varying Kalman filter
-        and smoother (:class:`_KalmanChain`, some 70 us per sample and solve, accurate at
+        and smoother (:class:`_KalmanChain`, about 0.1 ms per sample and solve, accurate at
         any ratio of the noise to the process variance); ``"auto"``: banded, and the
         Kalman filter's route where the banded one turns out inaccurate
         (:attr:`AdaptiveFit.accurate`).

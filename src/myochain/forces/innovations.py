@@ -73,6 +73,14 @@ class InnovationCheck:
         bad_white = [i for i in range(self.scale_ratio.size) if self.whiteness_p[i] < lim]
         if not bad_scale and not bad_white:
             return None
+        if not bad_white and all(self.scale_ratio[i] < 1 for i in bad_scale):
+            return (
+                "innovations smaller than the filter predicts at "
+                + ", ".join(f"x{i} ({self.scale_ratio[i]:.2g}x)" for i in bad_scale)
+                + ": it expects more marker noise or faster forces than these markers show "
+                "(a coarse sampling rate for the forces' prior, or a noise sd given too "
+                "large); the bands are then wider than the errors"
+            )
         parts = []
         if bad_scale:
             parts.append(

@@ -340,6 +340,8 @@ def invert(
     rec = as_recording(recording)
     t, dt, markers, P_ext = _check(rec)
     notes: list[str] = []
+    if rec.metadata.get("time"):  # rounded stamps the reader took as their uniform grid
+        notes.append(str(rec.metadata["time"]))
     warns: list[str] = []
     piecewise = is_piecewise(muscle)
     if model == "auto":

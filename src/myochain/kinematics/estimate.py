@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from .._validation import as_finite_array, check_choice, check_time_grid
-from ..errors import ParameterError, ParameterTypeError, TimeGridError
+from ..errors import ParameterError, ParameterTypeError, PrecisionError, TimeGridError
 from ..estimation import smooth
 from ..estimation.adaptive import PRECISION_TOLERANCE, adaptive_smooth, precision_loss
 from ..io.recording import Recording, as_recording
@@ -49,6 +49,8 @@ __all__ = [
     "MIN_OBSERVED",
     "WEIGHT_CUTOFF",
     "HELD_OUT_ITER",
+    "KALMAN_MAX_SAMPLES",
+    "EDGE_GAP",
 ]
 
 #: Fewest observed (non-NaN) samples per marker.
@@ -57,6 +59,10 @@ MIN_OBSERVED = DIFFUSE_SAMPLES + 6
 HELD_OUT_ITER = 41
 #: Models with a smaller weight are left out of the ``model="auto"`` average.
 WEIGHT_CUTOFF = 1e-9
+#: Longest record (samples per marker) for which the adaptive model may run on its Kalman
+#: filter's route (about 0.1 ms per sample and solve, some 20-40 solves: at most a
+#: minute or so per marker) where its banded posterior is inaccurate.
+KALMAN_MAX_SAMPLES = 20_000
 
 
 def _markers(markers: object, N: int) -> tuple[tuple[str, ...], np.ndarray]:
@@ -123,13 +129,44 @@ def _time_grid(t: object, model: str) -> tuple[np.ndarray, float, bool, str]:
         grid, note = rebuilt_grid(arr)
         if note and grid.size >= MIN_OBSERVED:
             return grid, float(grid[1] - grid[0]), True, note
-        if model not in ("adaptive", "select") or arr.size < MIN_OBSERVED:
+        if arr.size < MIN_OBSERVED:
+            raise
+        if model not in ("adaptive", "select"):
             raise TimeGridError(
-                f"{exc}; model='adaptive' (or 'select') takes any spacing"
+                f"{exc}; model='select' (the default) or 'adaptive' takes any spacing"
             ) from None
         if np.any(np.diff(arr) <= 0):
             raise
         return arr, float(np.median(np.diff(arr))), False, ""
+
+
+#: Samples missing at the start or end of a marker beyond which the summary says that the
+#: estimate there is an extrapolation.
+EDGE_GAP = 5
+
+
+def _edge_gaps(names: tuple[str, ...], t: np.ndarray, Z: np.ndarray) -> tuple[str, ...]:
+    """A line per marker missing more than :data:`EDGE_GAP` samples at the start or end."""
+    out = []
+    for name, z in zip(names, Z, strict=True):
+        seen = np.flatnonzero(~np.isnan(z))
+        if seen.size == 0:
+            continue
+        spans = [
+            (what, dur)
+            for what, k, dur in (
+                ("first", int(seen[0]), float(t[seen[0]] - t[0])),
+                ("last", int(z.size - 1 - seen[-1]), float(t[-1] - t[seen[-1]])),
+            )
+            if k > EDGE_GAP
+        ]
+        for what, dur in spans:
+            out.append(
+                f"{name}: no samples in the {what} {dur:.3g} s: the estimate there extrapolates "
+                "the process model, and its band holds only if the motion goes on as the "
+                "model does (it seldom does: leave those samples out of the analysis)"
+            )
+    return tuple(out)
 
 
 def estimate_kinematics(
@@ -216,6 +253,7 @@ def estimate_kinematics(
     """
     check_choice(model, "model", (*MODELS, "adaptive", "auto", "select"))
     check_choice(method, "method", ("fast", "filterpy"))
+    read = next((x for x in (t, markers) if isinstance(x, Recording)), None)
     if markers is None:
         if not (isinstance(t, Recording) or hasattr(t, "keys")):
             raise ParameterTypeError(
@@ -224,9 +262,12 @@ def estimate_kinematics(
             )
         t, markers = _split_recording(t)
     t, dt, uniform, time_note = _time_grid(t, model)
+    if read is not None and not time_note:  # a reader rebuilt the grid (its metadata say so)
+        time_note = str(read.metadata.get("time", ""))
     names, Z = _markers(markers, t.size)
     n = Z.shape[0]
     observed = np.sum(~np.isnan(Z), axis=1)
+    edge_notes = _edge_gaps(names, t, Z)
     for i in range(n):
         if observed[i] < MIN_OBSERVED:
             raise ParameterError(
@@ -279,9 +320,17 @@ def estimate_kinematics(
 
     left_out: dict[str, str] = {}
     reason = ""  # why select chose without comparing models
-    route = "auto"
-    if model == "adaptive" and adaptive_inaccuracy() is not None:
-        route = "kalman"  # the banded posterior would lose its digits: the filter's route
+    short = t.size <= KALMAN_MAX_SAMPLES
+    route = "auto" if short else "banded"
+    if model == "adaptive":
+        why = adaptive_inaccuracy()
+        if why is not None and not short:
+            raise PrecisionError(
+                f"model='adaptive' is inaccurate here ({why}) and the record too long for its "
+                f"slower route ({t.size} > {KALMAN_MAX_SAMPLES} samples); use model='select'"
+            )
+        if why is not None:
+            route = "kalman"  # the banded posterior would lose its digits: the filter's
     if model == "select":
         candidates = CANDIDATES if uniform else ("adaptive",)
         if "adaptive" in candidates and len(candidates) > 1:
@@ -350,10 +399,12 @@ def estimate_kinematics(
                 t.size,
             )
             for i, f in enumerate(adaptive):
-                if not f.accurate:  # pragma: no cover - the Kalman route keeps its digits
-                    raise RuntimeError(
-                        f"marker {names[i]!r}: the adaptive model lost its accuracy on the "
-                        "Kalman filter's route too"
+                if not f.accurate and not uniform:  # the banded route only (a long record)
+                    raise PrecisionError(
+                        f"marker {names[i]!r}: the adaptive model, the one model for uneven time "
+                        f"stamps, is too ill-conditioned here and the record too long for its "
+                        f"slower route ({t.size} > {KALMAN_MAX_SAMPLES} samples); give uniform "
+                        "time stamps"
                     )
                 mu[:, i], var[:, i] = f.mean[:3], f.variance[:3]
         else:
@@ -402,7 +453,7 @@ def estimate_kinematics(
         left_out=left_out,
         interval_intensity=None if adaptive is None else np.stack([f.intensity for f in adaptive]),
         preference=preference,
-        notes=(time_note,) if time_note else (),
+        notes=((time_note,) if time_note else ()) + edge_notes,
         reason=reason,
     )
 
@@ -430,6 +481,7 @@ def _predictor(name: str, t: np.ndarray, dt: float, f: NoiseFit, r: float | None
                 noise_var=noise,
                 start=(f.q, f.r),
                 max_iter=HELD_OUT_ITER,
+                route="banded",  # the whole record passed the precision check
             )
             return a.mean[0], a.variance[0], a.noise_var
 
