@@ -105,16 +105,11 @@ def test_refined_mean_keeps_its_digits_where_the_noise_dwarfs_the_process(
     assert not refined and dev > 0.5
 
 
-def test_banded_posterior_with_interval_intensities_is_the_exact_rts_posterior() -> None:
-    # Independent route: the time-varying Kalman filter + RTS smoother of the estimation
-    # core in its plain loop (exact_smoother, a process covariance per interval, a
-    # practically diffuse prior) for the same white-snap chain and fixed q_k: spread
-    # over a decade, a burst of ten times over seven intervals, two missing samples.
-    # Both are exact up to rounding; the precision has condition number about 1.6e12,
-    # and a dense LAPACK solve of it differs from either by as much as they differ from
-    # each other. Measured (samples 20 to N - 20, relative to each state's spread): means
-    # 1.8e-5, 4.8e-5, 1.3e-4, 2.3e-4 (position to jerk), sd 1e-5 relative; asserted
-    # three times that.
+def _interval_case() -> tuple[np.ndarray, np.ndarray, float, np.ndarray, object]:
+    """A white-snap chain with fixed q_k (spread over a decade, a burst of ten times over
+    seven intervals, two missing samples) and its posterior by the estimation core's
+    time-varying Kalman filter + RTS smoother in its plain loop (exact_smoother, a process
+    covariance per interval, a practically diffuse prior): ``t, y, r, q_k, reference``."""
     rng = np.random.default_rng(7)
     N, dt = 300, 0.005
     t = np.arange(N) * dt
@@ -129,11 +124,29 @@ def test_banded_posterior_with_interval_intensities_is_the_exact_rts_posterior()
     m = pm.state_space(r, q0)
     x0, P0 = diffuse_prior(pm, y, r)
     ref = exact_smoother(m, y[None, :], x0=x0, P0=P0, Q=(qk / q0)[:, None, None] * m.Q[None])
-    chain = _Chain(t, y, 4)
-    sol = chain.solve(qk * chain.h**7, r)
+    return t, y, r, qk, ref
+
+
+def _states(chain: _Chain, sol: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Means and sd of a solve in the chain's units (m, m/s, ...)."""
     mean = sol["mu"].T * chain.scale[:, None]
     mean[0] += chain.offset
-    sd = np.sqrt(np.einsum("kii->ik", sol["S"])) * chain.scale[:, None]
+    return mean, np.sqrt(np.einsum("kii->ik", sol["S"])) * chain.scale[:, None]
+
+
+def test_banded_posterior_with_interval_intensities_is_the_exact_rts_posterior() -> None:
+    # Independent route: the time-varying Kalman filter + RTS smoother of the estimation
+    # core in its plain loop (exact_smoother, a process covariance per interval, a
+    # practically diffuse prior) for the same white-snap chain and fixed q_k: spread
+    # over a decade, a burst of ten times over seven intervals, two missing samples.
+    # Both are exact up to rounding; the precision has condition number about 1.6e12,
+    # and a dense LAPACK solve of it differs from either by as much as they differ from
+    # each other. Measured (samples 20 to N - 20, relative to each state's spread): means
+    # 1.8e-5, 4.8e-5, 1.3e-4, 2.3e-4 (position to jerk), sd 1e-5 relative; asserted
+    # three times that.
+    t, y, r, qk, ref = _interval_case()
+    chain = _Chain(t, y, 4)
+    mean, sd = _states(chain, chain.solve(qk * chain.h**7, r))
     inner = slice(20, -20)
     xs, sds = ref.smoothed, np.sqrt(ref.variances("smoothed"))
     for i, tol in enumerate((6e-5, 1.5e-4, 4e-4, 7e-4)):
@@ -356,7 +369,7 @@ def test_uneven_time_stamps_and_gaps() -> None:
     zg = z.copy()
     zg[rng.random(z.size) < 0.1] = np.nan
     zg[200:208] = np.nan
-    with pytest.raises(TimeGridError, match="model='adaptive'"):
+    with pytest.raises(TimeGridError, match="takes any spacing"):
         estimate_kinematics(t, zg, model="white-jerk")
     res = estimate_kinematics(t, zg, model="select")
     assert res.best_model == "adaptive" and not res.selection
@@ -460,26 +473,10 @@ def test_kalman_route_is_the_exact_rts_posterior() -> None:
     # Asserted 7-8 times that.
     from myochain.estimation.adaptive import _KalmanChain
 
-    rng = np.random.default_rng(7)
-    N, dt = 300, 0.005
-    t = np.arange(N) * dt
-    x = 0.01 * np.tanh((t - 0.7) / 0.02) + 0.02 * np.sin(2 * np.pi * 1.1 * t)
-    r = (2e-4) ** 2
-    y = x + np.sqrt(r) * rng.standard_normal(N)
-    y[[40, 41, 150]] = np.nan
-    q0 = 1e3
-    qk = q0 * 10.0 ** rng.uniform(-1, 0, N - 1)
-    qk[135:142] *= 10
-    pm = process_model("white-snap", dt)
-    m = pm.state_space(r, q0)
-    x0, P0 = diffuse_prior(pm, y, r)
-    ref = exact_smoother(m, y[None, :], x0=x0, P0=P0, Q=(qk / q0)[:, None, None] * m.Q[None])
+    t, y, r, qk, ref = _interval_case()
     banded = _Chain(t, y, 4)
-    kal = _KalmanChain(banded)
-    sol = kal.solve(qk * banded.h**7, r)
-    mean = sol["mu"].T * banded.scale[:, None]
-    mean[0] += banded.offset
-    sd = np.sqrt(np.einsum("kii->ik", sol["S"])) * banded.scale[:, None]
+    sol = _KalmanChain(banded).solve(qk * banded.h**7, r)
+    mean, sd = _states(banded, sol)
     inner = slice(20, -20)
     xs, sds = ref.smoothed, np.sqrt(ref.variances("smoothed"))
     for i in range(4):
