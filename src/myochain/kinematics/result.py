@@ -104,9 +104,10 @@ class KinematicsResult:
         minus the adaptive model's and the standard error of that difference (nats;
         :func:`~myochain.kinematics.selection.prefer_adaptive`). Empty otherwise.
     notes : tuple of str
-        What was done to the input that a user should know (e.g. rounded time stamps
-        taken as the uniform grid they come from, :mod:`myochain.io.timegrid`);
-        printed by :meth:`summary`.
+        What a user should know of the input and what was done to it: rounded time
+        stamps taken as the uniform grid they come from (:mod:`myochain.io.timegrid`), a
+        marker missing more than a few samples at an end (its estimate there
+        extrapolates); printed by :meth:`summary`, and in :meth:`metadata` as ``notes``.
     reason : str
         With ``model="select"`` when it chose without comparing models (uneven time
         stamps, too few samples): what it chose and why; :meth:`choice` says it.
@@ -201,7 +202,7 @@ class KinematicsResult:
         if self.reason:
             out["chosen"] = self.reason
         if self.notes:
-            out["time"] = "; ".join(self.notes)
+            out["notes"] = "; ".join(self.notes)
         return out | {
             "noise_sd [m]": " ".join(f"{v:.6g}" for v in self.noise_sd),
             f"intensity [{self.intensity_unit}]": " ".join(f"{v:.6g}" for v in self.intensity),
