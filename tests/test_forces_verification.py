@@ -82,6 +82,13 @@ def test_cli_invert_and_verify(tmp_path):
     data = json.loads(js.read_text())
     names = {r["name"]: r for r in data["quantitative"]}
     assert names["x2"]["nrmse"] < 0.02  # markers reproduced within the noise
+    # The commands give what the Python route gives: the forces file keeps the joint
+    # estimate's state at t[0], where verify starts its simulation (without it, the
+    # markers' RMSE came out 2-4 % larger than the report of the same record said).
+    ref = verify(Muscle(), rec, invert(Muscle(), rec, "joint"))
+    for f in ref.fits:
+        if f.name in ("x0", "x1", "x2", "x3", "x4"):
+            assert names[f.name]["rmse"] == pytest.approx(f.rmse, rel=1e-9), f.name
 
 
 def test_cli_errors(tmp_path, capsys):

@@ -104,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
             meta["closure"] = result.closure
         if result.balance is not None:
             meta["balanced test p"] = float(result.balance.p_value)
+        if result.initial_state is not None:  # verify starts its simulation there
+            meta["initial_state"] = [float(v) for v in result.initial_state]
         write_csv(args.out, result.to_pandas(), metadata=meta)
     if why:
         print(f"model: {model} ({why})")

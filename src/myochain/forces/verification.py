@@ -33,7 +33,7 @@ from ..errors import ParameterError, ParameterTypeError, RecordingError, SignalN
 from ..io.recording import as_recording
 from ..model import Muscle, as_muscle
 from ..parameters import MuscleParameters
-from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES, unit_of
+from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, STATES, VELOCITIES, unit_of
 from ..simulation import SimulationResult, simulate
 from .closures import emg_envelope
 from .inversion import _check, recording_kinematics
@@ -247,7 +247,17 @@ def _forces_table(forces: object, n: int) -> tuple[dict[str, np.ndarray], np.nda
         return dict(forces.signals), forces.initial_state
     if hasattr(forces, "keys"):
         table = {k: np.asarray(forces[k], dtype=float) for k in forces.keys() if k != "t"}
-        return table, None
+        # a forces file written by invert keeps the joint estimate's state at t[0]
+        z0 = getattr(forces, "metadata", {}).get("initial_state")
+        if z0 is None:
+            return table, None
+        z0 = np.asarray(z0, dtype=float)
+        if z0.shape != (len(STATES),) or not np.all(np.isfinite(z0)):
+            raise RecordingError(
+                f"the forces' metadata initial_state must be {len(STATES)} finite numbers "
+                f"(x0..x4 in m, v0..v4 in m/s), got {z0.shape}"
+            )
+        return table, z0
     raise ParameterTypeError(
         f"forces must be InternalForces or a mapping with f1..f4, got {type(forces).__name__}"
     )
@@ -273,7 +283,10 @@ def verify(
     forces : InternalForces or mapping
         Estimated forces with ``f1..f4`` (N), N samples each on the recording's grid; a
         mapping (e.g. a forces CSV read with :func:`myochain.read_recording`) may also hold
-        element forces for the EMG comparison.
+        element forces for the EMG comparison. The simulation starts from the joint
+        estimate's state at ``t[0]``: that of an InternalForces, or the metadata
+        ``initial_state`` of a forces file written by ``myochain invert``; else at rest
+        (zero, as :func:`myochain.simulate` starts).
     kinematics : object, optional
         Reference velocities and accelerations (``velocity``, ``acceleration``, 5 x N)
         when the recording has no ``v``/``a`` columns; estimated if the kinematics
