@@ -21,6 +21,7 @@ __all__ = [
     "unit_of",
     "derivative_names",
     "smoothed_name",
+    "is_indexed_marker",
 ]
 
 #: Inputs of the full model (eq. 6): external force and the six element forces, N.
@@ -48,7 +49,6 @@ OUTPUTS = POSITIONS + VELOCITIES + ACCELERATIONS + FORCE_OUTPUTS
 
 UNITS: dict[str, str] = {"t": "s"}
 UNITS.update({n: "m" for n in POSITIONS})
-UNITS.update({f"xs{k}": "m" for k in range(len(POSITIONS))})  # smoothed positions
 UNITS.update({n: "m/s" for n in VELOCITIES})
 UNITS.update({n: "m/s^2" for n in ACCELERATIONS})
 UNITS.update(
@@ -74,6 +74,21 @@ def unit_of(name: str) -> str:
 
 
 _INDEXED = re.compile(r"x(\d+)")
+
+
+def is_indexed_marker(name: str) -> bool:
+    """Whether ``name`` is a marker of the chain's naming, ``x<k>`` (``x0``, ``x12``, ...).
+
+    Parameters
+    ----------
+    name : str
+        Column name.
+
+    Returns
+    -------
+    bool
+    """
+    return _INDEXED.fullmatch(name) is not None
 
 
 def derivative_names(name: str) -> tuple[str, str]:
@@ -110,3 +125,6 @@ def smoothed_name(name: str) -> str:
     """
     match = _INDEXED.fullmatch(name)
     return f"xs{match.group(1)}" if match else f"xs_{name}"
+
+
+UNITS.update({smoothed_name(n): "m" for n in POSITIONS})  # smoothed positions xs0..xs4

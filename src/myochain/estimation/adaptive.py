@@ -192,7 +192,7 @@ class _Chain:
         tau, which = np.unique(d / self.h, return_inverse=True)
         F, C = integrator_chain(n, tau)
         Ci = np.linalg.inv(C)
-        self.F, self.Ci = F[which], Ci[which]
+        self.F, self.C, self.Ci = F[which], C[which], Ci[which]
         # For J x (precision_times): F_k = diag(tau^-i) F(1) diag(tau^j) and
         # Ci_k = tau^-(2 n - 1) diag(tau^i) Ci(1) diag(tau^j), one matrix each.
         tk = (d / self.h)[:, None]
@@ -356,10 +356,7 @@ class _KalmanChain:
         self.n, self.N, self.h = chain.n, chain.N, chain.h
         self.obs, self.y, self.n_obs = chain.obs, chain.y, chain.n_obs
         self.offset, self.scale = chain.offset, chain.scale
-        self.F, self.Ci = chain.F, chain.Ci
-        self.C = np.linalg.inv(chain.Ci)
-        self.C = 0.5 * (self.C + np.swapaxes(self.C, 1, 2))
-        self._CF, self._FtCF = chain._CF, chain._FtCF
+        self.F, self.C, self.Ci = chain.F, chain.C, chain.Ci
         spread = float(np.var(self.y[self.obs])) or 1.0
         self._P0 = _DIFFUSE * spread * np.eye(self.n)
         self._x0 = np.zeros(self.n)

@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import check_time_grid
+from ..errors import TimeGridError
+
 __all__ = ["rounded_grid", "rebuilt_grid", "MAX_DECIMALS"]
 
 #: Most decimals (of a second) looked for in the printed stamps.
@@ -85,9 +88,6 @@ def rebuilt_grid(t: np.ndarray) -> tuple[np.ndarray, str]:
     note : str
         What was done (empty when nothing was).
     """
-    from .._validation import check_time_grid
-    from ..errors import TimeGridError
-
     t = np.asarray(t, dtype=float)
     try:
         check_time_grid(t)

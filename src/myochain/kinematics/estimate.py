@@ -6,7 +6,6 @@ Each marker is one model handed to the estimation core (:mod:`myochain.estimatio
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping
 from typing import Literal
 
@@ -18,7 +17,7 @@ from ..estimation import smooth
 from ..estimation.adaptive import PRECISION_TOLERANCE, adaptive_smooth, precision_loss
 from ..io.recording import Recording, as_recording
 from ..io.timegrid import rebuilt_grid
-from ..signals import POSITIONS
+from ..signals import POSITIONS, is_indexed_marker
 from .filter import filterpy_smoother
 from .halfgrid import smooth_every_other
 from .likelihood import DIFFUSE_SAMPLES, NoiseFit, fit_noise
@@ -89,16 +88,13 @@ def _markers(markers: object, N: int) -> tuple[tuple[str, ...], np.ndarray]:
     return names, Z
 
 
-_INDEXED = re.compile(r"x\d+")
-
-
 def _split_recording(recording: object) -> tuple[np.ndarray, object]:
     """``t`` and the markers of a recording given in place of ``t``."""
     rec = as_recording(recording, "t")
     if all(n in rec for n in POSITIONS):
         return rec.t, rec
     names = [k for k in rec.keys() if k != "t"]
-    indexed = [k for k in names if _INDEXED.fullmatch(k)]
+    indexed = [k for k in names if is_indexed_marker(k)]
     names = indexed or names
     if not names:
         raise ParameterError(f"the recording has no marker column besides 't'; it has {rec.keys()}")
