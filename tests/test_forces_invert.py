@@ -87,6 +87,22 @@ def test_emg_closure_without_emg2_is_an_error(rec):
         invert(Muscle(), rec, "unbalanced", closure="emg")
 
 
+def test_flat_emg_is_not_the_default_closure_and_named_when_asked_for(rec):
+    # A flat emg2 channel (unplugged, or zeroed by an export) has a zero envelope, which
+    # cannot scale P2: the default closure is then least imbalance, with a note; asked
+    # for by name, the EMG closure is an error that names the closure that works.
+    cols = dict(rec.columns)
+    cols["emg2"] = np.zeros(rec.t.size)
+    flat = Recording(rec.t, cols)
+    res = invert(Muscle(), flat, "unbalanced", kernel_residual=False)
+    ref = invert(Muscle(), rec, "unbalanced", kernel_residual=False)  # no EMG at all
+    assert res.closure == "least-imbalance" == ref.closure
+    np.testing.assert_array_equal(res["P2"], ref["P2"])
+    assert any("emg2 is zero throughout" in n for n in res.notes)
+    with pytest.raises(RecordingError, match="least-imbalance"):
+        invert(Muscle(), flat, "unbalanced", closure="emg", kernel_residual=False)
+
+
 def test_missing_p_ext(rec):
     cols = {k: v for k, v in rec.columns.items() if k != "P_ext"}
     with pytest.raises(RecordingError, match="P_ext"):

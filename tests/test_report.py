@@ -157,8 +157,9 @@ def test_every_warning_in_the_summary(run):
     assert len(lines) >= 4
     text, _ = _page(out)
     summary = text[text.index('id="summary"') : text.index('id="reproduce"')]
+    shown = html.unescape(summary)  # (the page may escape an apostrophe as &#39;)
     for line in lines:
-        assert html.escape(line) in summary, line
+        assert line in shown, line
         assert f"warning: {line}" in stdout  # and in the printed summary
     n = sum(int(m) for m in re.findall(r"<td>(\d+)</td><td>\d+</td><td>[\d.]*</td></tr>", summary))
     assert n == len(lines)  # the per-section counts add up to the warnings printed
@@ -241,3 +242,38 @@ def test_the_kinematics_command_reproduces_the_model_shown(run):
     text, _ = _page(out)
     assert "myochain smooth recording.csv --model white-jerk --out kinematics.csv" in text
     assert "the default of myochain smooth" not in text
+
+
+class _Context:
+    """What run_steps reads of a report's context."""
+
+    label = "test"
+    captions: dict = {}
+
+    def log(self, text: str) -> None:
+        pass
+
+
+def test_warnings_a_result_carries_reach_the_summary():
+    # An internal-force estimate lists its warnings instead of raising them: they are
+    # the step's warnings (a report once said "No step raised a warning." under a
+    # forces section whose estimate warned three times), printed once each, in order,
+    # with the raised ones after them and no line twice.
+    import warnings as _w
+
+    from myochain.forces.result import InternalForces
+    from myochain.report import run_steps
+    from myochain.report.document import Section
+
+    est = InternalForces.__new__(InternalForces)
+    est.warnings = ["first carried", "second carried"]
+
+    def step(ctx):
+        _w.warn("raised", UserWarning, stacklevel=1)
+        _w.warn("first carried", UserWarning, stacklevel=1)
+        return Section("Forces", "text", results=[est, "not a result"])
+
+    printed: list[str] = []
+    (section,) = run_steps(_Context(), [("forces", step)], on_warning=printed.append)
+    assert section.warnings == ["first carried", "second carried", "raised"]
+    assert printed == section.warnings

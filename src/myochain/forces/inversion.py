@@ -41,6 +41,7 @@ import numpy as np
 from .._validation import check_choice, check_time_grid
 from ..errors import ParameterError, ParameterTypeError, RecordingError
 from ..io.kinematic_columns import EstimatedKinematics, derivatives_kind, estimated_kinematics
+from ..io.plausibility import marker_scale_warnings, reference_load_warning
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
 from ..model import Muscle, as_muscle, is_piecewise
@@ -202,17 +203,31 @@ def _elements(
 ) -> tuple[dict[str, np.ndarray], str, str]:
     """Element forces of eq. 7 by a closure: (forces, closure used, note)."""
     emg = rec.emg
-    if closure is None:
+    chosen = closure is None
+    if chosen:
         closure = "emg" if "emg2" in emg else "least-imbalance"
     check_choice(closure, "closure", ("least-imbalance", "emg"))
+    least = "P2 = (f1 + f2 - f3 - f4)/2 (least imbalance)"
     if closure == "least-imbalance":
-        return least_imbalance(f), closure, "P2 = (f1 + f2 - f3 - f4)/2 (least imbalance)"
+        return least_imbalance(f), closure, least
     if "emg2" not in emg:
         raise RecordingError(
             f"{rec._where}: closure 'emg' needs the part-III EMG column 'emg2'; it has "
             f"{sorted(emg) or 'no EMG columns'}"
         )
     env = emg_envelope(emg["emg2"], dt, cutoff=emg_cutoff, name="emg2")
+    if not np.any(env):  # a flat channel (unplugged, or zeroed by the export)
+        if chosen:
+            return (
+                least_imbalance(f),
+                "least-imbalance",
+                least + (": the EMG column emg2 is zero throughout, so not the EMG closure"),
+            )
+        raise RecordingError(
+            f"{rec._where}: closure 'emg' scales P2 by the envelope of 'emg2', which is zero "
+            "throughout; use closure 'least-imbalance' (command line: --closure "
+            "least-imbalance)"
+        )
     forces, s = emg_closure(f, env)
     return forces, closure, f"P2 = {s:.4g} N x envelope(emg2) (EMG-informed closure)"
 
@@ -344,6 +359,11 @@ def invert(
         notes.append(str(rec.metadata["time"]))
     warns: list[str] = []
     piecewise = is_piecewise(muscle)
+    if model != "auto":  # (the automatic choice calls invert again)
+        warns.extend(marker_scale_warnings(POSITIONS, markers))
+        loaded = reference_load_warning(t, markers, P_ext)
+        if loaded:
+            warns.append(loaded)
     if model == "auto":
         keywords = {
             "closure": closure,

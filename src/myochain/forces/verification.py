@@ -30,6 +30,7 @@ import numpy as np
 
 from .._plotting import plot_doc
 from ..errors import ParameterError, ParameterTypeError, RecordingError, SignalNameError
+from ..io.plausibility import marker_scale_warnings
 from ..io.recording import as_recording
 from ..model import Muscle, as_muscle
 from ..parameters import MuscleParameters
@@ -89,6 +90,9 @@ class Verification:
         The reference signals.
     notes : list of str
         What was left out and why.
+    warnings : list of str
+        What makes the comparison doubtful, one plain line each (markers whose scale
+        suggests mm or absolute positions: :mod:`myochain.io.plausibility`).
     """
 
     fits: list[SignalFit]
@@ -96,6 +100,7 @@ class Verification:
     simulated: SimulationResult
     references: dict[str, np.ndarray]
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     def fit(self, name: str) -> SignalFit:
         """The fit of one signal."""
@@ -116,6 +121,7 @@ class Verification:
             "quantitative": [asdict(f) for f in self.fits],
             "qualitative": [asdict(e) for e in self.emg],
             "notes": list(self.notes),
+            "warnings": list(self.warnings),
         }
 
     def to_json(self, path: str | None = None) -> str:
@@ -158,6 +164,7 @@ class Verification:
                 f"best {e.best_correlation:+.3f} at lag {1e3 * e.lag:+.1f} ms"
             )
         lines.extend(f"  note: {n}" for n in self.notes)
+        lines.extend(f"  warning: {w}" for w in self.warnings)
         return "\n".join(lines)
 
     @plot_doc(panels="one per signal", layout="shape (n_signals, 1)")
@@ -431,4 +438,11 @@ def verify(
         env = emg_envelope(emg[col], dt, cutoff=emg_cutoff, name=col)
         c0, cb, lag = _lagged_correlation(pf, env, dt, max_lag)
         comparisons.append(EMGComparison(part, col, name, c0, cb, lag))
-    return Verification(fits, comparisons, sim, {n: r for n, (r, _) in refs.items()}, notes)
+    return Verification(
+        fits,
+        comparisons,
+        sim,
+        {n: r for n, (r, _) in refs.items()},
+        notes,
+        marker_scale_warnings(POSITIONS, markers),
+    )

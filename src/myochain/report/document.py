@@ -29,8 +29,9 @@ class Section:
     commands : list of str
         Command lines that reproduce the section's numbers.
     warnings : list of str
-        Every distinct warning raised while the step ran, one plain line each (filled in
-        by :func:`~myochain.report.run_steps`).
+        Every distinct warning of the step, one plain line each: those its results carry
+        (an internal-force estimate's ``warnings``) and those raised while it ran (filled
+        in by :func:`~myochain.report.run_steps`).
     diagnostics : dict of str to object
         Diagnostics of the step's results (filled in by
         :func:`~myochain.report.run_steps` from any ``diagnostics`` the results carry).

@@ -110,7 +110,8 @@ def forces_section(ctx: ReportContext) -> Section:
         verdict = (
             "the recording is consistent with balanced forces (eq. 5)"
             if balance.balanced
-            else "the recording rejects balanced forces: eq. 5 does not describe it"
+            else "the balance test rejects balanced forces (eq. 5); wrong K or L give the "
+            "same symptom"
         )
     else:
         verdict = "no balance test"

@@ -57,6 +57,14 @@ class ReportResult:
         return "\n\n".join(parts)
 
 
+def _carried_warnings(result: Any) -> list[str]:
+    """The warning lines a result carries in a ``warnings`` list, if it has one."""
+    lines = getattr(result, "warnings", None)
+    if not isinstance(lines, list | tuple):
+        return []
+    return [line for line in lines if isinstance(line, str)]
+
+
 def print_warning(line: str) -> None:
     """Print a warning line on standard error.
 
@@ -106,8 +114,10 @@ def run_steps(
                 warnings.simplefilter("ignore", category)
             section = func(ctx)
         section.seconds = time.perf_counter() - t0
-        for w in caught:
-            line = warning_text(w.message)
+        # the warnings its results carry (an internal-force estimate lists its own), then
+        # those raised while it ran
+        carried = [w for result in section.results for w in _carried_warnings(result)]
+        for line in [*carried, *(warning_text(w.message) for w in caught)]:
             if line not in section.warnings:
                 section.warnings.append(line)
                 if on_warning is not None:
