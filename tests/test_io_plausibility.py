@@ -133,3 +133,40 @@ def test_invert_names_a_zero_frame_under_load():
     cols = {n: Xc[i] for i, n in enumerate(POSITIONS)} | {"P_ext": P[c]}
     res = invert(Muscle(OWN), Recording(t[c] - t[250], cols), kernel_residual=False)
     assert any("all zero at t = 0 s" in w for w in res.warnings)
+
+
+def test_identification_names_a_marker_in_mm():
+    from myochain.identification import paper_identify, simulate_protocol, stepwise_protocol
+    from myochain.identification.diagnostics import IdentificationWarning
+
+    protocol = stepwise_protocol((10.0, 20.0), step_duration=0.5, rate=500.0)
+    rec = simulate_protocol(Muscle(OWN), protocol, noise_sd=2e-5, rng=np.random.default_rng(7))
+    cols = dict(rec.columns)
+    cols["x2"] = 1000.0 * cols["x2"]
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            paper_identify(Recording(rec.t, cols), OWN.m)
+        except ValueError:  # what the fit makes of such markers is not the point here
+            pass
+    first = caught[0]  # said before anything else
+    assert first.category is IdentificationWarning
+    assert "marker x2" in str(first.message) and "out of scale" in str(first.message)
+
+
+def test_long_warnings_are_printed_whole(capsys):
+    # the command line cuts an error to one line of LINE_LIMIT characters; a warning is
+    # printed whole (a user's warnings lost their thresholds and remedies to " ... ")
+    import warnings
+
+    from myochain._messages import LINE_LIMIT
+    from myochain.cli._console import reported_warnings
+
+    text = "the start of a long warning " + "x" * (2 * LINE_LIMIT) + " and what to do"
+    with reported_warnings("invert") as printed:
+        warnings.warn(text, UserWarning, stacklevel=1)
+    err = capsys.readouterr().err
+    assert printed == [f"myochain invert: warning: {text}"]
+    assert err.strip() == printed[0]

@@ -34,6 +34,26 @@ def test_rounded_stamps_give_back_their_grid(fs: float, decimals: int, n: int) -
     assert dt == pytest.approx(1 / fs, rel=1e-3)
 
 
+@pytest.mark.parametrize(("fs", "digits"), [(300.0, 10), (300.0, 7), (3000.0, 8)])
+def test_stamps_with_significant_digits_give_back_their_grid(fs: float, digits: int) -> None:
+    # Written with %.<digits>g (a user's 300 Hz file with %.10g was refused: interval 3010
+    # of 13 s read 0.00333334 s): each stamp rounded to half a unit of its own last
+    # digit, coarser as the stamps grow.
+    t = np.arange(round(13 * fs)) / fs
+    printed = np.array([float(f"{v:.{digits}g}") for v in t])
+    found = rounded_grid(printed)
+    assert found is not None
+    grid, dt, q = found
+    # the coarsest step is that of the largest stamps: 10^(1 - digits + 1) s for 13 s
+    assert q == pytest.approx(10.0 ** (2 - digits))
+    assert np.max(np.abs(grid - t)) <= q / 10  # as for fixed decimals
+    assert dt == pytest.approx(1 / fs, rel=1e-9)
+    # jittered stamps printed the same way are still not a grid
+    rng = np.random.default_rng(5)
+    jittered = t + rng.uniform(-0.2, 0.2, t.size) / fs
+    assert rounded_grid(np.array([float(f"{v:.{digits}g}") for v in jittered])) is None
+
+
 def test_uneven_or_coarse_stamps_are_not_a_grid() -> None:
     rng = np.random.default_rng(4)
     jittered = np.cumsum(rng.uniform(0.7, 1.3, 500)) * 1e-3  # +-30 % intervals

@@ -2,8 +2,9 @@
 
 A file can hold hundreds of columns, markers or channels. A message that names what the
 file has shows the first few and counts the rest (:func:`listing`), and the command line
-keeps every message it prints within one line of at most :data:`LINE_LIMIT` characters
-(:func:`one_line`).
+keeps every error it prints within one line of at most :data:`LINE_LIMIT` characters
+(:func:`one_line`). Warnings are printed on one line each, whole: a warning is read
+after a run that went through, and its thresholds and remedy are its point.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from collections.abc import Iterable
 
 __all__ = ["LINE_LIMIT", "listing", "one_line"]
 
-#: The longest line the command line prints for an error or a warning, in characters.
+#: The longest line the command line prints for an error, in characters.
 LINE_LIMIT = 200
 
 #: Characters of one item kept in a listing (a longer item is cut, with "...").

@@ -54,7 +54,8 @@ def reported_warnings(command: str) -> Iterator[list[str]]:
     printed: list[str] = []
 
     def show(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
-        text = one_line(f"myochain {command}: warning: {warning_text(message)}")
+        # one line, never cut: its middle holds the thresholds, its end what to do
+        text = f"myochain {command}: warning: {warning_text(message)}"
         if text not in printed:
             printed.append(text)
             say(text)

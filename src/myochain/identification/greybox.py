@@ -32,6 +32,7 @@ masses and the consistency of the steps, give a verdict, and warn once per probl
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -43,6 +44,7 @@ from .._plotting import plot_doc
 from .._validation import check_choice, check_time_grid
 from ..discretization import discretize
 from ..errors import IdentificationError, ParameterTypeError
+from ..io.plausibility import recording_scale_warnings
 from ..io.recording import Recording, as_recording
 from ..model import Muscle, as_muscle
 from ..parameters import N_PARTS, MuscleParameters
@@ -371,6 +373,8 @@ def greybox_identify(
         coefficients.
     """
     recording = as_recording(recording)
+    for line in recording_scale_warnings(recording):  # mm, or absolute positions
+        warnings.warn(line, IdentificationWarning, stacklevel=2)
     if isinstance(start, str):
         check_choice(start, "start", ("auto", "paper", "quick"))
     elif isinstance(start, (Muscle, MuscleParameters)):
@@ -656,8 +660,6 @@ def _starts(
     if isinstance(start, MuscleParameters):
         out.append(("given", MuscleParameters(start.K, start.L, m)))
     elif start == "paper" and seg is not None:
-        import warnings
-
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", IdentificationWarning)

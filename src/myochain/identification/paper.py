@@ -40,6 +40,7 @@ import numpy as np
 from .._plotting import plot_doc
 from .._validation import as_finite_array, check_choice
 from ..errors import IdentificationError, ParameterError, ParameterTypeError
+from ..io.plausibility import recording_scale_warnings
 from ..io.recording import Recording, as_recording
 from ..kinematics.result import kinematics_arrays
 from ..model import Muscle, as_muscle
@@ -479,6 +480,8 @@ def paper_identify(
         Missing masses, no steps, no usable step, ``t_m`` outside its step.
     """
     recording = as_recording(recording)
+    for line in recording_scale_warnings(recording):  # mm, or absolute positions
+        warnings.warn(line, IdentificationWarning, stacklevel=2)
     m = resolve_masses(masses)
     check_choice(stiffness, "stiffness", ("secant", "incremental"))
     seg = segment_recording(recording) if segmentation is None else segmentation

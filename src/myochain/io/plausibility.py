@@ -29,14 +29,18 @@ The lines are warnings, not errors: a recording of an unusual muscle may be righ
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+
+from ..signals import POSITIONS
 
 __all__ = [
     "LOAD_FRACTION",
     "MAX_DISPLACEMENT",
     "RANGE_RATIO",
     "marker_scale_warnings",
+    "recording_scale_warnings",
     "reference_load_warning",
 ]
 
@@ -95,6 +99,24 @@ def marker_scale_warnings(names: Sequence[str], markers: np.ndarray) -> list[str
             "position)?"
         )
     return out
+
+
+def recording_scale_warnings(recording: Any) -> list[str]:
+    """:func:`marker_scale_warnings` of the markers ``x0..x4`` a recording has.
+
+    Parameters
+    ----------
+    recording : Recording
+        Any object with ``name in recording`` and ``recording[name]`` (m).
+
+    Returns
+    -------
+    list of str
+    """
+    names = [n for n in POSITIONS if n in recording]
+    if not names:
+        return []
+    return marker_scale_warnings(names, np.vstack([np.asarray(recording[n], float) for n in names]))
 
 
 def reference_load_warning(t: np.ndarray, markers: np.ndarray, P_ext: np.ndarray) -> str | None:

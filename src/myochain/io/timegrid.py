@@ -27,7 +27,9 @@ def rounded_grid(t: np.ndarray) -> tuple[np.ndarray, float, float] | None:
     """The uniform grid that increasing stamps ``t`` are a rounding of, if there is one.
 
     The stamps' resolution ``q`` is the coarsest decimal step ``10^-d`` (``d`` up to
-    :data:`MAX_DECIMALS`) of which every stamp is a multiple. The grid is the least-squares
+    :data:`MAX_DECIMALS`) of which every stamp is a multiple; failing that, stamps
+    printed to a fixed number of significant digits (``%.10g``) have a step per stamp
+    that grows with it, and ``q`` is the largest. The grid is the least-squares
     line ``t0 + k dt`` through the stamps; it is accepted when every stamp lies within
     ``q / 2`` of it, plus three standard errors of the fitted line at its ends (stamps
     rounded from a uniform grid deviate from the true line by at most ``q / 2``, and from
@@ -56,7 +58,6 @@ def rounded_grid(t: np.ndarray) -> tuple[np.ndarray, float, float] | None:
     if not dt > 0:
         return None
     grid = t.mean() + kc * dt
-    dev = float(np.max(np.abs(t - grid)))
     scale = float(np.max(np.abs(t)))
     q = None
     for d in range(MAX_DECIMALS + 1):
@@ -64,12 +65,31 @@ def rounded_grid(t: np.ndarray) -> tuple[np.ndarray, float, float] | None:
         if np.all(np.abs(t / step - np.rint(t / step)) <= 1e-6 + 1e-12 * scale / step):
             q = step
             break
-    if q is None or q >= 0.5 * dt:
-        return None
-    tol = 0.5 * q + 3.0 * (q / np.sqrt(12.0)) * 2.0 / np.sqrt(N)
-    if dev > tol:
-        return None
-    return grid, dt, q
+    # each stamp may be off the grid by half its rounding step (one step for all with a
+    # fixed number of decimals, growing with the stamp with a fixed number of
+    # significant digits), plus the fitted line's error
+    for steps in (None if q is None else np.full(N, q), _significant_steps(t)):
+        if steps is None:
+            continue
+        q = float(np.max(steps))
+        tol = 0.5 * steps + 3.0 * (q / np.sqrt(12.0)) * 2.0 / np.sqrt(N)
+        if q < 0.5 * dt and np.all(np.abs(t - grid) <= tol):
+            return grid, dt, q
+    return None
+
+
+def _significant_steps(t: np.ndarray) -> np.ndarray | None:
+    """Rounding step of each stamp when all are printed to one number of significant
+    digits (``%.10g`` prints 0.003333333333 and 10.03333333), the fewest that fit; None
+    when no number up to 15 does."""
+    a = np.abs(t)
+    e = np.where(a > 0, np.floor(np.log10(np.where(a > 0, a, 1.0))), 0.0)
+    for digits in range(1, 16):
+        step = 10.0 ** (e - digits + 1)
+        ratio = t / step
+        if np.all(np.abs(ratio - np.rint(ratio)) <= 1e-6 + 8 * np.finfo(float).eps * np.abs(ratio)):
+            return step
+    return None
 
 
 def rebuilt_grid(t: np.ndarray) -> tuple[np.ndarray, str]:
@@ -101,7 +121,7 @@ def rebuilt_grid(t: np.ndarray) -> tuple[np.ndarray, str]:
         return t, ""
     grid, dt, q = found
     return grid, (
-        f"time stamps printed to {q:g} s and uneven by up to "
+        f"time stamps printed to {q:g} s (or finer) and uneven by up to "
         f"{float(np.max(np.abs(t - grid))):.3g} s: taken as the uniform grid of {dt:.9g} s "
         "they are a rounding of"
     )
