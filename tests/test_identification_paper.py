@@ -168,3 +168,26 @@ def test_invalid_rows_are_strict_json(settled):
     text = json.dumps(res.to_dict(), allow_nan=False)  # raises on NaN
     row = json.loads(text)["per_step"][1]
     assert row["valid"] is False and row["L"] == [None] * 5
+
+
+def test_eq4_on_smoothed_markers_says_it_is_biased(settled):
+    # Noisy markers, derivatives smoothed by the package: eq. 4's L is biased (the
+    # regressors' errors), and the method has no standard errors, so it says so once and
+    # names the grey-box fit. Measured on this record (the one `myochain simulate
+    # --preset stepwise --noise-sd 2e-5 --seed 1` writes, which the message quotes): L0
+    # -41.5 %, L4 +63.9 %; asserted: some part beyond 20 %, which is what the warning is
+    # for. Exact derivative columns: no such line.
+    pr = stepwise_protocol(rate=1000.0)
+    rec = simulate_protocol(Muscle(PAPER), pr, noise_sd=2e-5, rng=np.random.default_rng(1))
+    with pytest.warns(IdentificationWarning) as caught:
+        res = paper_identify(rec, PAPER.m)
+    lines = [str(w.message) for w in caught if "eq. 4 rests on" in str(w.message)]
+    assert len(lines) == 1 and "greybox_identify" in lines[0]
+    assert np.max(np.abs(np.asarray(res.params.L) / PAPER.L - 1)) > 0.2
+    _, exact = settled
+    import warnings
+
+    with warnings.catch_warnings(record=True) as clean:
+        warnings.simplefilter("always")
+        paper_identify(exact, PAPER.m)
+    assert not any("eq. 4 rests on" in str(w.message) for w in clean)

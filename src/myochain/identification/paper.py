@@ -77,6 +77,8 @@ class Kinematics:
     velocity: np.ndarray
     acceleration: np.ndarray
     source: str
+    #: False for the recording's own derivative columns, True for smoothed markers.
+    estimated: bool = True
 
 
 def resolve_masses(masses: object) -> np.ndarray:
@@ -146,7 +148,7 @@ def _kinematics(recording: Recording, X: np.ndarray, kinematics: Any) -> Kinemat
     if kinematics is None and all(n in recording for n in VELOCITIES + ACCELERATIONS):
         V = np.vstack([recording[n] for n in VELOCITIES])
         A = np.vstack([recording[n] for n in ACCELERATIONS])
-        return Kinematics(X, V, A, "recording columns v0..v4, a0..a4")
+        return Kinematics(X, V, A, "recording columns v0..v4, a0..a4", estimated=False)
     if kinematics is None:
         try:
             from ..kinematics import estimate_kinematics
@@ -603,5 +605,17 @@ def paper_identify(
                 pooled.L,
                 note=f"median of {len(group)} steps",
             )
+        )
+    if kin.estimated and any(r.valid for r in rows):
+        warnings.warn(
+            IdentificationWarning(
+                "L by eq. 4 rests on velocities and accelerations smoothed from the markers, "
+                "whose errors bias it either way (on a clean simulated record of the paper's "
+                "muscle with 0.02 mm noise: L0 42 % low, L4 64 % high), and the paper's "
+                "method gives no standard errors",
+                hint="for K and L with standard errors use greybox_identify",
+                cli_hint="for K and L with standard errors use --method greybox (the default)",
+            ),
+            stacklevel=2,
         )
     return PaperResult(rows, works, params, seg, stiffness, kin.source)
