@@ -18,8 +18,14 @@ likelihood. What the estimator does, in order:
    intensities are fitted again, and detection and fit are repeated until the detected
    times no longer change (at most four rounds): a step missed in the first round leaves
    the intensity high, which hides it.
-3. **Start**: the prior mean of the force states at the first sample is corrected by
-   generalised least squares on the innovations (a diffuse prior for them).
+3. **Start**: the whole initial state (markers' positions and velocities, forces) is
+   corrected by generalised least squares on the innovations, a diffuse prior for all
+   of it, at the intensities of each round before its detection, and again at the end.
+   A prior mean of the positions from the first samples, held to the steady
+   covariance, is off by their noise (a few newtons through a stiff tendon) with a
+   covariance that does not say so; the intensities then grew to absorb it (figure C:
+   100 N^2/s instead of 0.3, likelihood 140 nats lower) and the first detection found
+   steps at the start that were not there.
 4. **Smoother** of :mod:`myochain.estimation`: steady-state gains in O(N) on the block
    recursion, and the exact time-varying recursion only in short windows at gaps (a
    missing marker sample, NaN), so that records with gaps cost about what records
@@ -571,12 +577,13 @@ class _Problem:
     def correct_start(
         self, q: np.ndarray, r: float, jumps: list[tuple[int, np.ndarray]]
     ) -> np.ndarray:
-        """Correct the prior mean of the force states by least squares (:func:`start_offset`);
-        returns the covariance of the correction."""
+        """Correct the prior mean of the whole state at the first sample by least squares
+        (:func:`start_offset`, a diffuse prior); returns the covariance of the correction."""
         n = min(self.Y.shape[1], 3 * signatures_length(self, q, r))
         out, ss = self.run(q, r, jumps, mode="detect", n=n)
-        delta, cov = start_offset(self.model, ss, out.whitened, ~np.isnan(out.innovations))
-        self.z0 = self.z0 + self.model.chain @ delta
+        E = np.eye(self.model.n_states)
+        delta, cov = start_offset(self.model, ss, out.whitened, ~np.isnan(out.innovations), E)
+        self.z0 = self.z0 + delta
         return cov
 
 
@@ -802,13 +809,13 @@ class _Bands:
             s = smooth(ssm, zeros, U, x0=np.zeros(model.n_states), steady=ss)
             A[:, :, c] = s.smoothed[lev].T
         self.A = A
-        # response to a unit offset of the prior mean of each force state at sample 0
-        m0 = N_F * model.order
+        # response to a unit offset of the prior mean of each state at sample 0
+        m0 = model.n_states
         A0 = np.empty((L, N_F, m0))
         for c in range(m0):
-            s = smooth(
-                ssm, np.zeros((5, L)), np.zeros((1 + N_F, L)), x0=model.chain[:, c], steady=ss
-            )
+            x0 = np.zeros(m0)
+            x0[c] = 1.0
+            s = smooth(ssm, np.zeros((5, L)), np.zeros((1 + N_F, L)), x0=x0, steady=ss)
             A0[:, :, c] = s.smoothed[lev].T
         self.A0 = A0
         self.start_cov = start_cov
@@ -983,6 +990,8 @@ def joint_estimate(
             # steps is inflated by them, which hides the smaller ones
             quiet = i == 0 and not seed and name == "random-walk"
             q_det = q * (_FIRST_QUIET if quiet else 1.0)
+            if i > 0:  # the start at this round's intensities and steps
+                prob.correct_start(q, r, as_jumps(found))
             new = detect(prob, q_det, r, n_ml)
             if (i > 0 or seed) and _same_times(new, found):
                 break

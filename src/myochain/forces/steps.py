@@ -221,8 +221,9 @@ def start_offset(
     ss: SteadyState,
     whitened: np.ndarray,
     observed: np.ndarray | None = None,
+    E: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares offset of the force states' prior mean at sample 0, and its covariance.
+    """Least-squares offset of the prior mean at sample 0, and its covariance.
 
     Parameters
     ----------
@@ -232,16 +233,19 @@ def start_offset(
         Its whitened innovations (zero where a marker is missing).
     observed : numpy.ndarray of bool, shape (5, N), optional
         Which marker samples were measured.
+    E : numpy.ndarray, shape (n_states, m), optional
+        The directions of the offset (columns); default the force states
+        (``model.chain``), e.g. the identity for the whole state.
 
     Returns
     -------
-    delta : numpy.ndarray, shape (4 order,)
-        Offset of ``theta`` (and ``theta'``) in N (N/s).
-    cov : numpy.ndarray
+    delta : numpy.ndarray, shape (m,)
+        Offset along ``E`` (the force states: ``theta`` and ``theta'`` in N and N/s).
+    cov : numpy.ndarray, shape (m, m)
         Its covariance (pseudo-inverse of the information).
     """
     N = whitened.shape[1]
-    Gam = signatures(model, ss, N, model.chain)
+    Gam = signatures(model, ss, N, model.chain if E is None else E)
     L = min(Gam.shape[0], N)
     Gam = Gam[:L]
     Si = np.linalg.inv(ss.S)
