@@ -114,3 +114,17 @@ def test_the_csv_reader_rebuilds_rounded_stamps(tmp_path) -> None:  # noqa: ANN0
     exact.write_text("\n".join(["t,x0"] + [f"{v:.17g},0" for v in t]) + "\n")
     plain = read_recording(exact)
     assert "time" not in plain.metadata and np.array_equal(plain.t, t)
+
+
+def test_repeated_stamps_say_why() -> None:
+    # 2 kHz printed to 1 ms: every other stamp repeats the one before (a user's file);
+    # the error counts them and names the likely cause. A decreasing stamp does not get
+    # that hint.
+    from myochain._validation import check_time_grid
+
+    t = np.round(0.0002 + np.arange(400) / 2000.0, 3)
+    with pytest.raises(TimeGridError, match=r"199 stamps repeat the one before: printed with"):
+        check_time_grid(t)
+    with pytest.raises(TimeGridError) as err:
+        check_time_grid(np.array([0.0, 2.0, 1.0]))
+    assert "repeat" not in str(err.value)

@@ -83,9 +83,15 @@ def check_time_grid(
     d = np.diff(t)
     if np.any(d <= 0):
         k = int(np.argmax(d <= 0))
+        hint = ""
+        if np.all(d >= 0) and np.median(d) > 0:  # repeated stamps, never decreasing
+            hint = (
+                f"; {int(np.sum(d == 0))} stamps repeat the one before: printed with too few "
+                "decimals for the sampling rate? Write the time with more digits"
+            )
         raise TimeGridError(
             f"{name} must be strictly increasing; {name}[{k + 1}] = {float(t[k + 1])!r} "
-            f"follows {name}[{k}] = {float(t[k])!r}"
+            f"follows {name}[{k}] = {float(t[k])!r}{hint}"
         )
     dt = (t[-1] - t[0]) / (t.size - 1)
     tol = 1e-6 * dt + 4 * np.finfo(float).eps * max(abs(t[0]), abs(t[-1]))
