@@ -51,6 +51,16 @@ def test_clean_recordings_get_no_warning(clean):
         spans = np.ptp(X, axis=1)
         assert spans.max() / np.median(spans) < RANGE_RATIO / 10
         assert np.abs(X).max() < MAX_DISPLACEMENT / 4
+    # a soft muscle (1000 N/m per part) pulled by 30 N: its nodes move by up to 18 cm, as
+    # its static compliance says, plausible and not named
+    soft = Muscle(MuscleParameters(K=[1000.0] * 5, L=[10.0] * 5, m=[0.01] * 5))
+    t = np.arange(2000) * 1e-3
+    res = simulate(soft, t, {"P_ext": np.full(t.size, 30.0)})
+    X = np.vstack([res[n] for n in POSITIONS])
+    static = np.linalg.solve(soft.stiffness_matrix, -30.0 * np.eye(5)[0])  # x0 away from the origin
+    np.testing.assert_allclose(X[:, -1], static, rtol=1e-6)  # settled by 2 s
+    assert 0.1 < np.abs(X).max() < MAX_DISPLACEMENT
+    assert marker_scale_warnings(POSITIONS, X) == []
 
 
 @pytest.mark.parametrize("k", range(5))
@@ -68,7 +78,7 @@ def test_all_markers_in_mm_or_absolute_positions(clean):
     for X in clean:
         (line,) = marker_scale_warnings(POSITIONS, 1000.0 * X)
         assert "mm (divide by 1000)" in line
-        lab = X + np.array([0.31, 0.36, 0.41, 0.47, 0.52])[:, None]  # lab coordinates, m
+        lab = X + np.array([1.21, 1.26, 1.31, 1.37, 1.42])[:, None]  # lab coordinates, m
         (line,) = marker_scale_warnings(POSITIONS, lab)
         assert "absolute positions" in line and "x4" in line  # the farthest one
 

@@ -10,10 +10,14 @@ them:
 * **one marker out of scale with the others**: its range (max - min over the record) is
   more than :data:`RANGE_RATIO` times the median range of the other markers (the nodes
   of one muscle move by comparable amounts: in the paper's figure C the ranges of
-  ``x0..x4`` are 0.8-24 mm, at most 1.3 times their median);
+  ``x0..x4`` are 0.8-24 mm, at most 1.3 times their median; the tendon's marker next to
+  the origin moves least, so one in mm moves 40 times as far as the others' median);
 * **displacements beyond a muscle's reach**: a marker reaches more than
   :data:`MAX_DISPLACEMENT` from the rest position (a muscle's nodes move by millimetres
-  to a few centimetres; 0.3 mm written in mm reads as 0.3 m).
+  to centimetres; a soft synthetic one, K = 1000 N/m per part under 30 N, by 16 cm;
+  displacements of a few millimetres written in mm read as metres, and lab coordinates
+  are of that order too). Sub-millimetre displacements in mm stay below it: the first
+  rule, or the forces' and the fit's own checks, must catch those.
 
 A third mistake is a reference frame under load (:func:`reference_load_warning`): the
 readers of C3D and TRC files take displacements from a reference frame (the first one
@@ -45,9 +49,9 @@ __all__ = [
 ]
 
 #: Largest displacement from rest (m) taken as plausible for a marker of one muscle.
-MAX_DISPLACEMENT = 0.1
+MAX_DISPLACEMENT = 1.0
 #: Ratio of one marker's range to the median range of the others above which it is named.
-RANGE_RATIO = 100.0
+RANGE_RATIO = 20.0
 #: Share of the largest ``|P_ext|`` above which the load at the markers' zero frame is named.
 LOAD_FRACTION = 0.05
 
