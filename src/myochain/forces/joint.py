@@ -23,9 +23,9 @@ likelihood. What the estimator does, in order:
    of it, at the intensities of each round before its detection, and again at the end.
    A prior mean of the positions from the first samples, held to the steady
    covariance, is off by their noise (a few newtons through a stiff tendon) with a
-   covariance that does not say so; the intensities then grew to absorb it (figure C:
-   100 N^2/s instead of 0.3, likelihood 140 nats lower) and the first detection found
-   steps at the start that were not there.
+   covariance that does not say so; the intensities then grew to absorb it (figure C,
+   P2: 68-102 N^2/s instead of 0.1-11, the likelihood 87-146 nats lower) and a start
+   corrected only once found steps at the start that were not there.
 4. **Smoother** of :mod:`myochain.estimation`: steady-state gains in O(N) on the block
    recursion, and the exact time-varying recursion only in short windows at gaps (a
    missing marker sample, NaN), so that records with gaps cost about what records
