@@ -25,10 +25,10 @@ DESCRIPTION = (
     "every column but t (a record of one displacement, say). Writes every column of "
     "the recording unchanged (so that invert, identify and verify read the output as "
     "they read the input; t as read: time stamps printed rounded become the uniform "
-    "grid they round, and the summary and sidecar say so) and adds, per marker, the smoothed position (xs0..xs4; xs_<m> "
-    "for a marker m of another name), the velocity (v0..v4; v_<m>), the acceleration "
-    "(a0..a4; a_<m>) and the standard deviation sd_<name> of each (SI); the sd_ columns "
-    "mark v and a as estimates."
+    "grid they round, and the summary and sidecar say so) and adds, per marker, the "
+    "smoothed position (xs0..xs4; xs_<m> for a marker m of another name), the velocity "
+    "(v0..v4; v_<m>), the acceleration (a0..a4; a_<m>) and the standard deviation "
+    "sd_<name> of each (SI); the sd_ columns mark v and a as estimates."
 )
 
 

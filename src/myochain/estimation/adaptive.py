@@ -564,6 +564,10 @@ def adaptive_smooth(
         raise ParameterError(f"noise_var must be finite and positive (m^2), got {noise_var!r}")
     if route not in ("auto", "banded", "kalman"):
         raise ParameterError(f"route must be 'auto', 'banded' or 'kalman', got {route!r}")
+    if start is not None:
+        q0, r0 = (float(v) for v in start)
+        if not (np.isfinite(q0) and q0 > 0 and np.isfinite(r0) and r0 > 0):
+            raise ParameterError(f"start must be two positive numbers (q, r), got {start!r}")
 
     def fit(chain: _Chain | _KalmanChain) -> tuple:
         n, K = order, t.size - 1
@@ -572,9 +576,6 @@ def adaptive_smooth(
         r = float(noise_var) if noise_var is not None else _initial_noise(obs_y, spread)
         lam = np.full(K, r * 1e-3)
         if start is not None:
-            q0, r0 = (float(v) for v in start)
-            if not (np.isfinite(q0) and q0 > 0 and np.isfinite(r0) and r0 > 0):
-                raise ParameterError(f"start must be two positive numbers (q, r), got {start!r}")
             lam = np.full(K, q0 * chain.h ** (2 * n - 1))
             r = float(noise_var) if noise_var is not None else r0
         iterations = 0

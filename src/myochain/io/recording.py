@@ -28,6 +28,7 @@ from .._text import decode_utf8
 from ..errors import ParameterTypeError, RecordingError, SignalNameError
 from ..signals import POSITIONS
 from .atomic import atomic_write, atomic_write_text
+from .timegrid import rebuilt_grid
 
 __all__ = ["Recording", "as_recording", "read_recording", "write_csv"]
 
@@ -291,8 +292,6 @@ def read_recording(
     side = read_sidecar_document(path, header, int(t.size))
     if side is not None and isinstance(side.get("metadata"), dict):
         metadata.update(side["metadata"])
-    from .timegrid import rebuilt_grid
-
     t, note = rebuilt_grid(t)
     if note:
         metadata["time"] = note

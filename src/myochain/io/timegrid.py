@@ -59,16 +59,20 @@ def rounded_grid(t: np.ndarray) -> tuple[np.ndarray, float, float] | None:
         return None
     grid = t.mean() + kc * dt
     scale = float(np.max(np.abs(t)))
-    q = None
-    for d in range(MAX_DECIMALS + 1):
-        step = 10.0**-d
-        if np.all(np.abs(t / step - np.rint(t / step)) <= 1e-6 + 1e-12 * scale / step):
-            q = step
-            break
+    decimals = next(
+        (
+            np.full(N, 10.0**-d)
+            for d in range(MAX_DECIMALS + 1)
+            if _whole(t / 10.0**-d, 1e-6 + 1e-12 * scale / 10.0**-d)
+        ),
+        None,
+    )
     # each stamp may be off the grid by half its rounding step (one step for all with a
     # fixed number of decimals, growing with the stamp with a fixed number of
-    # significant digits), plus the fitted line's error
-    for steps in (None if q is None else np.full(N, q), _significant_steps(t)):
+    # significant digits, looked for only when the decimals fail), plus the fitted
+    # line's error
+    for steps_of in (lambda: decimals, lambda: _significant_steps(t)):
+        steps = steps_of()
         if steps is None:
             continue
         q = float(np.max(steps))
@@ -87,9 +91,14 @@ def _significant_steps(t: np.ndarray) -> np.ndarray | None:
     for digits in range(1, 16):
         step = 10.0 ** (e - digits + 1)
         ratio = t / step
-        if np.all(np.abs(ratio - np.rint(ratio)) <= 1e-6 + 8 * np.finfo(float).eps * np.abs(ratio)):
+        if _whole(ratio, 1e-6 + 8 * np.finfo(float).eps * np.abs(ratio)):
             return step
     return None
+
+
+def _whole(ratio: np.ndarray, slack: float | np.ndarray) -> bool:
+    """Whether every stamp over its step is a whole number, to within ``slack``."""
+    return bool(np.all(np.abs(ratio - np.rint(ratio)) <= slack))
 
 
 def rebuilt_grid(t: np.ndarray) -> tuple[np.ndarray, str]:
