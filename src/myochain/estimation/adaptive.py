@@ -213,6 +213,10 @@ class _Chain:
         CF = -(Ci @ F)
         self._CF = CF[which]
         self._FtCF = (-(np.swapaxes(F, 1, 2) @ CF))[which]
+        # the same three laid out (n, n, N - 1), for the traces of :meth:`solve`
+        self._Ci_t, self._CF_t, self._FtCF_t = (
+            np.ascontiguousarray(x.transpose(1, 2, 0)) for x in (self.Ci, self._CF, self._FtCF)
+        )
         N = self.N
         head = np.zeros((2 * n, N, n))  # the terms of interval k in the columns of sample k
         tail = np.zeros((2 * n, N, n))  # those of interval k - 1 in the columns of sample k
@@ -224,15 +228,6 @@ class _Chain:
                 head[n + i - j, :-1, j] = self._CF[:, i, j]
         self._head, self._tail = head, tail[:n]
         self._noise = self.obs.astype(float)
-        # Where the blocks of the factor sit in its band storage: L_kk[i, j] in row
-        # i - j, L_{k+1,k}[i, j] in row n + i - j (zero outside the band).
-        ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-        self._diag_rows = np.where(ii >= jj, ii - jj, 0)
-        self._diag_mask = ii >= jj
-        low = n + ii - jj
-        self._low_rows = np.where(low < 2 * n, low, 0)
-        self._low_mask = low < 2 * n
-        self._cols = jj
 
     def solve(self, lam: np.ndarray, r: float, full: bool = True) -> dict[str, np.ndarray | float]:
         """Means, marginal and neighbour covariances (balanced units) for ``lambda_k, r``.
@@ -251,15 +246,27 @@ class _Chain:
         c = scipy.linalg.cholesky_banded(ab, lower=True, overwrite_ab=True, check_finite=False)
         rhs = np.zeros((N, n))
         rhs[:, 0] = self.y / r
-        c3 = c.reshape(2 * n, N, n).transpose(1, 0, 2)  # (N, 2 n, n) view
-        L = c3[:, self._diag_rows, self._cols] * self._diag_mask
-        B = c3[:-1, self._low_rows, self._cols] * self._low_mask
+        # The blocks of the factor, L_kk[i, j] in band row i - j and L_{k+1,k}[i, j] in
+        # row n + i - j (zero outside the band), laid out (n, n, N): the products below are then
+        # elementwise over the samples, which release the GIL (stacked 4 x 4 matmuls
+        # call BLAS once per block and hold it; in two threads they ran 2-5 times
+        # slower than in one).
+        cb = c.reshape(2 * n, N, n)
+        L = np.zeros((n, n, N))
+        B = np.zeros((n, n, N - 1))
+        for i in range(n):
+            for j in range(n):
+                if i >= j:
+                    L[i, j] = cb[i - j, :, j]
+                if n + i - j < 2 * n:
+                    B[i, j] = cb[n + i - j, :-1, j]
         Li = _lower_inverse(L)
-        W = np.matmul(np.swapaxes(Li, 1, 2), Li)
-        M = np.zeros((N, n, n))
-        np.matmul(B, Li[:-1], out=M[:-1])
-        S = _suffix_scan(W, M)
-        sd = np.sqrt(np.maximum(np.einsum("kii->ki", S), 0.0))
+        W = _products(Li, Li, transpose=True)
+        M = np.zeros((n, n, N))
+        M[..., :-1] = _products(B, Li[..., :-1])
+        St = _suffix_scan(W, M)
+        S = St.transpose(2, 0, 1)  # (N, n, n), a view
+        sd = np.sqrt(np.maximum(np.einsum("iik->ki", St), 0.0))
         mu, refined = self._refined_mean(c, rhs, lam, r, sd)
         logdet = 2.0 * float(np.sum(np.log(c[0])))
         w = mu[1:] - np.einsum("kij,kj->ki", self.F, mu[:-1])
@@ -279,11 +286,11 @@ class _Chain:
             # tr(Ci_k Cov w_k) with w_k = x_{k+1} - F_k x_k: the traces of the blocks of
             # the interval's precision against the joint covariance of the two samples,
             # S_{k+1,k} = -S_{k+1,k+1} M_k.
-            S10 = np.matmul(S[1:], M[:-1])
+            S10 = _products(St[..., 1:], M[..., :-1])
             tr = (
-                np.einsum("kij,kij->k", self.Ci, S[1:])
-                - 2.0 * np.einsum("kij,kij->k", self._CF, S10)
-                + np.einsum("kij,kij->k", self._FtCF, S[:-1])
+                np.einsum("ijk,ijk->k", self._Ci_t, St[..., 1:])
+                - 2.0 * np.einsum("ijk,ijk->k", self._CF_t, S10)
+                + np.einsum("ijk,ijk->k", self._FtCF_t, St[..., :-1])
             )
             out.update(a=a, tr=tr)
         return out
@@ -427,18 +434,38 @@ class _KalmanChain:
 
 
 def _lower_inverse(L: np.ndarray) -> np.ndarray:
-    """Inverses of a stack of lower-triangular matrices ``(K, n, n)`` by substitution."""
-    n = L.shape[1]
+    """Inverses of a stack of lower-triangular matrices laid out ``(n, n, K)``, by
+    substitution."""
+    n = L.shape[0]
     Li = np.zeros_like(L)
-    d = 1.0 / np.einsum("kii->ki", L)
+    d = 1.0 / np.einsum("iik->ik", L)
     for i in range(n):
-        Li[:, i, i] = d[:, i]
+        Li[i, i] = d[i]
         for j in range(i):
-            acc = L[:, i, j] * Li[:, j, j]
+            acc = L[i, j] * Li[j, j]
             for k in range(j + 1, i):
-                acc += L[:, i, k] * Li[:, k, j]
-            Li[:, i, j] = -acc * d[:, i]
+                acc += L[i, k] * Li[k, j]
+            Li[i, j] = -acc * d[i]
     return Li
+
+
+def _products(A: np.ndarray, B: np.ndarray, transpose: bool = False) -> np.ndarray:
+    """``A_k B_k`` (``A_k' B_k`` with ``transpose``) for stacks laid out ``(n, n, K)``.
+
+    One elementwise multiply-add over the ``K`` samples per term: for blocks this small
+    it is as fast as a stacked matmul in one thread, and unlike it it runs in parallel.
+    """
+    n = A.shape[0]
+    C = np.empty((n, n, A.shape[2]))
+    tmp = np.empty(A.shape[2])
+    for i in range(n):
+        for m in range(n):
+            acc = C[i, m]
+            np.multiply(A[0, i] if transpose else A[i, 0], B[0, m], out=acc)
+            for j in range(1, n):
+                np.multiply(A[j, i] if transpose else A[i, j], B[j, m], out=tmp)
+                acc += tmp
+    return C
 
 
 def _solve(chain: _Chain, lam: np.ndarray, r: float) -> tuple[dict, np.ndarray]:
@@ -456,6 +483,11 @@ def _solve(chain: _Chain, lam: np.ndarray, r: float) -> tuple[dict, np.ndarray]:
     raise RuntimeError("the banded posterior precision does not factor")  # pragma: no cover
 
 
+#: Below this many samples the scan of :func:`_suffix_scan` takes stacked matmuls (the
+#: elementwise products' Python overhead, a few microseconds per term, then dominates).
+_SCAN_STACKED = 4096
+
+
 def _suffix_scan(W: np.ndarray, M: np.ndarray) -> np.ndarray:
     """``S_k = W_k + M_k' S_{k+1} M_k`` backwards from ``S_{N-1} = W_{N-1}``, by halving.
 
@@ -463,9 +495,37 @@ def _suffix_scan(W: np.ndarray, M: np.ndarray) -> np.ndarray:
     ``(W_k + M_k' W_{k+1} M_k, M_{k+1} M_k)``. Composing the pairs ``(0, 1), (2, 3), ...``
     leaves the same recursion on the even samples (half as long); once it is solved, each
     odd sample follows from its even successor in one vectorised step. ``O(N)`` work in
-    ``log2 N`` levels, each a few batched products on contiguous halves (an odd length
-    gets a zero map appended, which leaves the recursion as it is: ``M_{N-1} = 0``).
+    ``log2 N`` levels (an odd length gets a zero map appended, which leaves the recursion
+    as it is: ``M_{N-1} = 0``). ``W``, ``M`` and the result are laid out ``(n, n, N)``;
+    levels shorter than :data:`_SCAN_STACKED` go to :func:`_stacked_scan`.
     """
+    n, N = W.shape[0], W.shape[2]
+    if N <= _SCAN_STACKED:
+        S = _stacked_scan(
+            np.ascontiguousarray(W.transpose(2, 0, 1)), np.ascontiguousarray(M.transpose(2, 0, 1))
+        )
+        return np.ascontiguousarray(S.transpose(1, 2, 0))
+    if N % 2:
+        W = np.concatenate([W, np.zeros((n, n, 1))], axis=2)
+        M = np.concatenate([M, np.zeros((n, n, 1))], axis=2)
+    We, Wo, Me, Mo = W[..., 0::2], W[..., 1::2], M[..., 0::2], M[..., 1::2]
+    Wh = _products(Me, _products(Wo, Me), transpose=True)
+    Wh += We
+    Se = _suffix_scan(Wh, _products(Mo, Me))
+    S = np.empty_like(W)
+    S[..., 0::2] = Se
+    nxt = np.zeros_like(Se)
+    nxt[..., :-1] = Se[..., 1:]
+    odd = _products(Mo, _products(nxt, Mo), transpose=True)
+    odd += Wo
+    S[..., 1::2] = odd
+    S = S[..., :N]
+    S[..., -1] = 0.5 * (S[..., -1] + S[..., -1].T)
+    return S
+
+
+def _stacked_scan(W: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """:func:`_suffix_scan` for stacks laid out ``(N, n, n)``, by stacked matmuls."""
     N, n = W.shape[0], W.shape[1]
     if N == 1:
         return 0.5 * (W + np.swapaxes(W, 1, 2))
@@ -478,7 +538,7 @@ def _suffix_scan(W: np.ndarray, M: np.ndarray) -> np.ndarray:
     Wh = np.matmul(np.swapaxes(Me, 1, 2), tmp)
     Wh += We
     Mh = np.matmul(Mo, Me)
-    Se = _suffix_scan(Wh, Mh)
+    Se = _stacked_scan(Wh, Mh)
     S = np.empty_like(W2)
     S[:, 0] = Se
     # S_o = W_o + M_o' S_{o+1} M_o with S_{o+1} the next even one (zero after the end).
