@@ -12,6 +12,7 @@ from myochain import Muscle, ParameterError
 from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
 from myochain.forces import JointOptions, invert, joint_estimate
 from myochain.forces.joint import augmented_model
+from myochain.forces.steps import size_covariance
 
 NODAL = ("f1", "f2", "f3", "f4")
 
@@ -299,3 +300,35 @@ def test_a_crawl_to_the_floor_ends_there(monkeypatch):
                 a, b = nrmse(f[i], est[True].forces[i]), nrmse(f[i], est[False].forces[i])
                 assert a <= 1.05 * b, (i, a, b)
     assert fewer
+
+
+def test_step_size_covariance_is_the_inverse_information_of_the_filter():
+    # Independent route: the steady filter run on a zero record with a unit step of one
+    # force component as known input has the innovations -Gamma_j at the j-th sample
+    # after the step (to the end of the record), so the information between the sizes of
+    # two steps is sum_t X_a(t)' S^-1 X_b(t). The signatures of size_covariance are
+    # matrix powers (cut where less than 1e-4 of the information is left; this filter's
+    # decay within the record): measured 9e-14 of the largest entry, asserted 1e-12, with
+    # two steps 30 samples apart and one 15 samples before the end of the record.
+    muscle = Muscle()
+    N, ks = 400, [100, 130, 250, 385]
+    model = augmented_model(muscle, 1e-3, "element", "random-walk")
+    ssm = model.state_space(np.array([1.0, 2.0, 0.5, 0.01]), NOISE_SD**2)
+    ss = steady_state(ssm, smoother=False)
+    [(members, cov)] = size_covariance(model, ss, ks, None, N)
+    assert members == [0, 1, 2, 3]
+    X = np.zeros((4 * len(ks), 5, N))  # innovations per unit size, (size, marker, sample)
+    for a, k in enumerate(ks):
+        for c in range(4):
+            U = np.zeros((5, N))
+            U[1 + c, k - 1] = 1.0
+            est = kalman_filter(ssm, np.zeros((5, N)), U, x0=np.zeros(model.n_states), steady=ss)
+            X[4 * a + c] = est.innovations
+    Si = np.linalg.inv(ss.S)
+    info = np.einsum("apt,pq,bqt->ab", X, Si, X)
+    ref = np.linalg.inv(info)
+    assert np.abs(cov - ref).max() <= 1e-12 * np.abs(ref).max()
+    # and the two close steps share information: the covariance of the first one's size
+    # given the other's (the detector's) is smaller, by 3.4 times its largest entry here
+    own = np.linalg.inv(info[:4, :4])
+    assert np.abs(ref[:4, :4] - own).max() > 1.0 * np.abs(own).max()

@@ -30,10 +30,13 @@ likelihood. What the estimator does, in order:
    recursion, and the exact time-varying recursion only in short windows at gaps (a
    missing marker sample, NaN), so that records with gaps cost about what records
    without them cost.
-5. **Bands**. The smoother's covariance is conditional on the steps as detected. Each
-   step's size has the covariance of its least-squares fit, which enters the force
-   variance through the smoother's response to a size error (the augmented smoother of
-   de Jong, 1991: exact given the times); its time has a posterior over the neighbouring
+5. **Bands**. The smoother's covariance is conditional on the steps as detected. The
+   steps' sizes have the covariance of their joint least-squares fit at the final
+   intensities (:func:`~myochain.forces.steps.size_covariance`: the detector's, at the
+   larger intensities of the round before, made the bands 1.5-2 times wider than the
+   errors on records of steps), which enters the force variance through the smoother's
+   response to a size error (the augmented smoother of de Jong, 1991: exact given the
+   times); each step's time has a posterior over the neighbouring
    samples (:class:`~myochain.forces.steps.Step`), which moves the mean and widens the
    band by the mixture over the candidate times; the start offset adds its covariance
    the same way. So the sd of every force is per sample: wide at the ends of the record,
@@ -88,6 +91,7 @@ from .steps import (
     detect_steps,
     detection_threshold,
     signatures,
+    size_covariance,
     start_offset,
 )
 
@@ -774,13 +778,45 @@ def _check_record(
     return t, dt, Y, P
 
 
+def _final_sizes(
+    prob: _Problem, ss: SteadyState, found: list[Step]
+) -> tuple[list[Step], list[tuple[list[int], np.ndarray]]]:
+    """The steps' size covariances at the filter the estimate is smoothed with.
+
+    The detector gives each size's covariance at the intensities it ran with, those of the
+    round before, which are larger: the steps were not yet taken out of them. At the final
+    intensities the sizes are fitted jointly (:func:`~.steps.size_covariance`); each step
+    gets its block of that covariance, and the groups carry the blocks between steps. The
+    steps next to a gap keep the covariance of their exact fit (:func:`_refine_near_gaps`)
+    and form no group.
+    """
+    if not found:
+        return found, []
+    near = set(_near_gaps(prob.Y, found)) if prob.gaps else set()
+    free = [i for i in range(len(found)) if i not in near]
+    observed = ~np.isnan(prob.Y)
+    parts = size_covariance(
+        prob.model, ss, [found[i].sample for i in free], observed, prob.Y.shape[1]
+    )
+    steps = list(found)
+    groups = []
+    for members, cov in parts:
+        idx = [free[j] for j in members]
+        for a, i in enumerate(idx):
+            block = cov[N_F * a : N_F * (a + 1), N_F * a : N_F * (a + 1)]
+            steps[i] = dataclasses.replace(steps[i], cov=block)
+        groups.append((idx, cov))
+    return steps, groups
+
+
 class _Bands:
     """The variance of any linear combination of the force components, per sample.
 
     The smoother's (conditional on the steps) plus, for each step, its size covariance
-    through the smoother's response to a size error and the spread of the mixture over its
-    candidate times, and the start offset's covariance through the smoother's response to
-    an offset of the prior mean (see the module notes).
+    through the smoother's response to a size error (and, for two steps in one of
+    ``groups``, the covariance of their sizes through both responses) and the spread of
+    the mixture over its candidate times, and the start offset's covariance through the
+    smoother's response to an offset of the prior mean (see the module notes).
     """
 
     def __init__(
@@ -790,8 +826,10 @@ class _Bands:
         est: StateEstimate,
         steps: list[Step],
         start_cov: np.ndarray,
+        groups: list[tuple[list[int], np.ndarray]] | None = None,
     ) -> None:
         self.model = model
+        self.groups = [g for g in groups or [] if len(g[0]) > 1]
         N = est.n_samples
         self.N = N
         ss = est.steady
@@ -857,6 +895,18 @@ class _Bands:
             var[:, lo:hi] += (((flat @ s.cov) * flat) @ ones).reshape(hi - lo, -1).T
             s1, s2, a, b = self._time_moments(s)
             var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
+        for members, cov in self.groups:  # the covariances between the sizes of two steps
+            for a, i in enumerate(members):
+                ki = self.steps[i].sample
+                for b in range(a + 1, len(members)):
+                    kj = self.steps[members[b]].sample
+                    lo, hi = max(0, kj - L), min(N, ki + L + 1)
+                    if lo >= hi:
+                        break
+                    cij = cov[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)]
+                    si = MA[lo - ki + L : hi - ki + L]
+                    sj = MA[lo - kj + L : hi - kj + L]
+                    var[:, lo:hi] += 2.0 * np.einsum("tmc,cd,tmd->mt", si, cij, sj)
         n0 = min(L, N)
         MA0 = M @ self.A0[:n0]
         var[:, :n0] += np.sum((MA0 @ self.start_cov) * MA0, axis=2).T
@@ -1013,8 +1063,9 @@ def joint_estimate(
         found = _gap_step_times(prob, q_det, r_det, found)
     start_cov = prob.correct_start(q, r, as_jumps(found))
     out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
+    found, groups = _final_sizes(prob, ss, found)
     lev = slice(N_MUSCLE, N_MUSCLE + N_F)
-    bands = _Bands(model, model.state_space(q, r), out, found, start_cov)
+    bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups)
     theta = out.smoothed[lev] + bands.time_shift()
     Tz = model.forces
     # keep the covariance windows and the innovations only (the means are copied out)

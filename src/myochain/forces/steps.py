@@ -46,6 +46,7 @@ __all__ = [
     "detect_jumps",
     "detect_steps",
     "detection_threshold",
+    "size_covariance",
     "start_offset",
     "signatures",
 ]
@@ -56,6 +57,10 @@ MAX_SIGNATURE = 2000
 TIME_WINDOW = 25
 #: Steps found closer than this (samples) are one step, at the larger one's time.
 MIN_SEPARATION = 3
+#: Most steps whose sizes :func:`size_covariance` treats jointly; in a longer chain of
+#: steps (each within a signature of the next) each size's covariance is the one given
+#: the others.
+MAX_JOINT = 64
 #: Samples on each side of a gap within which the detector takes one step (the steady
 #: signatures do not hold there: the rest of a mismatched one is not a new step).
 GAP_MARGIN = 50
@@ -168,14 +173,14 @@ def _observed_precision(S: np.ndarray, ok: np.ndarray) -> np.ndarray:
 
 def _observed_information(
     Gam: np.ndarray, GS: np.ndarray, ss: SteadyState, observed: np.ndarray | None, N: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The information ``C(k)`` of a step at each sample, exact where its signature is cut
     by the end of the record or meets a missing marker.
 
-    Returns ``(Ccum, special, pos, Cinv_sp, gap_t)``: cumulative information over the
-    signature, the samples with their own ``C(k)``, their index into ``Cinv_sp`` (its
-    pseudo-inverse there) and the samples with a missing marker. ``GS`` is
-    ``S^-1 Gamma_j``.
+    Returns ``(Ccum, special, pos, C_sp, Cinv_sp, gap_t)``: cumulative information over
+    the signature, the samples with their own ``C(k)``, their index into ``C_sp`` (that
+    information) and ``Cinv_sp`` (its pseudo-inverse) and the samples with a missing
+    marker. ``GS`` is ``S^-1 Gamma_j``.
     """
     L, p, m = Gam.shape
     Si = np.linalg.inv(ss.S)
@@ -213,7 +218,7 @@ def _observed_information(
             a, b = int(gap_t[c0]), int(gap_t[c1 - 1]) + 1
             ks = np.arange(max(0, a - L + 1), b)
             C_sp[pos[ks]] -= psi[key][np.minimum(b - ks, L)] - psi[key][np.maximum(a - ks, 0)]
-    return Ccum, special, pos, np.linalg.pinv(C_sp, hermitian=True), gap_t
+    return Ccum, special, pos, C_sp, np.linalg.pinv(C_sp, hermitian=True), gap_t
 
 
 def start_offset(
@@ -260,6 +265,84 @@ def start_offset(
                 C += Gam[j, ok].T @ np.linalg.solve(ss.S[np.ix_(ok, ok)], Gam[j, ok])
     cov = np.linalg.pinv(C, hermitian=True)
     return cov @ d, cov
+
+
+def size_covariance(
+    model: AugmentedModel,
+    ss: SteadyState,
+    samples: list[int],
+    observed: np.ndarray | None,
+    N: int,
+) -> list[tuple[list[int], np.ndarray]]:
+    """Covariance of the steps' sizes given their times, jointly, at the filter ``ss``.
+
+    The sizes are the generalised least-squares fit of the steps' signatures to the
+    innovations, so their covariance is the inverse of the information matrix whose
+    blocks are ``C(k_a)`` (:func:`_observed_information`: cut at the end of the record,
+    without the missing markers' rows) and, for two steps ``m = k_b - k_a`` samples apart,
+    ``sum_i Gamma_{i+m}' S^-1 Gamma_i`` (the overlap of their signatures; the missing
+    rows are not taken out of it). Steps more than a signature apart share no
+    information: the steps are split where that happens, and a chain longer than
+    :data:`MAX_JOINT` steps gets, per step, the covariance given the others.
+
+    Parameters
+    ----------
+    model, ss : AugmentedModel, SteadyState
+        The model and the steady-state filter (the one the estimate is smoothed with).
+    samples : list of int
+        The steps' times, increasing.
+    observed : numpy.ndarray of bool, shape (5, N), optional
+        Which marker samples were measured (all when None).
+    N : int
+        Samples in the record.
+
+    Returns
+    -------
+    list of (list of int, numpy.ndarray)
+        Groups of steps (indices into ``samples``) and their joint covariance
+        ``(4 m, 4 m)`` (N^2), in time order.
+    """
+    if not samples:
+        return []
+    Gam = signatures(model, ss, N)
+    L = Gam.shape[0]
+    GS = np.einsum("cd,jdk->jck", np.linalg.inv(ss.S), Gam)
+    Ccum, special, pos, C_sp, _, _ = _observed_information(Gam, GS, ss, observed, N)
+    ks = [int(k) for k in samples]
+    cuts = [0] + [i for i in range(1, len(ks)) if ks[i] - ks[i - 1] >= L] + [len(ks)]
+    out = []
+    for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True):
+        group = list(range(c0, c1))
+        if len(group) > MAX_JOINT:  # each given the others (one inverse where C(k) is C)
+            inner = np.linalg.pinv(Ccum[L], hermitian=True)
+            out += [
+                ([i], np.linalg.pinv(C_sp[pos[ks[i]]], hermitian=True) if special[ks[i]] else inner)
+                for i in group
+            ]
+            continue
+        n = len(group)
+        info = np.zeros((N_F * n, N_F * n))
+        for a, ia in enumerate(group):
+            info[N_F * a : N_F * (a + 1), N_F * a : N_F * (a + 1)] = _own(
+                Ccum, special, pos, C_sp, ks[ia], L
+            )
+            for b in range(a + 1, n):
+                m = ks[group[b]] - ks[ia]
+                top = min(L - m, N - ks[group[b]])
+                if top <= 0:
+                    break
+                cross = np.einsum("jci,jck->ik", Gam[m : m + top], GS[:top])
+                info[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)] = cross
+                info[N_F * b : N_F * (b + 1), N_F * a : N_F * (a + 1)] = cross.T
+        out.append((group, np.linalg.pinv(info, hermitian=True)))
+    return out
+
+
+def _own(
+    Ccum: np.ndarray, special: np.ndarray, pos: np.ndarray, C_sp: np.ndarray, k: int, L: int
+) -> np.ndarray:
+    """The information ``C(k)`` of one step (4, 4)."""
+    return C_sp[pos[k]] if special[k] else Ccum[L]
 
 
 def _merge(found: dict[int, np.ndarray], sep: int) -> dict[int, np.ndarray]:
@@ -351,7 +434,7 @@ def detect_steps(
         ``first .. stop - 1``."""
         return (GS_rows[first * p : stop * p] @ size).reshape(stop - first, p).T
 
-    Ccum, special, pos, Cinv_sp, gap_t = _observed_information(Gam, GS, ss, observed, N)
+    Ccum, special, pos, _, Cinv_sp, gap_t = _observed_information(Gam, GS, ss, observed, N)
     # R[m] = sum_{j < L - m} Gamma_j^T S^-1 Gamma_{j+m}, by FFT over j
     nfft = scipy.fft.next_fast_len(2 * L, real=True)
     Ga = scipy.fft.rfft(Gam, nfft, axis=0)
