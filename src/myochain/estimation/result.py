@@ -107,14 +107,24 @@ class DecayWindow(Window):
     def quadratic(self, M: np.ndarray) -> np.ndarray:
         """``diag(M P_k M')`` at every sample of the window, shape (m, stop - start)."""
         base, A, E, blocks = self._parts
-        out = np.empty((M.shape[0], self.stop - self.start))
+        m, n = M.shape
+        out = np.empty((m, self.stop - self.start))
         steady = np.sum((M @ base) * M, axis=1)
         ME = np.sum((M @ E) * M, axis=2)  # (B, m): the same for every block
-        for lo, hi, D in blocks:
-            b = hi - lo
+        # diag(M A_j D A_j' M') = sum_ab (M A_j)[:, a] (M A_j)[:, b] D[a, b]: for all the
+        # blocks of one length at once, one product of their D (as rows) with the table
+        # of those outer products (a record of 1e6 samples has thousands of blocks)
+        by_length: dict[int, list[int]] = {}
+        for i, (lo, hi, _) in enumerate(blocks):
+            by_length.setdefault(hi - lo, []).append(i)
+        for b, members in by_length.items():
             MA = M @ A[:b]  # (b, m, n)
-            q = np.sum((MA @ D) * MA, axis=2) + ME[:b]
-            out[:, lo - self.start : hi - self.start] = (q[::-1] + steady).T
+            outer = (MA[:, :, :, None] * MA[:, :, None, :]).reshape(b * m, n * n)
+            Ds = np.stack([blocks[i][2] for i in members]).reshape(len(members), n * n)
+            q = (Ds @ outer.T).reshape(len(members), b, m) + ME[:b]
+            for g, i in enumerate(members):
+                lo, hi, _ = blocks[i]
+                out[:, lo - self.start : hi - self.start] = (q[g, ::-1] + steady).T
         return out
 
     def diagonal(self) -> np.ndarray:

@@ -802,8 +802,8 @@ def _final_sizes(
     groups = []
     for members, cov in parts:
         idx = [free[j] for j in members]
-        for a, i in enumerate(idx):
-            block = cov[N_F * a : N_F * (a + 1), N_F * a : N_F * (a + 1)]
+        for a, i in enumerate(idx):  # (one step alone keeps the array: steps share it)
+            block = cov if len(idx) == 1 else cov[N_F * a : N_F * (a + 1), N_F * a : N_F * (a + 1)]
             steps[i] = dataclasses.replace(steps[i], cov=block)
         groups.append((idx, cov))
     return steps, groups
@@ -873,6 +873,9 @@ class _Bands:
     def _time_moments(self, s: Step) -> tuple[np.ndarray, np.ndarray, int, int]:
         """``E[delta_j]`` and ``E[delta_j^2]`` on [lo, hi), ``delta_j = 1{j >= tau} -
         1{j >= k}`` for the step's time ``tau``."""
+        if s.offsets.size == 1 and s.offsets[0] == 0:  # known to the sample: no spread
+            k = min(max(s.sample, 0), self.N)
+            return np.zeros(0), np.zeros(0), k, k
         k = s.sample
         lo = max(0, k + int(s.offsets.min()))
         hi = min(self.N, k + int(s.offsets.max()) + 1)
@@ -886,13 +889,16 @@ class _Bands:
         var = self.est.variances("smoothed", M @ self.Tz)
         L, N = self.L, self.N
         MA = M @ self.A  # (2 L + 1, m, 4): the response of M theta, for every step
+        flat = MA.reshape(-1, MA.shape[2])
         ones = np.ones(MA.shape[2])
+        kernels: dict[int, np.ndarray] = {}  # per size covariance (steps may share one)
         for s in self.steps:
             k = s.sample
             lo, hi = max(0, k - L), min(N, k + L + 1)
-            seg = MA[lo - k + L : hi - k + L]  # (hi - lo, m, 4)
-            flat = seg.reshape(-1, seg.shape[2])  # the size's covariance: two products
-            var[:, lo:hi] += (((flat @ s.cov) * flat) @ ones).reshape(hi - lo, -1).T
+            key = id(s.cov)
+            if key not in kernels:  # the size's covariance over the whole response
+                kernels[key] = (((flat @ s.cov) * flat) @ ones).reshape(2 * L + 1, -1).T
+            var[:, lo:hi] += kernels[key][:, lo - k + L : hi - k + L]
             s1, s2, a, b = self._time_moments(s)
             var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
         for members, cov in self.groups:  # the covariances between the sizes of two steps
