@@ -332,3 +332,21 @@ def test_step_size_covariance_is_the_inverse_information_of_the_filter():
     # given the other's (the detector's) is smaller, by 3.4 times its largest entry here
     own = np.linalg.inv(info[:4, :4])
     assert np.abs(ref[:4, :4] - own).max() > 1.0 * np.abs(own).max()
+
+
+def test_signature_correlation_in_blocks_is_the_direct_sum():
+    # d[i, k] = sum_j sum_c Gam[j, c, i] W[c, k + j] (W zero past its end), by the direct
+    # sum, against the one-transform route (a short record) and the overlap-save blocks (a
+    # record of more than eight signatures): FFT rounding, measured 7e-16 and 8e-16 of the
+    # largest value, bound 5e-15.
+    from myochain.forces.steps import _correlate
+
+    rng = np.random.default_rng(11)
+    Gam = rng.standard_normal((60, 5, 4)) * np.exp(-np.arange(60) / 15.0)[:, None, None]
+    for N in (300, 5000):
+        W = rng.standard_normal((5, N))
+        ref = np.zeros((4, N))
+        for j in range(60):
+            ref[:, : N - j] += np.einsum("ci,ck->ik", Gam[j], W[:, j:])
+        got = _correlate(W, Gam)
+        assert np.abs(got - ref).max() <= 5e-15 * np.abs(ref).max()
