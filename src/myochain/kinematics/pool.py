@@ -7,7 +7,10 @@ oversubscribe the cores, and a map inside a map runs in its caller's thread. Pie
 records shorter than :data:`MIN_SAMPLES` run in the caller's thread too: their numpy
 calls are short, the GIL changes hands between them at every call, and two threads were
 slower than one on 1e4 samples (0.7 times the speed). The banded Cholesky factorisation
-of the adaptive model holds the GIL (about a tenth of its solve). Each piece is computed
+of the adaptive model holds the GIL (about a tenth of its solve), and so do numpy's
+stacked products of small matrices (``matmul`` on ``(N, 4, 4)`` arrays calls BLAS once
+per matrix: in two threads they ran 2-5 times slower than in one), which is why the
+adaptive solve multiplies its blocks elementwise over the samples. Each piece is computed
 alone, in the same order of operations: the results do not depend on the threads.
 """
 
