@@ -119,7 +119,8 @@ class InternalForces:
             lines.append(
                 f"  line 1 of eq. 7 (kernels of eqs. 8-9): median |residual| {np.median(r):.3g} N, "
                 f"max {r.max():.3g} N at t = {self.t[int(np.argmax(r))]:.4g} s (the kernel "
-                "amplifies the interpolation of x0 by L0^2/m1 where the motion has kinks)"
+                "amplifies the interpolation of x0 by L0^2/m1 where the motion has kinks: "
+                "load steps, and the first samples, where the kernels start from rest)"
             )
         lines.extend(f"  {n}" for n in self.notes)
         obs = getattr(self.joint, "observability", None)
