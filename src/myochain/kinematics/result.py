@@ -170,7 +170,9 @@ class KinematicsResult:
     def to_pandas(self):  # noqa: ANN201 - pandas is imported lazily
         """Table with ``t`` (s), positions, velocities, accelerations and their ``sd_`` columns.
 
-        Columns: ``t, x0.., v0.., a0.., sd_x0.., sd_v0.., sd_a0..`` (SI units).
+        Columns: ``t, x0.., v0.., a0.., sd_x0.., sd_v0.., sd_a0..`` (SI units): the
+        smoothed positions under the markers' names. ``myochain smooth`` writes them as
+        ``xs0..`` (``xs_m`` for a marker ``m``) beside the raw markers it keeps.
         """
         import pandas as pd
 
