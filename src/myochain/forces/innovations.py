@@ -89,6 +89,13 @@ class InnovationCheck:
             )
         if bad_white:
             parts.append("correlated innovations at " + ", ".join(f"x{i}" for i in bad_white))
+        if not bad_scale:  # white noise of the right size, a slow error left in it
+            return (
+                parts[0] + ": the model does not follow these markers; likely causes are "
+                "forces that change in a way their prior lags behind (the bands may then miss "
+                "while they change), wrong K or L (check the identification's diagnostics), "
+                "or a marker on the wrong node or drifting"
+            )
         return (
             "; ".join(parts) + ": the model does not explain these markers; likely causes are "
             "wrong K or L (check the identification's diagnostics), a marker on the wrong "
