@@ -123,3 +123,27 @@ def test_bad_options(balanced):
     gap[2, 40] = np.nan
     with pytest.raises(ParameterError, match="NaN"):
         balance_test(Muscle(), T, gap, balanced["P_ext"])
+
+
+def test_a_gap_leaves_the_balance_test_to_the_longest_complete_stretch(unbalanced):
+    # A 30 ms gap in x2 at 0.10-0.13 s: invert tests the 0.13-0.50 s stretch, and its
+    # result is balance_test's on that stretch given directly (the same statistic, to
+    # rounding), here on unbalanced data (P11 = 1.2 P12), which it still rejects. With a
+    # gap every 0.15 s no stretch lasts 0.2 s: no test, and the note says why.
+    from myochain import Recording
+    from myochain.forces import invert
+
+    Y = noisy(unbalanced, 11)
+    Y[2, 100:130] = np.nan
+    cols = {f"x{k}": Y[k] for k in range(5)} | {"P_ext": unbalanced["P_ext"]}
+    res = invert(Muscle(), Recording(T, cols), "joint", kernel_residual=False)
+    direct = balance_test(Muscle(), T[130:], Y[:, 130:], unbalanced["P_ext"][130:], alpha=ALPHA)
+    assert res.balance.p_value == pytest.approx(direct.p_value, rel=1e-9, abs=1e-300)
+    assert not res.balance.balanced
+    assert any("balance test on 0.13-0.5 s, the longest stretch" in n for n in res.notes)
+    Y2 = noisy(unbalanced, 11)
+    Y2[2, 150::150] = np.nan
+    cols2 = {f"x{k}": Y2[k] for k in range(5)} | {"P_ext": unbalanced["P_ext"]}
+    res2 = invert(Muscle(), Recording(T, cols2), "joint", kernel_residual=False)
+    assert res2.balance is None
+    assert any("no stretch of 0.2 s without missing markers" in n for n in res2.notes)

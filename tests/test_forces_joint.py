@@ -156,7 +156,10 @@ def test_gap_keeps_steps_and_accuracy(fine, truth, start):
     for n in NODAL:
         assert nrmse(truth[n], res[n]) <= limit * nrmse(truth[n], base[n]), n
         assert np.mean(np.abs(res[n] - truth[n]) <= 1.96 * res.sd[n]) >= 0.9, n
-    assert res.balance is None
+    # the balance test runs on the longest stretch without the gap (0.25-0.5 s, 0-0.4 s)
+    # and accepts figure C's balanced forces
+    assert res.balance is not None and res.balance.balanced
+    assert any("the longest stretch without missing markers" in n for n in res.notes)
 
 
 def test_bad_options_and_shapes(fine):

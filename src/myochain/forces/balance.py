@@ -33,7 +33,14 @@ from ..errors import ParameterError
 from ..model import Muscle, as_muscle
 from ..parameters import N_PARTS, MuscleParameters
 
-__all__ = ["BalanceSpan", "BalanceTest", "balance_test", "imbalance"]
+__all__ = [
+    "BalanceSpan",
+    "BalanceTest",
+    "balance_test",
+    "complete_stretch",
+    "imbalance",
+    "MIN_STRETCH",
+]
 
 
 def imbalance(
@@ -150,6 +157,35 @@ class BalanceTest:
         import pandas as pd
 
         return pd.DataFrame([s.__dict__ for s in self.spans])
+
+
+#: Shortest stretch without missing markers (s) that the balance test is run on.
+MIN_STRETCH = 0.2
+
+
+def complete_stretch(t: np.ndarray, markers: np.ndarray) -> tuple[int, int] | None:
+    """The longest stretch of samples where no marker is missing.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times in s.
+    markers : numpy.ndarray, shape (5, N)
+        Marker displacements; NaN marks a missing sample.
+
+    Returns
+    -------
+    (int, int) or None
+        ``(first, last + 1)`` of the longest stretch (the first of equal ones), or None
+        when it lasts less than :data:`MIN_STRETCH`.
+    """
+    ok = np.all(np.isfinite(np.asarray(markers, dtype=float)), axis=0).astype(np.int8)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok, [0]])))
+    runs = list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+    if not runs:
+        return None
+    a, b = max(runs, key=lambda ab: ab[1] - ab[0])
+    return (int(a), int(b)) if t[b - 1] - t[a] >= MIN_STRETCH else None
 
 
 def _span_edges(t: np.ndarray, span: float) -> list[tuple[int, int]]:

@@ -48,7 +48,7 @@ from ..model import Muscle, as_muscle, is_piecewise
 from ..parameters import MuscleParameters
 from ..signals import ACCELERATIONS, NODAL_FORCES, POSITIONS, VELOCITIES
 from .augmented import INTENSITY_UNITS
-from .balance import balance_test
+from .balance import MIN_STRETCH, balance_test, complete_stretch
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
 from .innovations import check_innovations
 from .joint import JointOptions
@@ -463,26 +463,36 @@ def invert(
             sd.update({n: sdf[i] for i, n in enumerate(NODAL_FORCES)})
     signals = {n: f[i] for i, n in enumerate(NODAL_FORCES)}
     balance = None
-    if not np.isnan(markers).any() and linear is not None:
+    gaps = bool(np.isnan(markers).any())
+    stretch = complete_stretch(t, markers) if gaps else (0, t.size)
+    if stretch is not None and linear is not None:
+        lo, hi = stretch
         tendon_cov = quality.tendon_covariance(linear.params.K[4], linear.params.L[4])
         balance = balance_test(
             linear,
-            t,
-            markers,
-            P_ext,
+            t[lo:hi],
+            markers[:, lo:hi],
+            P_ext[lo:hi],
             noise_sd=noise_sd,
             span=span,
             alpha=alpha,
-            derivatives=(v, a) if exact_kin else None,
+            derivatives=(v[:, lo:hi], a[:, lo:hi]) if exact_kin else None,
             tendon_cov=tendon_cov,
         )
+        if gaps:
+            notes.append(
+                f"balance test on {t[lo]:.4g}-{t[hi - 1]:.4g} s, the longest stretch without "
+                "missing markers"
+            )
         if tendon_cov is not None:
             notes.append(
                 "balance test with the standard errors of K4 and L4 (the origin tendon's "
                 "coefficients, the only ones it depends on besides the masses)"
             )
-    elif np.isnan(markers).any():
-        notes.append("balance test not run on the whole record: markers have gaps")
+    elif gaps:
+        notes.append(
+            f"balance test not run: no stretch of {MIN_STRETCH:g} s without missing markers"
+        )
     if balance is not None and not balance.balanced:
         warns.append(
             "the balance test rejects balanced forces; wrong K or L produce the same symptom"

@@ -47,17 +47,13 @@ def _observability(joint: Any) -> tuple[list[str], Any]:
 
 def _balance_without_gaps(ctx: ReportContext, rec: Any, joint: Any) -> tuple[Any, str]:
     """The balance test on the longest stretch where no marker is missing."""
-    import numpy as np
-
-    from ..forces.balance import balance_test
-    from .recording_section import missing_spans
+    from ..forces.balance import MIN_STRETCH, balance_test, complete_stretch
 
     X = rec.markers
-    spans = missing_spans(np.where(np.all(np.isfinite(X), axis=0), 0.0, np.nan))
-    edges = [0] + [e for span in spans for e in span] + [rec.t.size]
-    a, b = max(zip(edges[::2], edges[1::2], strict=True), key=lambda ab: ab[1] - ab[0])
-    if rec.t[min(b, rec.t.size) - 1] - rec.t[a] < 0.2:
-        return None, "Balance test: no stretch of 0.2 s without missing markers."
+    stretch = complete_stretch(rec.t, X)
+    if stretch is None:
+        return None, f"Balance test: no stretch of {MIN_STRETCH:g} s without missing markers."
+    a, b = stretch
     test = balance_test(ctx.muscle, rec.t[a:b], X[:, a:b], rec.P_ext[a:b])
     head = str(test).splitlines()[0]
     return test, (
