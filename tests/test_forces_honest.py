@@ -234,3 +234,21 @@ def test_rejected_balance_names_the_parameters():
     assert res.balance is not None and not res.balance.balanced
     said = " ".join(res.warnings)
     assert "rejects balanced forces" in said and "wrong K or L" in said
+
+
+def test_spectral_density_is_scipys_welch():
+    # The observability view's Welch estimate (Hann, half overlap, linear detrend, one-sided
+    # density) against scipy.signal.welch with those settings, on random walks plus a line
+    # at an odd and an even segment length: the same to rounding (measured 1e-15-3e-15
+    # relative), bound 2e-14.
+    import scipy.signal
+
+    from myochain.forces.observability import _welch_linear
+
+    rng = np.random.default_rng(3)
+    for N, nper in ((3001, 512), (20000, 2500), (9999, 1001)):
+        X = rng.standard_normal((3, N)).cumsum(axis=1) + np.sin(0.3 * np.arange(N))
+        f_ref, P_ref = scipy.signal.welch(X, fs=1e3, nperseg=nper, detrend="linear", axis=1)
+        f, P = _welch_linear(X, 1e3, nper)
+        assert np.array_equal(f, f_ref)
+        assert np.abs(P - P_ref).max() <= 2e-14 * np.abs(P_ref).max()
