@@ -873,9 +873,6 @@ class _Bands:
     def _time_moments(self, s: Step) -> tuple[np.ndarray, np.ndarray, int, int]:
         """``E[delta_j]`` and ``E[delta_j^2]`` on [lo, hi), ``delta_j = 1{j >= tau} -
         1{j >= k}`` for the step's time ``tau``."""
-        if s.offsets.size == 1 and s.offsets[0] == 0:  # known to the sample: no spread
-            k = min(max(s.sample, 0), self.N)
-            return np.zeros(0), np.zeros(0), k, k
         k = s.sample
         lo = max(0, k + int(s.offsets.min()))
         hi = min(self.N, k + int(s.offsets.max()) + 1)

@@ -325,18 +325,15 @@ def size_covariance(
     Gam = signatures(model, ss, N)
     L = Gam.shape[0]
     GS = np.einsum("cd,jdk->jck", np.linalg.inv(ss.S), Gam)
-    Ccum, special, pos, C_sp, _, _ = _observed_information(Gam, GS, ss, observed, N)
+    Ccum, special, pos, C_sp, Cinv_sp, _ = _observed_information(Gam, GS, ss, observed, N)
+    inner = np.linalg.pinv(Ccum[L], hermitian=True)  # shared by every step not near an end
     ks = [int(k) for k in samples]
     cuts = [0] + [i for i in range(1, len(ks)) if ks[i] - ks[i - 1] >= L] + [len(ks)]
     out = []
     for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True):
         group = list(range(c0, c1))
-        if len(group) > MAX_JOINT:  # each given the others (one inverse where C(k) is C)
-            inner = np.linalg.pinv(Ccum[L], hermitian=True)
-            out += [
-                ([i], np.linalg.pinv(C_sp[pos[ks[i]]], hermitian=True) if special[ks[i]] else inner)
-                for i in group
-            ]
+        if len(group) > MAX_JOINT:  # each given the others
+            out += [([i], Cinv_sp[pos[ks[i]]] if special[ks[i]] else inner) for i in group]
             continue
         n = len(group)
         info = np.zeros((N_F * n, N_F * n))

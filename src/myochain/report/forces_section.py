@@ -45,23 +45,6 @@ def _observability(joint: Any) -> tuple[list[str], Any]:
     return [], view
 
 
-def _balance_without_gaps(ctx: ReportContext, rec: Any, joint: Any) -> tuple[Any, str]:
-    """The balance test on the longest stretch where no marker is missing."""
-    from ..forces.balance import MIN_STRETCH, balance_test, complete_stretch
-
-    X = rec.markers
-    stretch = complete_stretch(rec.t, X)
-    if stretch is None:
-        return None, f"Balance test: no stretch of {MIN_STRETCH:g} s without missing markers."
-    a, b = stretch
-    test = balance_test(ctx.muscle, rec.t[a:b], X[:, a:b], rec.P_ext[a:b])
-    head = str(test).splitlines()[0]
-    return test, (
-        f"{head} (on {rec.t[a]:.4g}-{rec.t[b - 1]:.4g} s, the longest stretch without "
-        "missing markers)"
-    )
-
-
 def forces_section(ctx: ReportContext) -> Section:
     """Recover the internal forces by the joint model; with a simulated truth, every model.
 
@@ -75,6 +58,7 @@ def forces_section(ctx: ReportContext) -> Section:
     -------
     Section
     """
+    from ..forces.balance import MIN_STRETCH
     from ..forces.inversion import invert
     from ..forces.metrics import nrmse
 
@@ -98,10 +82,10 @@ def forces_section(ctx: ReportContext) -> Section:
     ctx.results["forces"] = joint
     obs_lines, obs = _observability(joint)
     texts.extend(obs_lines)
+    # invert tests the longest stretch without missing markers; none when it is short
     balance = joint.balance
     if balance is None:
-        balance, line = _balance_without_gaps(ctx, rec, joint)
-        texts.append(line)
+        texts.append(f"Balance test: no stretch of {MIN_STRETCH:g} s without missing markers.")
     if balance is not None:
         verdict = (
             "the recording is consistent with balanced forces (eq. 5)"
