@@ -234,6 +234,15 @@ def test_rejected_balance_names_the_parameters():
     assert res.balance is not None and not res.balance.balanced
     said = " ".join(res.warnings)
     assert "rejects balanced forces" in said and "wrong K or L" in said
+    # Each of the twelve element steps changes one nodal force: the detector fits steps
+    # along one element force (or one part's balanced force) each. Measured on this
+    # record: twelve steps, each along one direction, worst nodal NRMSE 10.2 % (f4, next
+    # to the stiff tendon, whose steps are timed to 2-3 samples); with free steps of all
+    # four components it was 29.2 % (a missed f4 step whose size went to its
+    # neighbours). Bound 13 %.
+    steps = res.joint.steps
+    assert len(steps) == 12 and all(s.directions.shape[1] == 1 for s in steps)
+    assert max(_nrmse(res, truth, n) for n in NODAL_FORCES) <= 0.13
 
 
 def test_spectral_density_is_scipys_welch():

@@ -6,13 +6,14 @@ independent implementation) and the exact time-varying smoother of the estimatio
 
 import numpy as np
 import pytest
+import scipy.linalg
 from _forces_cases import NOISE_SD, figure_c_fine, held_forces, noisy_recording, nrmse
 
 from myochain import Muscle, ParameterError
 from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
 from myochain.forces import JointOptions, invert, joint_estimate
-from myochain.forces.joint import augmented_model
-from myochain.forces.steps import size_covariance
+from myochain.forces.joint import augmented_model, basis_matrix
+from myochain.forces.steps import detect_steps, size_covariance, step_directions
 
 NODAL = ("f1", "f2", "f3", "f4")
 
@@ -39,9 +40,13 @@ def test_figure_c_nodal_forces(fine, truth, seed):
     est = res.joint
     # the noise the data were made with (measured within 4 %)
     assert est.noise_sd == pytest.approx(NOISE_SD, rel=0.1)
-    # one step, at 0.4 s; the switch-on within the first interval is the start value
-    times = sorted(t for t, _ in est.jumps)
-    assert len(times) == 1 and abs(times[0] - 0.4) <= 0.003
+    # the step at 0.4 s (the switch-on within the first interval is the start value).
+    # Along the seven step directions the detector is more sensitive than free steps:
+    # on seed 202 it adds a step of 0.2 N at 0.349 s where the forces are constant (a
+    # false alarm); so any other step is small, below 0.5 N in every nodal force
+    T = basis_matrix(est.basis)
+    big = [t for t, size in est.jumps if np.abs(T @ size).max() >= 0.5]
+    assert len(big) == 1 and abs(big[0] - 0.4) <= 0.003
 
 
 def test_nodal_basis(fine, truth):
@@ -335,6 +340,41 @@ def test_step_size_covariance_is_the_inverse_information_of_the_filter():
     # given the other's (the detector's) is smaller, by 3.4 times its largest entry here
     own = np.linalg.inv(info[:4, :4])
     assert np.abs(ref[:4, :4] - own).max() > 1.0 * np.abs(own).max()
+    # Steps along directions (one element force each, the first along two at once): the
+    # fit is of their coefficients, so the covariance is B (B' info B)^-1 B' with B the
+    # block-diagonal directions, from the same filter responses (measured 1e-13).
+    U = step_directions(model)
+    picks = [[0, 3], [4], [6], [2]]
+    bases = [U[:, p] for p in picks]
+    [(_, cov_b)] = size_covariance(model, ss, ks, None, N, bases)
+    B = scipy.linalg.block_diag(*bases)
+    ref_b = B @ np.linalg.inv(B.T @ info @ B) @ B.T
+    assert np.abs(cov_b - ref_b).max() <= 1e-12 * np.abs(ref_b).max()
+    # a size known to lie along its direction is better determined than a free one (the
+    # nodal f4 of the third step, along e4: measured 0.56 times its free sd)
+    T4 = model.T[3]
+    free_sd = np.sqrt(T4 @ ref[8:12, 8:12] @ T4)
+    along_sd = np.sqrt(T4 @ ref_b[8:12, 8:12] @ T4)
+    assert along_sd < 0.7 * free_sd
+
+
+def test_detector_false_alarms_along_directions_stay_below_alpha():
+    # Innovations of a correct model (white, covariance S): a step found anywhere is a
+    # false alarm. Along the seven directions the threshold is Bonferroni over the
+    # samples and the directions, so at most a share alpha of records has one (the
+    # correction is conservative: the statistics of neighbouring samples and directions
+    # are correlated). Measured at alpha = 0.3 on 40 records of 2000 samples: 4 along
+    # directions, 0 free. Bound: 18 (binomial(40, 0.3) + 2 sd); without the correction
+    # for the directions the rate would rise up to sevenfold.
+    model = augmented_model(Muscle(), 1e-3, "element", "random-walk")
+    ss = steady_state(model.state_space(np.array([1.0, 1.0, 1.0, 0.1]), NOISE_SD**2))
+    chol = np.linalg.cholesky(ss.S)
+    U = step_directions(model)
+    hits = 0
+    for seed in range(40):
+        e = chol @ np.random.default_rng(seed).standard_normal((5, 2000))
+        hits += bool(detect_steps(model, ss, np.linalg.solve(ss.S, e), 0.3, None, U))
+    assert hits <= 18
 
 
 def test_signature_correlation_in_blocks_is_the_direct_sum():

@@ -14,7 +14,10 @@ likelihood. What the estimator does, in order:
    its errors; an integrated random walk given steps, far narrower.
 2. **Steps** (``jumps=True``): a random walk with one intensity must trade the noise of
    the flat parts against the lag at steps. Steps are detected by a generalised
-   likelihood ratio (:mod:`myochain.forces.steps`) and then enter the filter as known inputs; the
+   likelihood ratio (:mod:`myochain.forces.steps`), each along one element force or one
+   part's balanced force (or several at once), and then enter the filter as known
+   inputs; a round's penalised likelihood charges each step a parameter per direction
+   and the log of the number of times and directions it was chosen among; the
    intensities are fitted again, and detection and fit are repeated until the detected
    times no longer change (at most four rounds): a step missed in the first round leaves
    the intensity high, which hides it.
@@ -56,7 +59,9 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
+import scipy.stats
 
 from .._validation import as_finite_array, check_choice, check_time_grid
 from ..errors import IdentificationError, ParameterError
@@ -85,14 +90,15 @@ from .augmented import (
 from .observability import Observability, observability
 from .steps import (
     GAP_MARGIN,
+    STEP_DIRECTIONS,
     TIME_WINDOW,
     Step,
     detect_jumps,
     detect_steps,
-    detection_threshold,
     signatures,
     size_covariance,
     start_offset,
+    step_directions,
 )
 
 __all__ = [
@@ -669,22 +675,35 @@ def _refine_near_gaps(
         blocks_b.append(Xa.reshape(Xa.shape[0], -1) @ w.reshape(-1))
     A = np.block(blocks_A)
     b = np.concatenate(blocks_b)
-    threshold = detection_threshold(alpha, N)
-    s0 = np.concatenate([found[i].size for i in near])
+    # each size along its step's directions: size_j = B_j c_j
+    Bs = [found[i].directions for i in near]
+    Bn = scipy.linalg.block_diag(*Bs)
+    A, b = Bn.T @ A @ Bn, Bn.T @ b
+    edges = np.cumsum([0] + [B.shape[1] for B in Bs])
+    # the detector's tail probability: alpha over the samples and the directions
+    p_threshold = alpha / (STEP_DIRECTIONS.shape[1] * max(N - 1, 1))
+    s0 = np.linalg.lstsq(Bn, np.concatenate([found[i].size for i in near]), rcond=None)[0]
     keep = list(range(len(near)))
     while True:
-        # sizes theta of the kept steps (the dropped ones at zero): A (theta - s0) = -b
-        rows = np.concatenate([np.arange(N_F * j, N_F * (j + 1)) for j in keep])
+        # coefficients c of the kept steps (the dropped ones at zero): A (c - s0) = -b
+        rows = np.concatenate([np.arange(edges[j], edges[j + 1]) for j in keep])
         drop = np.setdiff1d(np.arange(s0.size), rows)
         rhs = -b[rows] + A[np.ix_(rows, drop)] @ s0[drop]
-        theta = s0[rows] + np.linalg.lstsq(A[np.ix_(rows, rows)], rhs, rcond=None)[0]
+        coef = s0[rows] + np.linalg.lstsq(A[np.ix_(rows, rows)], rhs, rcond=None)[0]
         cov = np.linalg.pinv(A[np.ix_(rows, rows)], hermitian=True)
+        local = np.cumsum([0] + [Bs[j].shape[1] for j in keep])
+        blocks = [slice(local[a], local[a + 1]) for a in range(len(keep))]
+        # each step's statistic given the others, as a tail probability (its degrees of
+        # freedom: the directions it lies along)
         stat = [
-            float(theta[blk] @ np.linalg.pinv(cov[blk, blk], hermitian=True) @ theta[blk])
-            for blk in (slice(N_F * j, N_F * (j + 1)) for j in range(len(keep)))
+            scipy.stats.chi2.sf(
+                coef[blk] @ np.linalg.pinv(cov[blk, blk], hermitian=True) @ coef[blk],
+                df=blk.stop - blk.start,
+            )
+            for blk in blocks
         ]
-        worst = int(np.argmin(stat))
-        if stat[worst] >= threshold:
+        worst = int(np.argmax(stat))
+        if stat[worst] <= p_threshold:
             break
         keep.pop(worst)
         if not keep:
@@ -692,8 +711,8 @@ def _refine_near_gaps(
     refined = {
         near[jj]: dataclasses.replace(
             found[near[jj]],
-            size=theta[N_F * j : N_F * (j + 1)],
-            cov=cov[N_F * j : N_F * (j + 1), N_F * j : N_F * (j + 1)],
+            size=Bs[jj] @ coef[blocks[j]],
+            cov=Bs[jj] @ cov[blocks[j], blocks[j]] @ Bs[jj].T,
         )
         for j, jj in enumerate(keep)
     }
@@ -741,8 +760,9 @@ def _gap_step_times(prob: _Problem, q: np.ndarray, r: float, found: list[Step]) 
             own = int(np.flatnonzero(taus == k)[0])
             # the whitened innovations with this step removed, every other one kept
             w_res = out.whitened[:, t0 : t0 + T] - np.einsum("cpt,c->pt", wsig[own], s.size)
-            A = np.einsum("jcpt,jdpt->jcd", sig, wsig)
-            b = np.einsum("jcpt,pt->jc", sig, w_res)
+            B = s.directions  # the step along its directions
+            A = B.T @ np.einsum("jcpt,jdpt->jcd", sig, wsig) @ B
+            b = np.einsum("jcpt,pt->jc", sig, w_res) @ B
             stat = np.einsum("jc,jcd,jd->j", b, np.linalg.pinv(A, hermitian=True), b)
             w = np.exp(0.5 * (stat - stat.max()))
             keep = w >= 1e-4 * w.sum()
@@ -796,7 +816,12 @@ def _final_sizes(
     free = [i for i in range(len(found)) if i not in near]
     observed = ~np.isnan(prob.Y)
     parts = size_covariance(
-        prob.model, ss, [found[i].sample for i in free], observed, prob.Y.shape[1]
+        prob.model,
+        ss,
+        [found[i].sample for i in free],
+        observed,
+        prob.Y.shape[1],
+        [found[i].directions for i in free],
     )
     steps = list(found)
     groups = []
@@ -999,7 +1024,14 @@ def joint_estimate(
 
     def detect(prob: _Problem, q: np.ndarray, r: float, n: int | None = None) -> list[Step]:
         out, ss = prob.run(q, r, [], mode="detect", n=n)
-        steps = detect_steps(prob.model, ss, out.whitened, alpha, ~np.isnan(out.innovations))
+        steps = detect_steps(
+            prob.model,
+            ss,
+            out.whitened,
+            alpha,
+            ~np.isnan(out.innovations),
+            step_directions(prob.model),
+        )
         if steps and prob.gaps:  # exact sizes for the steps next to a gap
             steps = _refine_near_gaps(prob, q, r, steps, alpha, n)
         return steps
@@ -1010,10 +1042,17 @@ def joint_estimate(
     fits = {}
     n_obs = int(np.isfinite(Y[:, :n_ml]).sum())
 
+    n_choices = np.log(max(n_ml - 1, 1) * STEP_DIRECTIONS.shape[1])
+
     def score(ll: float, steps: list[Step]) -> float:
-        """Log-likelihood penalised by the Bayesian information criterion."""
-        n_par = N_F + (r_fixed is None) + 5 * sum(s.sample < n_ml for s in steps)
-        return ll - 0.5 * n_par * np.log(n_obs)
+        """Log-likelihood penalised by the Bayesian information criterion for the
+        intensities and each step's sizes (one per direction it lies along), and for
+        each step's time and direction, chosen among the samples and the directions, the
+        log of their number (the length of their code)."""
+        n_par = N_F + (r_fixed is None)
+        kept = [s for s in steps if s.sample < n_ml]
+        n_par += sum(s.directions.shape[1] for s in kept)
+        return ll - 0.5 * n_par * np.log(n_obs) - len(kept) * n_choices
 
     seed: list[Step] = []
     for name in priors:

@@ -22,6 +22,26 @@ steps between two samples cannot be timed better than the motion allows: near a 
 tendon the markers move by a fraction of their noise in the first milliseconds after a
 step, and its time is uncertain by several samples.
 
+**Steps along element forces** (``directions``, :func:`step_directions`, what the joint
+estimator uses). A step in a muscle is the change of one element force, or of one active
+part's force at both its ends: in the nodal forces one of the seven directions of
+:data:`STEP_DIRECTIONS` (f1, f2, f3 or f4 alone; P1, P2 or P3 balanced). Along a direction
+``u`` the size is one number, its statistic ``(u' d)^2 / (u' C u)`` is chi^2 with one
+degree of freedom and the threshold is Bonferroni over the samples and the directions. A
+free step of four components fits the noise of the three components it does not have;
+where one force is weakly observable (f4 next to the stiff origin tendon) those
+components take the share of a neighbouring step, which is then missed (on records of
+six unbalanced element forces, worst nodal NRMSE 21-30 % with free steps, 7-10 % along
+directions on the same records). A step of several element forces at once is a step
+along several directions at one sample (its strongest parts are taken together; a part
+whose statistic peaks at another time is a share of a step there and is left to be found
+there). After the greedy pass each step is taken back in turn and put again where it fits
+best given the others, its direction is chosen with its neighbours fitted jointly (both
+of the two best when the data cannot tell them apart, :data:`AMBIGUOUS`), and steps the
+others now leave above the threshold are added, until nothing moves
+(:data:`REFINE_PASSES`). Two steps closer than :data:`TIME_WINDOW` are one step along both
+their directions at one time unless the pair beats that by the threshold.
+
 The initial state of the force components is found the same way: an offset of the prior
 mean at sample 0 leaves the signature ``H (F (I - K H))^j E`` in the innovations, and its
 generalised least-squares fit is the estimate under a diffuse prior (:func:`start_offset`).
@@ -30,15 +50,18 @@ generalised least-squares fit is the estimate under a diffuse prior (:func:`star
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.fft
+import scipy.linalg
 import scipy.stats
 
 from ..estimation import SteadyState
 from ..estimation.recovery import row_powers
 from .augmented import N_F, AugmentedModel
+from .nodal import BALANCED_MAP
 
 __all__ = [
     "GAP_MARGIN",
@@ -49,6 +72,8 @@ __all__ = [
     "size_covariance",
     "start_offset",
     "signatures",
+    "STEP_DIRECTIONS",
+    "step_directions",
 ]
 
 #: Longest step signature used by the detector, samples (bounds its cost per step).
@@ -57,6 +82,23 @@ MAX_SIGNATURE = 2000
 TIME_WINDOW = 25
 #: Steps found closer than this (samples) are one step, at the larger one's time.
 MIN_SEPARATION = 3
+#: The hypothesis of a free step (all four components) in the detector's bookkeeping.
+FREE = -1
+#: Most passes of the refinement of steps along directions (:func:`detect_steps`).
+REFINE_PASSES = 4
+#: A step whose size would move by less than this (its statistic, about a tenth of its
+#: sd) when refitted at the same time and directions is left as it is.
+SETTLED = 0.01
+#: A further direction is taken at a step's sample at once when its gain in the
+#: statistic exceeds the threshold and this share of the statistic explained so far (a
+#: step of several parts at once: found in one pass instead of one per direction);
+#: weaker ones wait for their turn in the greedy order, after the steps near them.
+STRONG = 0.25
+#: Two directions of one step whose joint statistics differ by less than this (a
+#: likelihood ratio below e^3, 20 to 1) are both kept: the data cannot tell them apart.
+AMBIGUOUS = 6.0
+#: Neighbours on each side fitted jointly with a step when its direction is chosen.
+DIRECTION_NEIGHBOURS = 8
 #: Most steps whose sizes :func:`size_covariance` treats jointly; in a longer chain of
 #: steps (each within a signature of the next) each size's covariance is the one given
 #: the others.
@@ -82,6 +124,10 @@ class Step:
         Candidate times of the step relative to ``sample`` (samples).
     weights : numpy.ndarray
         Their posterior probabilities (sum 1).
+    directions : numpy.ndarray, shape (4, m)
+        The directions in the components the size lies along (columns; the size is their
+        combination): one step direction of :func:`step_directions`, several when steps
+        along different directions coincide, the identity for a free step.
     """
 
     sample: int
@@ -89,6 +135,7 @@ class Step:
     cov: np.ndarray
     offsets: np.ndarray
     weights: np.ndarray
+    directions: np.ndarray = field(default_factory=lambda: np.eye(N_F))
 
     @property
     def time_sd(self) -> float:
@@ -291,6 +338,7 @@ def size_covariance(
     samples: list[int],
     observed: np.ndarray | None,
     N: int,
+    bases: list[np.ndarray] | None = None,
 ) -> list[tuple[list[int], np.ndarray]]:
     """Covariance of the steps' sizes given their times, jointly, at the filter ``ss``.
 
@@ -313,6 +361,10 @@ def size_covariance(
         Which marker samples were measured (all when None).
     N : int
         Samples in the record.
+    bases : list of numpy.ndarray, optional
+        The directions ``B_a`` (4, m_a) each size lies along (:attr:`Step.directions`);
+        the fit is then of the coefficients ``c_a`` of ``size_a = B_a c_a``, its
+        information ``B_a' I_ab B_b``. Free sizes (the identity) when None.
 
     Returns
     -------
@@ -322,18 +374,34 @@ def size_covariance(
     """
     if not samples:
         return []
+    if bases is None:
+        bases = [np.eye(N_F)] * len(samples)
     Gam = signatures(model, ss, N)
     L = Gam.shape[0]
     GS = np.einsum("cd,jdk->jck", np.linalg.inv(ss.S), Gam)
-    Ccum, special, pos, C_sp, Cinv_sp, _ = _observed_information(Gam, GS, ss, observed, N)
-    inner = np.linalg.pinv(Ccum[L], hermitian=True)  # shared by every step not near an end
+    Ccum, special, pos, C_sp, _, _ = _observed_information(Gam, GS, ss, observed, N)
+    shared: dict[bytes, np.ndarray] = {}
+
+    def inner(B: np.ndarray) -> np.ndarray:
+        """The covariance of a step along ``B`` not near an end (shared by all such)."""
+        key = B.tobytes()
+        if key not in shared:
+            shared[key] = B @ np.linalg.pinv(B.T @ Ccum[L] @ B, hermitian=True) @ B.T
+        return shared[key]
+
     ks = [int(k) for k in samples]
     cuts = [0] + [i for i in range(1, len(ks)) if ks[i] - ks[i - 1] >= L] + [len(ks)]
     out = []
     for c0, c1 in zip(cuts[:-1], cuts[1:], strict=True):
         group = list(range(c0, c1))
         if len(group) > MAX_JOINT:  # each given the others
-            out += [([i], Cinv_sp[pos[ks[i]]] if special[ks[i]] else inner) for i in group]
+            for i in group:
+                if special[ks[i]]:
+                    Bi = bases[i]
+                    own = C_sp[pos[ks[i]]]
+                    out.append(([i], Bi @ np.linalg.pinv(Bi.T @ own @ Bi, hermitian=True) @ Bi.T))
+                else:  # one array per set of directions (the bands key their terms on it)
+                    out.append(([i], inner(bases[i])))
             continue
         n = len(group)
         info = np.zeros((N_F * n, N_F * n))
@@ -349,7 +417,9 @@ def size_covariance(
                 cross = np.einsum("jci,jck->ik", Gam[m : m + top], GS[:top])
                 info[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)] = cross
                 info[N_F * b : N_F * (b + 1), N_F * a : N_F * (a + 1)] = cross.T
-        out.append((group, np.linalg.pinv(info, hermitian=True)))
+        Bg = scipy.linalg.block_diag(*[bases[i] for i in group])  # (4 n, sum m_a)
+        cov = Bg @ np.linalg.pinv(Bg.T @ info @ Bg, hermitian=True) @ Bg.T
+        out.append((group, cov))
     return out
 
 
@@ -360,28 +430,39 @@ def _own(
     return C_sp[pos[k]] if special[k] else Ccum[L]
 
 
-def _merge(found: dict[int, np.ndarray], sep: int) -> dict[int, np.ndarray]:
-    """Steps within ``sep`` samples of each other as one: the sizes summed, at the time of
-    the larger (a step between samples is found at both; its time posterior covers it)."""
+def _merge(
+    found: dict[int, np.ndarray], dirs: dict[int, set[int]], sep: int
+) -> tuple[dict[int, np.ndarray], dict[int, set[int]]]:
+    """Steps within ``sep`` samples of each other as one: the sizes summed and the
+    directions joined, at the time of the larger (a step between samples is found at
+    both; its time posterior covers it)."""
     out: dict[int, np.ndarray] = {}
+    out_dirs: dict[int, set[int]] = {}
     last = None
     for k in sorted(found):
         nu = np.asarray(found[k], float)
         if last is not None and k - last <= sep:
             keep = last if np.linalg.norm(out[last]) >= np.linalg.norm(nu) else k
             total = out.pop(last) + nu
-            out[keep] = total
+            joined = out_dirs.pop(last) | dirs.get(k, set())
+            out[keep], out_dirs[keep] = total, joined
             last = keep
         else:
-            out[k] = nu
+            out[k], out_dirs[k] = nu, set(dirs.get(k, set()))
             last = k
-    return out
+    return out, out_dirs
 
 
-def detection_threshold(alpha: float, N: int) -> float:
-    """The statistic a step must exceed in a record of ``N`` samples: chi^2 with 4
-    degrees of freedom at ``alpha`` Bonferroni-corrected over the ``N - 1`` candidate
-    samples (a family-wise false-alarm probability ``alpha`` per record).
+def detection_threshold(
+    alpha: float, N: int, n_directions: int | None = None, df: int | None = None
+) -> float:
+    """The statistic a step must exceed in a record of ``N`` samples.
+
+    A free step's statistic is chi^2 with 4 degrees of freedom, a step's along one
+    direction chi^2 with 1. The threshold is the quantile at ``alpha / (H (N - 1))``:
+    Bonferroni over the ``N - 1`` candidate samples and the ``H`` hypotheses at each
+    (one free step, or one per direction when ``n_directions`` are given), a family-wise
+    false-alarm probability ``alpha`` per record.
 
     Parameters
     ----------
@@ -389,12 +470,42 @@ def detection_threshold(alpha: float, N: int) -> float:
         Family-wise false-alarm probability over the record.
     N : int
         Samples in the record.
+    n_directions : int, optional
+        Number of step directions (free steps when None).
+    df : int, optional
+        Degrees of freedom of the statistic compared (default 4 for free steps, 1 along
+        directions), e.g. those of a step along several directions.
 
     Returns
     -------
     float
     """
-    return float(scipy.stats.chi2.isf(alpha / max(N - 1, 1), df=N_F))
+    H = 1 if n_directions is None else n_directions
+    if df is None:
+        df = N_F if n_directions is None else 1
+    return float(scipy.stats.chi2.isf(alpha / (H * max(N - 1, 1)), df=df))
+
+
+#: Nodal directions of a step: one element force (f1, f2, f3 or f4 alone: P11, P12 or
+#: P21, P22 or P31, P32) or one active part's balanced force (P1, P2, P3 of eq. 5).
+STEP_DIRECTIONS = np.hstack([np.eye(N_F), BALANCED_MAP])
+STEP_DIRECTIONS.setflags(write=False)
+
+
+def step_directions(model: AugmentedModel) -> np.ndarray:
+    """The step directions :data:`STEP_DIRECTIONS` in the model's components (unit columns).
+
+    Parameters
+    ----------
+    model : AugmentedModel
+        The model (its basis ``T``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, 7)
+    """
+    U = np.linalg.solve(model.T, STEP_DIRECTIONS)
+    return U / np.linalg.norm(U, axis=0)
 
 
 def detect_steps(
@@ -403,6 +514,7 @@ def detect_steps(
     whitened: np.ndarray,
     alpha: float,
     observed: np.ndarray | None = None,
+    directions: np.ndarray | None = None,
 ) -> list[Step]:
     """Generalised-likelihood-ratio detection of steps, with their uncertainty.
 
@@ -429,6 +541,13 @@ def detect_steps(
         innovation: it is left out of the statistic's information ``C(k)`` (with the
         steady innovation covariance of the rows observed there) and of the removal of a
         step's signature.
+    directions : numpy.ndarray, shape (4, m), optional
+        Steps along these directions of the components only (columns, e.g.
+        :func:`step_directions`): the statistic at each sample is the largest over the
+        directions of ``(u' d)^2 / (u' C u)`` (chi^2 with one degree of freedom), the
+        threshold is Bonferroni-corrected over the samples and the directions, and steps
+        along several directions at one sample are found one after the other. Free steps
+        (4 degrees of freedom) when None.
 
     Returns
     -------
@@ -449,7 +568,7 @@ def detect_steps(
         ``first .. stop - 1``."""
         return (GS_rows[first * p : stop * p] @ size).reshape(stop - first, p).T
 
-    Ccum, special, pos, _, Cinv_sp, gap_t = _observed_information(Gam, GS, ss, observed, N)
+    Ccum, special, pos, C_sp, Cinv_sp, gap_t = _observed_information(Gam, GS, ss, observed, N)
     # R[m] = sum_{j < L - m} Gamma_j^T S^-1 Gamma_{j+m}, by FFT over j
     nfft = scipy.fft.next_fast_len(2 * L, real=True)
     Ga = scipy.fft.rfft(Gam, nfft, axis=0)
@@ -466,12 +585,99 @@ def detect_steps(
     def cinv(k: int) -> np.ndarray:
         return Cinv_sp[pos[k]] if special[k] else Cinv_full
 
-    def statistic_of(dd: np.ndarray, lo: int) -> np.ndarray:
+    U = None if directions is None else np.asarray(directions, dtype=float)
+    if U is not None:  # u' C(k) u per direction: every sample's, and the special ones'
+        uCu_full = np.einsum("im,ij,jm->m", U, Ccum[L], U)
+        uCu_sp = np.einsum("im,kij,jm->km", U, C_sp, U)
+        tiny = 1e-12 * float(uCu_full.max())
+        # 1 / (u' C u), zero where a direction carries no information
+        inv_full = np.where(uCu_full > tiny, 1.0 / np.maximum(uCu_full, tiny), 0.0)[:, None]
+        inv_sp = np.where(uCu_sp > tiny, 1.0 / np.maximum(uCu_sp, tiny), 0.0)
+        UT = np.ascontiguousarray(U.T)
+
+    def along(dd: np.ndarray, lo: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The statistic of a step along each direction (m, n), ``u' d`` and
+        ``1 / (u' C u)`` there (zero where the direction carries no information)."""
+        proj = UT @ dd
+        ks = np.flatnonzero(special[lo : lo + dd.shape[1]])
+        if not ks.size:
+            return proj * proj * inv_full, proj, inv_full
+        inv = np.repeat(inv_full, dd.shape[1], axis=1)
+        inv[:, ks] = inv_sp[pos[lo + ks]].T
+        return proj * proj * inv, proj, inv
+
+    def free_statistic(dd: np.ndarray, lo: int) -> np.ndarray:
         """``d' C(k)^-1 d`` for the columns ``dd`` of samples ``lo, lo + 1, ..``."""
         out = np.sum(dd * (Cinv_full @ dd), axis=0)
         ks = np.flatnonzero(special[lo : lo + dd.shape[1]])
         if ks.size:
             out[ks] = np.einsum("ik,kij,jk->k", dd[:, ks], Cinv_sp[pos[lo + ks]], dd[:, ks])
+        return out
+
+    def statistic_of(dd: np.ndarray, lo: int) -> np.ndarray:
+        """The statistic of a step at each column of ``dd``: ``d' C(k)^-1 d`` for a free
+        step, the largest ``(u' d)^2 / (u' C(k) u)`` over the directions."""
+        if U is None:
+            return free_statistic(dd, lo)
+        return along(dd, lo)[0].max(axis=0)
+
+    def size_at(k: int, dk: np.ndarray, more: bool = False) -> tuple[np.ndarray, set[int]]:
+        """The least-squares step at k from ``d(k)``, and its directions: free, or along
+        the direction of the largest statistic (with ``more``, then each further direction
+        whose gain in the statistic exceeds the threshold: a step of several element
+        forces at once)."""
+        if U is None:
+            return cinv(k) @ dk, {FREE}
+        s_all = along(dk[:, None], k)[0]
+        chosen = {int(np.argmax(s_all[:, 0]))}
+        explained = float(s_all[:, 0].max())
+        while more and len(chosen) < N_F:
+            gains = {
+                j: float(dk @ projector(k, basis_of(chosen | {j})) @ dk)
+                for j in range(U.shape[1])
+                if j not in chosen
+            }
+            j = max(gains, key=gains.__getitem__)
+            if gains[j] - explained <= max(threshold, STRONG * explained):
+                break
+            chosen.add(j)
+            explained = gains[j]
+        return projector(k, basis_of(chosen)) @ dk, chosen
+
+    bases: dict[frozenset[int], np.ndarray] = {}
+
+    def basis_of(ds: set[int]) -> np.ndarray:
+        """The directions (4, m) of a set of them (the identity for a free step, or when
+        they span all four components)."""
+        key = frozenset(ds)
+        if key not in bases:
+            full = U is None or FREE in ds or len(ds) >= N_F
+            bases[key] = np.eye(N_F) if full else U[:, sorted(ds)]
+        return bases[key]
+
+    def basis(k: int) -> np.ndarray:
+        """The directions (4, m_k) of the step found at k."""
+        return basis_of(dirs[k])
+
+    projectors: dict[bytes, np.ndarray] = {}
+
+    def projector(k: int | None, B: np.ndarray) -> np.ndarray:
+        """``B (B' C(k) B)^+ B'`` (4, 4): times ``d(k)`` the least-squares step at k along
+        the directions ``B``, and that step's covariance given its time (one array per
+        set of directions away from the ends and gaps, ``k`` None: the bands key their
+        terms on it)."""
+        if k is not None and special[k]:
+            return B @ np.linalg.pinv(B.T @ C_sp[pos[k]] @ B, hermitian=True) @ B.T
+        key = B.tobytes()
+        if key not in projectors:
+            projectors[key] = B @ np.linalg.pinv(B.T @ Ccum[L] @ B, hermitian=True) @ B.T
+        return projectors[key]
+
+    def statistic_in(dd: np.ndarray, lo: int, B: np.ndarray) -> np.ndarray:
+        """``d' B (B' C(k) B)^+ B' d`` for the columns ``dd``: a step along ``B``."""
+        out = np.sum(dd * (projector(None, B) @ dd), axis=0)
+        for i in np.flatnonzero(special[lo : lo + dd.shape[1]]):
+            out[i] = dd[:, i] @ projector(lo + i, B) @ dd[:, i]
         return out
 
     def statistic(lo: int, hi: int) -> np.ndarray:
@@ -594,42 +800,111 @@ def detect_steps(
                 WG[sel] = precisions[key] @ G2[sel]  # zero on the missing rows
         return np.einsum("jci,jck->ik", G2, WG)
 
-    stat = statistic(0, N)
-    stat[0] = 0.0  # the first sample belongs to the prior
-    threshold = detection_threshold(alpha, N)
+    threshold = detection_threshold(alpha, N, None if U is None else U.shape[1])
+    found: dict[int, np.ndarray] = {}
+    dirs: dict[int, set[int]] = {}
+    touched: list[int] = []  # samples of the steps changed in a pass of the refinement
     B = 1024
     nblocks = -(-N // B)
-    padded = np.full(nblocks * B, -np.inf)
-    padded[:N] = stat
-    bmax = padded.reshape(nblocks, B).max(axis=1)
-    found: dict[int, np.ndarray] = {}
-    for _ in range(max(1, N // 20)):  # at most one step per 20 samples
-        b = int(np.argmax(bmax))
-        if bmax[b] <= threshold:
-            break
-        k = b * B + int(np.argmax(stat[b * B : (b + 1) * B]))
-        n = min(L, N - k)
-        nu = cinv(k) @ d[:, k]
-        found[k] = found.get(k, 0.0) + nu
-        lo, hi = max(1, k - L + 1), min(N, k + L)
-        W[:, k : k + n] -= signature(0, n, nu)  # remove the step's signature
+
+    def size_along(k: int, dk: np.ndarray, ds: set[int]) -> np.ndarray:
+        """The least-squares step at k along the directions ``ds`` from ``d(k)``."""
+        return projector(k, basis_of(ds)) @ dk
+
+    def own_time(k: int, ds: set[int], dk: np.ndarray, lo: int) -> set[int]:
+        """Of the directions ``ds`` of a step at k, those whose statistic, the others
+        fitted at k, peaks within :data:`MIN_SEPARATION` of k in the window ``dk`` (from
+        ``lo``): a direction that peaks elsewhere is a share of a step at that time."""
+        keep = set()
+        for j in ds:
+            others = ds - {j}
+            rest = dk - step_effect(k, size_along(k, dk[:, k - lo], others), lo, lo + dk.shape[1])
+            peak = lo + int(np.argmax(along(rest, lo)[0][j]))
+            if abs(peak - k) <= MIN_SEPARATION:
+                keep.add(j)
+        return keep or {max(ds, key=lambda j: along(dk[:, k - lo : k - lo + 1], k)[0][j, 0])}
+
+    def add_steps() -> int:
+        """Take steps greedily, largest statistic first, while one exceeds the threshold
+        (one per gap: the statistic near a gap with a step is held at zero); the number
+        taken (their samples appended to ``touched``)."""
+        stat = statistic(0, N)
+        stat[0] = 0.0  # the first sample belongs to the prior
+        for k in found:
+            close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
+            if close.size:
+                g0, g1 = max(0, int(close[0]) - GAP_MARGIN), int(close[-1]) + GAP_MARGIN + 1
+                stat[g0 : min(N, g1)] = 0.0
+        padded = np.full(nblocks * B, -np.inf)
+        padded[:N] = stat
+        bmax = padded.reshape(nblocks, B).max(axis=1)
+        taken = 0
+        for _ in range(max(1, N // 20)):  # at most one step per 20 samples
+            b = int(np.argmax(bmax))
+            if bmax[b] <= threshold:
+                break
+            taken += 1
+            k = b * B + int(np.argmax(stat[b * B : (b + 1) * B]))
+            touched.append(k)
+            n = min(L, N - k)
+            nu, new_dirs = size_at(k, d[:, k], more=True)
+            if U is not None and np.any(np.abs(gap_t - k) <= GAP_MARGIN):
+                # the one step next to a gap is free: no second direction is taken there
+                nu, new_dirs = cinv(k) @ d[:, k], {FREE}
+            elif k in found and U is not None and not new_dirs <= dirs[k]:
+                # another direction at a step's sample: the size refitted along all of
+                # its directions (d(k) with the step put back is d(k) + C(k) size)
+                Ck = C_sp[pos[k]] if special[k] else Ccum[L]
+                full = d[:, k] + Ck @ found[k]
+                nu = projector(k, basis_of(dirs[k] | new_dirs)) @ full - found[k]
+            found[k] = found.get(k, 0.0) + nu
+            dirs[k] = dirs.get(k, set()) | new_dirs
+            lo, hi = max(1, k - L + 1), min(N, k + L)
+            W[:, k : k + n] -= signature(0, n, nu)  # remove the step's signature
+            if missing is not None:
+                W[:, k : k + n][missing[:, k : k + n]] = 0.0
+            if inside(k):  # the signature inside the record: through R, less the gaps
+                d[:, lo:hi] -= step_effect(k, nu, lo, hi) - missing_effect([(k, nu)], lo, hi)
+            else:  # near the end: correlate the corrected innovations again
+                seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
+                d[:, lo:hi] = seg[:, : hi - lo]
+            stat[lo:hi] = statistic(lo, hi)
+            if U is None:  # along directions, another one may step at k too
+                stat[k] = 0.0
+            close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
+            if close.size:  # one step per gap: the rest of its signature is not a new step
+                g0 = max(0, int(close[0]) - GAP_MARGIN)
+                g1 = min(N, int(close[-1]) + GAP_MARGIN + 1)
+                stat[g0:g1] = 0.0
+                lo, hi = min(lo, g0), max(hi, g1)  # the block maxima below cover it
+            for bb in range(lo // B, (hi - 1) // B + 1):
+                bmax[bb] = stat[bb * B : (bb + 1) * B].max()
+        return taken
+
+    def replace(olds: tuple[int, ...], tau: int, nu: np.ndarray, tau_dirs: set[int]) -> None:
+        """The steps at ``olds`` taken back and one step ``nu`` along ``tau_dirs`` put at
+        ``tau`` instead: the innovations ``W``, their correlation ``d`` and the steps."""
+        lo, hi = max(1, min(*olds, tau) - L + 1), min(N, max(*olds, tau) + L)
+        top = min(N, hi + L - 1)
+        exact = all(inside(k) for k in (*olds, tau))
+        for k, size in (*((k, found.pop(k)) for k in olds), (tau, -nu)):
+            n = min(L, N - k)
+            W[:, k : k + n] += signature(0, n, size)
+            if exact:
+                klo, khi = max(1, k - L + 1), min(N, k + L)
+                d[:, klo:khi] += step_effect(k, size, klo, khi)
+                d[:, klo:khi] -= missing_effect([(k, size)], klo, khi)
         if missing is not None:
-            W[:, k : k + n][missing[:, k : k + n]] = 0.0
-        if inside(k):  # the signature inside the record: through R, less the gaps
-            d[:, lo:hi] -= step_effect(k, nu, lo, hi) - missing_effect([(k, nu)], lo, hi)
-        else:  # near the end: correlate the corrected innovations again
-            seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
-            d[:, lo:hi] = seg[:, : hi - lo]
-        stat[lo:hi] = statistic(lo, hi)
-        stat[k] = 0.0
-        close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
-        if close.size:  # one step per gap: the rest of its signature is not a new step
-            g0, g1 = max(0, int(close[0]) - GAP_MARGIN), min(N, int(close[-1]) + GAP_MARGIN + 1)
-            stat[g0:g1] = 0.0
-            lo, hi = min(lo, g0), max(hi, g1)  # the block maxima below cover it
-        for bb in range(lo // B, (hi - 1) // B + 1):
-            bmax[bb] = stat[bb * B : (bb + 1) * B].max()
-    found = _merge(found, MIN_SEPARATION)
+            W[:, lo:top][missing[:, lo:top]] = 0.0
+        if not exact:
+            d[:, lo:hi] = _correlate(W[:, lo:top], Gam)[:, : hi - lo]
+        for k in olds:
+            dirs.pop(k, None)
+        found[tau] = found.get(tau, 0.0) + nu  # (tau may be another step's time)
+        dirs[tau] = dirs.get(tau, set()) | tau_dirs
+
+    add_steps()
+    found, dirs = _merge(found, dirs, MIN_SEPARATION)
 
     def unresolved(a: int, b: int) -> tuple[float, int, np.ndarray] | None:
         """Two steps at a < b against one at a free time in their window: the excess of
@@ -639,13 +914,165 @@ def detect_steps(
             return None
         lo, hi = max(1, a - TIME_WINDOW), min(N, b + TIME_WINDOW + 1)
         dk = restored([a, b], lo, hi)
-        s1 = statistic_of(dk, lo)
-        G = pair_information(a, b)
-        dd = np.concatenate([dk[:, a - lo], dk[:, b - lo]])
+        Ba, Bb = basis(a), basis(b)
+        B2 = np.zeros((2 * N_F, Ba.shape[1] + Bb.shape[1]))
+        B2[:N_F, : Ba.shape[1]], B2[N_F:, Ba.shape[1] :] = Ba, Bb
+        G = B2.T @ pair_information(a, b) @ B2
+        dd = B2.T @ np.concatenate([dk[:, a - lo], dk[:, b - lo]])
+        pair = float(dd @ np.linalg.pinv(G, hermitian=True) @ dd)
+        if U is None:  # a free step against the pair: four more parameters
+            s1 = free_statistic(dk, lo)
+            i = int(np.argmax(s1))
+            return pair - float(s1[i]), lo + i, (cinv(lo + i) @ dk[:, i], {FREE})
+        # along directions: one step along both steps' directions at one time against
+        # the pair (a step of several parts at once, one part timed later by the noise;
+        # or one step split by the noise); the pair has one parameter more, the second
+        # time. Two steps of one direction each, different ones, are two events: a
+        # weakly observable force's step is timed to several samples, and one time for
+        # both would take that spread out of its band.
+        if len(dirs[a]) == len(dirs[b]) == 1 and dirs[a] != dirs[b]:
+            return None
+        union = dirs[a] | dirs[b]
+        Bu = basis_of(union)
+        s1 = statistic_in(dk, lo, Bu)
         i = int(np.argmax(s1))
-        excess = float(dd @ np.linalg.pinv(G, hermitian=True) @ dd - s1[i])
-        return excess, lo + i, cinv(lo + i) @ dk[:, i]
+        one = {FREE} if Bu.shape[1] == N_F else set(union)
+        return pair - float(s1[i]), lo + i, (projector(lo + i, Bu) @ dk[:, i], one)
 
+    crosses: dict[tuple[int, int], np.ndarray] = {}  # the information between two steps
+
+    def joint_system(S: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The information ``A`` (4 n, 4 n) of free steps at ``S`` (increasing) jointly and
+        their scores ``b`` (4 n), the other steps held."""
+        lo, hi = S[0], S[-1] + 1
+        dk = restored(S, lo, hi)
+        n = len(S)
+        A = np.zeros((N_F * n, N_F * n))
+        for a, ka in enumerate(S):
+            A[N_F * a : N_F * (a + 1), N_F * a : N_F * (a + 1)] = (
+                C_sp[pos[ka]] if special[ka] else Ccum[L]
+            )
+            for c in range(a + 1, n):
+                if S[c] - ka >= L:
+                    break
+                if (ka, S[c]) not in crosses:
+                    crosses[(ka, S[c])] = pair_information(ka, S[c])[:N_F, N_F:]
+                X = crosses[(ka, S[c])]
+                A[N_F * a : N_F * (a + 1), N_F * c : N_F * (c + 1)] = X
+                A[N_F * c : N_F * (c + 1), N_F * a : N_F * (a + 1)] = X.T
+        return A, dk[:, np.asarray(S) - lo].T.reshape(-1)
+
+    def best_direction(
+        A: np.ndarray, b: np.ndarray, S: list[int], k: int
+    ) -> tuple[set[int], np.ndarray]:
+        """The direction of the step at k (in ``S``) with the largest joint statistic of
+        the steps of :func:`joint_system`, the others along their directions (and the
+        second one too when its statistic is within :data:`AMBIGUOUS` of the first's:
+        the step then lies in their span), and the sizes (len(S), 4) of that joint fit. One fit of the others; each direction adds
+        one column, its gain ``(v_j - x' w)^2 / (M_jj - x' M_oo^+ x)`` (the Schur
+        complement)."""
+        at = S.index(k)
+        blocks = [U if j == k else basis(j) for j in S]
+        Bs = scipy.linalg.block_diag(*blocks)
+        M, v = Bs.T @ A @ Bs, Bs.T @ b
+        edges = np.cumsum([0] + [B.shape[1] for B in blocks])
+        cand = np.arange(edges[at], edges[at + 1])
+        o = np.setdiff1d(np.arange(M.shape[0]), cand)
+        Mi = np.linalg.pinv(M[np.ix_(o, o)], hermitian=True)
+        w = Mi @ v[o]
+        X = M[np.ix_(o, cand)]  # (others, directions)
+        g = M[cand, cand] - np.einsum("oj,op,pj->j", X, Mi, X)
+        r = v[cand] - X.T @ w
+        gain = np.where(g > 1e-12 * np.abs(M[cand, cand]).max(), r * r / np.maximum(g, 1e-300), 0.0)
+        order = np.argsort(gain)[::-1]
+        picks = [int(order[0])]
+        if gain[order[1]] >= gain[order[0]] - AMBIGUOUS:  # the data cannot tell the two
+            picks.append(int(order[1]))
+        sel = np.concatenate([o, cand[picks]])
+        coef = np.zeros(M.shape[0])
+        coef[sel] = np.linalg.pinv(M[np.ix_(sel, sel)], hermitian=True) @ v[sel]
+        return set(picks), (Bs @ coef).reshape(len(S), N_F)
+
+    def settled(k: int, nu: np.ndarray) -> bool:
+        """Whether the step at k would move by less than :data:`SETTLED` (its statistic)
+        if its size were ``nu``."""
+        change = nu - found[k]
+        return float(change @ (C_sp[pos[k]] if special[k] else Ccum[L]) @ change) < SETTLED
+
+    def choose_directions(visit: Callable[[int], bool]) -> int:
+        """Each step's direction (of those ``visit`` accepts) chosen with its neighbours'
+        sizes fitted jointly (those within a signature, at most
+        :data:`DIRECTION_NEIGHBOURS` either side): the direction of the largest joint
+        statistic, and the sizes of that joint fit; the number of steps whose direction
+        changed (the samples of the steps changed appended to ``touched``)."""
+        changed = 0
+        for k in sorted(found):
+            if len(dirs[k]) != 1 or FREE in dirs[k] or np.any(np.abs(gap_t - k) <= GAP_MARGIN):
+                continue
+            if not visit(k):
+                continue
+            order = sorted(found)
+            i = order.index(k)
+            S = [
+                j
+                for j in order[max(0, i - DIRECTION_NEIGHBOURS) : i + DIRECTION_NEIGHBOURS + 1]
+                if abs(j - k) < L and not np.any(np.abs(gap_t - j) <= GAP_MARGIN)
+            ]
+            picks, sizes = best_direction(*joint_system(S), S, k)
+            if picks != dirs[k]:
+                changed += 1
+                dirs[k] = picks
+            for j, size in zip(S, sizes, strict=True):
+                if j == k or not settled(j, size):
+                    replace((j,), j, size, set(dirs[j]))
+                    touched.append(j)
+        return changed
+
+    if U is not None:
+        # Greedy detection fits each step given those found before it; a step found early
+        # takes a share of a weaker neighbour's (a step of f3 alone looks like one of P3
+        # while the f4 step next to it is still in the innovations). So each step is
+        # taken back in turn and put again where it fits best given all the others (its
+        # time within TIME_WINDOW, its direction), and steps the others now leave above
+        # the threshold are added, until nothing moves.
+        # After the first pass only the steps within a signature of a change are visited.
+        marks: list[int] | None = None
+
+        def visit(k: int) -> bool:
+            if marks is None:
+                return True
+            i = bisect.bisect_left(marks, k - L)
+            return i < len(marks) and marks[i] < k + L
+
+        for _ in range(REFINE_PASSES):
+            moved = 0
+            touched.clear()
+            for k in sorted(found):
+                if k not in found or np.any(np.abs(gap_t - k) <= GAP_MARGIN):
+                    continue  # (the steady signatures do not hold next to a gap)
+                if not visit(k):
+                    continue
+                lo, hi = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
+                dk = restored([k], lo, hi)
+                if len(dirs[k]) == 1:  # the best time and direction
+                    i = int(np.argmax(statistic_of(dk, lo)))
+                    nu, nd = size_at(lo + i, dk[:, i])
+                else:  # the best time along its directions, less those that peak elsewhere
+                    i = int(np.argmax(statistic_in(dk, lo, basis(k))))
+                    nd = own_time(lo + i, dirs[k], dk, lo)
+                    nu = size_along(lo + i, dk[:, i], nd)
+                tau = lo + i
+                if tau == k and nd == dirs[k] and settled(k, nu):
+                    continue  # (its size would move by about a tenth of its sd)
+                moved += tau != k or nd != dirs[k]
+                replace((k,), tau, nu, nd)
+                touched.extend((k, tau))
+            moved += add_steps()
+            found, dirs = _merge(found, dirs, MIN_SEPARATION)
+            moved += choose_directions(visit)
+            if not moved:
+                break
+            marks = sorted(touched)
     # a step found next to another, within the time window, is a second step only if the
     # pair beats one step at a free time by the threshold (greedy detection fixes the
     # first step's time at its maximum, and a second one then takes up the rest)
@@ -654,9 +1081,10 @@ def detect_steps(
     # the pairs outside are kept from the round before.
     # Only the pairs whose reach meets the changed stretch are tested again, found by
     # bisection in the sorted step times (a record of 1e6 samples has thousands of steps).
-    Test = tuple[tuple[float, int, np.ndarray] | None, int, int]
+    Single = tuple[float, int, tuple[np.ndarray, set[int]]]
+    Test = tuple[Single | None, int, int]
     tested: dict[tuple[int, int], Test] = {}
-    candidates: dict[tuple[int, int], tuple[float, int, np.ndarray]] = {}  # below threshold
+    candidates: dict[tuple[int, int], Single] = {}  # below threshold
     ks = sorted(found)
 
     def pairs_near(lo_t: int, hi_t: int) -> range:
@@ -683,43 +1111,33 @@ def detect_steps(
 
     retest(range(len(ks) - 1), None, set())
     while candidates:  # the most ambiguous pair first (the earlier one on a tie)
-        (a, b), (_, tau, nu) = min(candidates.items(), key=lambda c: (c[1][0], c[0][0]))
-        lo, hi = max(1, min(a, tau) - L + 1), min(N, max(b, tau) + L)
-        top = min(N, hi + L - 1)
+        (a, b), (_, tau, (nu, tau_dirs)) = min(candidates.items(), key=lambda c: (c[1][0], c[0][0]))
         changed = (min(a, tau) - L, max(b, tau) + 2 * L)
         for i in pairs_near(*changed):
             candidates.pop((ks[i], ks[i + 1]), None)
-        exact = all(inside(k) for k in (a, b, tau))
-        for k, size in ((a, found.pop(a)), (b, found.pop(b)), (tau, -nu)):
-            n = min(L, N - k)
-            W[:, k : k + n] += signature(0, n, size)
-            if exact:
-                klo, khi = max(1, k - L + 1), min(N, k + L)
-                d[:, klo:khi] += step_effect(k, size, klo, khi)
-                d[:, klo:khi] -= missing_effect([(k, size)], klo, khi)
-        if missing is not None:
-            W[:, lo:top][missing[:, lo:top]] = 0.0
-        if not exact:
-            d[:, lo:hi] = _correlate(W[:, lo:top], Gam)[:, : hi - lo]
         for k in (a, b):
             del ks[bisect.bisect_left(ks, k)]
-        if tau not in found:
+        if tau not in found or tau in (a, b):
             bisect.insort(ks, tau)
-        found[tau] = nu
+        replace((a, b), tau, nu, tau_dirs)
         retest(pairs_near(*changed), changed, {a, b})
+
     steps = []
     for k, nu in sorted(found.items()):
         # the statistic of this step at the neighbouring samples, every other one removed
         lo, hi = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
         dk = restored([k], lo, hi)
-        s = statistic_of(dk, lo)
+        Bk = basis(k)
+        s = free_statistic(dk, lo) if Bk.shape[1] == N_F else statistic_in(dk, lo, Bk)
         close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
         if close.size:  # the steady signatures do not hold there: the time as found
             s = np.where(np.arange(lo, hi) == k, 0.0, -np.inf)
         w = np.exp(0.5 * (s - s.max()))
         keep = w >= 1e-4 * w.sum()
         w = w[keep] / w[keep].sum()
-        steps.append(Step(k, np.asarray(nu, float), cinv(k), np.arange(lo, hi)[keep] - k, w))
+        offsets = np.arange(lo, hi)[keep] - k
+        cov = cinv(k) if Bk.shape[1] == N_F else projector(k, Bk)
+        steps.append(Step(k, np.asarray(nu, float), cov, offsets, w, Bk))
     return steps
 
 
