@@ -31,16 +31,18 @@ degree of freedom and the threshold is Bonferroni over the samples and the direc
 free step of four components fits the noise of the three components it does not have;
 where one force is weakly observable (f4 next to the stiff origin tendon) those
 components take the share of a neighbouring step, which is then missed (on records of
-six unbalanced element forces, worst nodal NRMSE 21-30 % with free steps, 7-10 % along
+six unbalanced element forces, worst nodal NRMSE 21-30 % with free steps, 6-13 % along
 directions on the same records). A step of several element forces at once is a step
-along several directions at one sample (its strongest parts are taken together; a part
-whose statistic peaks at another time is a share of a step there and is left to be found
-there). After the greedy pass each step is taken back in turn and put again where it fits
+along several directions at one sample (each further part whose gain exceeds the
+threshold is taken with it, less a part whose statistic peaks at another time: that is
+the share of a step there, left to be found there). After the greedy pass each step is taken back in turn and put again where it fits
 best given the others, its direction is chosen with its neighbours fitted jointly (both
 of the two best when the data cannot tell them apart, :data:`AMBIGUOUS`), and steps the
 others now leave above the threshold are added, until nothing moves
 (:data:`REFINE_PASSES`). Two steps closer than :data:`TIME_WINDOW` are one step along both
-their directions at one time unless the pair beats that by the threshold.
+their directions at one time unless the pair beats that by the threshold; two steps of
+one direction each, different ones, stay two (a step of a weakly observable force is
+timed to several samples, and one time for both would take that spread out of its band).
 
 The initial state of the force components is found the same way: an offset of the prior
 mean at sample 0 leaves the signature ``H (F (I - K H))^j E`` in the innovations, and its
@@ -89,11 +91,6 @@ REFINE_PASSES = 4
 #: A step whose size would move by less than this (its statistic, about a tenth of its
 #: sd) when refitted at the same time and directions is left as it is.
 SETTLED = 0.01
-#: A further direction is taken at a step's sample at once when its gain in the
-#: statistic exceeds the threshold and this share of the statistic explained so far (a
-#: step of several parts at once: found in one pass instead of one per direction);
-#: weaker ones wait for their turn in the greedy order, after the steps near them.
-STRONG = 0.25
 #: Two directions of one step whose joint statistics differ by less than this (a
 #: likelihood ratio below e^3, 20 to 1) are both kept: the data cannot tell them apart.
 AMBIGUOUS = 6.0
@@ -628,20 +625,20 @@ def detect_steps(
         forces at once)."""
         if U is None:
             return cinv(k) @ dk, {FREE}
-        s_all = along(dk[:, None], k)[0]
-        chosen = {int(np.argmax(s_all[:, 0]))}
-        explained = float(s_all[:, 0].max())
+        chosen = {int(np.argmax(along(dk[:, None], k)[0][:, 0]))}
+        Ck = C_sp[pos[k]] if special[k] else Ccum[L]
         while more and len(chosen) < N_F:
-            gains = {
-                j: float(dk @ projector(k, basis_of(chosen | {j})) @ dk)
-                for j in range(U.shape[1])
-                if j not in chosen
-            }
-            j = max(gains, key=gains.__getitem__)
-            if gains[j] - explained <= max(threshold, STRONG * explained):
+            # the gain of each further direction given the chosen ones (Schur complement):
+            # (u' r)^2 / (u' (C - C P C) u), r = d - C P d, P the chosen ones' projector
+            P = projector(k, basis_of(chosen))
+            r = dk - Ck @ (P @ dk)
+            den = np.einsum("mi,ij,mj->m", UT, Ck - Ck @ P @ Ck, UT)
+            gain = np.where(den > tiny, (UT @ r) ** 2 / np.maximum(den, tiny), 0.0)
+            gain[sorted(chosen)] = 0.0
+            j = int(np.argmax(gain))
+            if gain[j] <= threshold:
                 break
             chosen.add(j)
-            explained = gains[j]
         return projector(k, basis_of(chosen)) @ dk, chosen
 
     bases: dict[frozenset[int], np.ndarray] = {}
@@ -824,20 +821,36 @@ def detect_steps(
                 keep.add(j)
         return keep or {max(ds, key=lambda j: along(dk[:, k - lo : k - lo + 1], k)[0][j, 0])}
 
+    # the statistic of a step at each sample with the found ones removed, kept up to date
+    # by every change (held at zero at the first sample, which belongs to the prior, and
+    # near a gap with a step: one step per gap), and its maxima per block of B samples
+    stat = np.zeros(N)
+    bmax = np.full(nblocks, -np.inf)
+
+    def hold(k: int) -> None:
+        """The statistic held at zero near the gap next to a step at k (if any): the rest
+        of its signature there is no new step (until a step nearby changes it again)."""
+        close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
+        if close.size:
+            g0, g1 = max(0, int(close[0]) - GAP_MARGIN), min(N, int(close[-1]) + GAP_MARGIN + 1)
+            stat[g0:g1] = 0.0
+            for bb in range(g0 // B, (g1 - 1) // B + 1):
+                bmax[bb] = stat[bb * B : (bb + 1) * B].max()
+
+    def refresh(lo: int, hi: int) -> None:
+        """The statistic and the block maxima on [lo, hi) again."""
+        lo, hi = max(0, lo), min(N, hi)
+        stat[lo:hi] = statistic(lo, hi)
+        stat[0] = 0.0
+        for bb in range(lo // B, (hi - 1) // B + 1):
+            bmax[bb] = stat[bb * B : (bb + 1) * B].max()
+
     def add_steps() -> int:
         """Take steps greedily, largest statistic first, while one exceeds the threshold
         (one per gap: the statistic near a gap with a step is held at zero); the number
         taken (their samples appended to ``touched``)."""
-        stat = statistic(0, N)
-        stat[0] = 0.0  # the first sample belongs to the prior
         for k in found:
-            close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
-            if close.size:
-                g0, g1 = max(0, int(close[0]) - GAP_MARGIN), int(close[-1]) + GAP_MARGIN + 1
-                stat[g0 : min(N, g1)] = 0.0
-        padded = np.full(nblocks * B, -np.inf)
-        padded[:N] = stat
-        bmax = padded.reshape(nblocks, B).max(axis=1)
+            hold(k)
         taken = 0
         for _ in range(max(1, N // 20)):  # at most one step per 20 samples
             b = int(np.argmax(bmax))
@@ -848,6 +861,10 @@ def detect_steps(
             touched.append(k)
             n = min(L, N - k)
             nu, new_dirs = size_at(k, d[:, k], more=True)
+            if len(new_dirs) > 1:  # of those, the directions whose statistic peaks at k
+                lo_w, hi_w = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
+                new_dirs = own_time(k, new_dirs, d[:, lo_w:hi_w], lo_w)
+                nu = size_along(k, d[:, k], new_dirs)
             if U is not None and np.any(np.abs(gap_t - k) <= GAP_MARGIN):
                 # the one step next to a gap is free: no second direction is taken there
                 nu, new_dirs = cinv(k) @ d[:, k], {FREE}
@@ -868,16 +885,11 @@ def detect_steps(
             else:  # near the end: correlate the corrected innovations again
                 seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
                 d[:, lo:hi] = seg[:, : hi - lo]
-            stat[lo:hi] = statistic(lo, hi)
-            if U is None:  # along directions, another one may step at k too
+            refresh(lo, hi)
+            hold(k)
+            if U is None:  # (along directions, another one may step at k too)
                 stat[k] = 0.0
-            close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
-            if close.size:  # one step per gap: the rest of its signature is not a new step
-                g0 = max(0, int(close[0]) - GAP_MARGIN)
-                g1 = min(N, int(close[-1]) + GAP_MARGIN + 1)
-                stat[g0:g1] = 0.0
-                lo, hi = min(lo, g0), max(hi, g1)  # the block maxima below cover it
-            for bb in range(lo // B, (hi - 1) // B + 1):
+                bb = k // B
                 bmax[bb] = stat[bb * B : (bb + 1) * B].max()
         return taken
 
@@ -902,7 +914,9 @@ def detect_steps(
             dirs.pop(k, None)
         found[tau] = found.get(tau, 0.0) + nu  # (tau may be another step's time)
         dirs[tau] = dirs.get(tau, set()) | tau_dirs
+        refresh(lo, hi)
 
+    refresh(0, N)
     add_steps()
     found, dirs = _merge(found, dirs, MIN_SEPARATION)
 
@@ -1059,6 +1073,9 @@ def detect_steps(
                     nu, nd = size_at(lo + i, dk[:, i])
                 else:  # the best time along its directions, less those that peak elsewhere
                     i = int(np.argmax(statistic_in(dk, lo, basis(k))))
+                    nu = size_along(lo + i, dk[:, i], dirs[k])
+                    if lo + i == k and settled(k, nu):
+                        continue  # (its size would move by about a tenth of its sd)
                     nd = own_time(lo + i, dirs[k], dk, lo)
                     nu = size_along(lo + i, dk[:, i], nd)
                 tau = lo + i
