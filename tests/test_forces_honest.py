@@ -243,6 +243,19 @@ def test_rejected_balance_names_the_parameters():
     steps = res.joint.steps
     assert len(steps) == 12 and all(s.directions.shape[1] == 1 for s in steps)
     assert max(_nrmse(res, truth, n) for n in NODAL_FORCES) <= 0.13
+    # The table of steps says what stepped: the truth's element steps in time order
+    # (P11 on -> f1, P12 on -> f2, ...), each within 6 ms (measured at most 5 ms, an f4
+    # step with a time sd of 2.8 samples) and each size within 4 of its sd given the
+    # time (measured at most 2.4 sd over the twelve)
+    frame = res.joint.steps_frame()
+    kinds = ["f1", "f2", "f2", "f3", "f3", "f4", "f3", "f1", "f2", "f4", "f2", "f3"]
+    times = [0.08, 0.1, 0.12, 0.18, 0.22, 0.27, 0.33, 0.35, 0.4, 0.42, 0.45, 0.47]
+    assert list(frame["stepped"]) == kinds
+    assert np.abs(frame["time_s"].to_numpy() - times).max() <= 0.006
+    for row, kind, time in zip(frame.itertuples(), kinds, times, strict=True):
+        k = int(round(time / DT))
+        true = truth[kind][k] - truth[kind][k - 1]
+        assert abs(getattr(row, kind) - true) <= 4 * getattr(row, f"sd_{kind}"), kind
 
 
 def test_spectral_density_is_scipys_welch():

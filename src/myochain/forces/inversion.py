@@ -286,6 +286,14 @@ def _joint_options(options: object) -> JointOptions:
     )
 
 
+def _steps_by_kind(est: object) -> str:
+    """`` (f2 x4, f3 x4, ...)``: what the joint estimate's steps changed, counted."""
+    kinds = est.steps_frame()["stepped"].value_counts(sort=False)
+    if kinds.empty:
+        return ""
+    return " (" + ", ".join(f"{k} x{n}" for k, n in sorted(kinds.items())) + ")"
+
+
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
@@ -418,7 +426,7 @@ def invert(
             f"{est.prior} prior, intensities {np.array2string(est.intensity, precision=3)} "
             f"{INTENSITY_UNITS[est.prior]}, "
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} steps "
-            "detected"
+            "detected" + _steps_by_kind(est)
         )
         exact_kin = False
         from .joint import _noise_guess

@@ -59,6 +59,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+import pandas as pd
 import scipy.linalg
 import scipy.optimize
 import scipy.stats
@@ -99,6 +100,7 @@ from .steps import (
     size_covariance,
     start_offset,
     step_directions,
+    step_kind,
 )
 
 __all__ = [
@@ -231,6 +233,35 @@ class JointEstimate:
         self._parameters = (np.asarray(jacobian, dtype=float), np.asarray(cov, dtype=float))
         J = self._parameters[0]
         self.var = self.var + np.einsum("jin,jk,kin->in", J, self._parameters[1], J)
+
+    def steps_frame(self) -> pd.DataFrame:
+        """The detected steps, one row each.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``time_s`` (the step's time, s), ``time_sd_samples`` (sd of its
+            time, samples), ``stepped`` (what changed: ``"f4"``, ``"P3"``, ``"f1+P2"``,
+            or ``"free"`` for all four nodal forces, :func:`~.steps.step_kind`), and per
+            nodal force ``f1..f4`` its step (N) and ``sd_f1..sd_f4`` the step's sd (N),
+            given the step's time.
+        """
+        T = basis_matrix(self.basis)
+        rows = []
+        for (time, _), s in zip(self.jumps, self.steps, strict=True):
+            size = T @ s.size
+            sd = np.sqrt(np.clip(np.diag(T @ s.cov @ T.T), 0.0, None))
+            rows.append(
+                {
+                    "time_s": time,
+                    "time_sd_samples": s.time_sd,
+                    "stepped": step_kind(s, T),
+                    **{n: float(v) for n, v in zip(NODAL_FORCES, size, strict=True)},
+                    **{f"sd_{n}": float(v) for n, v in zip(NODAL_FORCES, sd, strict=True)},
+                }
+            )
+        columns = ["time_s", "time_sd_samples", "stepped", *NODAL_FORCES]
+        return pd.DataFrame(rows, columns=[*columns, *(f"sd_{n}" for n in NODAL_FORCES)])
 
     @property
     def sd(self) -> np.ndarray:

@@ -75,7 +75,9 @@ __all__ = [
     "start_offset",
     "signatures",
     "STEP_DIRECTIONS",
+    "STEP_DIRECTION_NAMES",
     "step_directions",
+    "step_kind",
 ]
 
 #: Longest step signature used by the detector, samples (bounds its cost per step).
@@ -487,6 +489,31 @@ def detection_threshold(
 #: P21, P22 or P31, P32) or one active part's balanced force (P1, P2, P3 of eq. 5).
 STEP_DIRECTIONS = np.hstack([np.eye(N_F), BALANCED_MAP])
 STEP_DIRECTIONS.setflags(write=False)
+#: What steps along each of :data:`STEP_DIRECTIONS`.
+STEP_DIRECTION_NAMES = ("f1", "f2", "f3", "f4", "P1", "P2", "P3")
+
+
+def step_kind(step: Step, T: np.ndarray) -> str:
+    """What a step changes: the names of its directions joined by ``+`` (``"f4"``,
+    ``"P2+P3"``), or ``"free"`` for a step of all four components.
+
+    Parameters
+    ----------
+    step : Step
+        The step.
+    T : numpy.ndarray, shape (4, 4)
+        The model's basis (nodal forces ``f = T theta``).
+
+    Returns
+    -------
+    str
+    """
+    D = T @ step.directions
+    if D.shape[1] >= N_F:
+        return "free"
+    unit = STEP_DIRECTIONS / np.linalg.norm(STEP_DIRECTIONS, axis=0)
+    match = np.abs(unit.T @ (D / np.linalg.norm(D, axis=0)))  # |cos| of each pair
+    return "+".join(STEP_DIRECTION_NAMES[int(i)] for i in np.argmax(match, axis=0))
 
 
 def step_directions(model: AugmentedModel) -> np.ndarray:
