@@ -425,8 +425,8 @@ def invert(
         notes.append(
             f"{est.prior} prior, intensities {np.array2string(est.intensity, precision=3)} "
             f"{INTENSITY_UNITS[est.prior]}, "
-            f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} steps "
-            "detected" + _steps_by_kind(est)
+            f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} "
+            f"step{'' if len(est.jumps) == 1 else 's'} detected" + _steps_by_kind(est)
         )
         exact_kin = False
         from .joint import _noise_guess

@@ -947,9 +947,10 @@ def detect_steps(
     add_steps()
     found, dirs = _merge(found, dirs, MIN_SEPARATION)
 
-    def unresolved(a: int, b: int) -> tuple[float, int, np.ndarray] | None:
+    def unresolved(a: int, b: int) -> tuple[float, int, tuple[np.ndarray, set[int]]] | None:
         """Two steps at a < b against one at a free time in their window: the excess of
-        the pair's statistic over the best single step's, that time and that size."""
+        the pair's statistic over the best single step's, that time, and that step's
+        size and directions (None when the pair is not tested)."""
         m = b - a
         if m > TIME_WINDOW or m >= L:
             return None
