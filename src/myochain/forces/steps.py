@@ -385,7 +385,7 @@ def size_covariance(
         """The covariance of a step along ``B`` not near an end (shared by all such)."""
         key = B.tobytes()
         if key not in shared:
-            shared[key] = B @ np.linalg.pinv(B.T @ Ccum[L] @ B, hermitian=True) @ B.T
+            shared[key] = _inverse_along(Ccum[L], B)
         return shared[key]
 
     ks = [int(k) for k in samples]
@@ -396,9 +396,7 @@ def size_covariance(
         if len(group) > MAX_JOINT:  # each given the others
             for i in group:
                 if special[ks[i]]:
-                    Bi = bases[i]
-                    own = C_sp[pos[ks[i]]]
-                    out.append(([i], Bi @ np.linalg.pinv(Bi.T @ own @ Bi, hermitian=True) @ Bi.T))
+                    out.append(([i], _inverse_along(C_sp[pos[ks[i]]], bases[i])))
                 else:  # one array per set of directions (the bands key their terms on it)
                     out.append(([i], inner(bases[i])))
             continue
@@ -417,9 +415,15 @@ def size_covariance(
                 info[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)] = cross
                 info[N_F * b : N_F * (b + 1), N_F * a : N_F * (a + 1)] = cross.T
         Bg = scipy.linalg.block_diag(*[bases[i] for i in group])  # (4 n, sum m_a)
-        cov = Bg @ np.linalg.pinv(Bg.T @ info @ Bg, hermitian=True) @ Bg.T
+        cov = _inverse_along(info, Bg)
         out.append((group, cov))
     return out
+
+
+def _inverse_along(C: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``B (B' C B)^+ B'``: with ``C`` the information of free sizes, the covariance of
+    sizes that lie along the columns of ``B`` (and, times the scores, their fit)."""
+    return B @ np.linalg.pinv(B.T @ C @ B, hermitian=True) @ B.T
 
 
 def _own(
@@ -609,6 +613,10 @@ def detect_steps(
     def cinv(k: int) -> np.ndarray:
         return Cinv_sp[pos[k]] if special[k] else Cinv_full
 
+    def info(k: int) -> np.ndarray:
+        """The information ``C(k)`` of a step at k (4, 4)."""
+        return _own(Ccum, special, pos, C_sp, k, L)
+
     U = None if directions is None else np.asarray(directions, dtype=float)
     if U is not None:  # u' C(k) u per direction: every sample's, and the special ones'
         uCu_full = np.einsum("im,ij,jm->m", U, Ccum[L], U)
@@ -653,7 +661,7 @@ def detect_steps(
         if U is None:
             return cinv(k) @ dk, {FREE}
         chosen = {int(np.argmax(along(dk[:, None], k)[0][:, 0]))}
-        Ck = C_sp[pos[k]] if special[k] else Ccum[L]
+        Ck = info(k)
         while more and len(chosen) < N_F:
             # the gain of each further direction given the chosen ones (Schur complement):
             # (u' r)^2 / (u' (C - C P C) u), r = d - C P d, P the chosen ones' projector
@@ -691,10 +699,10 @@ def detect_steps(
         set of directions away from the ends and gaps, ``k`` None: the bands key their
         terms on it)."""
         if k is not None and special[k]:
-            return B @ np.linalg.pinv(B.T @ C_sp[pos[k]] @ B, hermitian=True) @ B.T
+            return _inverse_along(C_sp[pos[k]], B)
         key = B.tobytes()
         if key not in projectors:
-            projectors[key] = B @ np.linalg.pinv(B.T @ Ccum[L] @ B, hermitian=True) @ B.T
+            projectors[key] = _inverse_along(Ccum[L], B)
         return projectors[key]
 
     def statistic_in(dd: np.ndarray, lo: int, B: np.ndarray) -> np.ndarray:
@@ -898,7 +906,7 @@ def detect_steps(
             elif k in found and U is not None and not new_dirs <= dirs[k]:
                 # another direction at a step's sample: the size refitted along all of
                 # its directions (d(k) with the step put back is d(k) + C(k) size)
-                Ck = C_sp[pos[k]] if special[k] else Ccum[L]
+                Ck = info(k)
                 full = d[:, k] + Ck @ found[k]
                 nu = projector(k, basis_of(dirs[k] | new_dirs)) @ full - found[k]
             found[k] = found.get(k, 0.0) + nu
@@ -991,9 +999,7 @@ def detect_steps(
         n = len(S)
         A = np.zeros((N_F * n, N_F * n))
         for a, ka in enumerate(S):
-            A[N_F * a : N_F * (a + 1), N_F * a : N_F * (a + 1)] = (
-                C_sp[pos[ka]] if special[ka] else Ccum[L]
-            )
+            A[N_F * a : N_F * (a + 1), N_F * a : N_F * (a + 1)] = info(ka)
             for c in range(a + 1, n):
                 if S[c] - ka >= L:
                     break
@@ -1039,7 +1045,7 @@ def detect_steps(
         """Whether the step at k would move by less than :data:`SETTLED` (its statistic)
         if its size were ``nu``."""
         change = nu - found[k]
-        return float(change @ (C_sp[pos[k]] if special[k] else Ccum[L]) @ change) < SETTLED
+        return float(change @ info(k) @ change) < SETTLED
 
     def choose_directions(visit: Callable[[int], bool]) -> int:
         """Each step's direction (of those ``visit`` accepts) chosen with its neighbours'
