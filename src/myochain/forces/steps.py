@@ -626,6 +626,7 @@ def detect_steps(
         inv_full = np.where(uCu_full > tiny, 1.0 / np.maximum(uCu_full, tiny), 0.0)[:, None]
         inv_sp = np.where(uCu_sp > tiny, 1.0 / np.maximum(uCu_sp, tiny), 0.0)
         UT = np.ascontiguousarray(U.T)
+        UT_scaled = UT * np.sqrt(inv_full)
 
     def along(dd: np.ndarray, lo: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The statistic of a step along each direction (m, n), ``u' d`` and
@@ -651,7 +652,10 @@ def detect_steps(
         step, the largest ``(u' d)^2 / (u' C(k) u)`` over the directions."""
         if U is None:
             return free_statistic(dd, lo)
-        return along(dd, lo)[0].max(axis=0)
+        if special[lo : lo + dd.shape[1]].any():
+            return along(dd, lo)[0].max(axis=0)
+        x = UT_scaled @ dd  # (u' d)^2 / (u' C u) with the scale inside the directions
+        return np.multiply(x, x, out=x).max(axis=0)
 
     def size_at(k: int, dk: np.ndarray, more: bool = False) -> tuple[np.ndarray, set[int]]:
         """The least-squares step at k from ``d(k)``, and its directions: free, or along
@@ -661,13 +665,11 @@ def detect_steps(
         if U is None:
             return cinv(k) @ dk, {FREE}
         chosen = {int(np.argmax(along(dk[:, None], k)[0][:, 0]))}
-        Ck = info(k)
         while more and len(chosen) < N_F:
             # the gain of each further direction given the chosen ones (Schur complement):
             # (u' r)^2 / (u' (C - C P C) u), r = d - C P d, P the chosen ones' projector
-            P = projector(k, basis_of(chosen))
+            Ck, P, den = schur(k, frozenset(chosen))
             r = dk - Ck @ (P @ dk)
-            den = np.einsum("mi,ij,mj->m", UT, Ck - Ck @ P @ Ck, UT)
             gain = np.where(den > tiny, (UT @ r) ** 2 / np.maximum(den, tiny), 0.0)
             gain[sorted(chosen)] = 0.0
             j = int(np.argmax(gain))
@@ -675,6 +677,19 @@ def detect_steps(
                 break
             chosen.add(j)
         return projector(k, basis_of(chosen)) @ dk, chosen
+
+    schurs: dict[tuple[int, frozenset[int]], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def schur(k: int, chosen: frozenset[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``C(k)``, the projector ``P`` of the directions ``chosen`` and the Schur
+        denominators ``u' (C(k) - C(k) P C(k)) u`` per direction (one triple per set away
+        from the ends and gaps)."""
+        key = (k if special[k] else -1, chosen)
+        if key not in schurs:
+            Ck = info(k)
+            P = projector(k, basis_of(set(chosen)))
+            schurs[key] = Ck, P, np.einsum("mi,ij,mj->m", UT, Ck - Ck @ P @ Ck, UT)
+        return schurs[key]
 
     bases: dict[frozenset[int], np.ndarray] = {}
 
@@ -716,18 +731,44 @@ def detect_steps(
         return statistic_of(d[:, lo:hi], lo)
 
     def step_effect(k: int, nu: np.ndarray, lo: int, hi: int) -> np.ndarray:
-        """What a step nu at k adds to d on [lo, hi) (signature inside the record)."""
-        out = np.zeros((N_F, hi - lo))
+        """What a step nu at k adds to d on [lo, hi) (signature inside the record): (4, n),
+        or (4, n, m) for m steps ``nu`` (4, m) at k."""
+        more = nu.shape[1:]
+        out = np.zeros((N_F, hi - lo, *more))
         a, e = max(lo, k), min(hi, k + L)  # the signature ends at its cut, L lags
         if a < e:
-            out[:, a - lo : e - lo] = (
-                (R_rows[(a - k) * N_F : (e - k) * N_F] @ nu).reshape(-1, N_F).T
-            )
+            ahead = R_rows[(a - k) * N_F : (e - k) * N_F] @ nu
+            out[:, a - lo : e - lo] = ahead.reshape(-1, N_F, *more).swapaxes(0, 1)
         b0, b = max(lo, k - L + 1), min(hi, k)  # before k: lags k - j = 1 .. L - 1
         if b0 < b:  # sample j reads R(k - j)' nu: the lags k - b0 .. k - b + 1, reversed
             back = RT_rows[(k - b + 1) * N_F : (k - b0 + 1) * N_F] @ nu
-            out[:, b0 - lo : b - lo] = back.reshape(-1, N_F)[::-1].T
+            out[:, b0 - lo : b - lo] = back.reshape(-1, N_F, *more)[::-1].swapaxes(0, 1)
         return out
+
+    def take_out(k: int, nu: np.ndarray) -> None:
+        """``d`` less what a step nu at k adds to it, in place (signature inside the
+        record; less what it would have given at missing values, which carry none)."""
+        lo, hi = max(1, k - L + 1), min(N, k + L)
+        if gap_count[min(N, hi + L - 1)] != gap_count[lo]:
+            d[:, lo:hi] -= step_effect(k, nu, lo, hi) - missing_effect([(k, nu)], lo, hi)
+            return
+        a, e = k, hi
+        d[:, a:e] -= (R_rows[: (e - k) * N_F] @ nu).reshape(-1, N_F).T
+        if lo < k:  # before k: sample j reads R(k - j)' nu
+            d[:, lo:k] -= (RT_rows[N_F : (k - lo + 1) * N_F] @ nu).reshape(-1, N_F)[::-1].T
+
+    # W is read again only near the end of the record, where steps are not inside (their
+    # correlations are recomputed): within 3 L of the end (a step's reach, its
+    # neighbours' and the time window); before that its updates are skipped
+    w_read = max(0, N - 3 * L - 4 * TIME_WINDOW)
+
+    def unsign(k: int, nu: np.ndarray) -> None:
+        """``W`` less the whitened signature of a step nu at k, where it is read."""
+        a, e = max(k, w_read), min(N, k + L)
+        if a < e:
+            W[:, a:e] -= signature(a - k, e - k, nu)
+            if missing is not None:
+                W[:, a:e][missing[:, a:e]] = 0.0
 
     if missing is not None:  # the missing values in time order: (sample, row)
         miss_t, miss_c = np.nonzero(missing.T)
@@ -847,14 +888,16 @@ def detect_steps(
         """Of the directions ``ds`` of a step at k, those whose statistic, the others
         fitted at k, peaks within :data:`MIN_SEPARATION` of k in the window ``dk`` (from
         ``lo``): a direction that peaks elsewhere is a share of a step at that time."""
-        keep = set()
-        for j in ds:
-            others = ds - {j}
-            rest = dk - step_effect(k, size_along(k, dk[:, k - lo], others), lo, lo + dk.shape[1])
-            peak = lo + int(np.argmax(along(rest, lo)[0][j]))
-            if abs(peak - k) <= MIN_SEPARATION:
-                keep.add(j)
-        return keep or {max(ds, key=lambda j: along(dk[:, k - lo : k - lo + 1], k)[0][j, 0])}
+        js = sorted(ds)
+        # the step at k along the other directions, for each direction j: its effect on
+        # the window, and j's statistic with it removed
+        others = np.stack([size_along(k, dk[:, k - lo], ds - {j}) for j in js], axis=1)
+        effect = step_effect(k, others, lo, lo + dk.shape[1])  # (4, n, len(js))
+        stat_k, proj, inv = along(dk, lo)
+        rest = proj[js] - np.einsum("ji,inj->jn", UT[js], effect)
+        peaks = lo + np.argmax(rest * rest * inv[js], axis=1)
+        keep = {j for j, peak in zip(js, peaks, strict=True) if abs(peak - k) <= MIN_SEPARATION}
+        return keep or {max(ds, key=lambda j: stat_k[j, k - lo])}
 
     # the statistic of a step at each sample with the found ones removed, kept up to date
     # by every change (held at zero at the first sample, which belongs to the prior, and
@@ -894,7 +937,6 @@ def detect_steps(
             taken += 1
             k = b * B + int(np.argmax(stat[b * B : (b + 1) * B]))
             touched.append(k)
-            n = min(L, N - k)
             nu, new_dirs = size_at(k, d[:, k], more=True)
             if len(new_dirs) > 1:  # of those, the directions whose statistic peaks at k
                 lo_w, hi_w = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
@@ -912,11 +954,9 @@ def detect_steps(
             found[k] = found.get(k, 0.0) + nu
             dirs[k] = dirs.get(k, set()) | new_dirs
             lo, hi = max(1, k - L + 1), min(N, k + L)
-            W[:, k : k + n] -= signature(0, n, nu)  # remove the step's signature
-            if missing is not None:
-                W[:, k : k + n][missing[:, k : k + n]] = 0.0
+            unsign(k, nu)  # remove the step's signature
             if inside(k):  # the signature inside the record: through R, less the gaps
-                d[:, lo:hi] -= step_effect(k, nu, lo, hi) - missing_effect([(k, nu)], lo, hi)
+                take_out(k, nu)
             else:  # near the end: correlate the corrected innovations again
                 seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
                 d[:, lo:hi] = seg[:, : hi - lo]
@@ -935,14 +975,11 @@ def detect_steps(
         top = min(N, hi + L - 1)
         exact = all(inside(k) for k in (*olds, tau))
         for k, size in (*((k, found.pop(k)) for k in olds), (tau, -nu)):
-            n = min(L, N - k)
-            W[:, k : k + n] += signature(0, n, size)
+            unsign(k, -size)
             if exact:
                 klo, khi = max(1, k - L + 1), min(N, k + L)
                 d[:, klo:khi] += step_effect(k, size, klo, khi)
                 d[:, klo:khi] -= missing_effect([(k, size)], klo, khi)
-        if missing is not None:
-            W[:, lo:top][missing[:, lo:top]] = 0.0
         if not exact:
             d[:, lo:hi] = _correlate(W[:, lo:top], Gam)[:, : hi - lo]
         for k in olds:
@@ -1173,22 +1210,51 @@ def detect_steps(
         replace((a, b), tau, nu, tau_dirs)
         retest(pairs_near(*changed), changed, {a, b})
 
+    # the posterior of each step's time: its statistic at the neighbouring samples, every
+    # other step removed; for the steps whose window lies away from the ends and gaps,
+    # all at once through R(m)
+    ks = sorted(found)
+    offsets = np.arange(-TIME_WINDOW, TIME_WINDOW + 1)
+    bulk = np.array(
+        [
+            TIME_WINDOW < k < N - L - TIME_WINDOW
+            and not special[k - TIME_WINDOW : k + TIME_WINDOW + 1].any()
+            and gap_count[min(N, k + TIME_WINDOW + L)] == gap_count[k - TIME_WINDOW]
+            for k in ks
+        ],
+        dtype=bool,
+    )
+    posterior: dict[int, np.ndarray] = {}
+    if bulk.any():
+        kb = np.asarray(ks)[bulk]
+        # R(o) nu after the step, R(-o)' nu before it
+        R_win = np.concatenate([np.swapaxes(R[TIME_WINDOW:0:-1], 1, 2), R[: TIME_WINDOW + 1]])
+        sizes = np.stack([found[k] for k in kb])
+        dk_all = np.swapaxes(d[:, kb[:, None] + offsets], 0, 1)  # (n, 4, window)
+        dk_all += np.einsum("oij,nj->nio", R_win, sizes)
+        for key in {basis(k).tobytes() for k in kb}:
+            sel = np.flatnonzero([basis(k).tobytes() == key for k in kb])
+            Bk = basis(int(kb[sel[0]]))
+            M = Cinv_full if Bk.shape[1] == N_F else projector(None, Bk)
+            s_all = np.einsum("nio,ij,njo->no", dk_all[sel], M, dk_all[sel])
+            posterior.update(zip(kb[sel].tolist(), s_all, strict=True))
     steps = []
-    for k, nu in sorted(found.items()):
-        # the statistic of this step at the neighbouring samples, every other one removed
+    for k in ks:
         lo, hi = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
-        dk = restored([k], lo, hi)
         Bk = basis(k)
-        s = free_statistic(dk, lo) if Bk.shape[1] == N_F else statistic_in(dk, lo, Bk)
+        if k in posterior:
+            s = posterior[k]
+        else:
+            dk = restored([k], lo, hi)
+            s = free_statistic(dk, lo) if Bk.shape[1] == N_F else statistic_in(dk, lo, Bk)
         close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
         if close.size:  # the steady signatures do not hold there: the time as found
             s = np.where(np.arange(lo, hi) == k, 0.0, -np.inf)
         w = np.exp(0.5 * (s - s.max()))
         keep = w >= 1e-4 * w.sum()
         w = w[keep] / w[keep].sum()
-        offsets = np.arange(lo, hi)[keep] - k
         cov = cinv(k) if Bk.shape[1] == N_F else projector(k, Bk)
-        steps.append(Step(k, np.asarray(nu, float), cov, offsets, w, Bk))
+        steps.append(Step(k, np.asarray(found[k], float), cov, np.arange(lo, hi)[keep] - k, w, Bk))
     return steps
 
 
