@@ -13,7 +13,7 @@ from myochain import Muscle, ParameterError
 from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
 from myochain.forces import JointOptions, invert, joint_estimate
 from myochain.forces.joint import augmented_model, basis_matrix
-from myochain.forces.steps import detect_steps, size_covariance, step_directions
+from myochain.forces.steps import detect_steps, signatures, size_covariance, step_directions
 
 NODAL = ("f1", "f2", "f3", "f4")
 
@@ -393,3 +393,69 @@ def test_signature_correlation_in_blocks_is_the_direct_sum():
             ref[:, : N - j] += np.einsum("ci,ck->ik", Gam[j], W[:, j:])
         got = _correlate(W, Gam)
         assert np.abs(got - ref).max() <= 5e-15 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize(
+    ("q", "noise_sd", "f4", "p3"),
+    [(1.0, 2e-6, 1.0, 2.5), (10.0, 2e-7, 1.5, 1.0)],
+    ids=["signature-of-88", "signature-of-17"],
+)
+def test_step_time_posterior_is_the_filters_likelihood_profile(q, noise_sd, f4, p3):
+    # Independent route: the steady filter run with the step at each candidate time as a
+    # known input (the other steps at their detected sizes), its size along its direction
+    # refitted (the log-likelihood is quadratic in it: three runs), gives the profile
+    # log-likelihood of the step's time. The detector's posterior weights are the
+    # exponential of its differences, from the correlation of the innovations with the
+    # signatures and their autocorrelation R(m) instead. Two filters (intensity, marker
+    # noise): signatures of 88 samples (longer than the time window of 25 samples on
+    # either side) and of 17 (shorter); two weakly timed f4 steps and a step of P3 20
+    # samples before the end. The signatures are cut where less than 1e-4 of the
+    # information is left, which moves a weak step's profile by a few per cent of its
+    # range: measured 0.15-2.6 %, bound 10 %. A step whose signature the end of the
+    # record cuts first has all of it: measured 2.2e-6 of the range, bound 2e-5.
+    muscle = Muscle()
+    N = 600
+    model = augmented_model(muscle, 1e-3, "element", "random-walk")
+    ssm = model.state_space(np.full(4, q), noise_sd**2)
+    ss = steady_state(ssm, smoother=False)
+    dirs = step_directions(model)
+    L = signatures(model, ss, N).shape[0]
+    truth = [(150, 3, f4), (300, 3, -f4), (580, 6, p3)]  # (sample, direction, size in N)
+    U = np.zeros((5, N))
+    for k, j, a in truth:
+        U[1:, k - 1] += a * dirs[:, j]
+    rng = np.random.default_rng(5)
+    x = np.zeros(model.n_states)
+    Y = np.empty((5, N))
+    for t in range(N):  # the steps alone, and marker noise (the equality holds for any data)
+        Y[:, t] = ssm.H @ x + noise_sd * rng.standard_normal(5)
+        x = ssm.F @ x + ssm.G @ U[:, t]
+    zero = np.zeros(model.n_states)
+    out = kalman_filter(ssm, Y, np.zeros((5, N)), x0=zero, steady=ss, keep=(), whiten=True)
+    steps = detect_steps(model, ss, out.whitened, 0.01, None, dirs)
+    found = np.array([s.sample for s in steps])
+    assert found.size == len(truth)
+    assert np.abs(found - [k for k, _, _ in truth]).max() <= 6  # (f4: weakly timed)
+
+    def loglik(placed):
+        Uk = np.zeros((5, N))
+        for k, size in placed:
+            Uk[1:, k - 1] += size
+        run = kalman_filter(ssm, Y, Uk, x0=zero, steady=ss, keep=(), likelihood_only=True)
+        return run.loglik
+
+    for s in steps:
+        assert s.directions.shape[1] == 1
+        u = s.directions[:, 0]
+        others = [(o.sample, o.size) for o in steps if o is not s]
+        a0 = float(u @ s.size)
+        prof = []
+        for off in s.offsets:
+            lls = [loglik([*others, (s.sample + int(off), (a0 + d) * u)]) for d in (-1.0, 0.0, 1.0)]
+            c2, c1 = lls[0] + lls[2] - 2 * lls[1], (lls[2] - lls[0]) / 2
+            prof.append(lls[1] - c1 * c1 / (2 * c2))  # the maximum of the parabola
+        prof = np.array(prof)
+        assert prof.size >= 3  # (a posterior over several samples)
+        got = np.log(s.weights)
+        err = np.abs((got - got.max()) - (prof - prof.max())).max() / np.ptp(prof)
+        assert err <= (2e-5 if s.sample + L > N else 0.1), (s.sample, err)

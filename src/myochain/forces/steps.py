@@ -1227,8 +1227,10 @@ def detect_steps(
     posterior: dict[int, np.ndarray] = {}
     if bulk.any():
         kb = np.asarray(ks)[bulk]
-        # R(o) nu after the step, R(-o)' nu before it
-        R_win = np.concatenate([np.swapaxes(R[TIME_WINDOW:0:-1], 1, 2), R[: TIME_WINDOW + 1]])
+        # R(o) nu after the step, R(-o)' nu before it (zero from the signature's length on)
+        R_pad = np.zeros((TIME_WINDOW + 1, N_F, N_F))
+        R_pad[: min(L, TIME_WINDOW + 1)] = R[: min(L, TIME_WINDOW + 1)]
+        R_win = np.concatenate([np.swapaxes(R_pad[:0:-1], 1, 2), R_pad])
         sizes = np.stack([found[k] for k in kb])
         dk_all = np.swapaxes(d[:, kb[:, None] + offsets], 0, 1)  # (n, 4, window)
         dk_all += np.einsum("oij,nj->nio", R_win, sizes)
