@@ -13,7 +13,13 @@ from myochain import Muscle, ParameterError
 from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
 from myochain.forces import JointOptions, invert, joint_estimate
 from myochain.forces.joint import augmented_model, basis_matrix
-from myochain.forces.steps import detect_steps, signatures, size_covariance, step_directions
+from myochain.forces.steps import (
+    detect_steps,
+    signatures,
+    size_covariance,
+    step_directions,
+    step_kind,
+)
 
 NODAL = ("f1", "f2", "f3", "f4")
 
@@ -459,3 +465,35 @@ def test_step_time_posterior_is_the_filters_likelihood_profile(q, noise_sd, f4, 
         got = np.log(s.weights)
         err = np.abs((got - got.max()) - (prof - prof.max())).max() / np.ptp(prof)
         assert err <= (2e-5 if s.sample + L > N else 0.1), (s.sample, err)
+
+
+def test_a_step_of_two_element_forces_is_named_the_same_whatever_the_rounding():
+    # A step of f3 and f4 at once (not balanced) lies in the plane of f3 and f4, which P3
+    # (the third part's balanced force) spans with either of them: after f4, the gains of
+    # f3 and of P3 are equal, and only rounding told them apart. The size is the same
+    # either way; the name is now the first in the order of the directions (f3 before
+    # P3), so data that differ by 1e-13 of their values (far below any noise) give the
+    # same steps. Measured before: "f4+P3" on 13 of 20 such perturbations, "f3+f4" on 7
+    # (and such flips in 5 of 31 detections captured on lab-like records); now "f3+f4"
+    # on all 20. Ten perturbations here.
+    model = augmented_model(Muscle(), 1e-3, "element", "random-walk")
+    ssm = model.state_space(np.full(4, 1.0), 2e-6**2)
+    ss = steady_state(ssm, smoother=False)
+    dirs = step_directions(model)
+    N = 400
+    U = np.zeros((5, N))
+    U[1:, 199] = np.linalg.solve(model.T, [0.0, 0.0, 3.0, 5.0])  # f3 +3 N, f4 +5 N
+    rng = np.random.default_rng(8)
+    x = np.zeros(model.n_states)
+    Y = np.empty((5, N))
+    for t in range(N):
+        Y[:, t] = ssm.H @ x + 2e-6 * rng.standard_normal(5)
+        x = ssm.F @ x + ssm.G @ U[:, t]
+    names = set()
+    for seed in range(10):
+        Yp = Y * (1.0 + 1e-13 * np.random.default_rng(seed).standard_normal(Y.shape))
+        zero = np.zeros(model.n_states)
+        out = kalman_filter(ssm, Yp, np.zeros((5, N)), x0=zero, steady=ss, keep=(), whiten=True)
+        steps = detect_steps(model, ss, out.whitened, 0.01, None, dirs)
+        names.add(tuple(step_kind(s, model.T) for s in steps))
+    assert names == {("f3+f4",)}

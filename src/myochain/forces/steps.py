@@ -105,6 +105,9 @@ MAX_JOINT = 64
 #: Samples on each side of a gap within which the detector takes one step (the steady
 #: signatures do not hold there: the rest of a mismatched one is not a new step).
 GAP_MARGIN = 50
+#: Relative difference under which two directions' gains in the forward selection are
+#: equal (rounding): the first of them, in the order of STEP_DIRECTIONS, is taken.
+TIE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -672,7 +675,9 @@ def detect_steps(
             r = dk - Ck @ (P @ dk)
             gain = np.where(den > tiny, (UT @ r) ** 2 / np.maximum(den, tiny), 0.0)
             gain[sorted(chosen)] = 0.0
-            j = int(np.argmax(gain))
+            # the first of the directions whose gain equals the largest up to rounding
+            # (after f1, the balanced P1 adds what f2 adds): the names do not depend on it
+            j = int(np.flatnonzero(gain >= gain.max() * (1.0 - TIE))[0])
             if gain[j] <= threshold:
                 break
             chosen.add(j)
