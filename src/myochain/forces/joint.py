@@ -96,6 +96,7 @@ from .steps import (
     Step,
     detect_jumps,
     detect_steps,
+    detection_level,
     signatures,
     size_covariance,
     start_offset,
@@ -664,9 +665,9 @@ def _refine_near_gaps(
     them (:func:`~myochain.estimation.perturbation_response`), and the correction is the
     weighted least-squares fit of those signatures to the innovations left with the
     detected sizes (its inverse information replaces the steady covariance of the sizes).
-    A step whose exact statistic ``size' cov^-1 size`` falls below the detector's
-    threshold at ``alpha`` (:func:`~.steps.detection_threshold`) is the remainder of a
-    mismatched signature: the least significant is dropped (its size set to zero) and the
+    A step whose exact statistic ``size' cov^-1 size`` is less significant than the
+    detector's level at ``alpha`` (:func:`~.steps.detection_level`, its tail probability
+    with a degree of freedom per direction) is the remainder of a mismatched signature: the least significant is dropped (its size set to zero) and the
     others fitted again, until all pass.
     """
     m = prob.model
@@ -712,7 +713,7 @@ def _refine_near_gaps(
     A, b = Bn.T @ A @ Bn, Bn.T @ b
     edges = np.cumsum([0] + [B.shape[1] for B in Bs])
     # the detector's tail probability: alpha over the samples and the directions
-    p_threshold = alpha / (STEP_DIRECTIONS.shape[1] * max(N - 1, 1))
+    p_threshold = detection_level(alpha, N, STEP_DIRECTIONS.shape[1])
     s0 = np.linalg.lstsq(Bn, np.concatenate([found[i].size for i in near]), rcond=None)[0]
     keep = list(range(len(near)))
     while True:

@@ -70,6 +70,7 @@ __all__ = [
     "Step",
     "detect_jumps",
     "detect_steps",
+    "detection_level",
     "detection_threshold",
     "size_covariance",
     "start_offset",
@@ -459,16 +460,12 @@ def _merge(
     return out, out_dirs
 
 
-def detection_threshold(
-    alpha: float, N: int, n_directions: int | None = None, df: int | None = None
-) -> float:
-    """The statistic a step must exceed in a record of ``N`` samples.
-
-    A free step's statistic is chi^2 with 4 degrees of freedom, a step's along one
-    direction chi^2 with 1. The threshold is the quantile at ``alpha / (H (N - 1))``:
-    Bonferroni over the ``N - 1`` candidate samples and the ``H`` hypotheses at each
-    (one free step, or one per direction when ``n_directions`` are given), a family-wise
-    false-alarm probability ``alpha`` per record.
+def detection_level(alpha: float, N: int, n_directions: int | None = None) -> float:
+    """The tail probability a step's statistic must fall below in a record of ``N``
+    samples: ``alpha / (H (N - 1))``, Bonferroni over the ``N - 1`` candidate samples and
+    the ``H`` hypotheses at each (one free step, or one per direction when
+    ``n_directions`` are given), a family-wise false-alarm probability ``alpha`` per
+    record.
 
     Parameters
     ----------
@@ -478,18 +475,35 @@ def detection_threshold(
         Samples in the record.
     n_directions : int, optional
         Number of step directions (free steps when None).
-    df : int, optional
-        Degrees of freedom of the statistic compared (default 4 for free steps, 1 along
-        directions), e.g. those of a step along several directions.
 
     Returns
     -------
     float
     """
     H = 1 if n_directions is None else n_directions
-    if df is None:
-        df = N_F if n_directions is None else 1
-    return float(scipy.stats.chi2.isf(alpha / (H * max(N - 1, 1)), df=df))
+    return alpha / (H * max(N - 1, 1))
+
+
+def detection_threshold(alpha: float, N: int, n_directions: int | None = None) -> float:
+    """The statistic a step must exceed in a record of ``N`` samples: the quantile at
+    :func:`detection_level` of chi^2 with 4 degrees of freedom for a free step, with 1
+    along one direction.
+
+    Parameters
+    ----------
+    alpha : float
+        Family-wise false-alarm probability over the record.
+    N : int
+        Samples in the record.
+    n_directions : int, optional
+        Number of step directions (free steps when None).
+
+    Returns
+    -------
+    float
+    """
+    df = N_F if n_directions is None else 1
+    return float(scipy.stats.chi2.isf(detection_level(alpha, N, n_directions), df=df))
 
 
 #: Nodal directions of a step: one element force (f1, f2, f3 or f4 alone: P11, P12 or
@@ -1096,13 +1110,12 @@ def detect_steps(
         statistic, and the sizes of that joint fit; the number of steps whose direction
         changed (the samples of the steps changed appended to ``touched``)."""
         changed = 0
-        for k in sorted(found):
+        order = sorted(found)  # (a step is refitted at its own sample: the times stay)
+        for i, k in enumerate(order):
             if len(dirs[k]) != 1 or FREE in dirs[k] or np.any(np.abs(gap_t - k) <= GAP_MARGIN):
                 continue
             if not visit(k):
                 continue
-            order = sorted(found)
-            i = order.index(k)
             S = [
                 j
                 for j in order[max(0, i - DIRECTION_NEIGHBOURS) : i + DIRECTION_NEIGHBOURS + 1]
@@ -1239,9 +1252,11 @@ def detect_steps(
         sizes = np.stack([found[k] for k in kb])
         dk_all = np.swapaxes(d[:, kb[:, None] + offsets], 0, 1)  # (n, 4, window)
         dk_all += np.einsum("oij,nj->nio", R_win, sizes)
-        for key in {basis(k).tobytes() for k in kb}:
-            sel = np.flatnonzero([basis(k).tobytes() == key for k in kb])
-            Bk = basis(int(kb[sel[0]]))
+        groups: dict[frozenset[int], list[int]] = {}  # the steps per set of directions
+        for i, k in enumerate(kb.tolist()):
+            groups.setdefault(frozenset(dirs[k]), []).append(i)
+        for ds, sel in groups.items():
+            Bk = basis_of(set(ds))
             M = Cinv_full if Bk.shape[1] == N_F else projector(None, Bk)
             s_all = np.einsum("nio,ij,njo->no", dk_all[sel], M, dk_all[sel])
             posterior.update(zip(kb[sel].tolist(), s_all, strict=True))
