@@ -491,12 +491,8 @@ def detection_threshold(alpha: float, N: int, n_directions: int | None = None) -
 
     Parameters
     ----------
-    alpha : float
-        Family-wise false-alarm probability over the record.
-    N : int
-        Samples in the record.
-    n_directions : int, optional
-        Number of step directions (free steps when None).
+    alpha, N, n_directions : float, int, int or None
+        As for :func:`detection_level`.
 
     Returns
     -------
