@@ -437,9 +437,9 @@ def invert(
                 f"model/data mismatch suspected: the innovations ({est.noise_sd:.3g} m) exceed "
                 f"the marker noise ({sigma_md:.3g} m, second differences); check the parameters"
             )
-        w = est.observability.warning()
-        if w:
-            warns.append(w)
+        for w in (est.observability.warning(), est.timing_warning()):
+            if w:
+                warns.append(w)
         if est.noise_sd < NOISE_FREE_SD:
             notes.append(
                 f"markers noise-free to {NOISE_FREE_SD:g} m (fitted noise {est.noise_sd:.2g} m, "

@@ -146,6 +146,15 @@ _CRAWL_DROP = 1.0
 _CRAWL_GAIN = 1.0
 #: Fewest steps between distinct marker values that reveal a record's quantisation.
 _MIN_LEVELS = 10
+#: A nodal force whose steps' timing alone leaves an RMS error of at least this share of
+#: its range is named by :meth:`JointEstimate.timing_warning`. On records of force steps
+#: timed to about a sample the share is 3.7-4.7 % (it grows with the steps' size against
+#: the force's range); f4's steps next to the stiff origin tendon, timed to 2-3 samples,
+#: leave 6-9 % on records of unbalanced element forces (1 kHz, 0.02 mm noise).
+TIMING_SHARE = 0.05
+#: Steps smaller than this share of a force's largest step are not counted as its steps
+#: in :meth:`JointEstimate.step_timing` (a step along other forces moves it by rounding).
+STEP_SHARE = 0.05
 #: Factor on the random walk's intensity for the first step detection.
 _FIRST_QUIET = 0.1
 #: Near steps closer than this (samples) share one pass of the exact filter's response
@@ -199,6 +208,8 @@ class JointEstimate:
         Which forces the recording determines up to which frequency
         (:mod:`myochain.forces.observability`); its variance floors are included in
         :attr:`var` and :meth:`variance`.
+    dt : float or None
+        Sampling interval of the record (s).
     """
 
     forces: np.ndarray
@@ -218,6 +229,7 @@ class JointEstimate:
     innovations: np.ndarray | None = None
     innovation_cov: np.ndarray | None = None
     observability: Observability | None = None
+    dt: float | None = None
     _bands: object = field(default=None, repr=False)
     _parameters: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
@@ -263,6 +275,74 @@ class JointEstimate:
             )
         columns = ["time_s", "time_sd_samples", "stepped", *NODAL_FORCES]
         return pd.DataFrame(rows, columns=[*columns, *(f"sd_{n}" for n in NODAL_FORCES)])
+
+    def step_timing(self) -> pd.DataFrame:
+        """What the uncertainty of the steps' times costs each nodal force.
+
+        A step timed to a few samples leaves its force uncertain by about its size over
+        those samples; that spread is part of :attr:`var` (the mixture over each step's
+        candidate times). Its mean square over the record, relative to the force's size,
+        is the error the timing alone leaves: the expected NRMSE if everything else were
+        known.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per nodal force: ``steps`` (how many detected steps change it by more
+            than :data:`STEP_SHARE` of its largest step), ``time_sd_samples`` (the largest
+            time sd among them, samples), ``timing_rms`` (RMS over the record of the sd
+            from the steps' times, N), ``range`` (range of the estimate, N) and
+            ``timing_share`` (their ratio).
+        """
+        T = basis_matrix(self.basis)
+        tv = self._bands.timing_variances(T) if self._bands is not None else None
+        rows = []
+        for i, n in enumerate(NODAL_FORCES):
+            sizes = np.array([abs(float(T[i] @ s.size)) for s in self.steps])
+            big = sizes >= STEP_SHARE * sizes.max() if sizes.size else sizes.astype(bool)
+            sds = [s.time_sd for s, b in zip(self.steps, big, strict=True) if b]
+            rms = float(np.sqrt(np.mean(tv[i]))) if tv is not None else 0.0
+            span = float(np.ptp(self.forces[i]))
+            rows.append(
+                {
+                    "force": n,
+                    "steps": len(sds),
+                    "time_sd_samples": max(sds, default=0.0),
+                    "timing_rms": rms,
+                    "range": span,
+                    "timing_share": rms / span if span > 0 else 0.0,
+                }
+            )
+        return pd.DataFrame(rows).set_index("force")
+
+    def timing_warning(self) -> str | None:
+        """One plain line naming the nodal forces whose steps' timing alone leaves an
+        error of at least :data:`TIMING_SHARE` of their range (:meth:`step_timing`), or
+        None.
+
+        Returns
+        -------
+        str or None
+        """
+        frame = self.step_timing()
+        loose = frame[frame["timing_share"] >= TIMING_SHARE]
+        if loose.empty:
+            return None
+        dt = self.dt
+
+        def timed(v: float) -> str:
+            return f"{1e3 * v * dt:.2g} ms" if dt else f"{v:.2g} samples"
+
+        what = "; ".join(
+            f"{n}'s steps are timed to +-{timed(r.time_sd_samples)} (sd), which alone "
+            f"leaves {100 * r.timing_share:.0f} % of its range (RMS over the record)"
+            for n, r in loose.iterrows()
+        )
+        return (
+            f"step times not determined to a sample: {what}; the band includes it. Such a "
+            "force moves the markers slowly after a step: lower marker noise or a higher "
+            "sampling rate times its steps better"
+        )
 
     @property
     def sd(self) -> np.ndarray:
@@ -938,6 +1018,15 @@ class _Bands:
         delta = (j >= tau).astype(float) - (j >= k).astype(float)
         return delta @ s.weights, np.abs(delta) @ s.weights, lo, hi
 
+    def timing_variances(self, M: np.ndarray) -> np.ndarray:
+        """The share of :meth:`variances` from the steps' times (the spread of the mixture
+        over each step's candidate times), shape (m, N)."""
+        var = np.zeros((M.shape[0], self.N))
+        for s in self.steps:
+            s1, s2, a, b = self._time_moments(s)
+            var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
+        return var
+
     def variances(self, M: np.ndarray) -> np.ndarray:
         """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""
         var = self.est.variances("smoothed", M @ self.Tz)
@@ -953,8 +1042,7 @@ class _Bands:
             if key not in kernels:  # the size's covariance over the whole response
                 kernels[key] = (((flat @ s.cov) * flat) @ ones).reshape(2 * L + 1, -1).T
             var[:, lo:hi] += kernels[key][:, lo - k + L : hi - k + L]
-            s1, s2, a, b = self._time_moments(s)
-            var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
+        var += self.timing_variances(M)
         for members, cov in self.groups:  # the covariances between the sizes of two steps
             for a, i in enumerate(members):
                 ki = self.steps[i].sample
@@ -1169,6 +1257,7 @@ def joint_estimate(
         innovations=out.innovations,
         innovation_cov=np.asarray(out.steady.S),
         observability=obs,
+        dt=dt,
         _bands=bands,
     )
 
