@@ -622,6 +622,11 @@ def detect_steps(
     gap_mark = np.zeros(N + 1, dtype=np.intp)
     gap_mark[gap_t + 1] = 1
     gap_count = np.cumsum(gap_mark)  # gap samples before each index
+    # the samples within GAP_MARGIN of a gap sample (a table: the test runs per step)
+    edge = np.zeros(N + 1, dtype=np.intp)
+    np.add.at(edge, np.maximum(gap_t - GAP_MARGIN, 0), 1)
+    np.add.at(edge, np.minimum(gap_t + GAP_MARGIN + 1, N), -1)
+    by_gap = np.cumsum(edge[:N]) > 0
 
     def cinv(k: int) -> np.ndarray:
         return Cinv_sp[pos[k]] if special[k] else Cinv_full
@@ -923,6 +928,8 @@ def detect_steps(
     def hold(k: int) -> None:
         """The statistic held at zero near the gap next to a step at k (if any): the rest
         of its signature there is no new step (until a step nearby changes it again)."""
+        if not by_gap[k]:
+            return
         close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
         if close.size:
             g0, g1 = max(0, int(close[0]) - GAP_MARGIN), min(N, int(close[-1]) + GAP_MARGIN + 1)
@@ -957,7 +964,7 @@ def detect_steps(
                 lo_w, hi_w = max(1, k - TIME_WINDOW), min(N, k + TIME_WINDOW + 1)
                 new_dirs = own_time(k, new_dirs, d[:, lo_w:hi_w], lo_w)
                 nu = size_along(k, d[:, k], new_dirs)
-            if U is not None and np.any(np.abs(gap_t - k) <= GAP_MARGIN):
+            if U is not None and by_gap[k]:
                 # the one step next to a gap is free: no second direction is taken there
                 nu, new_dirs = cinv(k) @ d[:, k], {FREE}
             elif k in found and U is not None and not new_dirs <= dirs[k]:
@@ -1108,14 +1115,14 @@ def detect_steps(
         changed = 0
         order = sorted(found)  # (a step is refitted at its own sample: the times stay)
         for i, k in enumerate(order):
-            if len(dirs[k]) != 1 or FREE in dirs[k] or np.any(np.abs(gap_t - k) <= GAP_MARGIN):
+            if len(dirs[k]) != 1 or FREE in dirs[k] or by_gap[k]:
                 continue
             if not visit(k):
                 continue
             S = [
                 j
                 for j in order[max(0, i - DIRECTION_NEIGHBOURS) : i + DIRECTION_NEIGHBOURS + 1]
-                if abs(j - k) < L and not np.any(np.abs(gap_t - j) <= GAP_MARGIN)
+                if abs(j - k) < L and not by_gap[j]
             ]
             picks, sizes = best_direction(*joint_system(S), S, k)
             if picks != dirs[k]:
@@ -1147,7 +1154,7 @@ def detect_steps(
             moved = 0
             touched.clear()
             for k in sorted(found):
-                if k not in found or np.any(np.abs(gap_t - k) <= GAP_MARGIN):
+                if k not in found or by_gap[k]:
                     continue  # (the steady signatures do not hold next to a gap)
                 if not visit(k):
                     continue
@@ -1265,8 +1272,7 @@ def detect_steps(
         else:
             dk = restored([k], lo, hi)
             s = free_statistic(dk, lo) if Bk.shape[1] == N_F else statistic_in(dk, lo, Bk)
-        close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
-        if close.size:  # the steady signatures do not hold there: the time as found
+        if by_gap[k]:  # the steady signatures do not hold there: the time as found
             s = np.where(np.arange(lo, hi) == k, 0.0, -np.inf)
         w = np.exp(0.5 * (s - s.max()))
         keep = w >= 1e-4 * w.sum()
