@@ -152,6 +152,9 @@ def test_clean_steps_are_accurate_and_get_no_warning(steps):
     assert any("chosen automatically" in n and "markers without" in n for n in res.notes)
     assert res.warnings == []
     assert res.balance is not None and res.balance.balanced
+    # its steps are timed to about a sample (measured sd 0.8-1.4 samples on eight such
+    # records), below the 2 samples of the step-timing warning
+    assert (res.joint.step_timing()["time_sd_samples"] < 2.0).all()
     # Acceptance: worst nodal NRMSE 8 % where the recording determines the forces
     for n in NODAL_FORCES:
         assert _nrmse(res, truth, n) <= 0.08, n

@@ -133,6 +133,6 @@ def test_f4_step_timing_share_is_the_likelihoods_and_is_said(params, seed):
     # for f4 alone (f1-f3: shares of 0-3.7 % by the tool, measured)
     assert ref >= 0.05
     said = [w for w in res.warnings if w.startswith("step times not determined")]
-    assert len(said) == 1 and "f4's steps are timed to" in said[0]
+    assert len(said) == 1 and "f4's steps have a time sd of up to" in said[0]
     assert not any(f"{n}'s steps" in said[0] for n in NODAL_FORCES[:3])
     assert (frame["timing_share"].iloc[:3] < 0.05).all()

@@ -146,12 +146,17 @@ _CRAWL_DROP = 1.0
 _CRAWL_GAIN = 1.0
 #: Fewest steps between distinct marker values that reveal a record's quantisation.
 _MIN_LEVELS = 10
-#: A nodal force whose steps' timing alone leaves an RMS error of at least this share of
-#: its range is named by :meth:`JointEstimate.timing_warning`. On records of force steps
-#: timed to about a sample the share is 3.7-4.7 % (it grows with the steps' size against
-#: the force's range); f4's steps next to the stiff origin tendon, timed to 2-3 samples,
-#: leave 6-9 % on records of unbalanced element forces (1 kHz, 0.02 mm noise).
+#: A nodal force is named by :meth:`JointEstimate.timing_warning` when its steps' time sd
+#: reaches :data:`TIME_SD_LOOSE` samples and their timing alone leaves an RMS error of at
+#: least this share of its range. Steps the markers show at once are timed to about a
+#: sample (sd 0.8-1.4 samples on records of balanced force steps at 1 kHz with 0.02 mm
+#: noise), which on a record of 500 samples still costs 4-5 % of a range one step spans;
+#: f4's steps, next to the stiff origin tendon, are timed to 2.7-6.1 samples on records
+#: of unbalanced element forces, 6-8 % of its range.
 TIMING_SHARE = 0.05
+#: Largest time sd (samples) of a force's steps below which they count as timed to a
+#: sample (see :data:`TIMING_SHARE`).
+TIME_SD_LOOSE = 2.0
 #: Steps smaller than this share of a force's largest step are not counted as its steps
 #: in :meth:`JointEstimate.step_timing` (a step along other forces moves it by rounding).
 STEP_SHARE = 0.05
@@ -316,32 +321,35 @@ class JointEstimate:
         return pd.DataFrame(rows).set_index("force")
 
     def timing_warning(self) -> str | None:
-        """One plain line naming the nodal forces whose steps' timing alone leaves an
-        error of at least :data:`TIMING_SHARE` of their range (:meth:`step_timing`), or
-        None.
+        """One plain line naming the nodal forces whose steps are timed to
+        :data:`TIME_SD_LOOSE` samples or worse (sd) and whose timing alone leaves an error of
+        at least :data:`TIMING_SHARE` of their range (:meth:`step_timing`), or None.
 
         Returns
         -------
         str or None
         """
         frame = self.step_timing()
-        loose = frame[frame["timing_share"] >= TIMING_SHARE]
+        loose = frame[
+            (frame["timing_share"] >= TIMING_SHARE) & (frame["time_sd_samples"] >= TIME_SD_LOOSE)
+        ]
         if loose.empty:
             return None
         dt = self.dt
 
         def timed(v: float) -> str:
-            return f"{1e3 * v * dt:.2g} ms" if dt else f"{v:.2g} samples"
+            samples = f"{v:.2g} samples"
+            return f"{1e3 * v * dt:.2g} ms ({samples})" if dt else samples
 
         what = "; ".join(
-            f"{n}'s steps are timed to +-{timed(r.time_sd_samples)} (sd), which alone "
+            f"{n}'s steps have a time sd of up to {timed(r.time_sd_samples)}, which alone "
             f"leaves {100 * r.timing_share:.0f} % of its range (RMS over the record)"
             for n, r in loose.iterrows()
         )
         return (
-            f"step times not determined to a sample: {what}; the band includes it. Such a "
-            "force moves the markers slowly after a step: lower marker noise or a higher "
-            "sampling rate times its steps better"
+            f"step times not determined to a sample: {what}; the band includes this spread "
+            "(given the steps as detected). Such a force moves the markers slowly after a "
+            "step: lower marker noise or a higher sampling rate times its steps better"
         )
 
     @property
