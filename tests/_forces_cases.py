@@ -5,10 +5,16 @@ import functools
 
 import numpy as np
 
-from myochain import Muscle, Recording, figure_c, figure_c_inputs, simulate
+from myochain import Muscle, MuscleParameters, Recording, figure_c, figure_c_inputs, simulate
 from myochain.signals import NODAL_FORCES
 
 NOISE_SD = 2e-5  # 0.02 mm marker noise
+#: A muscle of our own (not the paper's), for the tests of what a recording determines.
+OWN = MuscleParameters(
+    K=[24000, 4500, 2000, 4000, 36000],
+    L=[2400, 450, 200, 400, 3600],
+    m=[5e-5, 0.01, 0.07, 0.012, 1.5e-4],
+)
 
 
 @functools.lru_cache(maxsize=4)
@@ -70,3 +76,20 @@ def unbalanced_simulation(ratio, t):
     p12 = inputs["P12"]
     inputs["P11"] = lambda tt: ratio * p12(tt)
     return simulate(Muscle(), t, inputs)
+
+
+def _box(a, b):
+    return lambda t: 1.0 * ((t >= a) & (t < b))
+
+
+#: Six unbalanced element forces, each on for a while, and a load pulse (functions of t in
+#: s, N): twelve element steps, each of one nodal force, two of them f4's (7 N).
+UNBALANCED_STEPS = {
+    "P_ext": lambda t: 20 * _box(0.05, 0.25)(t),
+    "P11": lambda t: 6 * _box(0.08, 0.35)(t),
+    "P12": lambda t: 3 * _box(0.1, 0.4)(t),
+    "P21": lambda t: 9 * _box(0.12, 0.45)(t),
+    "P22": lambda t: 6 * _box(0.18, 0.33)(t),
+    "P31": lambda t: 4 * _box(0.22, 0.47)(t),
+    "P32": lambda t: 7 * _box(0.27, 0.42)(t),
+}

@@ -8,6 +8,7 @@ driven with (a muscle and force patterns of their own, not figure C).
 
 import numpy as np
 import pytest
+from _forces_cases import NOISE_SD, OWN, UNBALANCED_STEPS
 
 from myochain import Muscle, MuscleParameters, Recording, simulate
 from myochain.forces import invert
@@ -16,13 +17,8 @@ from myochain.forces.observability import force_response, spectral_peaks
 from myochain.forces.quality import parameter_quality
 from myochain.signals import NODAL_FORCES
 
-NOISE = 2e-5  # 0.02 mm
+NOISE = NOISE_SD  # 0.02 mm
 DT = 1e-3
-OWN = MuscleParameters(
-    K=[24000, 4500, 2000, 4000, 36000],
-    L=[2400, 450, 200, 400, 3600],
-    m=[5e-5, 0.01, 0.07, 0.012, 1.5e-4],
-)
 
 
 def _record(params, inputs, seed, T=0.5):
@@ -222,17 +218,7 @@ def test_parameter_quality_travels(steps):
 def test_rejected_balance_names_the_parameters():
     # six unbalanced element forces: the balance test rejects, and the summary says that
     # wrong K or L give the same symptom
-    S = lambda a, b: lambda t: 1.0 * ((t >= a) & (t < b))  # noqa: E731
-    inputs = {
-        "P_ext": lambda t: 20 * S(0.05, 0.25)(t),
-        "P11": lambda t: 6 * S(0.08, 0.35)(t),
-        "P12": lambda t: 3 * S(0.1, 0.4)(t),
-        "P21": lambda t: 9 * S(0.12, 0.45)(t),
-        "P22": lambda t: 6 * S(0.18, 0.33)(t),
-        "P31": lambda t: 4 * S(0.22, 0.47)(t),
-        "P32": lambda t: 7 * S(0.27, 0.42)(t),
-    }
-    rec, truth = _record(OWN, inputs, seed=12)
+    rec, truth = _record(OWN, UNBALANCED_STEPS, seed=12)
     res = invert(OWN, rec, "joint", kernel_residual=False)
     assert res.balance is not None and not res.balance.balanced
     said = " ".join(res.warnings)

@@ -12,6 +12,7 @@ the detector's time posteriors instead.
 
 import numpy as np
 import pytest
+from _forces_cases import NOISE_SD, OWN, UNBALANCED_STEPS
 
 from myochain import Muscle, MuscleParameters, Recording, simulate
 from myochain.estimation import kalman_filter, steady_state
@@ -19,34 +20,13 @@ from myochain.forces import invert
 from myochain.forces.augmented import augmented_model
 from myochain.signals import NODAL_FORCES
 
-NOISE = 2e-5  # 0.02 mm
+NOISE = NOISE_SD  # 0.02 mm
 DT = 1e-3
-OWN = MuscleParameters(
-    K=[24000, 4500, 2000, 4000, 36000],
-    L=[2400, 450, 200, 400, 3600],
-    m=[5e-5, 0.01, 0.07, 0.012, 1.5e-4],
-)
-
-
-def _box(a, b):
-    return lambda t: 1.0 * ((t >= a) & (t < b))
-
-
-# six unbalanced element forces (each on for a while): twelve steps of one nodal force each
-UNBALANCED = {
-    "P_ext": lambda t: 20 * _box(0.05, 0.25)(t),
-    "P11": lambda t: 6 * _box(0.08, 0.35)(t),
-    "P12": lambda t: 3 * _box(0.1, 0.4)(t),
-    "P21": lambda t: 9 * _box(0.12, 0.45)(t),
-    "P22": lambda t: 6 * _box(0.18, 0.33)(t),
-    "P31": lambda t: 4 * _box(0.22, 0.47)(t),
-    "P32": lambda t: 7 * _box(0.27, 0.42)(t),
-}
 
 
 def _record(params, seed):
     t = np.arange(500) * DT
-    res = simulate(Muscle(params), t, {k: v(t) for k, v in UNBALANCED.items()})
+    res = simulate(Muscle(params), t, {k: v(t) for k, v in UNBALANCED_STEPS.items()})
     rng = np.random.default_rng(seed)
     cols = {f"x{k}": res[f"x{k}"] + NOISE * rng.standard_normal(t.size) for k in range(5)}
     cols["P_ext"] = res["P_ext"]
