@@ -341,8 +341,10 @@ class _Forward:
         if xp is not None:
             if self.xp is not None:
                 self.xp[:, k0:k1] = xp
-            if self.xf is not None:
-                self.xf[:, k0:k1] = xp + self.ss.K @ e
+            if self.xf is not None:  # xp + K e, formed in place (no (n, N) temporaries)
+                xf = self.xf[:, k0:k1]
+                np.matmul(self.ss.K, e, out=xf)
+                xf += xp
         return x_next
 
     def loop_step(
@@ -895,13 +897,20 @@ def perturbation_response(
     return Z[:, :p], Z[:, p:]
 
 
-def _backward_lti(J: np.ndarray, Bc: np.ndarray, xs_next: np.ndarray, W: np.ndarray) -> np.ndarray:
-    """``xs[k] = J xs[k+1] + Bc w[k]`` backwards over the columns of W; returns xs (n, L)."""
-    L = W.shape[1]
+def _backward_lti(
+    J: np.ndarray, Bc: np.ndarray, xs: np.ndarray, a: int, top: int, XU: np.ndarray
+) -> None:
+    """``xs[k] = J xs[k+1] + Bc w[k]`` backwards for ``k = top - 1 .. a`` from ``xs[top]``,
+    ``w[k]`` the columns of ``XU``, written into ``xs`` in place.
+
+    The forward recursion runs on time-reversed views (reversed time ``s``:
+    ``x~[s] = xs[top - s]``), without a reversed copy of the inputs or of the result,
+    which on a record of 1e6 samples is a few hundred MB touched once."""
     prop = BlockPropagator(Discretization(1.0, "zoh", J, Bc, np.zeros_like(Bc)))
-    Wr = np.zeros((W.shape[0], L + 1))
-    Wr[:, :L] = W[:, ::-1]
-    return prop.run(xs_next, Wr)[:, 1:][:, ::-1]
+    # x~[0 .. top - a - 1] (x~[0] = xs[top] itself) into xs[top .. a + 1], and the final
+    # state x~[top - a] into xs[a]
+    out = xs[:, a + 1 : top + 1][:, ::-1]
+    _, xs[:, a] = prop.run(xs[:, top].copy(), XU[:, a:top][:, ::-1], out=out, final=True)
 
 
 def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> StateEstimate:
@@ -969,7 +978,7 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
             top = min(z, N - 1)  # samples a .. top-1 get the recursion (N - 1 is xf)
             if w is None:
                 if top > a:
-                    xs[:, a:top] = _backward_lti(J, Bc, xs[:, top], XU[:, a:top])
+                    _backward_lti(J, Bc, xs, a, top, XU)
                 if covariances and not Ps_steady:
                     if z == N:  # the last sample: the filtered covariance
                         smoothed_cov.append(Window(N - 1, N, ss.Pf[None]))
