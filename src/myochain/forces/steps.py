@@ -682,14 +682,19 @@ def detect_steps(
         forces at once)."""
         if U is None:
             return cinv(k) @ dk, {FREE}
-        chosen = {int(np.argmax(along(dk[:, None], k)[0][:, 0]))}
+        if special[k]:
+            first = along(dk[:, None], k)[0][:, 0]
+        else:  # (along's statistic away from the ends and gaps, without its checks)
+            proj = UT @ dk[:, None]
+            first = (proj * proj * inv_full)[:, 0]
+        chosen = {int(np.argmax(first))}
         while more and len(chosen) < N_F:
             # the gain of each further direction given the chosen ones (Schur complement):
             # (u' r)^2 / (u' (C - C P C) u), r = d - C P d, P the chosen ones' projector
-            Ck, P, den = schur(k, frozenset(chosen))
+            Ck, P, ok, den, idx = schur(k, frozenset(chosen))
             r = dk - Ck @ (P @ dk)
-            gain = np.where(den > tiny, (UT @ r) ** 2 / np.maximum(den, tiny), 0.0)
-            gain[sorted(chosen)] = 0.0
+            gain = np.where(ok, (UT @ r) ** 2 / den, 0.0)
+            gain[idx] = 0.0
             # the first of the directions whose gain equals the largest up to rounding
             # (after f1, the balanced P1 adds what f2 adds): the names do not depend on it
             j = int(np.flatnonzero(gain >= gain.max() * (1.0 - TIE))[0])
@@ -698,17 +703,19 @@ def detect_steps(
             chosen.add(j)
         return projector(k, basis_of(chosen)) @ dk, chosen
 
-    schurs: dict[tuple[int, frozenset[int]], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    schurs: dict[tuple[int, frozenset[int]], tuple] = {}
 
-    def schur(k: int, chosen: frozenset[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``C(k)``, the projector ``P`` of the directions ``chosen`` and the Schur
-        denominators ``u' (C(k) - C(k) P C(k)) u`` per direction (one triple per set away
+    def schur(k: int, chosen: frozenset[int]) -> tuple:
+        """``C(k)``, the projector ``P`` of the directions ``chosen``, which directions carry
+        information given them, the Schur denominators ``u' (C(k) - C(k) P C(k)) u`` per
+        direction (at least ``tiny``) and the chosen ones' indices (one tuple per set away
         from the ends and gaps)."""
         key = (k if special[k] else -1, chosen)
         if key not in schurs:
             Ck = info(k)
             P = projector(k, basis_of(set(chosen)))
-            schurs[key] = Ck, P, np.einsum("mi,ij,mj->m", UT, Ck - Ck @ P @ Ck, UT)
+            den = np.einsum("mi,ij,mj->m", UT, Ck - Ck @ P @ Ck, UT)
+            schurs[key] = Ck, P, den > tiny, np.maximum(den, tiny), sorted(chosen)
         return schurs[key]
 
     bases: dict[frozenset[int], np.ndarray] = {}
@@ -904,6 +911,23 @@ def detect_steps(
         """The least-squares step at k along the directions ``ds`` from ``d(k)``."""
         return projector(k, basis_of(ds)) @ dk
 
+    # R(o) after a step and R(-o)' before it, for the offsets -TIME_WINDOW .. TIME_WINDOW
+    # (zero from the signature's length on)
+    R_pad = np.zeros((TIME_WINDOW + 1, N_F, N_F))
+    R_pad[: min(L, TIME_WINDOW + 1)] = R[: min(L, TIME_WINDOW + 1)]
+    R_win = np.concatenate([np.swapaxes(R_pad[:0:-1], 1, 2), R_pad])
+    own_kernels: dict[frozenset[int], np.ndarray] = {}
+
+    def own_kernel(ds: frozenset[int]) -> np.ndarray:
+        """``u_j' R(o) P_(ds - j)`` (len(ds), 2 TIME_WINDOW + 1, 4) for each direction j of
+        ``ds`` (sorted): times ``d(k)``, what the step at k along the other directions adds
+        to j's correlation at offset o (steps away from the ends and gaps)."""
+        if ds not in own_kernels:
+            js = sorted(ds)
+            Po = np.stack([projector(None, basis_of(set(ds) - {j})) for j in js])
+            own_kernels[ds] = np.einsum("ji,oik,jkl->jol", UT[js], R_win, Po)
+        return own_kernels[ds]
+
     def own_time(k: int, ds: set[int], dk: np.ndarray, lo: int) -> set[int]:
         """Of the directions ``ds`` of a step at k, those whose statistic, the others
         fitted at k, peaks within :data:`MIN_SEPARATION` of k in the window ``dk`` (from
@@ -911,10 +935,14 @@ def detect_steps(
         js = sorted(ds)
         # the step at k along the other directions, for each direction j: its effect on
         # the window, and j's statistic with it removed
-        others = np.stack([size_along(k, dk[:, k - lo], ds - {j}) for j in js], axis=1)
-        effect = step_effect(k, others, lo, lo + dk.shape[1])  # (4, n, len(js))
         stat_k, proj, inv = along(dk, lo)
-        rest = proj[js] - np.einsum("ji,inj->jn", UT[js], effect)
+        if not special[k] and lo == k - TIME_WINDOW and dk.shape[1] == 2 * TIME_WINDOW + 1:
+            # the whole window: u_j' R(t - k) P_(ds - j) d(k), one array per set
+            rest = proj[js] - own_kernel(frozenset(ds)) @ dk[:, k - lo]
+        else:
+            others = np.stack([size_along(k, dk[:, k - lo], ds - {j}) for j in js], axis=1)
+            effect = step_effect(k, others, lo, lo + dk.shape[1])  # (4, n, len(js))
+            rest = proj[js] - np.einsum("ji,inj->jn", UT[js], effect)
         peaks = lo + np.argmax(rest * rest * inv[js], axis=1)
         keep = {j for j, peak in zip(js, peaks, strict=True) if abs(peak - k) <= MIN_SEPARATION}
         return keep or {max(ds, key=lambda j: stat_k[j, k - lo])}
@@ -1248,10 +1276,6 @@ def detect_steps(
     posterior: dict[int, np.ndarray] = {}
     if bulk.any():
         kb = np.asarray(ks)[bulk]
-        # R(o) nu after the step, R(-o)' nu before it (zero from the signature's length on)
-        R_pad = np.zeros((TIME_WINDOW + 1, N_F, N_F))
-        R_pad[: min(L, TIME_WINDOW + 1)] = R[: min(L, TIME_WINDOW + 1)]
-        R_win = np.concatenate([np.swapaxes(R_pad[:0:-1], 1, 2), R_pad])
         sizes = np.stack([found[k] for k in kb])
         dk_all = np.swapaxes(d[:, kb[:, None] + offsets], 0, 1)  # (n, 4, window)
         dk_all += np.einsum("oij,nj->nio", R_win, sizes)
