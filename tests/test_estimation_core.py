@@ -421,25 +421,30 @@ def test_batched_spd_inverse_equals_numpy() -> None:
         spd_inverse(-np.eye(3)[None])
 
 
+@pytest.mark.parametrize("block", [7, 65536])
 @pytest.mark.parametrize("length", [1, 2, 5, 3000])
-def test_backward_recursion_in_place_equals_a_loop(length: int) -> None:
-    # The smoother's steady stretch xs[k] = J xs[k+1] + Bc w[k], run forward on
-    # time-reversed views and written into xs in place, against the plain backward loop
-    # over the same stretch [a, top) of a longer array (the samples outside untouched).
-    # Same products, other association of the block recursion: measured 0 to 3.2e-16 of
-    # the largest value over these lengths; bound 3e-15.
-    from myochain.estimation.kalman import _backward_lti
+def test_backward_recursion_in_place_equals_a_loop(
+    length: int, block: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The smoother's steady stretch xs[k] = J xs[k+1] + Bc [xf[k]; u[k]], run forward on
+    # time-reversed views block by block and written into xs in place, against the plain
+    # backward loop over the same stretch [a, top) of a longer array (the samples outside
+    # untouched), in one block and in blocks of 7 samples. Same products, other
+    # association of the block recursion: measured 0 to 4.2e-16 of the largest value;
+    # bound 3e-15.
+    from myochain.estimation import kalman
 
+    monkeypatch.setattr(kalman, "_BACKWARD_BLOCK", block)
     rng = np.random.default_rng(3)
-    n, m = 4, 6
+    n, m = 4, 2
     J = 0.9 * np.linalg.qr(rng.standard_normal((n, n)))[0]
-    Bc = rng.standard_normal((n, m))
+    Bc = rng.standard_normal((n, n + m))
     a, top = 7, 7 + length
-    XU = rng.standard_normal((m, top + 3))
+    xf, U = rng.standard_normal((n, top + 3)), rng.standard_normal((m, top + 3))
     xs = rng.standard_normal((n, top + 3))
     ref = xs.copy()
     for k in range(top - 1, a - 1, -1):
-        ref[:, k] = J @ ref[:, k + 1] + Bc @ XU[:, k]
-    _backward_lti(J, Bc, xs, a, top, XU)
+        ref[:, k] = J @ ref[:, k + 1] + Bc @ np.concatenate([xf[:, k], U[:, k]])
+    kalman._backward_lti(J, Bc, xs, a, top, xf, U)
     assert np.abs(xs - ref).max() <= 3e-15 * np.abs(ref).max()
     assert np.array_equal(xs[:, :a], ref[:, :a]) and np.array_equal(xs[:, top:], ref[:, top:])

@@ -897,20 +897,33 @@ def perturbation_response(
     return Z[:, :p], Z[:, p:]
 
 
+#: Samples per block of :func:`_backward_lti`'s inputs (stacked one block at a time).
+_BACKWARD_BLOCK = 65536
+
+
 def _backward_lti(
-    J: np.ndarray, Bc: np.ndarray, xs: np.ndarray, a: int, top: int, XU: np.ndarray
+    J: np.ndarray,
+    Bc: np.ndarray,
+    xs: np.ndarray,
+    a: int,
+    top: int,
+    xf: np.ndarray,
+    U: np.ndarray,
 ) -> None:
-    """``xs[k] = J xs[k+1] + Bc w[k]`` backwards for ``k = top - 1 .. a`` from ``xs[top]``,
-    ``w[k]`` the columns of ``XU``, written into ``xs`` in place.
+    """``xs[k] = J xs[k+1] + Bc [xf[k]; u[k]]`` backwards for ``k = top - 1 .. a`` from
+    ``xs[top]``, written into ``xs`` in place.
 
     The forward recursion runs on time-reversed views (reversed time ``s``:
-    ``x~[s] = xs[top - s]``), without a reversed copy of the inputs or of the result,
-    which on a record of 1e6 samples is a few hundred MB touched once."""
+    ``x~[s] = xs[top - s]``), block by block from the end, each block's inputs stacked
+    alone: on a record of 1e6 samples no reversed copy of the result and no stacked copy
+    of the inputs, some 400 MB that would be touched once."""
     prop = BlockPropagator(Discretization(1.0, "zoh", J, Bc, np.zeros_like(Bc)))
-    # x~[0 .. top - a - 1] (x~[0] = xs[top] itself) into xs[top .. a + 1], and the final
-    # state x~[top - a] into xs[a]
-    out = xs[:, a + 1 : top + 1][:, ::-1]
-    _, xs[:, a] = prop.run(xs[:, top].copy(), XU[:, a:top][:, ::-1], out=out, final=True)
+    for b1 in range(top, a, -_BACKWARD_BLOCK):
+        b0 = max(a, b1 - _BACKWARD_BLOCK)
+        W = np.vstack([xf[:, b0:b1], U[:, b0:b1]])[:, ::-1]
+        # x~[0 ..] (x~[0] = xs[b1] itself) into xs[b1 .. b0 + 1], the final state into xs[b0]
+        out = xs[:, b0 + 1 : b1 + 1][:, ::-1]
+        _, xs[:, b0] = prop.run(xs[:, b1].copy(), W, out=out, final=True)
 
 
 def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> StateEstimate:
@@ -946,7 +959,6 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
     G = b.G if b.G is not None else np.zeros((n, 0))
     J = ss.J
     Bc = np.hstack([np.eye(n) - J @ F, -J @ G])
-    XU = np.vstack([xf, U])
     xs = np.empty((n, N))
     xs[:, N - 1] = xf[:, N - 1]
     wins = estimate._cov["filtered"]
@@ -978,7 +990,7 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
             top = min(z, N - 1)  # samples a .. top-1 get the recursion (N - 1 is xf)
             if w is None:
                 if top > a:
-                    _backward_lti(J, Bc, xs, a, top, XU)
+                    _backward_lti(J, Bc, xs, a, top, xf, U)
                 if covariances and not Ps_steady:
                     if z == N:  # the last sample: the filtered covariance
                         smoothed_cov.append(Window(N - 1, N, ss.Pf[None]))
@@ -1028,7 +1040,9 @@ def rts_smoother(estimate: StateEstimate, *, covariances: bool = False) -> State
                 Ps_steady = False
     s = estimate._scale
     out = StateEstimate(**{f: getattr(estimate, f) for f in estimate.__dataclass_fields__})
-    out.smoothed = xs if s is None else xs * s[:, None]
+    if s is not None:
+        xs *= s[:, None]
+    out.smoothed = xs
     out._steady_b = ss
     out.steady = ss if s is None else ss.scaled(s)
     out._cov = dict(estimate._cov)

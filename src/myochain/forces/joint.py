@@ -1243,6 +1243,10 @@ def joint_estimate(
     bands.est = light
     forces = model.T @ theta
     cov = Tz @ out.steady.Ps @ Tz.T
+    # the smoothed states stay; the filtered means and the run's context go before the
+    # bands are summed (on a record of 1e6 samples, some 150 MB fewer at the peak)
+    states, loglik, S_steady = out.smoothed[:N_MUSCLE], out.loglik, np.asarray(out.steady.S)
+    del out
     obs = observability(muscle, dt, float(np.sqrt(r)), forces, cov)
     var = bands.variances(model.T)
     for i, n in enumerate(NODAL_FORCES):
@@ -1251,19 +1255,19 @@ def joint_estimate(
         forces=forces,
         var=var,
         cov=cov,
-        states=out.smoothed[:N_MUSCLE],
+        states=states,
         theta=theta,
         basis=basis,
         prior=name,
         intensity=np.asarray(q, dtype=float),
         noise_sd=float(np.sqrt(r)),
-        loglik=out.loglik,
+        loglik=loglik,
         jumps=[(float(t[s.sample]), s.size) for s in found],
         steps=found,
         route="steady-state, exact at gaps" if prob.gaps else "steady-state",
         prior_scores={k: float(v[6]) for k, v in fits.items() if q_given is None},
-        innovations=out.innovations,
-        innovation_cov=np.asarray(out.steady.S),
+        innovations=light.innovations,
+        innovation_cov=S_steady,
         observability=obs,
         dt=dt,
         _bands=bands,
