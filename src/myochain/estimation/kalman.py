@@ -1111,6 +1111,7 @@ def smooth(
     U: object = None,
     *,
     covariances: bool = False,
+    filtered: bool = True,
     **options: object,
 ) -> StateEstimate:
     """Kalman filter and RTS smoother of a record: :func:`kalman_filter`, then
@@ -1123,9 +1124,13 @@ def smooth(
         :func:`kalman_filter`.
     covariances : bool
         Also the per-sample smoothed covariances off the steady state.
+    filtered : bool
+        Return the filtered means too (the smoother reads them in any case); False leaves
+        :attr:`~StateEstimate.filtered` None and saves their copy in the model's units
+        (on a record of 1e6 samples and 14 states, 112 MB).
     **options
-        ``x0``, ``P0``, ``steady``, ``keep`` (the filtered means are always kept) and
-        ``whiten`` of :func:`kalman_filter`.
+        ``x0``, ``P0``, ``steady``, ``keep`` (the filtered means are always kept unless
+        ``filtered`` is False) and ``whiten`` of :func:`kalman_filter`.
 
     Returns
     -------
@@ -1133,6 +1138,8 @@ def smooth(
     """
     keep = tuple(sorted(set(options.pop("keep", ())) | {"filtered"}))
     est = kalman_filter(model, Y, U, keep=keep, **options)
+    if not filtered:
+        est.filtered = None  # (the smoother reads the filter's own means)
     return rts_smoother(est, covariances=covariances)
 
 

@@ -127,11 +127,11 @@ def solve_riccati(
     X = Q.copy()
     for _ in range(max_iter):
         W = I + G @ X
-        try:
-            WA = np.linalg.solve(W, A)
-            WG = np.linalg.solve(W, G)
+        try:  # one factorisation for both right-hand sides
+            WAG = np.linalg.solve(W, np.hstack([A, G]))
         except np.linalg.LinAlgError:
             break
+        WA, WG = WAG[:, :n], WAG[:, n:]
         X_new = X + A.T @ X @ WA
         G = G + A @ WG @ A.T
         A = A @ WA

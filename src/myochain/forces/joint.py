@@ -561,7 +561,8 @@ class _Problem:
         Y = self.measurements(N)
         if mode in ("smooth", "mean"):
             cov = mode == "smooth"
-            return smooth(ssm, Y, U, x0=self.z0, steady=ss, covariances=cov), ss
+            out = smooth(ssm, Y, U, x0=self.z0, steady=ss, covariances=cov, filtered=False)
+            return out, ss
         out = kalman_filter(
             ssm,
             Y,
@@ -1006,34 +1007,56 @@ class _Bands:
         self.est = est
         self.Tz = np.zeros((N_F, model.n_states))
         self.Tz[:, lev] = np.eye(N_F)
+        self._moments: tuple[np.ndarray, np.ndarray] | None = None
+        self._kept = np.zeros(0, dtype=bool)
 
     def time_shift(self) -> np.ndarray:
         """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""
-        out = np.zeros((N_F, self.N))
-        for s in self.steps:
-            s1, _, lo, hi = self._time_moments(s)
-            out[:, lo:hi] += np.outer(s.size, s1)
-        return out
+        pos, s1 = self._time_moments()
+        sizes = np.array([s.size for s in self.steps]).reshape(-1, N_F)
+        return np.stack(
+            [
+                np.bincount(pos, (sizes[:, c, None] * s1).ravel()[self._kept], self.N)
+                for c in range(N_F)
+            ]
+        )
 
-    def _time_moments(self, s: Step) -> tuple[np.ndarray, np.ndarray, int, int]:
-        """``E[delta_j]`` and ``E[delta_j^2]`` on [lo, hi), ``delta_j = 1{j >= tau} -
-        1{j >= k}`` for the step's time ``tau``."""
-        k = s.sample
-        lo = max(0, k + int(s.offsets.min()))
-        hi = min(self.N, k + int(s.offsets.max()) + 1)
-        j = np.arange(lo, hi)[:, None]
-        tau = (k + s.offsets)[None, :]
-        delta = (j >= tau).astype(float) - (j >= k).astype(float)
-        return delta @ s.weights, np.abs(delta) @ s.weights, lo, hi
+    def _time_moments(self) -> tuple[np.ndarray, np.ndarray]:
+        """``E[delta_j]`` around every step, ``delta_j = 1{j >= tau} - 1{j >= k}`` for the
+        step's time ``tau`` (``E[delta_j^2] = |E[delta_j]|``: all candidate times give
+        ``delta_j`` one sign): the samples (those inside the record, flat) and
+        ``E[delta_j]`` per step and offset (n_steps, n_offsets).
+
+        With ``F`` the posterior's distribution function of the offset ``o = tau - k``,
+        ``E[delta_{k+x}] = F(x)`` before the step (x < 0) and ``F(x) - 1`` from it on."""
+        if self._moments is None:
+            n = len(self.steps)
+            lo = min((int(s.offsets.min()) for s in self.steps), default=0)
+            hi = max((int(s.offsets.max()) for s in self.steps), default=0)
+            offs = np.arange(lo, hi + 1)
+            w = np.zeros((n, offs.size))
+            for i, s in enumerate(self.steps):
+                np.add.at(w[i], s.offsets - lo, s.weights)
+            F = np.cumsum(w, axis=1)
+            s1 = np.where(offs < 0, F, F - 1.0)
+            pos = np.array([s.sample for s in self.steps], dtype=np.intp).reshape(-1, 1) + offs
+            self._kept = ((pos >= 0) & (pos < self.N)).ravel()
+            self._moments = pos.ravel()[self._kept], s1
+        return self._moments
 
     def timing_variances(self, M: np.ndarray) -> np.ndarray:
         """The share of :meth:`variances` from the steps' times (the spread of the mixture
         over each step's candidate times), shape (m, N)."""
-        var = np.zeros((M.shape[0], self.N))
-        for s in self.steps:
-            s1, s2, a, b = self._time_moments(s)
-            var[:, a:b] += np.outer((M @ s.size) ** 2, s2 - s1**2)
-        return var
+        pos, s1 = self._time_moments()
+        spread = np.abs(s1) - s1 * s1
+        sizes = np.array([s.size for s in self.steps]).reshape(-1, N_F)
+        c2 = (sizes @ M.T) ** 2  # (n_steps, m)
+        return np.stack(
+            [
+                np.bincount(pos, (c2[:, i, None] * spread).ravel()[self._kept], self.N)
+                for i in range(M.shape[0])
+            ]
+        ).reshape(M.shape[0], self.N)
 
     def variances(self, M: np.ndarray) -> np.ndarray:
         """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""
