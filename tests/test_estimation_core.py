@@ -448,3 +448,16 @@ def test_backward_recursion_in_place_equals_a_loop(
     kalman._backward_lti(J, Bc, xs, a, top, xf, U)
     assert np.abs(xs - ref).max() <= 3e-15 * np.abs(ref).max()
     assert np.array_equal(xs[:, :a], ref[:, :a]) and np.array_equal(xs[:, top:], ref[:, top:])
+
+
+def test_smooth_without_the_filtered_means_smooths_the_same() -> None:
+    # filtered=False only leaves out the filtered means' copy: the smoothed means and
+    # variances are the very same numbers
+    m = _model()
+    Y, U = _data(m, 300, seed=2)
+    Y[1, 100:120] = np.nan
+    full = smooth(m, Y, U, x0=np.zeros(4), covariances=True)
+    light = smooth(m, Y, U, x0=np.zeros(4), covariances=True, filtered=False)
+    assert light.filtered is None and full.filtered is not None
+    assert np.array_equal(light.smoothed, full.smoothed)
+    assert np.array_equal(light.variances("smoothed"), full.variances("smoothed"))

@@ -334,9 +334,11 @@ class _Forward:
         need_x = self.xp is not None or self.xf is not None
         e, xp, x_next = self._lti(k0, k1, x, need_x, final=not last)
         self.e[:, k0:k1] = e
-        we = self.Si @ e
-        if self.w is not None:
-            self.w[:, k0:k1] = we
+        if self.w is not None:  # S^-1 e straight into the whitened innovations
+            we = self.w[:, k0:k1]
+            np.matmul(self.Si, e, out=we)
+        else:
+            we = self.Si @ e
         self._count(k0, k1, e, we)
         if xp is not None:
             if self.xp is not None:

@@ -220,11 +220,9 @@ def _correlate(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
         return scipy.fft.irfft(np.einsum("cf,cif->if", Wf, Gf), nfft, axis=1)[:, L - 1 : L - 1 + N]
     Gf = scipy.fft.rfft(Gam[::-1].transpose(1, 2, 0), nfft, axis=2)
     step = nfft - L + 1  # the outputs of one block
-    padded = np.zeros((p, N + nfft))
-    padded[:, :N] = W
     out = np.empty((m, N))
-    for k0 in range(0, N, step):
-        seg = scipy.fft.rfft(padded[:, k0 : k0 + nfft], axis=1)
+    for k0 in range(0, N, step):  # (the transform pads the last blocks with zeros)
+        seg = scipy.fft.rfft(W[:, k0 : k0 + nfft], nfft, axis=1)
         y = scipy.fft.irfft(np.einsum("cf,cif->if", seg, Gf), nfft, axis=1)
         n = min(step, N - k0)
         out[:, k0 : k0 + n] = y[:, L - 1 : L - 1 + n]
@@ -623,10 +621,12 @@ def detect_steps(
     gap_mark[gap_t + 1] = 1
     gap_count = np.cumsum(gap_mark)  # gap samples before each index
     # the samples within GAP_MARGIN of a gap sample (a table: the test runs per step)
-    edge = np.zeros(N + 1, dtype=np.intp)
-    np.add.at(edge, np.maximum(gap_t - GAP_MARGIN, 0), 1)
-    np.add.at(edge, np.minimum(gap_t + GAP_MARGIN + 1, N), -1)
-    by_gap = np.cumsum(edge[:N]) > 0
+    by_gap = np.zeros(N, dtype=bool)
+    if gap_t.size:
+        edge = np.zeros(N + 1, dtype=np.intp)
+        np.add.at(edge, np.maximum(gap_t - GAP_MARGIN, 0), 1)
+        np.add.at(edge, np.minimum(gap_t + GAP_MARGIN + 1, N), -1)
+        by_gap = np.cumsum(edge[:N]) > 0
 
     def cinv(k: int) -> np.ndarray:
         return Cinv_sp[pos[k]] if special[k] else Cinv_full
