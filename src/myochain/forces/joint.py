@@ -521,15 +521,21 @@ class _Problem:
     """One record and one prior: model, data and the likelihood of the intensities."""
 
     def __init__(
-        self, muscle: Muscle, model: AugmentedModel, Y: np.ndarray, P_ext: np.ndarray
+        self,
+        muscle: Muscle,
+        model: AugmentedModel,
+        Y: np.ndarray,
+        P_ext: np.ndarray,
+        noise: tuple[float, float] | None = None,
     ) -> None:
         self.model = model
         self.Y = Y
         self.P_ext = P_ext
         self.gaps = bool(np.isnan(Y).any())
         self.z0 = _initial_state(muscle, model, Y)
-        self.r_guess = max(_noise_guess(Y), 1e-9) ** 2
-        self.r_floor = _noise_floor(Y)
+        # the markers' noise guess and rounding floor (given: the same record, another prior)
+        sigma, self.r_floor = noise if noise is not None else (_noise_guess(Y), _noise_floor(Y))
+        self.r_guess = max(sigma, 1e-9) ** 2
         self._data: dict[int, Measurements] = {}  # prepared once per length filtered
 
     def measurements(self, N: int) -> Measurements:
@@ -1206,8 +1212,9 @@ def joint_estimate(
         return ll - 0.5 * n_par * np.log(n_obs) - len(kept) * n_choices
 
     seed: list[Step] = []
+    noise = (_noise_guess(Y), _noise_floor(Y))
     for name in priors:
-        prob = _Problem(muscle, augmented_model(muscle, dt, basis, name), Y, P)
+        prob = _Problem(muscle, augmented_model(muscle, dt, basis, name), Y, P, noise)
         found: list[Step] = []
         if q_given is not None:
             q = q_given
