@@ -76,6 +76,10 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
+#: Samples of a steady stretch filtered at once (:meth:`_Forward.steady_stretch`); shorter
+#: records are one piece.
+_STRETCH_PIECE = 262144
+
 class Measurements:
     """Measurements prepared once for many filter runs of one record.
 
@@ -330,7 +334,18 @@ class _Forward:
             self.n_obs += (k1 - c0) * self.p
 
     def steady_stretch(self, k0: int, k1: int, x: np.ndarray, last: bool) -> np.ndarray | None:
-        """Steady filter on [k0, k1) from the predicted mean x; next predicted mean."""
+        """Steady filter on [k0, k1) from the predicted mean x; next predicted mean.
+
+        In pieces of :data:`_STRETCH_PIECE` samples: the propagator's outputs (innovations
+        and predicted means, 19 rows for the muscle's joint model) exist for one piece at
+        a time, not for the whole stretch."""
+        for c0 in range(k0, k1, _STRETCH_PIECE):
+            c1 = min(k1, c0 + _STRETCH_PIECE)
+            x = self._steady_piece(c0, c1, x, last and c1 == k1)
+        return x
+
+    def _steady_piece(self, k0: int, k1: int, x: np.ndarray, last: bool) -> np.ndarray | None:
+        """One piece of :meth:`steady_stretch`."""
         need_x = self.xp is not None or self.xf is not None
         e, xp, x_next = self._lti(k0, k1, x, need_x, final=not last)
         self.e[:, k0:k1] = e

@@ -1038,7 +1038,8 @@ def detect_steps(
         dirs[tau] = dirs.get(tau, set()) | tau_dirs
         refresh(lo, hi)
 
-    refresh(0, N)
+    for a0 in range(0, N, 65536):  # (in blocks: the directions' products, 7 rows by N)
+        refresh(a0, a0 + 65536)
     add_steps()
     found, dirs = _merge(found, dirs, MIN_SEPARATION)
 
