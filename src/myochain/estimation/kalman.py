@@ -80,6 +80,7 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 #: records are one piece.
 _STRETCH_PIECE = 262144
 
+
 class Measurements:
     """Measurements prepared once for many filter runs of one record.
 
