@@ -461,3 +461,28 @@ def test_smooth_without_the_filtered_means_smooths_the_same() -> None:
     assert light.filtered is None and full.filtered is not None
     assert np.array_equal(light.smoothed, full.smoothed)
     assert np.array_equal(light.variances("smoothed"), full.variances("smoothed"))
+
+
+def test_steady_stretch_in_pieces_equals_one_piece(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Long steady stretches are filtered in pieces (262144 samples); here pieces of 7
+    # samples against one: the same filter, the state carried across each boundary.
+    # Measured: means 1.6e-15 and innovations 7e-16 of their largest value,
+    # log-likelihood 1.6e-15 relative; bounds 1.5e-14.
+    from myochain.estimation import kalman
+
+    m = _model()
+    Y, U = _data(m, 400, seed=5)
+    Y[0, 200:210] = np.nan  # a window between two stretches
+    one = smooth(m, Y, U, x0=np.zeros(4), keep=("predicted",))
+    monkeypatch.setattr(kalman, "_STRETCH_PIECE", 7)
+    many = smooth(m, Y, U, x0=np.zeros(4), keep=("predicted",))
+    for kind in ("predicted", "filtered", "smoothed"):
+        a, b = getattr(many, kind), getattr(one, kind)
+        assert np.abs(a - b).max() <= 1.5e-14 * np.abs(b).max(), kind
+    ok = ~np.isnan(one.innovations)
+    assert np.array_equal(ok, ~np.isnan(many.innovations))
+    assert (
+        np.abs(many.innovations[ok] - one.innovations[ok]).max()
+        <= 1.5e-14 * np.abs(one.innovations[ok]).max()
+    )
+    assert many.loglik == pytest.approx(one.loglik, rel=1.5e-14)
