@@ -12,7 +12,7 @@ from _forces_cases import NOISE_SD, OWN, UNBALANCED_STEPS
 
 from myochain import Muscle, MuscleParameters, Recording, simulate
 from myochain.forces import invert
-from myochain.forces.innovations import check_innovations
+from myochain.forces.innovations import LAGS, check_innovations
 from myochain.forces.observability import force_response, spectral_peaks
 from myochain.forces.quality import parameter_quality
 from myochain.signals import NODAL_FORCES
@@ -97,6 +97,25 @@ def test_innovation_checks():
     line = check_innovations(E4, S).warning()
     assert line.startswith("innovations smaller than the filter predicts at x2")
     assert "wider than the errors" in line and "wrong K or L" not in line
+    # a long record's small misfit: beyond chi^2, too small to name. 2e5 samples, x3 10 %
+    # too noisy (a ratio of 1.21, p ~ 1e-300) and x1 AR(1) 0.1 (Ljung-Box p ~ 1e-300, an
+    # autocorrelation of 0.023 over the lags): below the effects of SCALE_EFFECT = 0.25 and
+    # WHITE_EFFECT = 0.1, no line; the same misfits ten times as large are named
+    rng = np.random.default_rng(12)
+    E5 = rng.standard_normal((5, 200_000)) * np.sqrt(np.diag(S))[:, None]
+    E5[3] *= 1.1
+    for k in range(1, E5.shape[1]):
+        E5[1, k] = 0.1 * E5[1, k - 1] + E5[1, k] * np.sqrt(0.99)
+    chk = check_innovations(E5, S)
+    assert chk.scale_p[3] < 1e-10 and chk.whiteness_p[1] < 1e-10
+    assert chk.warning() is None and chk.ok
+    assert chk.autocorrelation[1] == pytest.approx(0.1 / np.sqrt(LAGS), rel=0.1)
+    E6 = E5.copy()
+    E6[3] *= 1.5  # a ratio of 2.7
+    for k in range(1, E6.shape[1]):
+        E6[0, k] = 0.6 * E6[0, k - 1] + E6[0, k] * 0.8  # an autocorrelation of 0.16
+    line = check_innovations(E6, S).warning()
+    assert "x3" in line and "correlated innovations at x0" in line and "x1" not in line
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,16 @@ filter's start-up (the first :data:`SKIP` samples):
   force the prior cannot follow, drift in the markers faster than the forces' prior
   follows: a slow drift of one marker is a slow balanced force pattern to the joint
   model, which absorbs it without a sign here).
+
+A marker is named only when its test rejects *and* the effect is large enough to matter:
+a scale ratio at least :data:`SCALE_EFFECT` away from one, or a root-mean-square
+autocorrelation over the lags of at least :data:`WHITE_EFFECT`. With many samples the
+tests alone find misfits too small to bear on the forces: on a clean 50 s record at 1 kHz
+(the true parameters, forces within 1-2 %) one marker had a ratio of 1.08 and an
+autocorrelation of 0.07, far beyond chi^2 there. The causes the line names are larger:
+on 0.5 s records, K and L 5 % off give autocorrelations of 0.07-0.18 at the markers next
+to the insertion, 10 % off give 0.10-0.44 and ratios of 1.29-1.54 (0.036-0.053 and
+0.91-1.04 with the right parameters).
 """
 
 from __future__ import annotations
@@ -23,12 +33,23 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
-__all__ = ["InnovationCheck", "check_innovations", "SKIP", "LAGS"]
+__all__ = [
+    "InnovationCheck",
+    "check_innovations",
+    "SKIP",
+    "LAGS",
+    "SCALE_EFFECT",
+    "WHITE_EFFECT",
+]
 
 #: Samples left out at the start (the filter's start-up).
 SKIP = 50
 #: Lags of the whiteness statistic.
 LAGS = 20
+#: Smallest departure of a scale ratio from one that is reported (see the module notes).
+SCALE_EFFECT = 0.25
+#: Smallest root-mean-square autocorrelation over :data:`LAGS` lags that is reported.
+WHITE_EFFECT = 0.1
 
 
 @dataclass(frozen=True)
@@ -47,6 +68,9 @@ class InnovationCheck:
         Their p-values.
     alpha : float
         Level per check over the five markers (Bonferroni).
+    autocorrelation : numpy.ndarray, shape (5,)
+        Root-mean-square autocorrelation of the standardised innovations over the lags
+        (about ``1 / sqrt(n)`` when they are white).
     """
 
     scale_ratio: np.ndarray
@@ -54,12 +78,33 @@ class InnovationCheck:
     whiteness: np.ndarray
     whiteness_p: np.ndarray
     alpha: float
+    autocorrelation: np.ndarray | None = None
+
+    def _flagged(self) -> tuple[list[int], list[int]]:
+        """The markers whose scale, and whose whiteness, test rejects with an effect that
+        matters (see the module notes)."""
+        lim = self.alpha / self.scale_ratio.size
+        rho = self.autocorrelation
+        if rho is None:
+            rho = np.full(self.scale_ratio.size, np.inf)
+        scale = [
+            i
+            for i in range(self.scale_ratio.size)
+            if self.scale_p[i] < lim and abs(self.scale_ratio[i] - 1.0) >= SCALE_EFFECT
+        ]
+        white = [
+            i
+            for i in range(self.scale_ratio.size)
+            if self.whiteness_p[i] < lim and rho[i] >= WHITE_EFFECT
+        ]
+        return scale, white
 
     @property
     def ok(self) -> bool:
-        """Whether every marker passes both checks."""
-        lim = self.alpha / self.scale_ratio.size
-        return bool(np.all(self.scale_p >= lim) and np.all(self.whiteness_p >= lim))
+        """Whether no marker is named (both checks pass, or their effect is too small to
+        matter)."""
+        scale, white = self._flagged()
+        return not scale and not white
 
     def warning(self) -> str | None:
         """One plain line naming the markers and the likely cause, or None.
@@ -68,9 +113,7 @@ class InnovationCheck:
         -------
         str or None
         """
-        lim = self.alpha / self.scale_ratio.size
-        bad_scale = [i for i in range(self.scale_ratio.size) if self.scale_p[i] < lim]
-        bad_white = [i for i in range(self.scale_ratio.size) if self.whiteness_p[i] < lim]
+        bad_scale, bad_white = self._flagged()
         if not bad_scale and not bad_white:
             return None
         if not bad_white and all(self.scale_ratio[i] < 1 for i in bad_scale):
@@ -127,6 +170,7 @@ def check_innovations(
     sp = np.empty(p)
     Q = np.empty(p)
     qp = np.empty(p)
+    rho = np.zeros(p)
     for i in range(p):
         z = E[i] / np.sqrt(S[i, i])
         z = z[np.isfinite(z)]
@@ -143,4 +187,5 @@ def check_innovations(
         r = np.array([zc[:-k] @ zc[k:] / denom for k in range(1, LAGS + 1)])
         Q[i] = n * (n + 2) * np.sum(r**2 / (n - np.arange(1, LAGS + 1)))
         qp[i] = scipy.stats.chi2.sf(Q[i], LAGS)
-    return InnovationCheck(ratio, sp, Q, qp, float(alpha))
+        rho[i] = float(np.sqrt(np.mean(r**2)))
+    return InnovationCheck(ratio, sp, Q, qp, float(alpha), rho)

@@ -273,6 +273,7 @@ def observability(
     noise_sd: float,
     forces: np.ndarray,
     nodal_cov: np.ndarray,
+    smooth_part: np.ndarray | None = None,
 ) -> Observability:
     """The observability view of a joint estimate.
 
@@ -288,6 +289,12 @@ def observability(
         Estimated nodal forces (N): their sizes and their narrow-band content.
     nodal_cov : numpy.ndarray, shape (4, 4)
         Steady-state smoothed covariance of the nodal forces (N^2).
+    smooth_part : numpy.ndarray, shape (4, N), optional
+        The part of ``forces`` that follows their prior (N): the forces less their
+        detected steps. Its narrow-band content is what is tested; the steps are
+        determined by their own fit (a train of steps repeated every 0.5 s has harmonics
+        at 2, 6, 10, 14 .. Hz that a force's prior does not have to follow). Default: the
+        forces themselves.
 
     Returns
     -------
@@ -308,7 +315,7 @@ def observability(
     post = np.sqrt(
         np.clip(np.concatenate([np.diag(nodal_cov), np.diag(Lm @ nodal_cov @ Lm.T)]), 0, None)
     )
-    content = spectral_peaks(forces, dt)
+    content = spectral_peaks(forces if smooth_part is None else smooth_part, dt)
     undetermined: dict[str, float] = {}
     floor: dict[str, float] = {}
     for i, n in enumerate(names):
