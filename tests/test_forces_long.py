@@ -67,3 +67,37 @@ def test_long_record_is_accurate_and_its_bands_cover(long_steps):
             continue  # said to be not determined: its band has a floor, its error no bound
         # NRMSE: measured 1.0-1.8 % (the runaway: 2.2-4.3 %)
         assert np.sqrt(np.mean(err**2)) / np.ptp(f[i]) <= 0.025, i
+
+
+def test_a_long_clean_protocol_gets_no_warning():
+    # 20 s of a contraction protocol repeated every 0.5 s (activation of the three parts
+    # 0.02-0.40 s, a load pulse 0.10-0.25 s, the levels varied per cycle), the paper's
+    # muscle, true parameters. Before: the innovation checks named x3 (beyond chi^2 with
+    # 2e4 samples, an effect too small to bear on the forces), and the steps' harmonic at
+    # 14 Hz had f4 "not determined" with its band widened to cover 100 %. Now no line, and
+    # every band covers at its rate (measured 0.95-0.98, f4 0.953; bounds 0.90-0.99, the
+    # acceptance's).
+    from myochain import Recording
+    from myochain.forces import invert
+
+    rng = np.random.default_rng(1003)
+    N = 20_000
+    t = np.arange(N) * DT
+    cycle = np.floor(t / 0.5 + 1e-9).astype(int)
+    phase = np.round(t - 0.5 * cycle, 9)
+    level = rng.uniform(0.6, 1.4, size=(cycle[-1] + 1, 3))
+    on = (phase >= 0.02) & (phase < 0.40)
+    load = rng.uniform(20, 40, size=cycle[-1] + 1)[cycle] * ((phase >= 0.1) & (phase < 0.25))
+    inputs = {"P_ext": load}
+    for part, size in zip(("1", "2", "3"), (5.0, 10.0, 5.0), strict=True):
+        inputs[f"P{part}1"] = inputs[f"P{part}2"] = size * level[cycle, int(part) - 1] * on
+    res = simulate(Muscle(), t, inputs)
+    noise = np.random.default_rng(3).standard_normal((5, N)) * NOISE
+    cols = {f"x{k}": res[f"x{k}"] + noise[k] for k in range(5)}
+    cols["P_ext"] = res["P_ext"]
+    out = invert(Muscle(), Recording(t, cols), kernel_residual=False)
+    assert out.warnings == []
+    f = res.muscle.nodal_force_matrix @ res.u
+    for i, n in enumerate(("f1", "f2", "f3", "f4")):
+        cover = np.mean(np.abs(out[n] - f[i]) <= 1.96 * out.sd[n])
+        assert 0.90 <= cover <= 0.99, n
