@@ -56,6 +56,10 @@ def test_invert_and_verify_on_the_trial(trial, capsys):
     side = json.loads((trial["dir"] / "forces.csv.json").read_text())["metadata"]
     # markers only: the default model is the joint smoother
     assert side["source"] == trial["c3d"] and side["model"] == "joint"
+    # the summary's warnings travel with the file (a list, empty or not)
+    out = capsys.readouterr().out
+    assert isinstance(side["warnings"], list)
+    assert all(f"warning: {w}" in out for w in side["warnings"])
     assert main(["verify", trial["c3d"], "--mapping", trial["study"], "--forces", str(forces),
                  "--json", str(check), "--quiet"]) == 0  # fmt: skip
     fits = {f["name"]: f for f in json.loads(check.read_text())["quantitative"]}

@@ -106,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
             meta["balanced test p"] = float(result.balance.p_value)
         if result.initial_state is not None:  # verify starts its simulation there
             meta["initial_state"] = [float(v) for v in result.initial_state]
+        meta["warnings"] = list(result.warnings)  # (they travel with the file)
         write_csv(args.out, result.to_pandas(), metadata=meta)
     if why:
         print(f"model: {model} ({why})")
