@@ -1277,12 +1277,13 @@ def joint_estimate(
     # bands are summed (on a record of 1e6 samples, some 150 MB fewer at the peak)
     states, loglik, S_steady = out.smoothed[:N_MUSCLE], out.loglik, np.asarray(out.steady.S)
     del out
-    stair = np.zeros((N_F, N))  # the detected steps as a staircase of the components
+    rest = np.zeros((N_F, N))  # the components less the detected steps (their staircase)
     for st in found:
-        stair[:, st.sample] += st.size
-    obs = observability(
-        muscle, dt, float(np.sqrt(r)), forces, cov, model.T @ (theta - np.cumsum(stair, axis=1))
-    )
+        rest[:, st.sample] -= st.size
+    np.cumsum(rest, axis=1, out=rest)
+    rest += theta
+    obs = observability(muscle, dt, float(np.sqrt(r)), forces, cov, model.T @ rest)
+    del rest
     var = bands.variances(model.T)
     for i, n in enumerate(NODAL_FORCES):
         var[i] += obs.floor_sd.get(n, 0.0) ** 2

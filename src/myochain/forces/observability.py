@@ -308,8 +308,11 @@ def observability(
     patterns = np.hstack([np.eye(4), UNBALANCED_MAP])
     names = (*NODAL_FORCES, *UNBALANCED_NAMES)
     gain = np.linalg.norm(np.einsum("mci,ij->mcj", H, patterns), axis=1).T  # (n, m), m/N
-    est = np.vstack([forces, Lm @ forces])
-    scale = np.std(est, axis=1)
+    # the sd of each force and element force, from the nodal forces' covariance (the
+    # element forces are linear in them: no (9, N) array)
+    C = np.atleast_2d(np.cov(forces, bias=True))
+    M = np.vstack([np.eye(forces.shape[0]), Lm])
+    scale = np.sqrt(np.clip(np.einsum("ij,jk,ik->i", M, C, M), 0.0, None))
     snr = scale[:, None] * gain / noise_sd
     cutoff = np.array([_cutoff(freq, s) for s in snr])
     post = np.sqrt(
