@@ -739,6 +739,39 @@ def kalman_filter(
     StateEstimate
         Without smoothed means.
     """
+    return _kalman_filter(
+        model,
+        Y,
+        U,
+        x0=x0,
+        P0=P0,
+        steady=steady,
+        keep=keep,
+        whiten=whiten,
+        count_from=count_from,
+        likelihood_only=likelihood_only,
+        covariances=covariances,
+    )
+
+
+def _kalman_filter(
+    model: LinearGaussianModel,
+    Y: object,
+    U: object = None,
+    *,
+    x0: object = None,
+    P0: object = None,
+    steady: SteadyState | None = None,
+    keep: tuple[str, ...] = ("filtered",),
+    whiten: bool = False,
+    count_from: int = 0,
+    likelihood_only: bool = False,
+    covariances: bool = True,
+    filtered: bool = True,
+) -> StateEstimate:
+    """:func:`kalman_filter`; with ``filtered`` False and "filtered" kept, the filtered
+    means stay in the run's own units for the smoother only (no copy in the model's units,
+    :attr:`~StateEstimate.filtered` None)."""
     for name in keep:
         if name not in ("predicted", "filtered"):
             raise ParameterError(f"keep entries must be 'predicted' or 'filtered', got {name!r}")
@@ -766,7 +799,7 @@ def kalman_filter(
         cov["precision"] = fwd.prec_s
     return StateEstimate(
         predicted=None if fwd.xp is None else fwd.xp * s[:, None],
-        filtered=None if fwd.xf is None else fwd.xf * s[:, None],
+        filtered=None if fwd.xf is None or not filtered else fwd.xf * s[:, None],
         smoothed=None,
         innovations=fwd.e,
         whitened=fwd.w,
@@ -1155,9 +1188,7 @@ def smooth(
     StateEstimate
     """
     keep = tuple(sorted(set(options.pop("keep", ())) | {"filtered"}))
-    est = kalman_filter(model, Y, U, keep=keep, **options)
-    if not filtered:
-        est.filtered = None  # (the smoother reads the filter's own means)
+    est = _kalman_filter(model, Y, U, keep=keep, filtered=filtered, **options)
     return rts_smoother(est, covariances=covariances)
 
 

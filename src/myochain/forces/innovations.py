@@ -78,15 +78,13 @@ class InnovationCheck:
     whiteness: np.ndarray
     whiteness_p: np.ndarray
     alpha: float
-    autocorrelation: np.ndarray | None = None
+    autocorrelation: np.ndarray
 
     def _flagged(self) -> tuple[list[int], list[int]]:
         """The markers whose scale, and whose whiteness, test rejects with an effect that
         matters (see the module notes)."""
         lim = self.alpha / self.scale_ratio.size
         rho = self.autocorrelation
-        if rho is None:
-            rho = np.full(self.scale_ratio.size, np.inf)
         scale = [
             i
             for i in range(self.scale_ratio.size)

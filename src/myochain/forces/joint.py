@@ -762,8 +762,9 @@ def _refine_near_gaps(
     detected sizes (its inverse information replaces the steady covariance of the sizes).
     A step whose exact statistic ``size' cov^-1 size`` is less significant than the
     detector's level at ``alpha`` (:func:`~.steps.detection_level`, its tail probability
-    with a degree of freedom per direction) is the remainder of a mismatched signature: the least significant is dropped (its size set to zero) and the
-    others fitted again, until all pass.
+    with a degree of freedom per direction) is the remainder of a mismatched signature:
+    the least significant is dropped (its size set to zero) and the others fitted again,
+    until all pass.
     """
     m = prob.model
     N = prob.Y.shape[1] if n is None else n
@@ -1014,24 +1015,18 @@ class _Bands:
         self.Tz = np.zeros((N_F, model.n_states))
         self.Tz[:, lev] = np.eye(N_F)
         self._moments: tuple[np.ndarray, np.ndarray] | None = None
-        self._kept = np.zeros(0, dtype=bool)
+        self._positions: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.intp), np.zeros(0, bool))
 
     def time_shift(self) -> np.ndarray:
         """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""
-        pos, s1 = self._time_moments()
-        sizes = np.array([s.size for s in self.steps]).reshape(-1, N_F)
-        return np.stack(
-            [
-                np.bincount(pos, (sizes[:, c, None] * s1).ravel()[self._kept], self.N)
-                for c in range(N_F)
-            ]
-        )
+        sizes, s1 = self._time_moments()
+        return self._per_sample(sizes, s1)
 
     def _time_moments(self) -> tuple[np.ndarray, np.ndarray]:
-        """``E[delta_j]`` around every step, ``delta_j = 1{j >= tau} - 1{j >= k}`` for the
-        step's time ``tau`` (``E[delta_j^2] = |E[delta_j]|``: all candidate times give
-        ``delta_j`` one sign): the samples (those inside the record, flat) and
-        ``E[delta_j]`` per step and offset (n_steps, n_offsets).
+        """The steps' sizes (n_steps, 4) and ``E[delta_j]`` around every step
+        (n_steps, n_offsets), ``delta_j = 1{j >= tau} - 1{j >= k}`` for the step's time
+        ``tau`` (``E[delta_j^2] = |E[delta_j]|``: all candidate times give ``delta_j`` one
+        sign).
 
         With ``F`` the posterior's distribution function of the offset ``o = tau - k``,
         ``E[delta_{k+x}] = F(x)`` before the step (x < 0) and ``F(x) - 1`` from it on."""
@@ -1044,25 +1039,29 @@ class _Bands:
             for i, s in enumerate(self.steps):
                 np.add.at(w[i], s.offsets - lo, s.weights)
             F = np.cumsum(w, axis=1)
-            s1 = np.where(offs < 0, F, F - 1.0)
             pos = np.array([s.sample for s in self.steps], dtype=np.intp).reshape(-1, 1) + offs
-            self._kept = ((pos >= 0) & (pos < self.N)).ravel()
-            self._moments = pos.ravel()[self._kept], s1
+            kept = ((pos >= 0) & (pos < self.N)).ravel()  # the samples inside the record
+            self._positions = pos.ravel()[kept], kept
+            sizes = np.array([s.size for s in self.steps]).reshape(-1, N_F)
+            self._moments = sizes, np.where(offs < 0, F, F - 1.0)
         return self._moments
+
+    def _per_sample(self, coef: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """``sum over steps of coef[step, i] values[step, offset]`` at each sample
+        (columns ``i`` of ``coef``, shape (m, N)): a term per step and offset around it."""
+        pos, kept = self._positions
+        return np.stack(
+            [
+                np.bincount(pos, (coef[:, i, None] * values).ravel()[kept], self.N)
+                for i in range(coef.shape[1])
+            ]
+        ).reshape(coef.shape[1], self.N)
 
     def timing_variances(self, M: np.ndarray) -> np.ndarray:
         """The share of :meth:`variances` from the steps' times (the spread of the mixture
         over each step's candidate times), shape (m, N)."""
-        pos, s1 = self._time_moments()
-        spread = np.abs(s1) - s1 * s1
-        sizes = np.array([s.size for s in self.steps]).reshape(-1, N_F)
-        c2 = (sizes @ M.T) ** 2  # (n_steps, m)
-        return np.stack(
-            [
-                np.bincount(pos, (c2[:, i, None] * spread).ravel()[self._kept], self.N)
-                for i in range(M.shape[0])
-            ]
-        ).reshape(M.shape[0], self.N)
+        sizes, s1 = self._time_moments()
+        return self._per_sample((sizes @ M.T) ** 2, np.abs(s1) - s1 * s1)
 
     def variances(self, M: np.ndarray) -> np.ndarray:
         """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""

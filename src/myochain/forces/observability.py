@@ -308,16 +308,17 @@ def observability(
     patterns = np.hstack([np.eye(4), UNBALANCED_MAP])
     names = (*NODAL_FORCES, *UNBALANCED_NAMES)
     gain = np.linalg.norm(np.einsum("mci,ij->mcj", H, patterns), axis=1).T  # (n, m), m/N
-    # the sd of each force and element force, from the nodal forces' covariance (the
-    # element forces are linear in them: no (9, N) array)
-    C = np.atleast_2d(np.cov(forces, bias=True))
+    # the nodal and element forces are linear in the nodal ones: their sd from a 4 x 4
+    # covariance (no (9, N) array of the estimates)
     M = np.vstack([np.eye(forces.shape[0]), Lm])
-    scale = np.sqrt(np.clip(np.einsum("ij,jk,ik->i", M, C, M), 0.0, None))
+
+    def sd(C: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.clip(np.einsum("ij,jk,ik->i", M, C, M), 0.0, None))
+
+    scale = sd(np.atleast_2d(np.cov(forces, bias=True)))
     snr = scale[:, None] * gain / noise_sd
     cutoff = np.array([_cutoff(freq, s) for s in snr])
-    post = np.sqrt(
-        np.clip(np.concatenate([np.diag(nodal_cov), np.diag(Lm @ nodal_cov @ Lm.T)]), 0, None)
-    )
+    post = sd(nodal_cov)
     content = spectral_peaks(forces if smooth_part is None else smooth_part, dt)
     undetermined: dict[str, float] = {}
     floor: dict[str, float] = {}

@@ -959,11 +959,10 @@ def detect_steps(
         if not by_gap[k]:
             return
         close = gap_t[np.abs(gap_t - k) <= GAP_MARGIN]
-        if close.size:
-            g0, g1 = max(0, int(close[0]) - GAP_MARGIN), min(N, int(close[-1]) + GAP_MARGIN + 1)
-            stat[g0:g1] = 0.0
-            for bb in range(g0 // B, (g1 - 1) // B + 1):
-                bmax[bb] = stat[bb * B : (bb + 1) * B].max()
+        g0, g1 = max(0, int(close[0]) - GAP_MARGIN), min(N, int(close[-1]) + GAP_MARGIN + 1)
+        stat[g0:g1] = 0.0
+        for bb in range(g0 // B, (g1 - 1) // B + 1):
+            bmax[bb] = stat[bb * B : (bb + 1) * B].max()
 
     def refresh(lo: int, hi: int) -> None:
         """The statistic and the block maxima on [lo, hi) again."""
