@@ -698,6 +698,7 @@ def kalman_filter(
     count_from: int = 0,
     likelihood_only: bool = False,
     covariances: bool = True,
+    filtered: bool = True,
 ) -> StateEstimate:
     """Kalman filter over a record, steady-state gains wherever the covariance allows.
 
@@ -733,45 +734,16 @@ def kalman_filter(
         Keep the per-sample covariances of the windows where the gain is not the steady
         one (the smoother and :func:`perturbation_response` need them); without them a
         run with gaps that needs only its innovations is about half as costly there.
+    filtered : bool
+        With "filtered" kept, also return them in the model's units
+        (:attr:`~StateEstimate.filtered`); False keeps them for :func:`rts_smoother` only
+        and saves that copy (on 1e6 samples and 14 states, 112 MB).
 
     Returns
     -------
     StateEstimate
         Without smoothed means.
     """
-    return _kalman_filter(
-        model,
-        Y,
-        U,
-        x0=x0,
-        P0=P0,
-        steady=steady,
-        keep=keep,
-        whiten=whiten,
-        count_from=count_from,
-        likelihood_only=likelihood_only,
-        covariances=covariances,
-    )
-
-
-def _kalman_filter(
-    model: LinearGaussianModel,
-    Y: object,
-    U: object = None,
-    *,
-    x0: object = None,
-    P0: object = None,
-    steady: SteadyState | None = None,
-    keep: tuple[str, ...] = ("filtered",),
-    whiten: bool = False,
-    count_from: int = 0,
-    likelihood_only: bool = False,
-    covariances: bool = True,
-    filtered: bool = True,
-) -> StateEstimate:
-    """:func:`kalman_filter`; with ``filtered`` False and "filtered" kept, the filtered
-    means stay in the run's own units for the smoother only (no copy in the model's units,
-    :attr:`~StateEstimate.filtered` None)."""
     for name in keep:
         if name not in ("predicted", "filtered"):
             raise ParameterError(f"keep entries must be 'predicted' or 'filtered', got {name!r}")
@@ -1188,7 +1160,7 @@ def smooth(
     StateEstimate
     """
     keep = tuple(sorted(set(options.pop("keep", ())) | {"filtered"}))
-    est = _kalman_filter(model, Y, U, keep=keep, filtered=filtered, **options)
+    est = kalman_filter(model, Y, U, keep=keep, filtered=filtered, **options)
     return rts_smoother(est, covariances=covariances)
 
 
