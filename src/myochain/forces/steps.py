@@ -733,18 +733,18 @@ def detect_steps(
         """The directions (4, m_k) of the step found at k."""
         return basis_of(dirs[k])
 
-    projectors: dict[bytes, np.ndarray] = {}
+    projectors: dict[tuple[int, bytes], np.ndarray] = {}
 
     def projector(k: int | None, B: np.ndarray) -> np.ndarray:
         """``B (B' C(k) B)^+ B'`` (4, 4): times ``d(k)`` the least-squares step at k along
         the directions ``B``, and that step's covariance given its time (one array per
         set of directions away from the ends and gaps, ``k`` None: the bands key their
-        terms on it)."""
-        if k is not None and special[k]:
-            return _inverse_along(C_sp[pos[k]], B)
-        key = B.tobytes()
+        terms on it; near the ends and gaps one per sample and set, made once: the
+        tests of a window near a gap ask for the same ones many times)."""
+        key = (k if k is not None and special[k] else -1, B.tobytes())
         if key not in projectors:
-            projectors[key] = _inverse_along(Ccum[L], B)
+            C = C_sp[pos[key[0]]] if key[0] >= 0 else Ccum[L]
+            projectors[key] = _inverse_along(C, B)
         return projectors[key]
 
     def statistic_in(dd: np.ndarray, lo: int, B: np.ndarray) -> np.ndarray:
@@ -858,10 +858,19 @@ def detect_steps(
 
     precisions: dict[bytes, np.ndarray] = {}  # per pattern of observed rows
 
+    pairs: dict[tuple[int, int], np.ndarray] = {}
+
     def pair_information(a: int, b: int) -> np.ndarray:
         """Information (8, 8) of steps at a and b jointly: from ``Ccum`` and ``R`` where
         both signatures are inside the record, less what the missing rows would have
-        given at the samples of a gap; else summed over their observed samples."""
+        given at the samples of a gap; else summed over their observed samples. Made
+        once per pair (the pair tests and the direction fits ask for the same ones; near
+        the end and the gaps each costs a sum over two signatures)."""
+        if (a, b) not in pairs:
+            pairs[(a, b)] = _pair_information(a, b)
+        return pairs[(a, b)]
+
+    def _pair_information(a: int, b: int) -> np.ndarray:
         m = b - a
         if b + L <= N:
             info = np.block([[Ccum[L], R[m].T], [R[m], Ccum[L]]])
@@ -882,13 +891,14 @@ def detect_steps(
                     precisions[key] = _observed_precision(ss.S, ok)
                 sel = (seen == ok[:, None]).all(axis=0)
                 lost = (precisions[key] - Si) @ G2[sel]  # minus the missing rows' share
-                info += np.einsum("jci,jck->ik", G2[sel], lost)
+                info += np.tensordot(G2[sel], lost, axes=([0, 1], [0, 1]))
             return info
         e = min(N, a + L + m)
         G2 = np.zeros((e - a, p, 2 * N_F))
         G2[: min(L, e - a), :, :N_F] = Gam[: min(L, e - a)]
         G2[m : m + min(L, e - b), :, N_F:] = Gam[: min(L, e - b)]
-        WG = np.einsum("cd,jdk->jck", Si, G2)
+        # (sums over the samples as one product each: the signatures span up to 2 L)
+        WG = np.tensordot(G2, Si, axes=([1], [1])).transpose(0, 2, 1)  # S^-1 G2_j
         if missing is not None:
             js = np.flatnonzero(missing[:, a:e].any(axis=0))
             seen = ~missing[:, a + js]  # observed rows, one column per such sample
@@ -898,7 +908,7 @@ def detect_steps(
                     precisions[key] = _observed_precision(ss.S, ok)
                 sel = js[(seen == ok[:, None]).all(axis=0)]
                 WG[sel] = precisions[key] @ G2[sel]  # zero on the missing rows
-        return np.einsum("jci,jck->ik", G2, WG)
+        return np.tensordot(G2, WG, axes=([0, 1], [0, 1]))
 
     threshold = detection_threshold(alpha, N, None if U is None else U.shape[1])
     found: dict[int, np.ndarray] = {}
@@ -1076,8 +1086,6 @@ def detect_steps(
         one = {FREE} if Bu.shape[1] == N_F else set(union)
         return pair - float(s1[i]), lo + i, (projector(lo + i, Bu) @ dk[:, i], one)
 
-    crosses: dict[tuple[int, int], np.ndarray] = {}  # the information between two steps
-
     def joint_system(S: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """The information ``A`` (4 n, 4 n) of free steps at ``S`` (increasing) jointly and
         their scores ``b`` (4 n), the other steps held."""
@@ -1090,9 +1098,7 @@ def detect_steps(
             for c in range(a + 1, n):
                 if S[c] - ka >= L:
                     break
-                if (ka, S[c]) not in crosses:
-                    crosses[(ka, S[c])] = pair_information(ka, S[c])[:N_F, N_F:]
-                X = crosses[(ka, S[c])]
+                X = pair_information(ka, S[c])[:N_F, N_F:]
                 A[N_F * a : N_F * (a + 1), N_F * c : N_F * (c + 1)] = X
                 A[N_F * c : N_F * (c + 1), N_F * a : N_F * (a + 1)] = X.T
         return A, dk[:, np.asarray(S) - lo].T.reshape(-1)
