@@ -213,6 +213,35 @@ def test_perturbation_response_equals_the_difference_of_two_filter_runs(
         rts_smoother(light)
 
 
+def test_perturbation_response_with_values_missing_all_over_the_record() -> None:
+    # Values missing at random (5 % per row) over 3000 samples: the gain varies to the
+    # end of the record, and the response is formed a chunk of samples at a time until
+    # it has decayed (after 1024 samples here). Reference: two filter runs, as above.
+    # Measured: at most 4e-16 of the largest change inside the response, 2e-16 beyond
+    # its end: bound 4e-15.
+    m = _model()
+    N = 3000
+    Y, U = _data(m, N, seed=12)
+    Y[np.random.default_rng(4).random(Y.shape) < 0.05] = np.nan
+    dX = np.random.default_rng(5).standard_normal((4, 2))
+    m2 = LinearGaussianModel(m.F, m.H, m.Q, m.R, np.hstack([m.G, np.eye(4)]))
+    base = kalman_filter(m, Y, U, x0=np.zeros(4), keep=(), whiten=True)
+    for k0 in (3, 1500, 2990):
+        e, w = perturbation_response(base, k0, dX)
+        L = e.shape[2]
+        assert k0 + L < N or k0 == 2990  # it stops where it has decayed
+        for c in range(2):
+            U2 = np.vstack([U, np.zeros((4, N))])
+            U2[1:, k0 - 1] = dX[:, c]
+            run = kalman_filter(m2, Y, U2, x0=np.zeros(4), keep=(), whiten=True)
+            de = np.nan_to_num(run.innovations - base.innovations)
+            dw = np.nan_to_num(run.whitened - base.whitened)
+            scale = np.abs(de).max()
+            assert np.abs(de[:, k0 : k0 + L] - e[c]).max() <= 4e-15 * scale
+            assert np.abs(dw[:, k0 : k0 + L] - w[c]).max() <= 4e-15 * np.abs(dw).max()
+            assert np.abs(de[:, k0 + L :]).max(initial=0.0) <= 4e-15 * scale
+
+
 def test_exact_loop_with_a_process_covariance_per_interval_matches_filterpy() -> None:
     from filterpy.kalman import KalmanFilter
 

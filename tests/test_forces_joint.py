@@ -12,6 +12,7 @@ from _forces_cases import NOISE_SD, figure_c_fine, held_forces, noisy_recording,
 from myochain import Muscle, ParameterError
 from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
 from myochain.forces import JointOptions, invert, joint_estimate
+from myochain.forces import joint as joint_module
 from myochain.forces.joint import augmented_model, basis_matrix
 from myochain.forces.steps import (
     detect_steps,
@@ -249,6 +250,52 @@ def test_gap_next_to_steps_adds_no_steps(params):
             lost = [k for k in loads if g - 250 < k < g + 300 and np.min(np.abs(k - got)) > 3]
             assert not lost, (seed, g, lost)
     assert len(added) <= 1, added
+
+
+def test_values_missing_at_random_keep_the_steps_and_the_accuracy(monkeypatch):
+    # Marker samples dropped at random (5 % of each marker's, so that a fifth of the
+    # samples miss a value): every step is next to a gap, every step's size is refitted
+    # on the exact filter. Reference: the same records without missing values and the
+    # same intensities. The steps must be the same (within 3 samples, the slack of step
+    # times elsewhere), and each force's NRMSE at most 1.25 times the complete record's:
+    # 5 % fewer values per marker carry 5 % less information (an error's sd 2.5 % larger),
+    # and one record's error fluctuates by some tens of per cent around it (measured
+    # ratios 0.99-1.18, the largest on f4).
+    from myochain import figure_c_inputs, simulate
+
+    m = Muscle()
+    t, Y, P = _repeated_figure_c(m, 2.0, seed=22)
+    ml = joint_estimate(m, t, Y, P, prior="random-walk")
+    opts = dict(intensity=ml.intensity, noise_sd=ml.noise_sd, prior="random-walk")
+    inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in figure_c_inputs().items()}
+    sim = simulate(m, t, inputs)
+    truth = sim.muscle.nodal_force_matrix @ sim.u
+
+    def force_nrmse(est):
+        return np.sqrt(np.mean((est.forces - truth) ** 2, axis=1)) / np.ptp(truth, axis=1)
+
+    for seed in (21, 23):
+        t, Y, P = _repeated_figure_c(m, 2.0, seed=seed)
+        ref = joint_estimate(m, t, Y, P, **opts)
+        Yg = Y.copy()
+        Yg[np.random.default_rng(seed).random(Y.shape) < 0.05] = np.nan
+        got = joint_estimate(m, t, Yg, P, **opts)
+        a, b = [s.sample for s in ref.steps], [s.sample for s in got.steps]
+        assert len(a) == len(b) and np.all(np.abs(np.subtract(a, b)) <= 3), (a, b)
+        assert np.all(force_nrmse(got) <= 1.25 * force_nrmse(ref)), (
+            force_nrmse(got),
+            force_nrmse(ref),
+        )
+    # The steps near gaps share passes of the exact filter's response in groups; with each
+    # step in a group of its own (their responses overlap across the groups) the sizes
+    # and their covariances are the same to rounding (measured 7e-14 of the largest):
+    # bound 5e-13.
+    monkeypatch.setattr(joint_module, "_RESPONSE_GROUP", 1)
+    alone = joint_estimate(m, t, Yg, P, **opts)
+    assert [s.sample for s in alone.steps] == b
+    for x, y in zip(got.steps, alone.steps, strict=True):
+        assert np.max(np.abs(x.size - y.size)) <= 5e-13 * np.max(np.abs(x.size))
+        assert np.max(np.abs(x.cov - y.cov)) <= 5e-13 * np.max(np.abs(x.cov))
 
 
 def test_a_crawl_to_the_floor_ends_there(monkeypatch):

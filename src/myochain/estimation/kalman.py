@@ -62,6 +62,8 @@ START_HANDOVER = 1.0
 _LOG2PI = float(np.log(2 * np.pi))
 #: Samples per block of the smoothed covariance's transient in closed form.
 _TRANSIENT_BLOCK = 256
+#: Samples per chunk of :func:`perturbation_response`'s time-varying products.
+_RESPONSE_CHUNK = 1024
 
 
 def _close(P: np.ndarray, P_ref: np.ndarray, scale: np.ndarray) -> bool:
@@ -855,29 +857,36 @@ def perturbation_response(
     for win in windows:
         varying[max(win.start, first) - first : min(win.stop, end) - first] = True
     last = int(np.flatnonzero(varying)[-1]) + 1 if varying.any() else 0
-    cov = np.broadcast_to(ss.P, (last, n, n)).copy()  # up to the last varying sample only
-    for win in windows:
-        lo, hi = max(win.start, first), min(win.stop, first + last)
-        if hi > lo:
-            cov[lo - first : hi - first] = win.cov[lo - win.start : hi - win.start]
     # per sample one product [-H_k; -S_k^-1 H_k; F (I - K_k H_k)] x_k (missing rows zero)
     steady_op = np.vstack([-H, -np.linalg.solve(ss.S, H), b.F @ (np.eye(n) - ss.K @ H)])
-    ops = np.broadcast_to(steady_op, (last, 2 * p + n, n)).copy()
-    for key in {obs[:, first + j].tobytes() for j in np.flatnonzero(varying[:last])}:
-        ok = np.frombuffer(key, dtype=bool)
-        js = np.flatnonzero(
-            varying[:last] & (obs[:, first : first + last] == ok[:, None]).all(axis=0)
-        )
-        idx = np.flatnonzero(ok)
-        Hk = H[idx]
-        HP = Hk @ cov[js]  # (T, p_k, n)
-        S = HP @ Hk.T + b.R[np.ix_(idx, idx)]
-        SiH = np.linalg.solve(S, np.broadcast_to(Hk, S.shape[:1] + Hk.shape))
-        ops[js, :p] = 0.0
-        ops[js, p : 2 * p] = 0.0
-        ops[js[:, None], idx[None, :]] = -Hk
-        ops[js[:, None], p + idx[None, :]] = -SiH
-        ops[js, 2 * p :] = b.F @ (np.eye(n) - np.swapaxes(HP, 1, 2) @ SiH)
+
+    def chunk_ops(c0: int, c1: int) -> np.ndarray:
+        """The products of samples ``first + c0 .. first + c1 - 1`` (``c1 <= last``),
+        made a chunk at a time: a response that decays stops early, and a record with
+        missing values everywhere (the gain varies to its end) needs no array of its
+        length."""
+        cov = np.broadcast_to(ss.P, (c1 - c0, n, n)).copy()
+        for win in windows:
+            lo, hi = max(win.start, first + c0), min(win.stop, first + c1)
+            if hi > lo:
+                cov[lo - first - c0 : hi - first - c0] = win.cov[lo - win.start : hi - win.start]
+        ops = np.broadcast_to(steady_op, (c1 - c0, 2 * p + n, n)).copy()
+        vary, ob = varying[c0:c1], obs[:, first + c0 : first + c1]
+        for key in {ob[:, j].tobytes() for j in np.flatnonzero(vary)}:
+            ok = np.frombuffer(key, dtype=bool)
+            js = np.flatnonzero(vary & (ob == ok[:, None]).all(axis=0))
+            idx = np.flatnonzero(ok)
+            Hk = H[idx]
+            HP = Hk @ cov[js]  # (T, p_k, n)
+            S = HP @ Hk.T + b.R[np.ix_(idx, idx)]
+            SiH = np.linalg.solve(S, np.broadcast_to(Hk, S.shape[:1] + Hk.shape))
+            ops[js, :p] = 0.0
+            ops[js, p : 2 * p] = 0.0
+            ops[js[:, None], idx[None, :]] = -Hk
+            ops[js[:, None], p + idx[None, :]] = -SiH
+            ops[js, 2 * p :] = b.F @ (np.eye(n) - np.swapaxes(HP, 1, 2) @ SiH)
+        return ops
+
     # the columns of each start enter at their sample: S_ blocks of B columns, zero before
     X = np.zeros((n, S_ * B))
     enter = {}
@@ -886,17 +895,28 @@ def perturbation_response(
     peak = np.tile(np.abs(X0).max(axis=0), S_)  # per column
     # sample by sample while the gain varies or a start is still to enter
     loop = min(max(last, int(starts.max()) - first + 1), end - first)
+    entered = int(starts.max()) - first + 1  # all columns in from here
     out: list[np.ndarray] = []  # (samples, 2 p, S_ B) blocks
-    head = np.empty((loop, 2 * p, S_ * B))
-    for j in range(loop):  # the run's own gains, sample by sample
-        for i in enter.get(j, ()):
-            X[:, i * B : (i + 1) * B] = X0
-        Z = (ops[j] if j < last else steady_op) @ X
-        head[j] = Z[: 2 * p]
-        X = Z[2 * p :]
-    out.append(head)
-    j = loop
-    if j < end - first:  # the steady gain from here on: blocks of outputs C Phi^m X at once
+    j, decayed = 0, False
+    while j < loop:
+        c1 = min(j + _RESPONSE_CHUNK, loop)
+        ops = chunk_ops(j, min(c1, last)) if j < last else None
+        head = np.empty((c1 - j, 2 * p, S_ * B))
+        for jj in range(j, c1):  # the run's own gains, sample by sample
+            for i in enter.get(jj, ()):
+                X[:, i * B : (i + 1) * B] = X0
+            Z = (ops[jj - j] if jj < last else steady_op) @ X
+            head[jj - j] = Z[: 2 * p]
+            X = Z[2 * p :]
+        out.append(head)
+        j = c1
+        if stop is None and entered <= j < loop:  # each decayed below 1e-13 of its peak
+            size = np.abs(X).max(axis=0)
+            if np.all(size <= 1e-13 * np.maximum(peak, size)):
+                decayed = True
+                break
+    # the steady gain from here on: blocks of outputs C Phi^m X at once
+    if not decayed and j < end - first:
         m_out = steady_op[: 2 * p]
         Phi = steady_op[2 * p :]
         block = min(_TRANSIENT_BLOCK, end - first - j)

@@ -162,8 +162,9 @@ TIME_SD_LOOSE = 2.0
 STEP_SHARE = 0.05
 #: Factor on the random walk's intensity for the first step detection.
 _FIRST_QUIET = 0.1
-#: Near steps closer than this (samples) share one pass of the exact filter's response
-#: in :func:`_refine_near_gaps` (one pass costs about a loop over its samples).
+#: Near steps within this span (samples) share one pass of the exact filter's response
+#: in :func:`_refine_near_gaps` (one pass costs about a loop over its samples; a group
+#: spans at most this, so that missing values all over a record keep its arrays short).
 _RESPONSE_GROUP = 2048
 
 
@@ -756,8 +757,9 @@ def _refine_near_gaps(
     detector's :data:`~.steps.GAP_MARGIN` of a gap (the rest of a mismatched signature
     peaks just outside that margin), the innovations of the exact filter are linear in
     their sizes: the signature of each size is the innovation response of the exact
-    filter (its gains at the gaps) to a unit step, from one run's covariances for all of
-    them (:func:`~myochain.estimation.perturbation_response`), and the correction is the
+    filter (its gains at the gaps) to a unit step over the detector's signature length,
+    from one run's covariances for all of them
+    (:func:`~myochain.estimation.perturbation_response`), and the correction is the
     weighted least-squares fit of those signatures to the innovations left with the
     detected sizes (its inverse information replaces the steady covariance of the sizes).
     A step whose exact statistic ``size' cov^-1 size`` is less significant than the
@@ -777,32 +779,46 @@ def _refine_near_gaps(
     out, _ = prob.run(q, r, jumps, mode="detect", n=N, covariances=True)
     dX = m.state_space(q, r).G[:, 1 : 1 + N_F]  # a unit step of each force at k
     # the responses (innovations -X, whitened -S^-1 X) of a unit step of each force at
-    # each near step, in one pass per group of near steps (those of one gap): groups
-    # (start, X, W), each (steps x forces, p, samples) on one time axis from its start
+    # each near step, in one pass per group of near steps (those within _RESPONSE_GROUP
+    # of its first), each (steps x forces, p, samples) on one time axis from its start;
+    # the normal equations are sums over the samples where two responses overlap. Each
+    # response is read over the detector's signature length L after its step (all but
+    # 1e-4 of a signature's information): the response of a weakly observable force
+    # decays over much of a record. The groups are formed in time order and a group's
+    # responses are dropped once the next group starts after their end (they overlap no
+    # later one): with values missing all over a record, every step is near a gap, and
+    # the responses of all would not fit in memory.
     ks = [found[i].sample for i in near]
-    groups, first = [], 0
+    bounds, first = [], 0
     for j in range(1, len(ks) + 1):
-        if j == len(ks) or ks[j] - ks[j - 1] > _RESPONSE_GROUP:
-            sig, wsig = perturbation_response(out, ks[first:j], dX)
-            shape = (-1, *sig.shape[2:])
-            groups.append((ks[first], sig.reshape(shape), wsig.reshape(shape)))
+        if j == len(ks) or ks[j] - ks[first] > _RESPONSE_GROUP:
+            bounds.append((first, j))
             first = j
-    # the normal equations: sums over the samples where two responses overlap
-    blocks_A, blocks_b = [], []
-    for ka, Xa, _ in groups:
-        row = []
-        for kc, _, Wc in groups:
-            lo, hi = max(ka, kc), min(ka + Xa.shape[2], kc + Wc.shape[2])
-            if hi > lo:
-                xa = Xa[:, :, lo - ka : hi - ka].reshape(Xa.shape[0], -1)
-                row.append(xa @ Wc[:, :, lo - kc : hi - kc].reshape(Wc.shape[0], -1).T)
-            else:
-                row.append(np.zeros((Xa.shape[0], Wc.shape[0])))
-        blocks_A.append(row)
-        w = out.whitened[:, ka : ka + Xa.shape[2]]
-        blocks_b.append(Xa.reshape(Xa.shape[0], -1) @ w.reshape(-1))
-    A = np.block(blocks_A)
-    b = np.concatenate(blocks_b)
+    offs = np.cumsum([0] + [N_F * (j - i) for i, j in bounds])
+    A = np.zeros((offs[-1], offs[-1]))
+    b = np.zeros(offs[-1])
+    live: list[tuple[int, int, np.ndarray, np.ndarray]] = []  # (group, start, X, W)
+
+    def overlap(k1: int, X1: np.ndarray, k2: int, W2: np.ndarray) -> np.ndarray:
+        lo, hi = max(k1, k2), min(k1 + X1.shape[2], k2 + W2.shape[2])
+        x1 = X1[:, :, lo - k1 : hi - k1].reshape(X1.shape[0], -1)
+        return x1 @ W2[:, :, lo - k2 : hi - k2].reshape(W2.shape[0], -1).T
+
+    L = signatures_length(prob, q, r)
+    for g, (i, j) in enumerate(bounds):
+        sig, wsig = perturbation_response(out, ks[i:j], dX, stop=min(N, ks[j - 1] + L))
+        shape = (-1, *sig.shape[2:])
+        kg, Xg, Wg = ks[i], sig.reshape(shape), wsig.reshape(shape)
+        live = [v for v in live if v[1] + v[2].shape[2] > kg]
+        live.append((g, kg, Xg, Wg))
+        rows = slice(offs[g], offs[g + 1])
+        for h, kh, Xh, Wh in live:
+            cols = slice(offs[h], offs[h + 1])
+            A[rows, cols] = overlap(kg, Xg, kh, Wh)
+            if h != g:
+                A[cols, rows] = overlap(kh, Xh, kg, Wg)
+        w = out.whitened[:, kg : kg + Xg.shape[2]]
+        b[rows] = Xg.reshape(Xg.shape[0], -1) @ w.reshape(-1)
     # each size along its step's directions: size_j = B_j c_j
     Bs = [found[i].directions for i in near]
     Bn = scipy.linalg.block_diag(*Bs)
