@@ -32,6 +32,12 @@ from .discretization import Discretization
 
 __all__ = ["BlockPropagator", "propagate_loop"]
 
+#: Samples up to which a run leaves the BLAS threads as they are: its products are too
+#: small for a threaded BLAS to split, and setting the limit costs about 40 us, as much
+#: as such a run (the windows after the gaps of a record with values missing all over it
+#: are runs of a few samples).
+_SHORT = 256
+
 
 class _Level:
     """Powers ``A^0 .. A^L`` of one level's matrix, in row-vector (transposed) form."""
@@ -162,8 +168,11 @@ class BlockPropagator:
         DT = np.ascontiguousarray(Dx.T) if foh else None  # states: x = xi + Bd1 u
         if final and foh:
             raise ValueError("final=True needs a zero-order hold")
-        with single_thread_blas():
+        if N <= _SHORT:
             last = self._run(x0, U, CDT, DT, out_tm)
+        else:
+            with single_thread_blas():
+                last = self._run(x0, U, CDT, DT, out_tm)
         if final:
             return out_tm.T, disc.Ad @ last + self._Bf @ U[:, N - 1]
         return out_tm.T
