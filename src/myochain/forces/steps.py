@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.fft
 import scipy.linalg
+import scipy.signal
 import scipy.stats
 
 from ..estimation import SteadyState
@@ -103,6 +104,10 @@ DIRECTION_NEIGHBOURS = 8
 #: steps (each within a signature of the next) each size's covariance is the one given
 #: the others.
 MAX_JOINT = 64
+#: Largest product of a signature's length and a span of missing values that the
+#: detector convolves directly (beyond it by FFT: four convolutions of 2000 by 2000
+#: samples take 2.8 ms directly and 1.2 ms by FFT, equal to 6e-16 of their largest).
+_DIRECT_CONVOLUTION = 2**16
 #: Samples on each side of a gap within which the detector takes one step (the steady
 #: signatures do not hold there: the rest of a mismatched one is not a new step).
 GAP_MARGIN = 50
@@ -747,11 +752,24 @@ def detect_steps(
             projectors[key] = _inverse_along(C, B)
         return projectors[key]
 
+    def special_projectors(ks: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """:func:`projector` of the special samples ``ks`` (m, 4, 4), those not made yet
+        in one stacked pseudo-inverse."""
+        key = B.tobytes()
+        new = [k for k in ks.tolist() if (k, key) not in projectors]
+        if new:
+            C = C_sp[pos[new]]
+            made = B @ np.linalg.pinv(B.T @ C @ B, hermitian=True) @ B.T
+            projectors.update(zip(((k, key) for k in new), made, strict=True))
+        return np.stack([projectors[(k, key)] for k in ks.tolist()])
+
     def statistic_in(dd: np.ndarray, lo: int, B: np.ndarray) -> np.ndarray:
         """``d' B (B' C(k) B)^+ B' d`` for the columns ``dd``: a step along ``B``."""
         out = np.sum(dd * (projector(None, B) @ dd), axis=0)
-        for i in np.flatnonzero(special[lo : lo + dd.shape[1]]):
-            out[i] = dd[:, i] @ projector(lo + i, B) @ dd[:, i]
+        sp = np.flatnonzero(special[lo : lo + dd.shape[1]])
+        if sp.size:
+            ds = dd[:, sp]
+            out[sp] = np.einsum("ik,kij,jk->k", ds, special_projectors(lo + sp, B), ds)
         return out
 
     def statistic(lo: int, hi: int) -> np.ndarray:
@@ -826,7 +844,11 @@ def detect_steps(
             dense = np.zeros(span)
             dense[tr - t0] = vr
             # sum_a dense[a] Gam[t0 + a - j] for j = t1 (= t0 + span - 1) down to t0 - L + 1
-            conv = np.stack([np.convolve(Gam[:, row, i], dense[::-1]) for i in range(N_F)])[:, ::-1]
+            if span * L <= _DIRECT_CONVOLUTION:
+                conv = np.stack([np.convolve(Gam[:, row, i], dense[::-1]) for i in range(N_F)])
+            else:  # (values missing over much of a signature: by FFT, the four at once)
+                conv = scipy.signal.fftconvolve(Gam[:, row].T, dense[None, ::-1], axes=1)
+            conv = conv[:, ::-1]
             j0 = t0 - L + 1  # the first sample conv covers
             a0, a1 = max(lo, j0), min(hi, t0 + span)
             if a0 < a1:
