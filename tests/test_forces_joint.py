@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 from _forces_cases import NOISE_SD, figure_c_fine, held_forces, noisy_recording, nrmse
 
-from myochain import Muscle, ParameterError
+from myochain import Muscle, ParameterError, PrecisionError
 from myochain.estimation import exact_smoother, kalman_filter, smooth, steady_state
 from myochain.forces import JointOptions, invert, joint_estimate
 from myochain.forces import joint as joint_module
@@ -296,6 +296,12 @@ def test_values_missing_at_random_keep_the_steps_and_the_accuracy(monkeypatch):
     for x, y in zip(got.steps, alone.steps, strict=True):
         assert np.max(np.abs(x.size - y.size)) <= 5e-13 * np.max(np.abs(x.size))
         assert np.max(np.abs(x.cov - y.cov)) <= 5e-13 * np.max(np.abs(x.cov))
+    # Past its memory budget the refit says so (here a budget of 1 MB, which the responses
+    # of these steps exceed) instead of cutting the responses short, and names the part
+    # length that would fit.
+    monkeypatch.setattr(joint_module, "_RESPONSE_BYTES", 2**20)
+    with pytest.raises(PrecisionError, match=r"cannot be refitted exactly.*in parts of at most"):
+        joint_estimate(m, t, Yg, P, **opts)
 
 
 def test_a_crawl_to_the_floor_ends_there(monkeypatch):

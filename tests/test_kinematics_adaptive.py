@@ -189,11 +189,13 @@ def test_selected_inverse_is_the_inverse() -> None:
 #: Measured margins of the default over the best stationary model (points of %RMSE,
 #: stationary minus default) at 200 and 500 Hz, low noise: impact 12.3 and 17.6, load
 #: step 3.7 and 4.4, release 1.8 and 1.9. At the high noise the burst is buried in the
-#: noise: impact 3.3 and 5.1, load step 1.5 and -0.6, release 0.1 and 0.8 (the default
+#: noise: impact 3.3 and 5.1, load step 1.5 and -0.06, release 0.1 and 0.8 (the default
 #: keeps the adaptive model on all twelve records: no stationary model predicts the
 #: held-out samples better by more than two standard errors).
 MARGIN_LOW = {"impact": 6.0, "force step": 1.8, "release": 0.9}
-#: How much worse than the best stationary model the default may be at the high noise.
+#: How much worse than the best stationary model the default may be at the high noise:
+#: the margin there has the sign of the seed (over the same kinds, seeds 1-7 at 200, 300
+#: and 500 Hz, the default lost on 4 of 30 such records, by 0.23-0.93 points).
 BOUND_HIGH = 1.5
 
 
@@ -204,7 +206,7 @@ def test_default_follows_transients(case: tuple[str, int, float]) -> None:
     # white-snap or their likelihood average, whichever is best in hindsight). Asserted:
     # at the low noise the default beats it by half the smallest margin measured for
     # that kind (MARGIN_LOW); at the high noise it is never worse by more than
-    # BOUND_HIGH (measured at most 0.6).
+    # BOUND_HIGH (measured at most 0.06 here, 0.93 on other seeds).
     c = _case(*case)
     if case[2] == LOW:
         assert c["default"] <= c["stationary"] - MARGIN_LOW[case[0]]

@@ -65,7 +65,7 @@ import scipy.optimize
 import scipy.stats
 
 from .._validation import as_finite_array, check_choice, check_time_grid
-from ..errors import IdentificationError, ParameterError
+from ..errors import IdentificationError, ParameterError, PrecisionError
 from ..estimation import (
     LinearGaussianModel,
     Measurements,
@@ -166,6 +166,8 @@ _FIRST_QUIET = 0.1
 #: in :func:`_refine_near_gaps` (one pass costs about a loop over its samples; a group
 #: spans at most this, so that missing values all over a record keep its arrays short).
 _RESPONSE_GROUP = 2048
+#: Bytes the responses of :func:`_refine_near_gaps` may hold at once.
+_RESPONSE_BYTES = 2 * 2**30
 
 
 @dataclass
@@ -781,13 +783,14 @@ def _refine_near_gaps(
     # the responses (innovations -X, whitened -S^-1 X) of a unit step of each force at
     # each near step, in one pass per group of near steps (those within _RESPONSE_GROUP
     # of its first), each (steps x forces, p, samples) on one time axis from its start;
-    # the normal equations are sums over the samples where two responses overlap. Each
-    # response is read over the detector's signature length L after its step (all but
-    # 1e-4 of a signature's information): the response of a weakly observable force
-    # decays over much of a record. The groups are formed in time order and a group's
-    # responses are dropped once the next group starts after their end (they overlap no
-    # later one): with values missing all over a record, every step is near a gap, and
-    # the responses of all would not fit in memory.
+    # the normal equations are sums over the samples where two responses overlap. The
+    # groups are formed in time order and a group's responses are dropped once the next
+    # group starts after their end (they overlap no later one). Each response runs until
+    # it has decayed: cut short (at the detector's signature length, say), the sizes of a
+    # force the markers barely show (f4, its intensity at the floor) go wrong by its
+    # range, while their covariance stays small. With values missing all over a long
+    # record every step is near a gap, and those responses may not decay before its end:
+    # past _RESPONSE_BYTES the refit stops with a PrecisionError.
     ks = [found[i].sample for i in near]
     bounds, first = [], 0
     for j in range(1, len(ks) + 1):
@@ -804,13 +807,25 @@ def _refine_near_gaps(
         x1 = X1[:, :, lo - k1 : hi - k1].reshape(X1.shape[0], -1)
         return x1 @ W2[:, :, lo - k2 : hi - k2].reshape(W2.shape[0], -1).T
 
-    L = signatures_length(prob, q, r)
     for g, (i, j) in enumerate(bounds):
-        sig, wsig = perturbation_response(out, ks[i:j], dX, stop=min(N, ks[j - 1] + L))
+        sig, wsig = perturbation_response(out, ks[i:j], dX)
         shape = (-1, *sig.shape[2:])
         kg, Xg, Wg = ks[i], sig.reshape(shape), wsig.reshape(shape)
         live = [v for v in live if v[1] + v[2].shape[2] > kg]
         live.append((g, kg, Xg, Wg))
+        held = sum(v[2].nbytes + v[3].nbytes for v in live)
+        if held > _RESPONSE_BYTES:
+            # responses lasting to the end of the record hold about c (2 k N - k^2) bytes
+            # at sample k, and a record of M samples at most c M^2: so M = sqrt(2 k N -
+            # k^2) would hold as much, and half of it a quarter
+            part = 0.5 * np.sqrt(max(2.0 * kg * N - kg**2, 1.0)) * m.dt
+            raise PrecisionError(
+                f"the {len(near)} steps next to missing values cannot be refitted exactly: "
+                f"their filter responses last long (a force the markers barely show hardly "
+                f"changes between steps), and holding them passed the limit of "
+                f"{_RESPONSE_BYTES / 2**20:.0f} MiB at sample {kg} of {N}; estimate the "
+                f"record in parts of at most {part:.0f} s"
+            )
         rows = slice(offs[g], offs[g + 1])
         for h, kh, Xh, Wh in live:
             cols = slice(offs[h], offs[h + 1])
