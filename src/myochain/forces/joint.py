@@ -759,9 +759,10 @@ def _refine_near_gaps(
     detector's :data:`~.steps.GAP_MARGIN` of a gap (the rest of a mismatched signature
     peaks just outside that margin), the innovations of the exact filter are linear in
     their sizes: the signature of each size is the innovation response of the exact
-    filter (its gains at the gaps) to a unit step over the detector's signature length,
-    from one run's covariances for all of them
-    (:func:`~myochain.estimation.perturbation_response`), and the correction is the
+    filter (its gains at the gaps) to a unit step, until it has decayed, from one run's
+    covariances for all of them (:func:`~myochain.estimation.perturbation_response`; a
+    record whose responses would hold more than :data:`_RESPONSE_BYTES` at once raises
+    :class:`~myochain.errors.PrecisionError`), and the correction is the
     weighted least-squares fit of those signatures to the innovations left with the
     detected sizes (its inverse information replaces the steady covariance of the sizes).
     A step whose exact statistic ``size' cov^-1 size`` is less significant than the
