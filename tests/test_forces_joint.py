@@ -304,6 +304,34 @@ def test_values_missing_at_random_keep_the_steps_and_the_accuracy(monkeypatch):
         joint_estimate(m, t, Yg, P, **opts)
 
 
+def test_a_marker_missing_at_the_start_leaves_the_start_right():
+    # A marker missing for the first 50 ms: the prior's correction at the start reads the
+    # exact filter's response (its gains in the gap), not the steady signatures. Before,
+    # on these records (default estimate, figure C repeated, 2 s), the forces at the start
+    # were off by up to 65 of their sd and the worst NRMSE reached 46 %. Asserted: in the
+    # first 60 ms no force is off by more than 3 sd (a 95 % band's error exceeds 3 sd on
+    # 0.3 % of samples; measured at most 1.7 sd), and the worst NRMSE is within the 8 % of
+    # the step records (measured 2.4-3.2 %).
+    from myochain import figure_c_inputs, simulate
+
+    m = Muscle()
+    t, Y, P = _repeated_figure_c(m, 2.0, seed=21)
+    inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in figure_c_inputs().items()}
+    sim = simulate(m, t, inputs)
+    truth = sim.muscle.nodal_force_matrix @ sim.u
+    for seed in (21, 23):
+        t, Y, P = _repeated_figure_c(m, 2.0, seed=seed)
+        for row in (1, 2):
+            Yg = Y.copy()
+            Yg[row, :50] = np.nan
+            est = joint_estimate(m, t, Yg, P)
+            err = est.forces - truth
+            z = np.abs(err[:, 5:60]) / np.sqrt(est.var[:, 5:60])
+            assert z.max() <= 3.0, (seed, row, z.max(axis=1))
+            worst = np.max(np.sqrt(np.mean(err**2, axis=1)) / np.ptp(truth, axis=1))
+            assert worst <= 0.08, (seed, row, worst)
+
+
 def test_a_crawl_to_the_floor_ends_there(monkeypatch):
     # A force whose intensity the record does not support makes the simplex crawl along
     # that log-intensity towards the floor, gaining little per evaluation; the fit then

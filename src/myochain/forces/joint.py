@@ -718,11 +718,25 @@ class _Problem:
         self, q: np.ndarray, r: float, jumps: list[tuple[int, np.ndarray]]
     ) -> np.ndarray:
         """Correct the prior mean of the whole state at the first sample by least squares
-        (:func:`start_offset`, a diffuse prior); returns the covariance of the correction."""
+        (:func:`start_offset`, a diffuse prior); returns the covariance of the correction.
+
+        With values missing in the window read, the gains there are not the steady
+        filter's and the steady signatures of :func:`start_offset` do not hold: the
+        offset's signature is then the exact filter's response to it
+        (:func:`~myochain.estimation.perturbation_response`). A marker missing at the
+        start otherwise left a force wrong by a few newtons there, with a narrow band.
+        """
         n = min(self.Y.shape[1], 3 * signatures_length(self, q, r))
-        out, ss = self.run(q, r, jumps, mode="detect", n=n)
+        gaps = bool(np.isnan(self.Y[:, :n]).any())
+        out, ss = self.run(q, r, jumps, mode="detect", n=n, covariances=gaps)
         E = np.eye(self.model.n_states)
-        delta, cov = start_offset(self.model, ss, out.whitened, ~np.isnan(out.innovations), E)
+        if gaps:
+            X, W = perturbation_response(out, 0, E, stop=n)  # (states, p, n)
+            Xf = X.reshape(E.shape[1], -1)
+            cov = np.linalg.pinv(Xf @ W.reshape(E.shape[1], -1).T, hermitian=True)
+            delta = -cov @ (Xf @ out.whitened[:, : X.shape[2]].reshape(-1))
+        else:
+            delta, cov = start_offset(self.model, ss, out.whitened, ~np.isnan(out.innovations), E)
         self.z0 = self.z0 + delta
         return cov
 
