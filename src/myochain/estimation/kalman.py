@@ -814,8 +814,10 @@ def perturbation_response(
         Perturbations (state units), one per column.
     stop : int, optional
         First sample not computed. When omitted, the response runs until the
-        perturbation, back on the steady gain, has decayed below ``1e-13`` of its largest
-        value (or to the end of the record): the rest is zero to rounding.
+        perturbation has decayed below ``1e-13`` of its largest value (or to the end of
+        the record): the rest is zero to rounding. The decay is checked every
+        :data:`_RESPONSE_CHUNK` samples where the gain varies (a record with values
+        missing all over it), every :data:`_TRANSIENT_BLOCK` on the steady gain.
 
     Returns
     -------
