@@ -147,3 +147,27 @@ def test_a_gap_leaves_the_balance_test_to_the_longest_complete_stretch(unbalance
     res2 = invert(Muscle(), Recording(T, cols2), "joint", kernel_residual=False)
     assert res2.balance is None
     assert any("no stretch of 0.2 s without missing markers" in n for n in res2.notes)
+
+
+@pytest.mark.parametrize("stop", [501, 201])
+def test_reach_is_the_imbalance_rejected_half_the_time(balanced, stop):
+    # Independent route: an imbalance the same in every span, put into the data as a
+    # constant offset of P_ext (it enters every span's statistic with weight one), and the
+    # share of 400 noise seeds on which the test rejects it. At the reach that share is
+    # 1/2 by construction of the noncentral chi^2; 400 seeds give it an sd of 0.025
+    # (measured 0.50 on the whole record, 0.49 on its first 0.2 s): bound 0.5 +- 0.1.
+    # The reach of a shorter stretch is larger (fewer spans, each as noisy).
+    t, P = T[:stop], balanced["P_ext"][:stop]
+    x = balanced.y[:5, :stop]
+    ref = balance_test(Muscle(), t, noisy(balanced, 3)[:, :stop], P, noise_sd=NOISE_SD)
+    delta = ref.detectable
+    assert 0 < delta and f"detect an imbalance of {delta:.3g} N" in str(ref).splitlines()[0]
+    rejected = []
+    for seed in range(400):
+        y = x + NOISE_SD * np.random.default_rng(1000 + seed).standard_normal(x.shape)
+        bt = balance_test(Muscle(), t, y, P + delta, noise_sd=NOISE_SD)
+        rejected.append(not bt.balanced)
+    assert abs(np.mean(rejected) - 0.5) <= 0.1, np.mean(rejected)
+    if stop < T.size:
+        whole = balance_test(Muscle(), T, noisy(balanced, 3), balanced["P_ext"], noise_sd=NOISE_SD)
+        assert delta > whole.detectable

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.optimize
 import scipy.stats
 
 from .._validation import as_signals, check_time_grid
@@ -116,6 +117,11 @@ class BalanceTest:
         Marker noise sd used (m); 0 for the pointwise route.
     method : str
         ``"weak form"`` (markers only) or ``"pointwise"`` (exact derivatives).
+    detectable : float
+        The reach of the test (N): the imbalance, the same in every span, that it rejects
+        with probability 1/2 (the noncentral chi^2 of the spans' statistic at
+        noncentrality ``delta^2 1' Sigma^-1 1``, ``Sigma`` the spans' covariance). A test
+        on a short stretch accepts imbalances far larger than the noise of one span.
     """
 
     spans: list[BalanceSpan]
@@ -125,6 +131,7 @@ class BalanceTest:
     p_value: float
     noise_sd: float
     method: str
+    detectable: float
 
     @property
     def balanced(self) -> bool:
@@ -135,8 +142,9 @@ class BalanceTest:
         verdict = "consistent with" if self.balanced else "rejects"
         # what an accepted test cannot vouch for: the inner coefficients do not enter it
         untested = (
-            "; it depends on K4, L4 and the masses only: errors in K0..K3, L0..L3 change "
-            "the forces without a sign here"
+            f"; it would detect an imbalance of {self.detectable:.3g} N in every span half "
+            "the time; it depends on K4, L4 and the masses only: errors in K0..K3, L0..L3 "
+            "change the forces without a sign here"
             if self.balanced
             else ""
         )
@@ -364,4 +372,22 @@ def balance_test(
         u = np.linalg.solve(Lc, stat_v)
         chi2 = float(u @ u)
     p_all = float(scipy.stats.chi2.sf(chi2, df=len(out)))
-    return BalanceTest(out, alpha, threshold, chi2, p_all, sigma, method)
+    return BalanceTest(out, alpha, threshold, chi2, p_all, sigma, method, _reach(Sigma, alpha))
+
+
+def _reach(Sigma: np.ndarray, alpha: float) -> float:
+    """:attr:`BalanceTest.detectable` for spans of covariance ``Sigma`` (N^2) at level
+    ``alpha``."""
+    n = Sigma.shape[0]
+    ones = np.ones(n)
+    info = float(ones @ np.linalg.solve(Sigma, ones))  # 1/N^2
+    crit = float(scipy.stats.chi2.isf(alpha, df=n))
+    if scipy.stats.chi2.sf(crit, df=n) >= 0.5:  # (alpha of 1/2 or more: any imbalance)
+        return 0.0
+
+    def half(nc: float) -> float:
+        return float(scipy.stats.ncx2.sf(crit, df=n, nc=nc)) - 0.5
+
+    top = 2.0 * crit + 10.0  # ncx2's median exceeds crit there
+    lam = scipy.optimize.brentq(half, 1e-12, top, xtol=1e-10, rtol=1e-10)
+    return float(np.sqrt(lam / info))
