@@ -25,6 +25,8 @@ zero-order form by the change of variable ``xi[k] = x[k] - Bd1 u[k]``:
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from ._blas import single_thread_blas
@@ -168,11 +170,8 @@ class BlockPropagator:
         DT = np.ascontiguousarray(Dx.T) if foh else None  # states: x = xi + Bd1 u
         if final and foh:
             raise ValueError("final=True needs a zero-order hold")
-        if N <= _SHORT:
+        with single_thread_blas() if N > _SHORT else contextlib.nullcontext():
             last = self._run(x0, U, CDT, DT, out_tm)
-        else:
-            with single_thread_blas():
-                last = self._run(x0, U, CDT, DT, out_tm)
         if final:
             return out_tm.T, disc.Ad @ last + self._Bf @ U[:, N - 1]
         return out_tm.T

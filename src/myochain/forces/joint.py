@@ -736,7 +736,7 @@ class _Problem:
             cov = np.linalg.pinv(Xf @ W.reshape(E.shape[1], -1).T, hermitian=True)
             delta = -cov @ (Xf @ out.whitened[:, : X.shape[2]].reshape(-1))
         else:
-            delta, cov = start_offset(self.model, ss, out.whitened, ~np.isnan(out.innovations), E)
+            delta, cov = start_offset(self.model, ss, out.whitened, None, E)  # none missing
         self.z0 = self.z0 + delta
         return cov
 

@@ -746,10 +746,11 @@ def detect_steps(
         set of directions away from the ends and gaps, ``k`` None: the bands key their
         terms on it; near the ends and gaps one per sample and set, made once: the
         tests of a window near a gap ask for the same ones many times)."""
-        key = (k if k is not None and special[k] else -1, B.tobytes())
+        if k is not None and special[k]:
+            return special_projectors(np.array([k]), B)[0]
+        key = (-1, B.tobytes())
         if key not in projectors:
-            C = C_sp[pos[key[0]]] if key[0] >= 0 else Ccum[L]
-            projectors[key] = _inverse_along(C, B)
+            projectors[key] = _inverse_along(Ccum[L], B)
         return projectors[key]
 
     def special_projectors(ks: np.ndarray, B: np.ndarray) -> np.ndarray:
