@@ -39,8 +39,10 @@ likelihood. What the estimator does, in order:
    larger intensities of the round before, made the bands 1.5-2 times wider than the
    errors on records of steps), which enters the force variance through the smoother's
    response to a size error (the augmented smoother of de Jong, 1991: exact given the
-   times); each step's time has a posterior over the neighbouring
-   samples (:class:`~myochain.forces.steps.Step`), which moves the mean and widens the
+   times); the sizes are the detector's unless the final intensities reject them
+   (they are then fitted again, and the estimate moved by the smoother's response to
+   the change); each step's time has a posterior over the neighbouring samples
+   (:class:`~myochain.forces.steps.Step`), which moves the mean and widens the
    band by the mixture over the candidate times; the start offset adds its covariance
    the same way. So the sd of every force is per sample: wide at the ends of the record,
    at steps and where the marker data are missing.
@@ -97,6 +99,7 @@ from .steps import (
     detect_jumps,
     detect_steps,
     detection_level,
+    signature_correlation,
     signatures,
     size_covariance,
     start_offset,
@@ -168,6 +171,10 @@ _FIRST_QUIET = 0.1
 _RESPONSE_GROUP = 2048
 #: Bytes the responses of :func:`_refine_near_gaps` may hold at once.
 _RESPONSE_BYTES = 2 * 2**30
+#: Refitted sizes (:func:`_refit_rejected_sizes`) move the estimate by the smoother's
+#: response to their changes instead of a second smoother run (on 1e6 samples 0.1 s
+#: against 1.5 s); False runs the smoother again.
+_LINEAR_SHIFT = True
 
 
 @dataclass
@@ -763,6 +770,7 @@ def _refine_near_gaps(
     found: list[Step],
     alpha: float,
     n: int | None = None,
+    test: bool = False,
 ) -> list[Step]:
     """Step sizes near gaps by exact least squares on the time-varying filter, and only
     the steps that this exact fit keeps significant.
@@ -783,7 +791,10 @@ def _refine_near_gaps(
     detector's level at ``alpha`` (:func:`~.steps.detection_level`, its tail probability
     with a degree of freedom per direction) is the remainder of a mismatched signature:
     the least significant is dropped (its size set to zero) and the others fitted again,
-    until all pass.
+    until all pass. With ``test``, the steps are returned as given unless the exact fit
+    rejects their sizes: the statistic ``b' A^+ b`` of the correction (chi^2 with a degree
+    of freedom per direction) beyond the level ``alpha`` (see
+    :func:`_refit_rejected_sizes`).
     """
     m = prob.model
     N = prob.Y.shape[1] if n is None else n
@@ -857,6 +868,10 @@ def _refine_near_gaps(
     # the detector's tail probability: alpha over the samples and the directions
     p_threshold = detection_level(alpha, N, STEP_DIRECTIONS.shape[1])
     s0 = np.linalg.lstsq(Bn, np.concatenate([found[i].size for i in near]), rcond=None)[0]
+    if test:
+        chi = float(b @ np.linalg.lstsq(A, b, rcond=None)[0])
+        if scipy.stats.chi2.sf(chi, s0.size) >= alpha:
+            return found
     keep = list(range(len(near)))
     while True:
         # coefficients c of the kept steps (the dropped ones at zero): A (c - s0) = -b
@@ -972,6 +987,79 @@ def _check_record(
     return t, dt, Y, P
 
 
+@dataclass(frozen=True)
+class _Refit:
+    """Sizes that the final intensities rejected, fitted again (:func:`_refit_rejected_sizes`).
+
+    Attributes
+    ----------
+    steps : list of Step
+        All steps, the refitted ones with their new sizes.
+    changes : list of (int, numpy.ndarray)
+        Per refitted step, its sample and the change of its size (4,).
+    gain : float
+        Rise of the log-likelihood, ``sum g' Cov g / 2`` over the refitted groups.
+    signatures : numpy.ndarray, shape (L, 5, 4)
+        The steady filter's step signatures (the innovations' change is ``-Gamma_j delta``).
+    """
+
+    steps: list[Step]
+    changes: list[tuple[int, np.ndarray]]
+    gain: float
+    signatures: np.ndarray
+
+
+def _refit_rejected_sizes(
+    ss: SteadyState,
+    innovations: np.ndarray,
+    found: list[Step],
+    groups: list[tuple[list[int], np.ndarray]],
+    alpha: float,
+    model: AugmentedModel,
+) -> _Refit | None:
+    """The least-squares sizes at the final intensities of the groups of steps whose
+    detected sizes those intensities reject; None if no group's are.
+
+    The detector fits each size at the intensities it ran with (those of the round
+    before, or the whole record's detection) and greedily, one step after another; the
+    estimate is smoothed at the final intensities. There the generalised least-squares
+    correction of a group's sizes is ``delta = Cov g``, with ``g = d(k)`` the correlation of
+    the steps' signatures with the whitened innovations of the run with the detected
+    sizes and ``Cov`` the group's size covariance (:func:`_final_sizes`); ``g' Cov g`` is
+    chi^2 with as many degrees of freedom as the group has directions when the detected
+    sizes are right. A group whose statistic exceeds the level ``alpha`` (Bonferroni over
+    the groups: the detector's false-alarm probability) is refitted. On a record of
+    activation steps at 1 kHz the detector had put f4 steps of -0.15 and -0.11 N beside
+    P1 and P3 steps (statistic 151 on 8 degrees of freedom): the refit sizes are 0.02 and
+    -0.05 +- 0.02 N, the likelihood 80 nats higher, f4's band covers 100 % of the samples
+    instead of 24 %. On a record with missing values the steps next to a gap are fitted
+    on the exact filter at the final intensities (:func:`_refine_near_gaps`) and form no
+    group; the others are tested here with the steady innovation covariance (the missing
+    rows count as zero, as for the detector).
+    """
+    if not groups:
+        return None
+    W = np.linalg.inv(ss.S) @ np.nan_to_num(np.asarray(innovations, dtype=float))
+    N = W.shape[1]
+    Gam = signatures(model, ss, N)
+    d = signature_correlation(W, Gam)
+    g = [np.concatenate([d[:, found[i].sample] for i in members]) for members, _ in groups]
+    delta = [cov @ gi for (_, cov), gi in zip(groups, g, strict=True)]
+    chi = np.array([float(gi @ di) for gi, di in zip(g, delta, strict=True)])
+    dof = [sum(found[i].directions.shape[1] for i in members) for members, _ in groups]
+    rejected = np.flatnonzero(scipy.stats.chi2.sf(chi, dof) < alpha / len(groups))
+    if not rejected.size:
+        return None
+    steps = list(found)
+    changes = []
+    for j in rejected.tolist():
+        for a, i in enumerate(groups[j][0]):
+            change = delta[j][N_F * a : N_F * (a + 1)]
+            steps[i] = dataclasses.replace(found[i], size=found[i].size + change)
+            changes.append((found[i].sample, change))
+    return _Refit(steps, changes, 0.5 * float(chi[rejected].sum()), Gam)
+
+
 def _final_sizes(
     prob: _Problem, ss: SteadyState, found: list[Step]
 ) -> tuple[list[Step], list[tuple[list[int], np.ndarray]]]:
@@ -1040,10 +1128,13 @@ class _Bands:
         n = 2 * L + 1
         A = np.empty((n, N_F, N_F))
         zeros = np.zeros((5, n))
+        # (and of the whole state, rows of (state, offset), for :meth:`shift`)
+        self.A_state = np.empty((model.n_states, n, N_F))
         for c in range(N_F):
             U = np.zeros((1 + N_F, n))
             U[1 + c, L - 1] = 1.0
             s = smooth(ssm, zeros, U, x0=np.zeros(model.n_states), steady=ss)
+            self.A_state[:, :, c] = s.smoothed
             A[:, :, c] = s.smoothed[lev].T
         self.A = A
         # response to a unit offset of the prior mean of each state at sample 0
@@ -1062,6 +1153,50 @@ class _Bands:
         self.Tz[:, lev] = np.eye(N_F)
         self._moments: tuple[np.ndarray, np.ndarray] | None = None
         self._positions: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.intp), np.zeros(0, bool))
+
+    def shift(
+        self, est: StateEstimate, refit: _Refit, ssm: LinearGaussianModel, dz0: np.ndarray
+    ) -> None:
+        """Move ``est`` (in place) to the refitted sizes and the start fitted with them.
+
+        The smoother is linear in its known inputs and its prior mean: the estimate with
+        the new sizes is the old one plus the smoother's response, on zero data, to the
+        sizes' changes and to the start's change ``dz0``. A change more than the response
+        length ``L`` from both ends moves the states by the middle of the record's
+        response (``A_state``, cut at ``L`` samples either side as the bands' ``A``) and the
+        innovations by ``-Gamma_j delta``; the changes within ``L`` of the start (with
+        ``dz0``) and of the end are run through the smoother of the first and of the last
+        samples, one short run each, which gives the states' and the innovations' change
+        exactly. The log-likelihood rises by the sizes' gain (the start's own is not
+        added: a fraction of a nat).
+        """
+        L, N = self.L, self.N
+        Gam = refit.signatures
+        e = est.innovations
+
+        def run(lo: int, hi: int, changes: list, x0: np.ndarray) -> None:
+            U = np.zeros((1 + N_F, hi - lo))
+            for k, change in changes:  # (the input before sample k steps the state at k)
+                U[1:, k - lo - 1] += change
+            s = smooth(ssm, np.zeros((5, hi - lo)), U, x0=x0, steady=est.steady)
+            est.smoothed[:, lo:hi] += s.smoothed
+            e[:, lo:hi] += s.innovations
+
+        zero = np.zeros(ssm.n_states)
+        if N <= 4 * L:  # a short record: one run of all of it
+            run(0, N, refit.changes, dz0)
+        else:
+            head = [(k, c) for k, c in refit.changes if k < L]
+            tail = [(k, c) for k, c in refit.changes if k >= N - L]
+            run(0, max([k for k, _ in head], default=0) + 2 * L, head, dz0)
+            if tail:
+                run(min(k for k, _ in tail) - L, N, tail, zero)
+            for k, change in refit.changes:
+                if L <= k < N - L:
+                    est.smoothed[:, k - L : k + L + 1] += self.A_state @ change
+                    top = min(Gam.shape[0], N - k)
+                    e[:, k : k + top] -= (Gam[:top] @ change).T
+        est.loglik += refit.gain
 
     def time_shift(self) -> np.ndarray:
         """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""
@@ -1306,11 +1441,25 @@ def joint_estimate(
         found = detect(prob, q_det, r_det)
     if found and prob.gaps:  # the times of the steps next to a gap, from the exact filter
         found = _gap_step_times(prob, q_det, r_det, found)
+        if not np.array_equal(q, q_det):  # their sizes, if the final intensities reject them
+            found = _refine_near_gaps(prob, q, r, found, alpha, test=True)
     start_cov = prob.correct_start(q, r, as_jumps(found))
     out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
     found, groups = _final_sizes(prob, ss, found)
+    # sizes the final intensities reject are fitted again
+    refit = _refit_rejected_sizes(ss, out.innovations, found, groups, alpha, model)
+    if refit is not None:
+        found = refit.steps
     lev = slice(N_MUSCLE, N_MUSCLE + N_F)
     bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups)
+    if refit is not None:
+        z0 = prob.z0.copy()
+        start_cov = prob.correct_start(q, r, as_jumps(found))  # the start, with the new sizes
+        if _LINEAR_SHIFT:  # the smoother is linear in the sizes and the start
+            bands.shift(out, refit, model.state_space(q, r), prob.z0 - z0)
+        else:
+            out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
+            bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups)
     theta = out.smoothed[lev] + bands.time_shift()
     Tz = model.forces
     # keep the covariance windows and the innovations only (the means are copied out)
