@@ -13,11 +13,11 @@ import itertools
 import numpy as np
 import pytest
 from test_forces_honest import _balanced, _record
+from test_forces_long import long_record
 
-from myochain import Muscle, simulate
+from myochain import Muscle
 from myochain.forces import joint as J
 from myochain.forces.augmented import augmented_model
-from myochain.inputs import figure_c_inputs
 from myochain.signals import NODAL_FORCES
 
 
@@ -107,23 +107,15 @@ def test_rejected_sizes_are_the_maximum_likelihood_sizes(seed, monkeypatch):
 @pytest.mark.parametrize("name", ["own", "default"])
 def test_linear_shift_is_the_smoother_run_again(name, monkeypatch):
     # Second route: the smoother run again with the refitted sizes and the start fitted
-    # with them (_LINEAR_SHIFT off). 12 s of figure C's pattern every 0.5 s (48 steps, all
-    # refitted: steps near both ends and in the middle); measured: forces 0.0020-0.0026
+    # with them (_LINEAR_SHIFT off). 12 s of figure C's pattern every 0.5 s (47 of its 48
+    # steps refitted, near both ends and in the middle); measured: forces 0.0020-0.0026
     # of their sd apart, the states 3e-9 of their largest, innovations 3e-5-5e-5 of
     # their largest, log-likelihood 0.002 nat
-    from test_forces_long import DT, MUSCLE, NOISE
-
-    muscle = Muscle(MUSCLE) if name == "own" else Muscle()
-    N = 12_000
-    t = np.arange(N) * DT
-    inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in figure_c_inputs().items()}
-    res = simulate(muscle, t, inputs)
-    rng = np.random.default_rng(3)
-    Y = np.array([res[f"x{k}"] for k in range(5)]) + NOISE * rng.standard_normal((5, N))
+    muscle, t, Y, P_ext, _ = long_record(name)
     out = {}
     for linear in (True, False):
         monkeypatch.setattr(J, "_LINEAR_SHIFT", linear)
-        out[linear] = J.joint_estimate(muscle, t, Y, res["P_ext"])
+        out[linear] = J.joint_estimate(muscle, t, Y, P_ext)
     a, b = out[True], out[False]
     assert np.max(np.abs(a.forces - b.forces) / np.sqrt(b.var)) <= 0.01
     np.testing.assert_allclose(a.var, b.var, rtol=1e-12)
