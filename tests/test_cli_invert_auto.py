@@ -55,3 +55,22 @@ def test_smoothed_derivatives_leave_the_forces_to_the_joint_smoother(files, caps
     assert "are estimates (smoothed markers)" in text.splitlines()[0]
     _run(["invert", files["markers"], "--out", str(b)], capsys)
     pd.testing.assert_frame_equal(pd.read_csv(a), pd.read_csv(b))
+
+
+def test_the_sidecar_lists_the_detected_steps(files, capsys):
+    # A user's trial had to go to Python (steps_frame) to compare the detected steps with
+    # the truth: the sidecar now carries them, the same rows as steps_frame()
+    import json
+
+    from myochain import Muscle, read_recording
+    from myochain.forces import invert
+
+    out = files["dir"] / "steps.csv"
+    _run(["invert", files["markers"], "--out", str(out)], capsys)
+    side = json.loads((files["dir"] / "steps.csv.json").read_text())["metadata"]
+    frame = invert(Muscle(), read_recording(files["markers"])).joint.steps_frame()
+    assert len(side["steps"]) == len(frame) >= 1
+    for row, (_, ref) in zip(side["steps"], frame.iterrows(), strict=True):
+        assert row["stepped"] == ref["stepped"]
+        for key in ("time_s", "time_sd_samples", "f1", "f4", "sd_f1"):
+            assert row[key] == pytest.approx(ref[key], rel=1e-12, abs=1e-15)

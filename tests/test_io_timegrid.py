@@ -128,3 +128,19 @@ def test_repeated_stamps_say_why() -> None:
     with pytest.raises(TimeGridError) as err:
         check_time_grid(np.array([0.0, 2.0, 1.0]))
     assert "repeat" not in str(err.value)
+
+
+def test_rows_left_out_say_why() -> None:
+    # A user's file with 3 % of its rows deleted instead of left empty: the interval
+    # where two rows are gone is three samples, and the error says what to do. A stamp
+    # merely off the grid (0.3 of an interval) does not get that hint.
+    from myochain._validation import check_time_grid
+
+    t = np.delete(np.arange(200) * 1e-3, [50, 51])
+    with pytest.raises(TimeGridError, match=r"3 times the usual 0.001 s: rows left out\?"):
+        check_time_grid(t)
+    t = np.arange(200) * 1e-3
+    t[50] += 3e-4
+    with pytest.raises(TimeGridError) as err:
+        check_time_grid(t)
+    assert "rows left out" not in str(err.value)

@@ -98,9 +98,17 @@ def check_time_grid(
     dev = np.abs(d - dt)
     if np.any(dev > tol):
         k = int(np.argmax(dev))
+        usual = float(np.median(d))
+        ratio = float(d[k]) / usual
+        hint = ""
+        if ratio >= 1.5 and abs(ratio - round(ratio)) <= 1e-3 * ratio:  # whole samples left out
+            hint = (
+                f", {round(ratio)} times the usual {usual:.9g} s: rows left out? Keep a row "
+                "for every sample and leave the missing values empty (NaN)"
+            )
         raise TimeGridError(
             f"{name} must be uniformly sampled (mean interval {float(dt):.9g} s); interval {k} "
-            f"is {float(d[k]):.9g} s"
+            f"is {float(d[k]):.9g} s{hint}"
         )
     return t, float(dt)
 

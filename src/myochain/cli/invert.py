@@ -20,7 +20,9 @@ DESCRIPTION = (
     "TRC). Derivative "
     "columns without sd_ columns are taken as exact (a simulation); with them (the "
     "output of 'myochain smooth') as estimates with their uncertainty. Writes t, f1..f4, "
-    "the element forces and sd_ columns where known (N)."
+    "the element forces and sd_ columns where known (N); the file's JSON sidecar keeps the "
+    "warnings and, for the joint model, the detected steps (time, its sd, what stepped, "
+    "each nodal force's step and its sd)."
 )
 
 
@@ -106,6 +108,11 @@ def run(args: argparse.Namespace) -> int:
             meta["balanced test p"] = float(result.balance.p_value)
         if result.initial_state is not None:  # verify starts its simulation there
             meta["initial_state"] = [float(v) for v in result.initial_state]
+        if result.joint is not None:  # the detected steps, one record each
+            meta["steps"] = [
+                {k: v if isinstance(v, str) else float(v) for k, v in row.items()}
+                for row in result.joint.steps_frame().to_dict(orient="records")
+            ]
         meta["warnings"] = list(result.warnings)  # (they travel with the file)
         write_csv(args.out, result.to_pandas(), metadata=meta)
     if why:

@@ -286,6 +286,12 @@ def _joint_options(options: object) -> JointOptions:
     )
 
 
+def _e3(values: np.ndarray) -> str:
+    """Values in one format whatever their size (``[1.030e-05 2.492e-05]``): numpy's
+    default prints small values as 0."""
+    return np.array2string(np.asarray(values), formatter={"float_kind": lambda v: f"{v:.3e}"})
+
+
 def _steps_by_kind(est: object) -> str:
     """`` (f2 x4, f3 x4, ...)``: what the joint estimate's steps changed, counted."""
     kinds = est.steps_frame()["stepped"].value_counts(sort=False)
@@ -423,7 +429,7 @@ def invert(
             sd[n] = est.sd[i]
         desc = f"joint Kalman smoother ({est.route}, basis {est.basis!r})"
         notes.append(
-            f"{est.prior} prior, intensities {np.array2string(est.intensity, precision=3)} "
+            f"{est.prior} prior, intensities {_e3(est.intensity)} "
             f"{INTENSITY_UNITS[est.prior]}, "
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} "
             f"step{'' if len(est.jumps) == 1 else 's'} detected" + _steps_by_kind(est)
