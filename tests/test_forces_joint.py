@@ -469,7 +469,7 @@ def test_signature_correlation_in_blocks_is_the_direct_sum():
     # sum, against the one-transform route (a short record) and the overlap-save blocks (a
     # record of more than eight signatures): FFT rounding, measured 7e-16 and 8e-16 of the
     # largest value, bound 5e-15.
-    from myochain.forces.steps import signature_correlation
+    from myochain.forces.steps import _correlate
 
     rng = np.random.default_rng(11)
     Gam = rng.standard_normal((60, 5, 4)) * np.exp(-np.arange(60) / 15.0)[:, None, None]
@@ -478,7 +478,7 @@ def test_signature_correlation_in_blocks_is_the_direct_sum():
         ref = np.zeros((4, N))
         for j in range(60):
             ref[:, : N - j] += np.einsum("ci,ck->ik", Gam[j], W[:, j:])
-        got = signature_correlation(W, Gam)
+        got = _correlate(W, Gam)
         assert np.abs(got - ref).max() <= 5e-15 * np.abs(ref).max()
 
 

@@ -95,9 +95,9 @@ def test_rejected_sizes_are_the_maximum_likelihood_sizes(seed, monkeypatch):
     assert f_ml - f0 >= 10.0
     assert np.max(np.abs(c1 - c_ml) / sd) <= 1.0
     assert f_ml - loglik(c1) <= 0.5
-    # the reported log-likelihood is that of the refitted sizes (measured 0.2 nat apart:
-    # the start's refit adds a fraction of a nat that the estimate does not count)
-    assert est.loglik == pytest.approx(loglik(c1), abs=1.0)
+    # the reported log-likelihood is that of the refitted sizes (measured 0.000 nat apart
+    # on both; bound 0.01)
+    assert est.loglik == pytest.approx(loglik(c1), abs=0.01)
     # f4 (next to the stiff tendon) before: its band covered 0.73 of the samples on both
     # seeds; now 0.99 and 0.89 (bound: 0.85 per seed)
     f4 = NODAL_FORCES.index("f4")
@@ -110,7 +110,7 @@ def test_linear_shift_is_the_smoother_run_again(name, monkeypatch):
     # with them (_LINEAR_SHIFT off). 12 s of figure C's pattern every 0.5 s (47 of its 48
     # steps refitted, near both ends and in the middle); measured: forces 0.0020-0.0026
     # of their sd apart, the states 3e-9 of their largest, innovations 3e-5-5e-5 of
-    # their largest, log-likelihood 0.002 nat
+    # their largest, log-likelihood 0.003 nat
     muscle, t, Y, P_ext, _ = long_record(name)
     out = {}
     for linear in (True, False):

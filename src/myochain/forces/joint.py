@@ -99,7 +99,6 @@ from .steps import (
     detect_jumps,
     detect_steps,
     detection_level,
-    signature_correlation,
     signatures,
     size_covariance,
     start_offset,
@@ -997,15 +996,12 @@ class _Refit:
         All steps, the refitted ones with their new sizes.
     changes : list of (int, numpy.ndarray)
         Per refitted step, its sample and the change of its size (4,).
-    gain : float
-        Rise of the log-likelihood, ``sum g' Cov g / 2`` over the refitted groups.
     signatures : numpy.ndarray, shape (L, 5, 4)
         The steady filter's step signatures (the innovations' change is ``-Gamma_j delta``).
     """
 
     steps: list[Step]
     changes: list[tuple[int, np.ndarray]]
-    gain: float
     signatures: np.ndarray
 
 
@@ -1039,11 +1035,23 @@ def _refit_rejected_sizes(
     """
     if not groups:
         return None
-    W = np.linalg.inv(ss.S) @ np.nan_to_num(np.asarray(innovations, dtype=float))
-    N = W.shape[1]
+    e = np.asarray(innovations, dtype=float)
+    N = e.shape[1]
     Gam = signatures(model, ss, N)
-    d = signature_correlation(W, Gam)
-    g = [np.concatenate([d[:, found[i].sample] for i in members]) for members, _ in groups]
+    L, p, m = Gam.shape
+    # d(k) = sum_j Gamma_j' S^-1 e[k + j] at the steps' samples only, from the whitened
+    # innovations padded with the signature's length of zeros (the rows missing count as
+    # zero), as one product of the windows with the signatures, in chunks of steps
+    W = np.zeros((N + L, p))
+    np.matmul(np.nan_to_num(e).T, np.linalg.inv(ss.S), out=W[:N])  # (S symmetric)
+    windows = np.lib.stride_tricks.sliding_window_view(W, (L, p))[:, 0]  # (N + 1, L, p)
+    G = Gam.reshape(L * p, m)
+    ks = np.array([s.sample for s in found], dtype=np.intp)
+    d = np.empty((ks.size, m))
+    for c in range(0, ks.size, 256):
+        d[c : c + 256] = windows[ks[c : c + 256]].reshape(-1, L * p) @ G
+    at = {int(k): i for i, k in enumerate(ks)}
+    g = [np.concatenate([d[at[found[i].sample]] for i in members]) for members, _ in groups]
     delta = [cov @ gi for (_, cov), gi in zip(groups, g, strict=True)]
     chi = np.array([float(gi @ di) for gi, di in zip(g, delta, strict=True)])
     dof = [sum(found[i].directions.shape[1] for i in members) for members, _ in groups]
@@ -1057,7 +1065,7 @@ def _refit_rejected_sizes(
             change = delta[j][N_F * a : N_F * (a + 1)]
             steps[i] = dataclasses.replace(found[i], size=found[i].size + change)
             changes.append((found[i].sample, change))
-    return _Refit(steps, changes, 0.5 * float(chi[rejected].sum()), Gam)
+    return _Refit(steps, changes, Gam)
 
 
 def _final_sizes(
@@ -1167,12 +1175,21 @@ class _Bands:
         innovations by ``-Gamma_j delta``; the changes within ``L`` of the start (with
         ``dz0``) and of the end are run through the smoother of the first and of the last
         samples, one short run each, which gives the states' and the innovations' change
-        exactly. The log-likelihood rises by the sizes' gain (the start's own is not
-        added: a fraction of a nat).
+        exactly. The log-likelihood moves by the change of ``-e' S^-1 e / 2`` over the
+        samples with every marker (exact without missing values; near a gap the steady
+        ``S`` stands for the exact filter's).
         """
         L, N = self.L, self.N
         Gam = refit.signatures
         e = est.innovations
+        Si = np.linalg.inv(est.steady.S)
+        full = np.isfinite(e).all(axis=0)
+
+        def energy() -> float:
+            x = e if full.all() else e[:, full]
+            return float(np.einsum("ck,ck->", x, Si @ x))
+
+        before = energy()
 
         def run(lo: int, hi: int, changes: list, x0: np.ndarray) -> None:
             U = np.zeros((1 + N_F, hi - lo))
@@ -1196,7 +1213,7 @@ class _Bands:
                     est.smoothed[:, k - L : k + L + 1] += self.A_state @ change
                     top = min(Gam.shape[0], N - k)
                     e[:, k : k + top] -= (Gam[:top] @ change).T
-        est.loglik += refit.gain
+        est.loglik -= 0.5 * (energy() - before)
 
     def time_shift(self) -> np.ndarray:
         """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""

@@ -76,7 +76,6 @@ __all__ = [
     "size_covariance",
     "start_offset",
     "signatures",
-    "signature_correlation",
     "STEP_DIRECTIONS",
     "STEP_DIRECTION_NAMES",
     "step_directions",
@@ -209,25 +208,12 @@ def signatures(
     return Gam[: min(max(L, 5), MAX_SIGNATURE)]
 
 
-def signature_correlation(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
-    """Correlation of whitened innovations with step signatures (the GLR's ``d(k)``).
+def _correlate(W: np.ndarray, Gam: np.ndarray) -> np.ndarray:
+    """``d[i, k] = sum_j sum_c Gam[j, c, i] W[c, k + j]`` with W zero beyond its end (FFT).
 
-    ``d[i, k] = sum_j sum_c Gam[j, c, i] W[c, k + j]``, with ``W`` zero beyond its end, by
-    FFT: one transform of the whole record when it is short, else overlap-save in blocks
-    of about eight signature lengths (on 1e6 samples with a signature of 1317 lags: 1.03
-    -> 0.14 s, the same values to 8e-16 of the largest).
-
-    Parameters
-    ----------
-    W : numpy.ndarray, shape (p, N)
-        Whitened innovations ``S^-1 e`` (1/m; zero where a marker is missing).
-    Gam : numpy.ndarray, shape (L, p, m)
-        Signatures (:func:`signatures`, m per unit offset).
-
-    Returns
-    -------
-    numpy.ndarray, shape (m, N)
-        ``d[:, k]``, the score of a step at sample ``k`` (1/unit offset).
+    One transform of the whole record when it is short; else overlap-save in blocks of
+    about eight signature lengths (on 1e6 samples with a signature of 1317 lags: 1.03 ->
+    0.14 s, the same values to 8e-16 of the largest).
     """
     p, N = W.shape
     L, _, m = Gam.shape
@@ -617,7 +603,7 @@ def detect_steps(
     L = Gam.shape[0]
     Si = np.linalg.inv(ss.S)
     W = np.array(whitened, dtype=float)
-    d = signature_correlation(W, Gam)
+    d = _correlate(W, Gam)
     GS = np.einsum("cd,jdk->jck", Si, Gam)  # S^-1 Gamma_j
     GS_rows = GS.reshape(L * p, N_F)  # the same, one row per (lag, marker): one product
 
@@ -891,7 +877,7 @@ def detect_steps(
             Wk[:, a - lo : e - lo] += signature(a - k, e - k, found[k])
         if missing is not None:
             Wk[missing[:, lo:top]] = 0.0
-        return signature_correlation(Wk, Gam)[:, : hi - lo]
+        return _correlate(Wk, Gam)[:, : hi - lo]
 
     precisions: dict[bytes, np.ndarray] = {}  # per pattern of observed rows
 
@@ -1054,7 +1040,7 @@ def detect_steps(
             if inside(k):  # the signature inside the record: through R, less the gaps
                 take_out(k, nu)
             else:  # near the end: correlate the corrected innovations again
-                seg = signature_correlation(W[:, lo : min(N, hi + L - 1)], Gam)
+                seg = _correlate(W[:, lo : min(N, hi + L - 1)], Gam)
                 d[:, lo:hi] = seg[:, : hi - lo]
             refresh(lo, hi)
             hold(k)
@@ -1077,7 +1063,7 @@ def detect_steps(
                 d[:, klo:khi] += step_effect(k, size, klo, khi)
                 d[:, klo:khi] -= missing_effect([(k, size)], klo, khi)
         if not exact:
-            d[:, lo:hi] = signature_correlation(W[:, lo:top], Gam)[:, : hi - lo]
+            d[:, lo:hi] = _correlate(W[:, lo:top], Gam)[:, : hi - lo]
         for k in olds:
             dirs.pop(k, None)
         found[tau] = found.get(tau, 0.0) + nu  # (tau may be another step's time)
