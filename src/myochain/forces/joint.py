@@ -170,9 +170,9 @@ _FIRST_QUIET = 0.1
 _RESPONSE_GROUP = 2048
 #: Bytes the responses of :func:`_refine_near_gaps` may hold at once.
 _RESPONSE_BYTES = 2 * 2**30
-#: Refitted sizes (:func:`_refit_rejected_sizes`) move the estimate by the smoother's
-#: response to their changes instead of a second smoother run (on 1e6 samples 0.1 s
-#: against 1.5 s); False runs the smoother again.
+#: Refitted sizes (:func:`_refit_rejected_sizes`) move the estimate by the steady
+#: smoother's response to their changes instead of a second smoother run (on 1e6
+#: samples 0.1 s against 1.5 s); False, or values missing, runs the smoother again.
 _LINEAR_SHIFT = True
 
 
@@ -1472,9 +1472,10 @@ def joint_estimate(
     if refit is not None:
         z0 = prob.z0.copy()
         start_cov = prob.correct_start(q, r, as_jumps(found))  # the start, with the new sizes
-        if _LINEAR_SHIFT:  # the smoother is linear in the sizes and the start
+        if _LINEAR_SHIFT and not prob.gaps:  # the smoother is linear in sizes and start
             bands.shift(out, refit, model.state_space(q, r), prob.z0 - z0)
-        else:
+            bands.start_cov = start_cov  # (the same: the fit's covariance has no sizes in it)
+        else:  # (with gaps its gains vary there: run again, exactly)
             out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
             bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups)
     theta = out.smoothed[lev] + bands.time_shift()
