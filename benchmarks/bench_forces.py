@@ -32,12 +32,6 @@ Part 4, window. The exact window after a gap (the longest of the joint estimate 
 record of the paper's muscle with a 50 ms gap in x4, where a slow pole keeps the windows
 open for seconds): its plan in the factored form ``M_j = Z C_j Z'`` against the general solve ``(I + D0 O_j)^-1 D0``
 of the same plan, side by side (best of the repeats), and their largest difference.
-
-Part 5, refit. The default joint estimate of figure C repeated (``--samples``, 1e6 by
-default), whose final intensities reject the detector's sizes of some steps: with the
-estimate moved by the smoother's response to the refitted sizes (the default) and with
-the smoother run again instead, side by side (best of the repeats, alternating), the
-number of refitted steps and the largest difference of the forces in units of their sd.
 """
 
 from __future__ import annotations
@@ -298,46 +292,13 @@ def window(repeats: int = 5) -> None:
     )
 
 
-def refit(n_samples: int, repeats: int = 3) -> None:
-    print(f"\nPart 5: refitted step sizes, {n_samples} samples (figure C repeated)")
-    t, Y, P_ext, _ = _repeated_figure_c(Muscle(), n_samples * 1e-3, 7)
-    seen = {}
-    test = joint._refit_rejected_sizes
-
-    def spy(*args):
-        seen["refit"] = test(*args)
-        return seen["refit"]
-
-    joint._refit_rejected_sizes = spy
-    times: dict[bool, list[float]] = {True: [], False: []}
-    est = {}
-    try:
-        for _ in range(repeats):
-            for linear in (True, False):
-                joint._LINEAR_SHIFT = linear
-                t0 = time.perf_counter()
-                est[linear] = joint_estimate(Muscle(), t, Y, P_ext)
-                times[linear].append(time.perf_counter() - t0)
-    finally:
-        joint._LINEAR_SHIFT = True
-        joint._refit_rejected_sizes = test
-    a, b = est[True], est[False]
-    n = 0 if seen["refit"] is None else len(seen["refit"].changes)
-    diff = float(np.max(np.abs(a.forces - b.forces) / np.sqrt(b.var)))
-    fast, slow = min(times[True]), min(times[False])
-    print(
-        f"  {n} of {len(a.steps)} steps refitted; estimate moved by the response {fast:.2f} s, "
-        f"smoother run again {slow:.2f} s (x{slow / fast:.2f}); forces {diff:.1e} sd apart"
-    )
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--samples", type=int, default=1_000_000)
     p.add_argument("--repeats", type=int, default=5, help="repeats of the gap timings")
     p.add_argument(
-        "--parts", default="accuracy,speed,gaps,window,refit", help="comma-separated parts to run"
+        "--parts", default="accuracy,speed,gaps,window", help="comma-separated parts to run"
     )
     args = p.parse_args()
     parts = args.parts.split(",")
@@ -349,8 +310,6 @@ def main() -> None:
         gaps(args.repeats)
     if "window" in parts:
         window(args.repeats)
-    if "refit" in parts:
-        refit(args.samples)
 
 
 if __name__ == "__main__":

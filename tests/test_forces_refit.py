@@ -13,7 +13,6 @@ import itertools
 import numpy as np
 import pytest
 from test_forces_honest import _balanced, _record
-from test_forces_long import long_record
 
 from myochain import Muscle
 from myochain.forces import joint as J
@@ -102,25 +101,3 @@ def test_rejected_sizes_are_the_maximum_likelihood_sizes(seed, monkeypatch):
     # seeds; now 0.99 and 0.89 (bound: 0.85 per seed)
     f4 = NODAL_FORCES.index("f4")
     assert np.mean(np.abs(est.forces[f4] - truth["f4"]) <= 1.96 * est.sd[f4]) >= 0.85
-
-
-@pytest.mark.parametrize("name", ["own", "default"])
-def test_linear_shift_is_the_smoother_run_again(name, monkeypatch):
-    # Second route: the smoother run again with the refitted sizes and the start fitted
-    # with them (_LINEAR_SHIFT off). 12 s of figure C's pattern every 0.5 s (47 of its 48
-    # steps refitted, near both ends and in the middle); measured: forces 0.0020-0.0026
-    # of their sd apart, the states 3e-9 of their largest, innovations 3e-5-5e-5 of
-    # their largest, log-likelihood 0.003 nat
-    muscle, t, Y, P_ext, _ = long_record(name)
-    out = {}
-    for linear in (True, False):
-        monkeypatch.setattr(J, "_LINEAR_SHIFT", linear)
-        out[linear] = J.joint_estimate(muscle, t, Y, P_ext)
-    a, b = out[True], out[False]
-    assert np.max(np.abs(a.forces - b.forces) / np.sqrt(b.var)) <= 0.01
-    np.testing.assert_allclose(a.var, b.var, rtol=1e-12)
-    assert np.max(np.abs(a.states - b.states)) <= 1e-7 * np.max(np.abs(b.states))
-    scale = np.nanmax(np.abs(b.innovations))
-    assert np.nanmax(np.abs(a.innovations - b.innovations)) <= 2e-4 * scale
-    assert a.loglik == pytest.approx(b.loglik, abs=0.02)
-    assert [s.sample for s in a.steps] == [s.sample for s in b.steps]

@@ -40,8 +40,8 @@ likelihood. What the estimator does, in order:
    errors on records of steps), which enters the force variance through the smoother's
    response to a size error (the augmented smoother of de Jong, 1991: exact given the
    times); the sizes are the detector's unless the final intensities reject them
-   (they are then fitted again, and the estimate moved by the smoother's response to
-   the change); each step's time has a posterior over the neighbouring samples
+   (they are then fitted again, on a filter run before the smoother's); each step's
+   time has a posterior over the neighbouring samples
    (:class:`~myochain.forces.steps.Step`), which moves the mean and widens the
    band by the mixture over the candidate times; the start offset adds its covariance
    the same way. So the sd of every force is per sample: wide at the ends of the record,
@@ -170,10 +170,6 @@ _FIRST_QUIET = 0.1
 _RESPONSE_GROUP = 2048
 #: Bytes the responses of :func:`_refine_near_gaps` may hold at once.
 _RESPONSE_BYTES = 2 * 2**30
-#: Refitted sizes (:func:`_refit_rejected_sizes`) move the estimate by the steady
-#: smoother's response to their changes instead of a second smoother run (on 1e6
-#: samples 0.1 s against 1.5 s); False, or values missing, runs the smoother again.
-_LINEAR_SHIFT = True
 
 
 @dataclass
@@ -986,33 +982,14 @@ def _check_record(
     return t, dt, Y, P
 
 
-@dataclass(frozen=True)
-class _Refit:
-    """Sizes that the final intensities rejected, fitted again (:func:`_refit_rejected_sizes`).
-
-    Attributes
-    ----------
-    steps : list of Step
-        All steps, the refitted ones with their new sizes.
-    changes : list of (int, numpy.ndarray)
-        Per refitted step, its sample and the change of its size (4,).
-    signatures : numpy.ndarray, shape (L, 5, 4)
-        The steady filter's step signatures (the innovations' change is ``-Gamma_j delta``).
-    """
-
-    steps: list[Step]
-    changes: list[tuple[int, np.ndarray]]
-    signatures: np.ndarray
-
-
 def _refit_rejected_sizes(
     ss: SteadyState,
-    innovations: np.ndarray,
+    whitened: np.ndarray,
     found: list[Step],
     groups: list[tuple[list[int], np.ndarray]],
     alpha: float,
     model: AugmentedModel,
-) -> _Refit | None:
+) -> list[Step] | None:
     """The least-squares sizes at the final intensities of the groups of steps whose
     detected sizes those intensities reject; None if no group's are.
 
@@ -1020,8 +997,9 @@ def _refit_rejected_sizes(
     before, or the whole record's detection) and greedily, one step after another; the
     estimate is smoothed at the final intensities. There the generalised least-squares
     correction of a group's sizes is ``delta = Cov g``, with ``g = d(k)`` the correlation of
-    the steps' signatures with the whitened innovations of the run with the detected
-    sizes and ``Cov`` the group's size covariance (:func:`_final_sizes`); ``g' Cov g`` is
+    the steps' signatures with the whitened innovations ``whitened`` (5, N) of a filter run
+    with the detected sizes, and ``Cov`` the group's size covariance (:func:`_final_sizes`);
+    ``g' Cov g`` is
     chi^2 with as many degrees of freedom as the group has directions when the detected
     sizes are right. A group whose statistic exceeds the level ``alpha`` (Bonferroni over
     the groups: the detector's false-alarm probability) is refitted. On a record of
@@ -1030,20 +1008,19 @@ def _refit_rejected_sizes(
     -0.05 +- 0.02 N, the likelihood 80 nats higher, f4's band covers 100 % of the samples
     instead of 24 %. On a record with missing values the steps next to a gap are fitted
     on the exact filter at the final intensities (:func:`_refine_near_gaps`) and form no
-    group; the others are tested here with the steady innovation covariance (the missing
-    rows count as zero, as for the detector).
+    group; the others are tested here (the missing rows count as zero, as for the
+    detector). Returns all the steps, the refitted ones with their new sizes.
     """
     if not groups:
         return None
-    e = np.asarray(innovations, dtype=float)
-    N = e.shape[1]
+    N = whitened.shape[1]
     Gam = signatures(model, ss, N)
     L, p, m = Gam.shape
-    # d(k) = sum_j Gamma_j' S^-1 e[k + j] at the steps' samples only, from the whitened
-    # innovations padded with the signature's length of zeros (the rows missing count as
-    # zero), as one product of the windows with the signatures, in chunks of steps
+    # d(k) = sum_j Gamma_j' w[k + j] at the steps' samples only, from the whitened
+    # innovations padded with the signature's length of zeros, as one product of the
+    # windows with the signatures, in chunks of steps
     W = np.zeros((N + L, p))
-    np.matmul(np.nan_to_num(e).T, np.linalg.inv(ss.S), out=W[:N])  # (S symmetric)
+    W[:N] = whitened.T
     windows = np.lib.stride_tricks.sliding_window_view(W, (L, p))[:, 0]  # (N + 1, L, p)
     G = Gam.reshape(L * p, m)
     ks = np.array([s.sample for s in found], dtype=np.intp)
@@ -1059,13 +1036,11 @@ def _refit_rejected_sizes(
     if not rejected.size:
         return None
     steps = list(found)
-    changes = []
     for j in rejected.tolist():
         for a, i in enumerate(groups[j][0]):
             change = delta[j][N_F * a : N_F * (a + 1)]
             steps[i] = dataclasses.replace(found[i], size=found[i].size + change)
-            changes.append((found[i].sample, change))
-    return _Refit(steps, changes, Gam)
+    return steps
 
 
 def _final_sizes(
@@ -1136,13 +1111,10 @@ class _Bands:
         n = 2 * L + 1
         A = np.empty((n, N_F, N_F))
         zeros = np.zeros((5, n))
-        # (and of the whole state, rows of (state, offset), for :meth:`shift`)
-        self.A_state = np.empty((model.n_states, n, N_F))
         for c in range(N_F):
             U = np.zeros((1 + N_F, n))
             U[1 + c, L - 1] = 1.0
             s = smooth(ssm, zeros, U, x0=np.zeros(model.n_states), steady=ss)
-            self.A_state[:, :, c] = s.smoothed
             A[:, :, c] = s.smoothed[lev].T
         self.A = A
         # response to a unit offset of the prior mean of each state at sample 0
@@ -1161,59 +1133,6 @@ class _Bands:
         self.Tz[:, lev] = np.eye(N_F)
         self._moments: tuple[np.ndarray, np.ndarray] | None = None
         self._positions: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.intp), np.zeros(0, bool))
-
-    def shift(
-        self, est: StateEstimate, refit: _Refit, ssm: LinearGaussianModel, dz0: np.ndarray
-    ) -> None:
-        """Move ``est`` (in place) to the refitted sizes and the start fitted with them.
-
-        The smoother is linear in its known inputs and its prior mean: the estimate with
-        the new sizes is the old one plus the smoother's response, on zero data, to the
-        sizes' changes and to the start's change ``dz0``. A change more than the response
-        length ``L`` from both ends moves the states by the middle of the record's
-        response (``A_state``, cut at ``L`` samples either side as the bands' ``A``) and the
-        innovations by ``-Gamma_j delta``; the changes within ``L`` of the start (with
-        ``dz0``) and of the end are run through the smoother of the first and of the last
-        samples, one short run each, which gives the states' and the innovations' change
-        exactly. The log-likelihood moves by the change of ``-e' S^-1 e / 2`` over the
-        samples with every marker (exact without missing values; near a gap the steady
-        ``S`` stands for the exact filter's).
-        """
-        L, N = self.L, self.N
-        Gam = refit.signatures
-        e = est.innovations
-        Si = np.linalg.inv(est.steady.S)
-        full = np.isfinite(e).all(axis=0)
-
-        def energy() -> float:
-            x = e if full.all() else e[:, full]
-            return float(np.einsum("ck,ck->", x, Si @ x))
-
-        before = energy()
-
-        def run(lo: int, hi: int, changes: list, x0: np.ndarray) -> None:
-            U = np.zeros((1 + N_F, hi - lo))
-            for k, change in changes:  # (the input before sample k steps the state at k)
-                U[1:, k - lo - 1] += change
-            s = smooth(ssm, np.zeros((5, hi - lo)), U, x0=x0, steady=est.steady)
-            est.smoothed[:, lo:hi] += s.smoothed
-            e[:, lo:hi] += s.innovations
-
-        zero = np.zeros(ssm.n_states)
-        if N <= 4 * L:  # a short record: one run of all of it
-            run(0, N, refit.changes, dz0)
-        else:
-            head = [(k, c) for k, c in refit.changes if k < L]
-            tail = [(k, c) for k, c in refit.changes if k >= N - L]
-            run(0, max([k for k, _ in head], default=0) + 2 * L, head, dz0)
-            if tail:
-                run(min(k for k, _ in tail) - L, N, tail, zero)
-            for k, change in refit.changes:
-                if L <= k < N - L:
-                    est.smoothed[:, k - L : k + L + 1] += self.A_state @ change
-                    top = min(Gam.shape[0], N - k)
-                    e[:, k : k + top] -= (Gam[:top] @ change).T
-        est.loglik -= 0.5 * (energy() - before)
 
     def time_shift(self) -> np.ndarray:
         """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""
@@ -1461,23 +1380,18 @@ def joint_estimate(
         if not np.array_equal(q, q_det):  # their sizes, if the final intensities reject them
             found = _refine_near_gaps(prob, q, r, found, alpha, test=True)
     start_cov = prob.correct_start(q, r, as_jumps(found))
+    groups: list[tuple[list[int], np.ndarray]] = []
+    if found:  # sizes the final intensities reject are fitted again, before the smoother
+        test, ss = prob.run(q, r, as_jumps(found), mode="detect")
+        found, groups = _final_sizes(prob, ss, found)
+        refit = _refit_rejected_sizes(ss, test.whitened, found, groups, alpha, model)
+        del test
+        if refit is not None:
+            found = refit
+            start_cov = prob.correct_start(q, r, as_jumps(found))
     out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
-    found, groups = _final_sizes(prob, ss, found)
-    # sizes the final intensities reject are fitted again
-    refit = _refit_rejected_sizes(ss, out.innovations, found, groups, alpha, model)
-    if refit is not None:
-        found = refit.steps
     lev = slice(N_MUSCLE, N_MUSCLE + N_F)
     bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups)
-    if refit is not None:
-        z0 = prob.z0.copy()
-        start_cov = prob.correct_start(q, r, as_jumps(found))  # the start, with the new sizes
-        if _LINEAR_SHIFT and not prob.gaps:  # the smoother is linear in sizes and start
-            bands.shift(out, refit, model.state_space(q, r), prob.z0 - z0)
-            bands.start_cov = start_cov  # (the same: the fit's covariance has no sizes in it)
-        else:  # (with gaps its gains vary there: run again, exactly)
-            out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
-            bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups)
     theta = out.smoothed[lev] + bands.time_shift()
     Tz = model.forces
     # keep the covariance windows and the innovations only (the means are copied out)
