@@ -996,13 +996,13 @@ def _refit_rejected_sizes(
     The detector fits each size at the intensities it ran with (those of the round
     before, or the whole record's detection) and greedily, one step after another; the
     estimate is smoothed at the final intensities. There the generalised least-squares
-    correction of a group's sizes is ``delta = Cov g``, with ``g = d(k)`` the correlation of
-    the steps' signatures with the whitened innovations ``whitened`` (5, N) of a filter run
-    with the detected sizes, and ``Cov`` the group's size covariance (:func:`_final_sizes`);
-    ``g' Cov g`` is
-    chi^2 with as many degrees of freedom as the group has directions when the detected
-    sizes are right. A group whose statistic exceeds the level ``alpha`` (Bonferroni over
-    the groups: the detector's false-alarm probability) is refitted. On a record of
+    correction of a group's sizes is ``delta = Cov g``, with ``g = d(k)`` the correlation
+    of the steps' signatures with ``whitened`` (5, N), the whitened innovations of a
+    filter run with the detected sizes, and ``Cov`` the group's size covariance
+    (:func:`_final_sizes`); ``g' Cov g`` is chi^2 with as many degrees of freedom as the
+    group has directions when the detected sizes are right. A group whose statistic
+    exceeds the level ``alpha`` (Bonferroni over the groups: the detector's false-alarm
+    probability) is refitted. On a record of
     activation steps at 1 kHz the detector had put f4 steps of -0.15 and -0.11 N beside
     P1 and P3 steps (statistic 151 on 8 degrees of freedom): the refit sizes are 0.02 and
     -0.05 +- 0.02 N, the likelihood 80 nats higher, f4's band covers 100 % of the samples
