@@ -24,27 +24,20 @@ MUSCLE = MuscleParameters(
 START = 25
 
 
-def long_record(name: str) -> tuple:
-    """12 s at 1 kHz of figure C's pattern every 0.5 s (48 steps) on a muscle of its own
-    ("own") or the default one, markers with seeded noise: the muscle, t, the markers,
-    P_ext and the true nodal forces."""
-    muscle = Muscle(MUSCLE) if name == "own" else Muscle()
+@pytest.fixture(scope="module", params=["own", "default"])
+def long_steps(request):
+    """12 s at 1 kHz (48 steps) on a muscle of its own and on the default one, markers
+    with seeded noise; the true step samples, the true nodal forces and the estimate."""
+    muscle = Muscle(MUSCLE) if request.param == "own" else Muscle()
     N = 12_000
     t = np.arange(N) * DT
     inputs = {k: (lambda tt, f=f: f(np.mod(tt, 0.5))) for k, f in figure_c_inputs().items()}
     res = simulate(muscle, t, inputs)
     rng = np.random.default_rng(3)
     Y = np.array([res[f"x{k}"] for k in range(5)]) + NOISE * rng.standard_normal((5, N))
-    return muscle, t, Y, res["P_ext"], res.muscle.nodal_force_matrix @ res.u
-
-
-@pytest.fixture(scope="module", params=["own", "default"])
-def long_steps(request):
-    """The true step samples, the true nodal forces and the estimate of a
-    :func:`long_record`."""
-    muscle, t, Y, P_ext, f = long_record(request.param)
+    f = res.muscle.nodal_force_matrix @ res.u
     times = np.flatnonzero(np.abs(np.diff(f, axis=1)).max(axis=0) > 1e-6) + 1
-    est = joint_estimate(muscle, t, Y, P_ext)
+    est = joint_estimate(muscle, t, Y, res["P_ext"])
     return times, f, est
 
 

@@ -96,6 +96,7 @@ from .steps import (
     STEP_DIRECTIONS,
     TIME_WINDOW,
     Step,
+    _correlate,
     detect_jumps,
     detect_steps,
     detection_level,
@@ -1013,22 +1014,9 @@ def _refit_rejected_sizes(
     """
     if not groups:
         return None
-    N = whitened.shape[1]
-    Gam = signatures(model, ss, N)
-    L, p, m = Gam.shape
-    # d(k) = sum_j Gamma_j' w[k + j] at the steps' samples only, from the whitened
-    # innovations padded with the signature's length of zeros, as one product of the
-    # windows with the signatures, in chunks of steps
-    W = np.zeros((N + L, p))
-    W[:N] = whitened.T
-    windows = np.lib.stride_tricks.sliding_window_view(W, (L, p))[:, 0]  # (N + 1, L, p)
-    G = Gam.reshape(L * p, m)
-    ks = np.array([s.sample for s in found], dtype=np.intp)
-    d = np.empty((ks.size, m))
-    for c in range(0, ks.size, 256):
-        d[c : c + 256] = windows[ks[c : c + 256]].reshape(-1, L * p) @ G
-    at = {int(k): i for i, k in enumerate(ks)}
-    g = [np.concatenate([d[at[found[i].sample]] for i in members]) for members, _ in groups]
+    # d(k) = sum_j Gamma_j' w[k + j], the detector's correlation
+    d = _correlate(whitened, signatures(model, ss, whitened.shape[1]))
+    g = [np.concatenate([d[:, found[i].sample] for i in members]) for members, _ in groups]
     delta = [cov @ gi for (_, cov), gi in zip(groups, g, strict=True)]
     chi = np.array([float(gi @ di) for gi, di in zip(g, delta, strict=True)])
     dof = [sum(found[i].directions.shape[1] for i in members) for members, _ in groups]
