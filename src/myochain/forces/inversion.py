@@ -443,7 +443,7 @@ def invert(
                 f"model/data mismatch suspected: the innovations ({est.noise_sd:.3g} m) exceed "
                 f"the marker noise ({sigma_md:.3g} m, second differences); check the parameters"
             )
-        for w in (est.observability.warning(), est.timing_warning()):
+        for w in (est.observability.warning(), est.timing_warning(), est.untaken_warning()):
             if w:
                 warns.append(w)
         if est.noise_sd < NOISE_FREE_SD:

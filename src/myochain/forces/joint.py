@@ -93,6 +93,7 @@ from .augmented import (
 from .observability import Observability, observability
 from .steps import (
     GAP_MARGIN,
+    STEP_DIRECTION_NAMES,
     STEP_DIRECTIONS,
     TIME_WINDOW,
     Step,
@@ -100,12 +101,14 @@ from .steps import (
     detect_jumps,
     detect_steps,
     detection_level,
+    detection_threshold,
     signatures,
     size_covariance,
     start_offset,
     step_directions,
     step_kind,
 )
+from .untaken import START_WINDOW, UntakenSteps, start_signature, untaken_steps
 
 __all__ = [
     "Basis",
@@ -241,6 +244,7 @@ class JointEstimate:
     innovation_cov: np.ndarray | None = None
     observability: Observability | None = None
     dt: float | None = None
+    t0: float = 0.0
     _bands: object = field(default=None, repr=False)
     _parameters: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
@@ -286,6 +290,58 @@ class JointEstimate:
             )
         columns = ["time_s", "time_sd_samples", "stepped", *NODAL_FORCES]
         return pd.DataFrame(rows, columns=[*columns, *(f"sd_{n}" for n in NODAL_FORCES)])
+
+    def untaken_frame(self) -> pd.DataFrame:
+        """Steps the detector did not take that the data leave likely, one row each
+        (:meth:`.untaken.UntakenSteps.likely`; the bands include them).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``time_s`` (the most probable time, s), ``probability`` (of a step
+            in its group of alternatives), ``stepped`` (its direction, as in
+            :meth:`steps_frame`) and per nodal force ``f1..f4`` its posterior mean step (N).
+        """
+        u = getattr(self._bands, "untaken", None)
+        columns = ["time_s", "probability", "stepped", *NODAL_FORCES]
+        if u is None:
+            return pd.DataFrame(columns=columns)
+        T = basis_matrix(self.basis)
+        rows = []
+        for i, total in u.likely():
+            size = T @ (u.size[i] * u.direction[i])
+            rows.append(
+                {
+                    "time_s": self.t0 + float(u.sample[i]) * (self.dt or 0.0),
+                    "probability": total,
+                    "stepped": STEP_DIRECTION_NAMES[int(u.index[i])],
+                    **{n: float(v) for n, v in zip(NODAL_FORCES, size, strict=True)},
+                }
+            )
+        return pd.DataFrame(rows, columns=columns)
+
+    def untaken_warning(self) -> str | None:
+        """One plain line naming the likely steps the detector did not take
+        (:meth:`untaken_frame`), or None.
+
+        Returns
+        -------
+        str or None
+        """
+        frame = self.untaken_frame()
+        if frame.empty:
+            return None
+
+        def one(r: pd.Series) -> str:
+            big = max(NODAL_FORCES, key=lambda n: abs(r[n]))
+            return f"{r.stepped} near {r.time_s:.4g} s ({big} {r[big]:+.2g} N, p = {r.probability:.2f})"
+
+        rows = [r for _, r in frame.iterrows()]
+        return (
+            f"likely steps the detector did not take: {'; '.join(map(one, rows))}; the bands "
+            "include them, the estimate keeps the detected steps only. Near the start of a "
+            "record a step is hard to tell from a start in motion: start the record earlier"
+        )
 
     def step_timing(self) -> pd.DataFrame:
         """What the uncertainty of the steps' times costs each nodal force.
@@ -729,7 +785,7 @@ class _Problem:
         (:func:`~myochain.estimation.perturbation_response`). A marker missing at the
         start otherwise left a force wrong by a few newtons there, with a narrow band.
         """
-        n = min(self.Y.shape[1], 3 * signatures_length(self, q, r))
+        n = min(self.Y.shape[1], START_WINDOW * signatures_length(self, q, r))
         gaps = bool(np.isnan(self.Y[:, :n]).any())
         out, ss = self.run(q, r, jumps, mode="detect", n=n, covariances=gaps)
         E = np.eye(self.model.n_states)
@@ -1085,6 +1141,7 @@ class _Bands:
         steps: list[Step],
         start_cov: np.ndarray,
         groups: list[tuple[list[int], np.ndarray]] | None = None,
+        untaken: UntakenSteps | None = None,
     ) -> None:
         self.model = model
         self.groups = [g for g in groups or [] if len(g[0]) > 1]
@@ -1097,24 +1154,29 @@ class _Bands:
         # response of the smoothed components to a unit size error of a step at sample L
         # (zero data, the step as known input): A[j] for the offsets j - L
         n = 2 * L + 1
-        A = np.empty((n, N_F, N_F))
+        m0 = model.n_states
+        AX = np.empty((n, m0, N_F))  # of every state (the mean's update, :func:`_take_likely`)
         zeros = np.zeros((5, n))
         for c in range(N_F):
             U = np.zeros((1 + N_F, n))
             U[1 + c, L - 1] = 1.0
-            s = smooth(ssm, zeros, U, x0=np.zeros(model.n_states), steady=ss)
-            A[:, :, c] = s.smoothed[lev].T
-        self.A = A
+            s = smooth(ssm, zeros, U, x0=np.zeros(m0), steady=ss)
+            AX[:, :, c] = s.smoothed.T
+        self.AX, self.A = AX, AX[:, lev]
+        self.ssm = ssm
         # response to a unit offset of the prior mean of each state at sample 0
-        m0 = model.n_states
-        A0 = np.empty((L, N_F, m0))
+        # (over the start's window: a force whose intensity is at its floor keeps an
+        # offset of its start long after its steps' signatures have ended)
+        n0 = min(N, START_WINDOW * L)
+        A0X = np.empty((n0, m0, m0))
         for c in range(m0):
             x0 = np.zeros(m0)
             x0[c] = 1.0
-            s = smooth(ssm, np.zeros((5, L)), np.zeros((1 + N_F, L)), x0=x0, steady=ss)
-            A0[:, :, c] = s.smoothed[lev].T
-        self.A0 = A0
+            s = smooth(ssm, np.zeros((5, n0)), np.zeros((1 + N_F, n0)), x0=x0, steady=ss)
+            A0X[:, :, c] = s.smoothed.T
+        self.A0X, self.A0 = A0X, A0X[:, lev]
         self.start_cov = start_cov
+        self.untaken = untaken
         self.steps = steps
         self.est = est
         self.Tz = np.zeros((N_F, model.n_states))
@@ -1168,6 +1230,54 @@ class _Bands:
         sizes, s1 = self._time_moments()
         return self._per_sample((sizes @ M.T) ** 2, np.abs(s1) - s1 * s1)
 
+    def response(self, k: int, e: np.ndarray, dz: np.ndarray) -> tuple[int, np.ndarray]:
+        """The smoothed states' response to a unit step along ``e`` at sample ``k`` with
+        the start moved by ``dz`` (zero data, the step as known input): ``(lo, X)``, ``X``
+        of shape (samples from ``lo``, n_states). Within a signature of the record's end
+        it is the smoother's own (the two-sided :attr:`AX` would credit the step with data
+        after the end), and within two of them too: a force whose intensity is near its
+        floor responds beyond one."""
+        L, N = self.L, self.N
+        lo = max(0, k - L)
+        if k + 2 * L < N:  # (a slow force's response outlasts one signature length)
+            X = self.AX[lo - k + L : 2 * L + 1] @ e
+        else:
+            n = N - lo
+            U = np.zeros((1 + N_F, n))
+            U[1:, k - lo - 1] = e
+            x0 = np.zeros(self.model.n_states)
+            X = smooth(self.ssm, np.zeros((5, n)), U, x0=x0, steady=self.est.steady).smoothed.T
+        if dz.any():  # the start moves with a step within its signature
+            n0 = self.A0X.shape[0]
+            full = np.zeros((max(lo + X.shape[0], n0), X.shape[1]))
+            full[lo : lo + X.shape[0]] = X
+            full[:n0] += self.A0X[:n0] @ dz
+            lo, X = 0, full
+        return lo, X
+
+    def untaken_variances(self, M: np.ndarray) -> np.ndarray:
+        """The share of :meth:`variances` from the steps the detector did not take
+        (:mod:`.untaken`): each candidate's mean square size about no step through the
+        smoother's response to it (:meth:`response`), shape (m, N)."""
+        var = np.zeros((M.shape[0], self.N))
+        u = self.untaken
+        if u is None or not len(u):
+            return var
+        L, N = self.L, self.N
+        lev = slice(N_MUSCLE, N_MUSCLE + N_F)
+        kernels: dict[int, np.ndarray] = {}  # (M A e)^2 per direction, away from the ends
+        for k, e, i, w, dz in zip(u.sample, u.direction, u.index, u.weight, u.start, strict=True):
+            if k + 2 * L < N and not dz.any():
+                if i not in kernels:
+                    kernels[i] = ((self.A @ e) @ M.T).T ** 2
+                lo = max(0, k - L)
+                var[:, lo : k + L + 1] += w * kernels[i][:, lo - k + L :]
+                continue
+            lo, X = self.response(int(k), e, dz)
+            R = X[:, lev] @ M.T
+            var[:, lo : lo + R.shape[0]] += w * (R * R).T
+        return var
+
     def variances(self, M: np.ndarray) -> np.ndarray:
         """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""
         var = self.est.variances("smoothed", M @ self.Tz)
@@ -1184,6 +1294,7 @@ class _Bands:
                 kernels[key] = (((flat @ s.cov) * flat) @ ones).reshape(2 * L + 1, -1).T
             var[:, lo:hi] += kernels[key][:, lo - k + L : hi - k + L]
         var += self.timing_variances(M)
+        var += self.untaken_variances(M)
         for members, cov in self.groups:  # the covariances between the sizes of two steps
             for a, i in enumerate(members):
                 ki = self.steps[i].sample
@@ -1196,10 +1307,88 @@ class _Bands:
                     si = MA[lo - ki + L : hi - ki + L]
                     sj = MA[lo - kj + L : hi - kj + L]
                     var[:, lo:hi] += 2.0 * np.einsum("tmc,cd,tmd->mt", si, cij, sj)
-        n0 = min(L, N)
+        n0 = self.A0.shape[0]
         MA0 = M @ self.A0[:n0]
         var[:, :n0] += np.sum((MA0 @ self.start_cov) * MA0, axis=2).T
         return var
+
+
+def _take_likely(
+    prob: _Problem, out: StateEstimate, bands: _Bands, found: list[Step], untaken: UntakenSteps
+) -> list[Step] | None:
+    """Add the likely steps the detector left out to the estimate; the steps with them, or
+    None if there are none.
+
+    A group of alternatives whose probability reaches :data:`~.untaken.LIKELY` and whose
+    most probable candidate's statistic passes the detector's threshold is taken: at that
+    sample and direction, its size the posterior mean given the other steps, its time's
+    posterior the group's probabilities of that direction (at the sample of a detected
+    step it joins that step as one more direction). On a 20 s protocol of activation
+    steps the detector had left out P1 from six steps of all three parts at once (its
+    statistic at the intensities of its last round under the threshold, at the final ones
+    far above); taken (and the intensities fitted again, a step having been in their
+    samples), f1's NRMSE went from 2.1 to 1.2 %.
+
+    The smoother is linear in the known inputs and the start, so the smoothed states move
+    by each step's size times its response (:meth:`_Bands.response`, the start fitted
+    again) and the innovations by its signature, exactly and without another run; the
+    covariances do not depend on the inputs. The log-likelihood follows the innovations.
+    """
+    likely = [i for i, _ in untaken.likely() if untaken.passes[i]]
+    if not likely:
+        return None
+    model, ss = prob.model, out.steady
+    N = out.n_samples
+    Gam = signatures(model, ss, N)
+    G0 = start_signature(model, ss, min(N, START_WINDOW * Gam.shape[0]))
+    e0 = out.innovations.copy()
+    steps = {s.sample: s for s in found}
+    for i in likely:
+        k, e, m = int(untaken.sample[i]), untaken.direction[i], float(untaken.size[i])
+        dz = untaken.start[i]
+        lo, X = bands.response(k, e, dz)
+        out.smoothed[:, lo : lo + X.shape[0]] += m * X.T
+        n = min(Gam.shape[0], N - k)
+        out.innovations[:, k : k + n] -= m * (Gam[:n] @ e).T
+        if dz.any():
+            n0 = min(G0.shape[0], N)
+            out.innovations[:, :n0] -= m * (G0[:n0] @ dz).T
+        if k in steps:
+            s = steps[k]
+            steps[k] = dataclasses.replace(
+                s, size=s.size + m * e, directions=np.column_stack([s.directions, e])
+            )
+            continue
+        same = (untaken.index == untaken.index[i]) & (np.abs(untaken.sample - k) <= TIME_WINDOW)
+        w = untaken.probability[same]
+        cov = untaken.size_var[i] * np.outer(e, e)
+        steps[k] = Step(k, m * e, cov, untaken.sample[same] - k, w / w.sum(), e[:, None].copy())
+    Si = np.linalg.inv(ss.S)
+    quad = np.einsum(
+        "ik,ij,jk->k", np.nan_to_num(out.innovations), Si, np.nan_to_num(out.innovations)
+    )
+    quad0 = np.einsum("ik,ij,jk->k", np.nan_to_num(e0), Si, np.nan_to_num(e0))
+    out.loglik = float(out.loglik - 0.5 * np.sum(quad - quad0))
+    return [steps[k] for k in sorted(steps)]
+
+
+def _untaken(prob: _Problem, out: StateEstimate, found: list[Step], alpha: float) -> UntakenSteps:
+    """The steps the detector did not take that the smoothed record leaves possible
+    (:func:`~.untaken.untaken_steps`), their prior scale the mean square of the detected
+    steps' sizes per direction (the variance of the smoothed components without steps)."""
+    model, ss = prob.model, out.steady
+    directions = step_directions(model)
+    N = out.n_samples
+    if found:
+        scale2 = float(np.mean([s.size @ s.size / s.directions.shape[1] for s in found]))
+    else:
+        lev = slice(N_MUSCLE, N_MUSCLE + N_F)
+        scale2 = float(np.mean(np.var(out.smoothed[lev], axis=1)))
+    innovations = np.nan_to_num(out.innovations) if prob.gaps else out.innovations
+    whitened = np.linalg.inv(ss.S) @ innovations
+    observed = ~np.isnan(prob.Y) if prob.gaps else None
+    threshold = detection_threshold(alpha, N, directions.shape[1])
+    return untaken_steps(model, ss, whitened, threshold, directions, max(scale2, 1e-12), observed)
 
 
 def joint_estimate(
@@ -1367,19 +1556,41 @@ def joint_estimate(
         found = _gap_step_times(prob, q_det, r_det, found)
         if not np.array_equal(q, q_det):  # their sizes, if the final intensities reject them
             found = _refine_near_gaps(prob, q, r, found, alpha, test=True)
-    start_cov = prob.correct_start(q, r, as_jumps(found))
-    groups: list[tuple[list[int], np.ndarray]] = []
-    if found:  # sizes the final intensities reject are fitted again, before the smoother
-        test, ss = prob.run(q, r, as_jumps(found), mode="detect")
-        found, groups = _final_sizes(prob, ss, found)
-        refit = _refit_rejected_sizes(ss, test.whitened, found, groups, alpha, model)
-        del test
-        if refit is not None:
-            found = refit
-            start_cov = prob.correct_start(q, r, as_jumps(found))
-    out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
+
+    def smoothed(q: np.ndarray, r: float, found: list[Step]) -> tuple:
+        """The start, the steps' sizes at the final intensities, the smoother and the
+        bands' parts, with the likely steps the detector left out taken."""
+        start_cov = prob.correct_start(q, r, as_jumps(found))
+        groups: list[tuple[list[int], np.ndarray]] = []
+        if found:  # sizes the final intensities reject are fitted again, before the smoother
+            test, ss = prob.run(q, r, as_jumps(found), mode="detect")
+            found, groups = _final_sizes(prob, ss, found)
+            refit = _refit_rejected_sizes(ss, test.whitened, found, groups, alpha, model)
+            del test
+            if refit is not None:
+                found = refit
+                start_cov = prob.correct_start(q, r, as_jumps(found))
+        out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
+        untaken = _untaken(prob, out, found, alpha)
+        bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups, untaken)
+        taken = None
+        if jumps and q_given is None:
+            taken = _take_likely(prob, out, bands, found, untaken)
+            if taken is not None:  # the likely steps the detector left out, in the estimate
+                found, groups = _final_sizes(prob, ss, taken)
+                bands.steps, bands.groups = found, [g for g in groups if len(g[0]) > 1]
+                bands.untaken = untaken.without_groups_of([s.sample for s in taken])
+        return out, bands, found, taken
+
+    out, bands, found, taken = smoothed(q, r, found)
+    if taken is not None and any(s.sample < n_ml for s in taken):
+        # a step left out of the samples the intensities were fitted on inflated them
+        # (f1's 9-fold on a protocol whose first step came 20 ms after its start): fitted
+        # again with it, and the estimate with them
+        q, r, _ = prob.fit(q, as_jumps(taken), r_fixed, n_ml, step=0.7)
+        del out, bands
+        out, bands, found, _ = smoothed(q, r, taken)
     lev = slice(N_MUSCLE, N_MUSCLE + N_F)
-    bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups)
     theta = out.smoothed[lev] + bands.time_shift()
     Tz = model.forces
     # keep the covariance windows and the innovations only (the means are copied out)
@@ -1420,6 +1631,7 @@ def joint_estimate(
         innovation_cov=S_steady,
         observability=obs,
         dt=dt,
+        t0=float(t[0]),
         _bands=bands,
     )
 

@@ -153,7 +153,11 @@ class Step:
 
 
 def signatures(
-    model: AugmentedModel, ss: SteadyState, n_max: int, E: np.ndarray | None = None
+    model: AugmentedModel,
+    ss: SteadyState,
+    n_max: int,
+    E: np.ndarray | None = None,
+    each: bool = False,
 ) -> np.ndarray:
     """Innovation signatures ``Gamma_j = H (F (I - K H))^j E`` of a unit offset (L, 5, m).
 
@@ -167,6 +171,11 @@ def signatures(
         Longest signature (samples).
     E : numpy.ndarray, shape (n, m), optional
         Where the offset enters (default: the step directions ``model.Ej``).
+    each : bool
+        Cut each column where its own rest carries less than 1e-4 of its information
+        (zeros after), instead of all where their summed information does: an offset of
+        the whole state mixes columns that decay within a few samples with a force whose
+        intensity is near its floor, which barely decays over the record.
 
     Returns
     -------
@@ -186,25 +195,36 @@ def signatures(
     block = min(256, count)
     table = row_powers(H, Phi, block).reshape(block * p, -1)
     Phi_block = np.linalg.matrix_power(Phi, block)
-    parts, first, done = [], 0.0, 0
+    parts, done = [], 0
+    first = np.zeros(m if each else 1)
     while done < count:
         b = min(block, count - done)
         g = (table[: b * p] @ M).reshape(b, p, m)
-        size = np.abs(g).reshape(b, -1).max(axis=1)
-        running = np.maximum.accumulate(np.maximum(size, first))
-        cut = np.flatnonzero((np.arange(done, done + b) >= 4) & (size < 1e-6 * running))
+        # the largest entry per lag (per column with ``each``: all must be small)
+        size = np.abs(g).max(axis=1) if each else np.abs(g).reshape(b, -1).max(axis=1)[:, None]
+        running = np.maximum.accumulate(np.maximum(size, first), axis=0)
+        small = np.all(size < 1e-6 * running, axis=1)
+        cut = np.flatnonzero((np.arange(done, done + b) >= 4) & small)
         if cut.size:
             parts.append(g[: cut[0] + 1])
             break
         parts.append(g)
-        first = float(running[-1])
+        first = running[-1]
         done += b
         M = Phi_block @ M
     Gam = np.concatenate(parts)
     # keep the part that carries all but 1e-4 of the signature's information
-    energy = np.einsum("jci,cd,jdi->j", Gam, np.linalg.inv(ss.S), Gam)
-    tail = np.cumsum(energy[::-1])[::-1]
-    L = int(np.searchsorted(-tail, -1e-4 * tail[0], side="right"))
+    if each:
+        energy = np.einsum("jci,cd,jdi->ij", Gam, np.linalg.inv(ss.S), Gam)
+        tail = np.cumsum(energy[:, ::-1], axis=1)[:, ::-1]
+        Ls = [int(np.searchsorted(-t, -1e-4 * t[0], side="right")) for t in tail]
+        for i, Li in enumerate(Ls):
+            Gam[max(Li, 5) :, :, i] = 0.0
+        L = max(Ls)
+    else:
+        energy = np.einsum("jci,cd,jdi->j", Gam, np.linalg.inv(ss.S), Gam)
+        tail = np.cumsum(energy[::-1])[::-1]
+        L = int(np.searchsorted(-tail, -1e-4 * tail[0], side="right"))
     return Gam[: min(max(L, 5), MAX_SIGNATURE)]
 
 
