@@ -147,9 +147,21 @@ class UntakenSteps:
 
 
 def start_signature(model: AugmentedModel, ss: SteadyState, N: int) -> np.ndarray:
-    """The innovations' signature of an offset of the whole state at the first sample
-    (L, 5, n_states), each column cut where its own rest carries less than 1e-4 of its
-    information (:func:`~.steps.signatures` with ``each``)."""
+    """The innovations' signature of an offset of the whole state at the first sample.
+
+    Parameters
+    ----------
+    model, ss : AugmentedModel, SteadyState
+        The model and its steady filter.
+    N : int
+        Longest signature (samples).
+
+    Returns
+    -------
+    numpy.ndarray, shape (L, 5, n_states)
+        Each column cut where its own rest carries less than 1e-4 of its information
+        (:func:`~.steps.signatures` with ``each``), zeros after.
+    """
     return signatures(model, ss, N, np.eye(model.n_states), each=True)
 
 
