@@ -1388,7 +1388,10 @@ def _untaken(prob: _Problem, out: StateEstimate, found: list[Step], alpha: float
     whitened = np.linalg.inv(ss.S) @ innovations
     observed = ~np.isnan(prob.Y) if prob.gaps else None
     threshold = detection_threshold(alpha, N, directions.shape[1])
-    return untaken_steps(model, ss, whitened, threshold, directions, max(scale2, 1e-12), observed)
+    detected = [(s.sample, s.directions / np.linalg.norm(s.directions, axis=0)) for s in found]
+    return untaken_steps(
+        model, ss, whitened, threshold, directions, max(scale2, 1e-12), observed, detected
+    )
 
 
 def joint_estimate(

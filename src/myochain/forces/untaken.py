@@ -173,6 +173,7 @@ def untaken_steps(
     directions: np.ndarray,
     scale2: float,
     observed: np.ndarray | None = None,
+    detected: list[tuple[int, np.ndarray]] | None = None,
 ) -> UntakenSteps:
     """The candidate steps the data speak for, with the detected steps taken out.
 
@@ -191,6 +192,11 @@ def untaken_steps(
         Prior variance ``tau^2`` of a step's size (N^2).
     observed : numpy.ndarray of bool, shape (5, N), optional
         Which marker samples were measured (all when None).
+    detected : list of (int, numpy.ndarray), optional
+        The detected steps' samples and directions (4, m) in the components. A candidate
+        along one of a detected step's directions within :data:`~.steps.TIME_WINDOW`
+        samples of it is that step at another time, which its time's posterior holds
+        already, and is left out.
 
     Returns
     -------
@@ -261,6 +267,10 @@ def untaken_steps(
         d0 = np.einsum("jci,cj->i", G0, whitened[:, :K0])  # the start's score
         du = du.copy()
         du[rows[first]] += np.einsum("kiu,i->ku", sh, d0)
+    for k, B in detected or ():  # the detected steps at other times
+        along = np.abs(D.T @ B).max(axis=1) > 1 - 1e-9  # unit columns
+        near = np.abs(rows - k) <= TIME_WINDOW
+        ok[np.ix_(near, along)] = False
     ok &= c > 1e-9 * Cu
     c = np.where(ok, c, 1.0)
     d = du[rows]
