@@ -73,51 +73,56 @@ def _one(cand, k, u):
 SAMPLES, DIRECTIONS = (6, 12, 40, 700, 1470), (0, 4)
 
 
-def test_statistic_is_the_exact_likelihood_gain(early, monkeypatch):
+def _rerun(prob, jumps, q, r, mode):
+    """The estimate's run (``mode``) with extra steps, the start fitted again."""
+
+    def run(extra):
+        js = sorted(jumps + extra, key=lambda j: j[0])
+        prob.correct_start(q, r, js)
+        out = prob.run(q, r, js, mode=mode)[0]
+        return out.loglik if mode == "likelihood" else out.smoothed
+
+    return run
+
+
+def _each(cand):
+    """(sample, index into the candidates) for every sample and direction tested."""
+    return [(k, _one(cand, k, u)) for k in SAMPLES for u in DIRECTIONS]
+
+
+def _setup(early, monkeypatch, mode):
+    """The candidates, the estimate's run with extra steps and that run without any."""
     params, rec, _, est = early
     prob = _problem(params, rec, est)
     cand, jumps, q, r = _candidates(prob, est, monkeypatch)
+    run = _rerun(prob, jumps, q, r, mode)
+    return cand, run, run([])
 
-    def loglik(extra):
-        js = sorted(jumps + extra, key=lambda j: j[0])
-        prob.correct_start(q, r, js)
-        return prob.run(q, r, js, mode="likelihood")[0].loglik
 
-    l0 = loglik([])
-    for k in SAMPLES:
-        for u in DIRECTIONS:
-            i = _one(cand, k, u)
-            e = cand.direction[i]
-            up, down = loglik([(k, e)]) - l0, loglik([(k, -e)]) - l0
-            info, score = -(up + down), (up - down) / 2
-            c = 1 / cand.size_var[i] - 1e-4  # the information (the prior's 1e-4 taken off)
-            # measured within 0.7 % (information) and 7 % of the larger of the score and
-            # 1 (score) on these records; up to 2 % and 13 % on two others. The rest: the
-            # start's signature cut per column here, all columns together in its fit
-            assert c == pytest.approx(info, rel=0.05)
-            assert abs(cand.size[i] * (c + 1e-4) - score) <= 0.3 * max(abs(score), 1.0)
+def test_statistic_is_the_exact_likelihood_gain(early, monkeypatch):
+    cand, loglik, l0 = _setup(early, monkeypatch, "likelihood")
+    for k, i in _each(cand):
+        e = cand.direction[i]
+        up, down = loglik([(k, e)]) - l0, loglik([(k, -e)]) - l0
+        info, score = -(up + down), (up - down) / 2
+        c = 1 / cand.size_var[i] - 1e-4  # the information (the prior's 1e-4 taken off)
+        # measured within 0.7 % (information) and 7 % of the larger of the score and 1
+        # (score) on these records; up to 2 % and 13 % on two others. The rest: the
+        # start's signature cut per column here, all columns together in its fit
+        assert c == pytest.approx(info, rel=0.05)
+        assert abs(cand.size[i] * (c + 1e-4) - score) <= 0.3 * max(abs(score), 1.0)
 
 
 def test_response_is_the_smoother_run_again(early, monkeypatch):
-    params, rec, _, est = early
-    prob = _problem(params, rec, est)
-    cand, jumps, q, r = _candidates(prob, est, monkeypatch)
-
-    def smoothed(extra):
-        js = sorted(jumps + extra, key=lambda j: j[0])
-        prob.correct_start(q, r, js)
-        return prob.run(q, r, js, mode="mean")[0].smoothed
-
-    x0 = smoothed([])
-    for k in SAMPLES:
-        for u in DIRECTIONS:
-            i = _one(cand, k, u)
-            exact = smoothed([(k, cand.direction[i])]) - x0
-            lo, X = est._bands.response(k, cand.direction[i], cand.start[i])
-            mine = np.zeros_like(exact)
-            mine[:, lo : lo + X.shape[0]] = X.T
-            # one linear smoother two ways: measured 2e-7 of the response's largest value
-            assert np.abs(mine - exact).max() <= 1e-5 * np.abs(exact).max()
+    cand, smoothed, x0 = _setup(early, monkeypatch, "mean")
+    bands = early[3]._bands
+    for k, i in _each(cand):
+        exact = smoothed([(k, cand.direction[i])]) - x0
+        lo, X = bands.response(k, cand.direction[i], cand.start[i])
+        mine = np.zeros_like(exact)
+        mine[:, lo : lo + X.shape[0]] = X.T
+        # one linear smoother two ways: measured 2e-7 of the response's largest value
+        assert np.abs(mine - exact).max() <= 1e-5 * np.abs(exact).max()
 
 
 def test_groups_of_alternatives_and_their_probability():

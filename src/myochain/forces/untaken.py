@@ -1,9 +1,9 @@
 """Steps the detector did not take, and their share of the force bands.
 
-The detector (:mod:`.steps`) takes a step where its statistic passes the threshold and
-none elsewhere; the estimate and its band are then conditional on that set of steps. Where
-the data leave a step likely without passing the threshold, the band conditional on "no
-step" is too narrow there: a step of 3 N ten samples after the start of a record is
+The detector (:mod:`myochain.forces.steps`) takes a step where its statistic passes the
+threshold and none elsewhere; the estimate and its band are then conditional on that set
+of steps. Where the data leave a step likely without passing the threshold, the band
+conditional on "no step" is too narrow there: a step of 3 N ten samples after the start of a record is
 absorbed by the fitted start (the data of those samples barely tell a step from a start in
 motion), and the estimate reads the later level from the first sample on, 2.9 N off with an
 sd of 0.09 N.
