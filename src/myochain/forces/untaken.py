@@ -70,7 +70,7 @@ START_WINDOW = 3
 ODDS_KEPT = 1e-3
 #: Probability from which a group of alternatives is reported as a likely step
 #: (:meth:`UntakenSteps.likely`). On 96 records of bursts, steps, ramps, oscillations and
-#: unbalanced steps the largest group reached 0.15; a step 10 ms after the start of a
+#: unbalanced steps the largest group reached 0.19; a step 10 ms after the start of a
 #: record, and a 0.5 N step the detector left out beside a 4 N one, reached 0.99 and 1.00.
 LIKELY = 0.5
 
@@ -110,17 +110,21 @@ class UntakenSteps:
     def __len__(self) -> int:
         return int(self.sample.size)
 
+    def _groups(self) -> list[np.ndarray]:
+        """Indices of each group of alternatives: candidates within
+        :data:`~.steps.TIME_WINDOW` samples of the next, in time order."""
+        if not len(self):
+            return []
+        order = np.argsort(self.sample, kind="stable")
+        return np.split(order, np.flatnonzero(np.diff(self.sample[order]) > TIME_WINDOW) + 1)
+
     def likely(self) -> list[tuple[int, float]]:
         """The groups of alternatives (candidates within :data:`~.steps.TIME_WINDOW`
         samples of each other) whose probabilities sum to :data:`LIKELY` or more: the
         index of each group's most probable candidate and the group's probability, in
         time order."""
-        if not len(self):
-            return []
-        order = np.argsort(self.sample, kind="stable")
-        groups = np.split(order, np.flatnonzero(np.diff(self.sample[order]) > TIME_WINDOW) + 1)
         out = []
-        for g in groups:
+        for g in self._groups():
             total = float(self.probability[g].sum())
             if total >= LIKELY:
                 out.append((int(g[np.argmax(self.probability[g])]), total))
@@ -130,10 +134,8 @@ class UntakenSteps:
         """The candidates less the groups of alternatives (within
         :data:`~.steps.TIME_WINDOW` samples of each other) that hold any of ``samples``
         (steps since taken; the others keep their statistics)."""
-        order = np.argsort(self.sample, kind="stable")
-        groups = np.split(order, np.flatnonzero(np.diff(self.sample[order]) > TIME_WINDOW) + 1)
         keep = np.ones(len(self), dtype=bool)
-        for g in groups:
+        for g in self._groups():
             if np.isin(self.sample[g], samples).any():
                 keep[g] = False
         return UntakenSteps(
