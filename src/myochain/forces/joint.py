@@ -1341,7 +1341,20 @@ def _take_likely(
     N = out.n_samples
     Gam = signatures(model, ss, N)
     G0 = start_signature(model, ss, min(N, START_WINDOW * Gam.shape[0]))
-    e0 = out.innovations.copy()
+    # the samples whose innovations move: each step's signature, the start's if it moves
+    touched = np.zeros(N, dtype=bool)
+    for i in likely:
+        k = int(untaken.sample[i])
+        touched[k : k + Gam.shape[0]] = True
+        if untaken.start[i].any():
+            touched[: G0.shape[0]] = True
+    Si = np.linalg.inv(ss.S)
+
+    def quadratic() -> float:
+        e = np.nan_to_num(out.innovations[:, touched])
+        return float(np.einsum("ik,ij,jk->", e, Si, e))
+
+    before = quadratic()
     steps = {s.sample: s for s in found}
     for i in likely:
         k, e, m = int(untaken.sample[i]), untaken.direction[i], float(untaken.size[i])
@@ -1363,12 +1376,7 @@ def _take_likely(
         w = untaken.probability[same]
         cov = untaken.size_var[i] * np.outer(e, e)
         steps[k] = Step(k, m * e, cov, untaken.sample[same] - k, w / w.sum(), e[:, None].copy())
-    Si = np.linalg.inv(ss.S)
-    quad = np.einsum(
-        "ik,ij,jk->k", np.nan_to_num(out.innovations), Si, np.nan_to_num(out.innovations)
-    )
-    quad0 = np.einsum("ik,ij,jk->k", np.nan_to_num(e0), Si, np.nan_to_num(e0))
-    out.loglik = float(out.loglik - 0.5 * np.sum(quad - quad0))
+    out.loglik = float(out.loglik - 0.5 * (quadratic() - before))
     return [steps[k] for k in sorted(steps)]
 
 
