@@ -135,6 +135,32 @@ def test_fast_path_equals_exact_loop(case: str, prior: str) -> None:
 
 
 @pytest.mark.parametrize("prior", ["steady", "diffuse"])
+@pytest.mark.parametrize("rate", [0.05, 0.3])
+def test_dropouts_everywhere_equal_the_exact_loop(rate: float, prior: str) -> None:
+    # Missing values at random in every row (a share ``rate`` of each): the runs that keep
+    # only the innovations and the likelihood go through the gaps in their tight loop.
+    # Reference: the time-varying recursion on every sample. Measured: log-likelihood
+    # 3e-16 to 2.6e-15 relative, innovations and whitened innovations 2e-15 to 5.3e-15
+    # of their largest value; bounds 3e-14 and 5e-14.
+    m = _model()
+    Y, U = _data(m, 2000, seed=11)
+    Y[np.random.default_rng(12).uniform(size=Y.shape) < rate] = np.nan
+    x0 = np.zeros(4)
+    P0 = None if prior == "steady" else 100.0 * np.eye(4)
+    loop = exact_smoother(m, Y, U, x0=x0, P0=P0)
+    lik = kalman_filter(m, Y, U, x0=x0, P0=P0, keep=(), likelihood_only=True)
+    assert lik.loglik == pytest.approx(loop.loglik, rel=3e-14)
+    assert lik.n_obs == loop.n_obs == int(np.isfinite(Y).sum())
+    white = kalman_filter(m, Y, U, x0=x0, P0=P0, keep=(), whiten=True)
+    assert white.loglik == pytest.approx(loop.loglik, rel=3e-14)
+    ok = np.isfinite(Y)
+    assert np.array_equal(np.isfinite(white.innovations), ok)
+    for name in ("innovations", "whitened"):
+        a, b = getattr(white, name)[ok], getattr(loop, name)[ok]
+        assert np.abs(a - b).max() <= 5e-14 * np.abs(b).max(), name
+
+
+@pytest.mark.parametrize("prior", ["steady", "diffuse"])
 @pytest.mark.parametrize("case", ["none", "one row, middle", "several rows", "all rows"])
 def test_perturbation_response_equals_the_difference_of_two_filter_runs(
     case: str, prior: str

@@ -78,6 +78,18 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
+#: Likelihood runs: across gaps closer than this many samples the exact filter stays in
+#: :meth:`_Forward.close_gaps`'s tight loop; a longer complete stretch goes back to the
+#: closed form after a gap (:meth:`_Forward.recover`), whose set-up costs about as much as
+#: this many samples of the loop.
+_LOOP_HANDOVER = 16
+#: The tight loop symmetrises the predicted covariance every this many samples (the
+#: asymmetry the short-form update leaves is at rounding level; the factorisation reads
+#: one triangle).
+_SYMMETRISE = 16
+#: Samples of the tight loop whose likelihood terms are held before they are summed.
+_LOOP_BLOCK = 4096
+
 #: Samples of a steady stretch filtered at once (:meth:`_Forward.steady_stretch`); shorter
 #: records are one piece.
 _STRETCH_PIECE = 262144
@@ -135,6 +147,35 @@ class Measurements:
         #: ``(sample, row)`` of every missing value, by sample.
         self.missing = np.argwhere(~obs.T)
         self._clusters: dict[tuple[int, int], tuple[list[Cluster], int]] = {}
+        self._patterns: tuple[np.ndarray, list[np.ndarray], np.ndarray] | None = None
+
+    def patterns(self) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+        """Which rows each sample observes, and where the gaps end for the tight loop.
+
+        Returns
+        -------
+        tuple
+            ``(pattern, rows, resume)``: the index into ``rows`` of each sample's pattern
+            (N,), the observed rows of each pattern, and for each sample the first sample
+            from it on that begins :data:`_LOOP_HANDOVER` complete samples (N when none
+            does), where :meth:`_Forward.close_gaps` hands over.
+        """
+        if self._patterns is None:
+            obs = self.observed
+            p, N = obs.shape
+            code = (obs.astype(np.int64) << np.arange(p)[:, None]).sum(axis=0)
+            keys, pattern = np.unique(code, return_inverse=True)
+            rows = [np.flatnonzero((int(c) >> np.arange(p)) & 1) for c in keys]
+            # complete samples ahead: distance to the next sample with a missing value
+            nxt = np.full(N + 1, N)
+            nxt[self.nonfull] = self.nonfull
+            nxt = np.minimum.accumulate(nxt[::-1])[::-1][:N]
+            starts = np.full(N + 1, N)
+            long = np.flatnonzero(nxt - np.arange(N) >= _LOOP_HANDOVER)
+            starts[long] = long
+            resume = np.minimum.accumulate(starts[::-1])[::-1][:N]
+            self._patterns = (pattern.astype(np.intp), rows, resume)
+        return self._patterns
 
     def clusters(self, k0: int, horizon: int) -> tuple[list[Cluster], int]:
         """The gaps from sample ``k0`` on, grouped into clusters closer than ``horizon``
@@ -294,6 +335,11 @@ class _Forward:
         self.gapfit: GapFit | None = None
         self.FT = np.ascontiguousarray(F.T)
         self._I = np.eye(n)
+        self._GU: np.ndarray | None = None
+        self._plans: list[tuple] | None = None
+        #: Only the innovations and the likelihood (whitened or not) are kept: gaps go
+        #: through :meth:`close_gaps`.
+        self.lean = not self.keep_cov and self.xp is None and self.xf is None
 
     # -- window bookkeeping ------------------------------------------------------------
     def _open(self, k: int) -> None:
@@ -449,6 +495,79 @@ class _Forward:
         x = b.F @ x + self.G @ self.U[:, k]
         P = b.F @ P @ self.FT + b.Q
         return x, 0.5 * (P + P.T)
+
+    def close_gaps(
+        self, k0: int, x: np.ndarray, P: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray]:
+        """The exact time-varying filter from sample ``k0`` (a gap; predicted mean ``x``
+        and covariance ``P``) until a complete stretch of at least
+        :data:`_LOOP_HANDOVER` samples begins, or the record ends; returns that sample and
+        the predicted mean and covariance there. For runs that keep only the innovations
+        (whitened or not) and the likelihood (:attr:`lean`).
+
+        The recursion of :meth:`loop_step` (update ``P - K H P`` without the missing
+        rows), with the per-sample work cut to the products these runs need and the
+        likelihood summed at the end: on records with missing values everywhere
+        (dropouts) the gaps are too close for the closed form between them to pay.
+        """
+        b = self.b
+        F, FT, Q = b.F, self.FT, b.Q
+        pattern, rows, resume = self.data.patterns()
+        if self._plans is None:  # per pattern: H, H' and R of the observed rows
+            self._plans = [
+                (idx, b.H[idx], np.ascontiguousarray(b.H[idx].T), b.R[np.ix_(idx, idx)])
+                for idx in rows
+            ]
+            if self.m:
+                self._GU = self.G @ self.U  # the inputs' effect on the state, every sample
+        plans, GU = self._plans, self._GU
+        Y, e_out, w_out = self.Y, self.e, self.w
+        potrf, potrs = lapack.dpotrf, lapack.dpotrs
+        self._open(k0)
+        k, p = k0, self.p
+        stop = int(resume[k0])
+        # per sample: the innovation, S^-1 e and the Cholesky factor's diagonal, summed
+        # into the likelihood a block at a time
+        B = min(stop - k0, _LOOP_BLOCK)
+        ev = np.zeros((2, B, p))
+        diag = np.ones((B, p))
+        j = 0
+        while k < stop:
+            idx, Hk, HkT, Rk = plans[pattern[k]]
+            if idx.size:
+                PH = P @ HkT
+                c, info = potrf(Hk @ PH + Rk, lower=1, clean=0)
+                if info != 0:
+                    raise np.linalg.LinAlgError("innovation covariance not positive definite")
+                e = Y[idx, k] - Hk @ x
+                v, _ = potrs(c, e, lower=1)
+                M, _ = potrs(c, PH.T, lower=1)  # S^-1 H P
+                x = F @ (x + PH @ v)
+                P = F @ (P - PH @ M) @ FT + Q
+                e_out[idx, k] = e
+                if w_out is not None:
+                    w_out[idx, k] = v
+                if k >= self.count_from:
+                    ev[0, j, : idx.size] = e
+                    ev[1, j, : idx.size] = v
+                    diag[j, : idx.size] = c.diagonal()
+                    self.n_obs += idx.size
+            else:
+                x = F @ x
+                P = F @ P @ FT + Q
+            if GU is not None:
+                x = x + GU[:, k]
+            k += 1
+            j += 1
+            if not k % _SYMMETRISE:
+                P = 0.5 * (P + P.T)
+            if j == B or k == stop:  # the block's share of the likelihood
+                self.quad += float(np.einsum("ij,ij->", ev[0, :j], ev[1, :j]))
+                self.logdet += 2.0 * float(np.log(diag[:j]).sum())
+                ev[:] = 0.0
+                diag[:] = 1.0
+                j = 0
+        return k, x, 0.5 * (P + P.T)
 
     def start_window(
         self, x: np.ndarray, P: np.ndarray, scale: np.ndarray
@@ -638,6 +757,11 @@ class _Forward:
                     if x_next is not None:
                         x = x_next
                     continue
+            if not self.full[k] and self.lean:  # gaps: the tight loop
+                P = ss.P if D is None else ss.P + D
+                k, x, P = self.close_gaps(k, x, P)
+                D = P - ss.P
+                continue
             if not self.full[k]:  # a gap: the loop through it
                 i = np.searchsorted(full_idx, k)
                 j = int(full_idx[i]) if i < full_idx.size else N
