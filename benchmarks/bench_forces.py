@@ -32,6 +32,13 @@ Part 4, window. The exact window after a gap (the longest of the joint estimate 
 record of the paper's muscle with a 50 ms gap in x4, where a slow pole keeps the windows
 open for seconds): its plan in the factored form ``M_j = Z C_j Z'`` against the general solve ``(I + D0 O_j)^-1 D0``
 of the same plan, side by side (best of the repeats), and their largest difference.
+
+Part 5, dropouts. One log-likelihood evaluation of the joint model (what its
+maximum-likelihood fit repeats some 250 times) on a 2 s figure-C record at 1 kHz with 5 % of
+each marker's samples missing at random: the run that keeps only the likelihood (the gaps
+in the tight time-varying loop) against the same run keeping the filtered means (the
+general path: the loop through each gap, the closed form between gaps), side by side (best
+of the repeats), their difference, and the complete record's evaluation for scale.
 """
 
 from __future__ import annotations
@@ -292,13 +299,55 @@ def window(repeats: int = 5) -> None:
     )
 
 
+def dropouts(repeats: int) -> None:
+    from myochain.estimation import kalman_filter
+
+    muscle = Muscle()
+    dt = 1e-3
+    t = np.arange(2000) * dt
+    period = 0.5
+    base = figure_c_inputs()
+    inputs = {k: (lambda tt, f=f: f(np.mod(tt, period))) for k, f in base.items()}
+    sim = simulate(muscle, t, inputs)
+    rng = np.random.default_rng(3)
+    Y = sim.y[:5] + 2e-5 * rng.standard_normal((5, t.size))
+    Yd = Y.copy()
+    Yd[rng.uniform(size=Y.shape) < 0.05] = np.nan
+    model = augmented_model(muscle, dt, "element")
+    ssm = model.state_space(np.array([30.0, 50.0, 80.0, 1e-3]), 4e-10)
+    U = model.inputs(sim["P_ext"], [])
+    ss = steady_state(ssm)
+
+    def best(data: np.ndarray, keep: tuple[str, ...]) -> tuple[float, float]:
+        times, ll = [], 0.0
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            ll = kalman_filter(ssm, data, U, steady=ss, keep=keep, likelihood_only=not keep).loglik
+            times.append(time.perf_counter() - t0)
+        return min(times), ll
+
+    t_tight, ll_tight = best(Yd, ())
+    t_general, ll_general = best(Yd, ("filtered",))
+    t_full, _ = best(Y, ())
+    print(
+        f"\nOne likelihood of a 2 s record with 5 % of each marker's samples missing "
+        f"(best of {repeats}):\n"
+        f"  tight loop {1e3 * t_tight:.0f} ms, general path {1e3 * t_general:.0f} ms "
+        f"(x{t_general / t_tight:.1f}); log-likelihoods within "
+        f"{abs(ll_tight - ll_general) / abs(ll_general):.1e}; the complete record "
+        f"{1e3 * t_full:.1f} ms"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--samples", type=int, default=1_000_000)
     p.add_argument("--repeats", type=int, default=5, help="repeats of the gap timings")
     p.add_argument(
-        "--parts", default="accuracy,speed,gaps,window", help="comma-separated parts to run"
+        "--parts",
+        default="accuracy,speed,gaps,window,dropouts",
+        help="comma-separated parts to run",
     )
     args = p.parse_args()
     parts = args.parts.split(",")
@@ -310,6 +359,8 @@ def main() -> None:
         gaps(args.repeats)
     if "window" in parts:
         window(args.repeats)
+    if "dropouts" in parts:
+        dropouts(args.repeats)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,9 @@ covariance differs from the steady one:
 * at the start, when the prior covariance is not the steady one (a sample-by-sample loop
   until the covariance agrees with the steady state to :data:`START_TOLERANCE`);
 * inside a gap (any sample with a missing measurement row: one marker of five, or all):
-  the loop, with the missing rows dropped from the update;
+  the loop, with the missing rows dropped from the update (for runs that keep only the
+  innovations and the likelihood, a tight form of it that also carries on across gaps
+  closer than :data:`_LOOP_HANDOVER` samples: dropouts everywhere);
 * after a gap, until the innovation covariance is back at the steady one to rounding: the
   closed form of :mod:`.recovery` (batched products; the same numbers as the loop);
 * before a gap and at the end of the record, the smoother's covariance (its gain is the
