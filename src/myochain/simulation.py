@@ -334,6 +334,11 @@ def simulate(
         How the samples are joined: zero-order hold (piecewise constant, exact for steps
         on the grid) or first-order hold (piecewise linear, the convention of
         :func:`control.forced_response`). The simulation is exact for the chosen hold.
+        With ``"zoh"`` the accelerations and forces at a sample are those just after the
+        input takes its value there: for an input that is really smooth they differ from
+        the smooth input's by about ``B du/dt dt`` (a load rising by 10 N/s on the
+        paper's muscle at dt = 1e-5 s: 2.0 m/s^2 on a0, next to its 0.05 g mass), so
+        simulate such inputs with ``"foh"``.
     initial_state : None, "static", mapping or array_like of 10, optional
         Initial ``x0..x4`` (m) and ``v0..v4`` (m/s); zero by default; ``"static"`` starts
         at the equilibrium for the inputs at ``t[0]``.

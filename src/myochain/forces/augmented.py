@@ -13,6 +13,11 @@ between samples, one intensity ``q_i`` per component:
     ``theta'' = w`` with white ``w`` of intensity ``q`` (N^2/s^3), states ``theta`` and
     ``theta'``: spectrum ``q / omega^4``, smooth forces (bursts, ramps, oscillations).
 
+The external force ``P_ext`` is known at the samples; between them it is either held
+(``hold="zoh"``, a staircase: what a simulation with held inputs or a force that steps at
+the samples gives) or linear (``hold="foh"``, a first-order hold: a dynamometer's smoothly
+changing force). The joint estimator chooses between the two by likelihood.
+
 The element basis ``theta = (P1, P2, P3, r)`` holds the three balanced element forces of
 eq. 5 and the imbalance ``r = f1 + f2 + f3 + f4``, with ``f = E p + r/4``; ``T`` is
 invertible, so every nodal force history is representable and only the prior changes.
@@ -35,6 +40,7 @@ from .nodal import BALANCED_MAP
 __all__ = [
     "Basis",
     "BASIS_NAMES",
+    "HOLDS",
     "Prior",
     "PRIORS",
     "INTENSITY_UNITS",
@@ -50,6 +56,9 @@ Prior = Literal["random-walk", "integrated-random-walk"]
 PRIORS: dict[str, int] = {"random-walk": 1, "integrated-random-walk": 2}
 #: Unit of each prior's intensity.
 INTENSITY_UNITS: dict[str, str] = {"random-walk": "N^2/s", "integrated-random-walk": "N^2/s^3"}
+
+#: How ``P_ext`` is taken between samples: held, or linear (see the module notes).
+HOLDS = ("zoh", "foh")
 
 #: Names of the components ``theta`` for each basis.
 BASIS_NAMES: dict[str, tuple[str, ...]] = {
@@ -93,13 +102,16 @@ class AugmentedModel:
     F : numpy.ndarray
         Transition of ``z = [x0..x4, v0..v4, theta (, theta')]`` (14 or 18 states).
     G : numpy.ndarray
-        Input matrix of ``P_ext`` (N), one column.
+        Input matrix of ``P_ext`` (N): one column (its value at the interval's start) for
+        ``"zoh"``, two (its values at the interval's start and end) for ``"foh"``.
     H : numpy.ndarray
         5 x n marker selection.
     Ej : numpy.ndarray
         n x 4 selection of ``theta`` (where steps enter).
     order : int
         1 for the random walk, 2 for the integrated random walk.
+    hold : {"zoh", "foh"}
+        ``P_ext`` held or linear between samples.
     """
 
     dt: float
@@ -109,6 +121,7 @@ class AugmentedModel:
     H: np.ndarray
     Ej: np.ndarray
     order: int = 1
+    hold: str = "zoh"
 
     @property
     def n_states(self) -> int:
@@ -162,7 +175,8 @@ class AugmentedModel:
         return Q
 
     def inputs(self, P_ext: np.ndarray, jumps: list[tuple[int, np.ndarray]]) -> np.ndarray:
-        """Known inputs ``[P_ext; step sizes]`` (5 x N); a step at sample k enters at k-1.
+        """Known inputs ``[P_ext (, P_ext at the next sample); step sizes]`` per interval;
+        a step at sample k enters at k-1.
 
         Parameters
         ----------
@@ -173,13 +187,19 @@ class AugmentedModel:
 
         Returns
         -------
-        numpy.ndarray, shape (5, N)
+        numpy.ndarray, shape (5, N) or (6, N) for ``"foh"``
+            For ``"foh"`` the second row is ``P_ext`` one sample on (its last value
+            repeated: the interval after the record is never used).
         """
         N = P_ext.size
-        U = np.zeros((1 + N_F, N))
+        m = self.G.shape[1]
+        U = np.zeros((m + N_F, N))
         U[0] = P_ext
+        if m == 2:
+            U[1, :-1] = P_ext[1:]
+            U[1, -1] = P_ext[-1]
         for k, nu in jumps:
-            U[1:, k - 1] += nu
+            U[m:, k - 1] += nu
         return U
 
     @property
@@ -211,7 +231,11 @@ class AugmentedModel:
 
 
 def augmented_model(
-    muscle: Muscle, dt: float, basis: Basis = "element", prior: Prior = "random-walk"
+    muscle: Muscle,
+    dt: float,
+    basis: Basis = "element",
+    prior: Prior = "random-walk",
+    hold: str = "zoh",
 ) -> AugmentedModel:
     """Build the force-augmented model.
 
@@ -225,12 +249,15 @@ def augmented_model(
         Force components.
     prior : {"random-walk", "integrated-random-walk"}
         Their prior process.
+    hold : {"zoh", "foh"}
+        ``P_ext`` held or linear between samples.
 
     Returns
     -------
     AugmentedModel
     """
     check_choice(prior, "prior", tuple(PRIORS))
+    check_choice(hold, "hold", HOLDS)
     order = PRIORS[prior]
     T = basis_matrix(basis)
     B = np.asarray(muscle.nodal_ss.B)  # columns P_ext, f1..f4
@@ -242,9 +269,13 @@ def augmented_model(
         Aa[N_MUSCLE : N_MUSCLE + N_F, N_MUSCLE + N_F :] = np.eye(N_F)
     Ba = np.zeros((nz, 1))
     Ba[:N_MUSCLE, 0] = B[:, 0]
-    d = discretize(Aa, Ba, dt, "zoh")
+    # the force components are held over an interval either way (their own prior); only
+    # P_ext's input matrix depends on the hold
+    Ad = discretize(Aa, Ba, dt, "zoh").Ad
+    d = discretize(Aa, Ba, dt, hold)
+    G = d.Bd0 if hold == "zoh" else np.hstack([d.Bd0, d.Bd1])
     H = np.zeros((5, nz))
     H[:, :5] = np.eye(5)
     Ej = np.zeros((nz, N_F))
     Ej[N_MUSCLE : N_MUSCLE + N_F] = np.eye(N_F)
-    return AugmentedModel(float(dt), T, d.Ad, d.Bd0, H, Ej, order)
+    return AugmentedModel(float(dt), T, Ad, G, H, Ej, order, hold)

@@ -51,7 +51,7 @@ from .augmented import INTENSITY_UNITS
 from .balance import MIN_STRETCH, balance_test, complete_stretch
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
 from .innovations import check_innovations
-from .joint import JointOptions
+from .joint import HOLD_MARGIN, JointOptions
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
 from .quality import balance_contradiction, parameter_quality, parameter_variance
 from .result import InternalForces
@@ -300,6 +300,22 @@ def _steps_by_kind(est: object) -> str:
     return " (" + ", ".join(f"{k} x{n}" for k, n in sorted(kinds.items())) + ")"
 
 
+def _hold_note(est: Any) -> str:
+    """How the joint model took ``P_ext`` between samples, and why (empty when given)."""
+    ll = est.hold_loglik
+    if not ll:
+        return ""
+    gain = ll["foh"] - ll["zoh"]
+    if est.hold == "foh":
+        return (
+            f"P_ext taken as linear between samples (first-order hold): {gain:.1f} nats "
+            "more likely than held"
+        )
+    if abs(gain) <= HOLD_MARGIN:
+        return ""  # a constant load, or one the markers cannot tell apart: nothing to say
+    return f"P_ext held between samples: {-gain:.1f} nats more likely than linear"
+
+
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
@@ -434,6 +450,9 @@ def invert(
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} "
             f"step{'' if len(est.jumps) == 1 else 's'} detected" + _steps_by_kind(est)
         )
+        hold_note = _hold_note(est)
+        if hold_note:
+            notes.append(hold_note)
         exact_kin = False
         from .joint import _noise_guess
 

@@ -82,6 +82,7 @@ from ..model import Muscle
 from ..signals import NODAL_FORCES
 from .augmented import (
     BASIS_NAMES,
+    HOLDS,
     N_F,
     N_MUSCLE,
     PRIORS,
@@ -115,6 +116,8 @@ __all__ = [
     "BASIS_NAMES",
     "PRIORS",
     "PRIOR_CHOICES",
+    "HOLD_MARGIN",
+    "HOLD_GATE",
     "basis_matrix",
     "AugmentedModel",
     "augmented_model",
@@ -148,6 +151,12 @@ _WARM_EVALUATIONS = 120
 #: other moved less than half as far and the likelihood rose by less than
 #: :data:`_CRAWL_GAIN` nats: the floor itself is then tried (once per coordinate and fit).
 _CRAWL_ITERATIONS = 8
+#: ``hold="auto"`` takes ``P_ext`` as linear between samples when that gains more than this
+#: many nats over holding it (both have the same parameters).
+HOLD_MARGIN = 1.0
+#: ... and its intensities are not fitted when, at the held fit's intensities, it is this
+#: many nats less likely (a load that steps at the samples: 67-762 nats on test records).
+HOLD_GATE = 20.0
 _CRAWL_DROP = 1.0
 _CRAWL_GAIN = 1.0
 #: Fewest steps between distinct marker values that reveal a record's quantisation.
@@ -214,6 +223,13 @@ class JointEstimate:
         missing markers (the time-varying recursion in windows around them).
     prior_scores : dict of str to float
         Penalised log-likelihood (BIC) of each prior fitted (``prior="auto"``).
+    hold : {"zoh", "foh"}
+        How ``P_ext`` was taken between samples: held, or linear.
+    hold_loglik : dict of str to float
+        Log-likelihood of each hold with the first prior's intensities fitted for it (at
+        the held fit's intensities when linear was not fitted, or when the intensities
+        are given), on the samples the intensities are fitted on (``hold="auto"``; empty
+        otherwise).
     innovations : numpy.ndarray, shape (5, N)
         Innovations of the filter (m; NaN where a marker is missing).
     innovation_cov : numpy.ndarray, shape (5, 5)
@@ -240,6 +256,8 @@ class JointEstimate:
     steps: list[Step] = field(default_factory=list)
     route: str = "steady-state"
     prior_scores: dict[str, float] = field(default_factory=dict)
+    hold: str = "zoh"
+    hold_loglik: dict[str, float] = field(default_factory=dict)
     innovations: np.ndarray | None = None
     innovation_cov: np.ndarray | None = None
     observability: Observability | None = None
@@ -470,6 +488,8 @@ class JointOptions:
         Detect steps and treat them as known inputs.
     ml_max_samples : int
         Leading samples on which the likelihood is maximised.
+    hold : {"auto", "zoh", "foh"}
+        ``P_ext`` between samples: held, linear, or the more likely of the two.
     """
 
     basis: Basis = "element"
@@ -477,10 +497,12 @@ class JointOptions:
     intensity: tuple[float, ...] | None = None
     jumps: bool = True
     ml_max_samples: int = 5000
+    hold: str = "auto"
 
     def __post_init__(self) -> None:
         check_choice(self.basis, "basis", tuple(BASIS_NAMES))
         check_choice(self.prior, "prior", PRIOR_CHOICES)
+        check_choice(self.hold, "hold", ("auto", *HOLDS))
         if self.intensity is not None:
             q = np.asarray(self.intensity, dtype=float).reshape(-1)
             object.__setattr__(self, "intensity", tuple(float(v) for v in q))
@@ -498,6 +520,7 @@ class JointOptions:
             "intensity": self.intensity,
             "jumps": self.jumps,
             "ml_max_samples": self.ml_max_samples,
+            "hold": self.hold,
         }
 
 
@@ -857,7 +880,7 @@ def _refine_near_gaps(
         return found
     jumps = [(s.sample, s.size) for s in found]
     out, _ = prob.run(q, r, jumps, mode="detect", n=N, covariances=True)
-    dX = m.state_space(q, r).G[:, 1 : 1 + N_F]  # a unit step of each force at k
+    dX = m.Ej  # a unit step of each force at k
     # the responses (innovations -X, whitened -S^-1 X) of a unit step of each force at
     # each near step, in one pass per group of near steps (those within _RESPONSE_GROUP
     # of its first), each (steps x forces, p, samples) on one time axis from its start;
@@ -987,7 +1010,7 @@ def _gap_step_times(prob: _Problem, q: np.ndarray, r: float, found: list[Step]) 
         return found
     jumps = [(s.sample, s.size) for s in found]
     out, _ = prob.run(q, r, jumps, mode="detect", covariances=True)
-    dX = m.state_space(q, r).G[:, 1 : 1 + N_F]
+    dX = m.Ej
     L = signatures_length(prob, q, r)
     steps = list(found)
     for i in near:
@@ -1158,8 +1181,7 @@ class _Bands:
         AX = np.empty((n, m0, N_F))  # of every state (the mean's update, :func:`_take_likely`)
         zeros = np.zeros((5, n))
         for c in range(N_F):
-            U = np.zeros((1 + N_F, n))
-            U[1 + c, L - 1] = 1.0
+            U = model.inputs(np.zeros(n), [(L, np.eye(N_F)[c])])
             s = smooth(ssm, zeros, U, x0=np.zeros(m0), steady=ss)
             AX[:, :, c] = s.smoothed.T
         self.AX, self.A = AX, AX[:, lev]
@@ -1172,7 +1194,8 @@ class _Bands:
         for c in range(m0):
             x0 = np.zeros(m0)
             x0[c] = 1.0
-            s = smooth(ssm, np.zeros((5, n0)), np.zeros((1 + N_F, n0)), x0=x0, steady=ss)
+            U0 = model.inputs(np.zeros(n0), [])
+            s = smooth(ssm, np.zeros((5, n0)), U0, x0=x0, steady=ss)
             A0X[:, :, c] = s.smoothed.T
         self.A0X, self.A0 = A0X, A0X[:, lev]
         self.start_cov = start_cov
@@ -1243,8 +1266,7 @@ class _Bands:
             X = self.AX[lo - k + L : 2 * L + 1] @ e
         else:
             n = N - lo
-            U = np.zeros((1 + N_F, n))
-            U[1:, k - lo - 1] = e
+            U = self.model.inputs(np.zeros(n), [(k - lo, e)])
             x0 = np.zeros(self.model.n_states)
             X = smooth(self.ssm, np.zeros((5, n)), U, x0=x0, steady=self.est.steady).smoothed.T
         if dz.any():  # the start moves with a step within its signature
@@ -1415,6 +1437,7 @@ def joint_estimate(
     jumps: bool = True,
     alpha: float = 0.01,
     ml_max_samples: int = 5000,
+    hold: str = "auto",
 ) -> JointEstimate:
     """Estimate the nodal forces and the state from markers by Kalman filter and smoother.
 
@@ -1446,6 +1469,11 @@ def joint_estimate(
     ml_max_samples : int
         The likelihood is maximised on at most this many leading samples (the smoother
         then runs on all of them), which keeps long records O(N).
+    hold : {"auto", "zoh", "foh"}
+        ``P_ext`` between samples: held (a staircase), linear, or ``"auto"``, the more
+        likely of the two with the first prior's intensities fitted for each (linear
+        only when it gains more than :data:`HOLD_MARGIN` nats: a constant ``P_ext``
+        stays held).
 
     Returns
     -------
@@ -1461,6 +1489,7 @@ def joint_estimate(
     """
     check_choice(basis, "basis", tuple(BASIS_NAMES))
     check_choice(prior, "prior", PRIOR_CHOICES)
+    check_choice(hold, "hold", ("auto", *HOLDS))
     if not (0 < alpha < 1):
         raise ParameterError(f"alpha must lie in (0, 1), got {alpha!r}")
     if int(ml_max_samples) < 50:
@@ -1517,12 +1546,53 @@ def joint_estimate(
 
     seed: list[Step] = []
     noise = (_noise_guess(Y), _noise_floor(Y))
+    holds: dict[str, float] = {}  # log-likelihood of each hold of P_ext (hold="auto")
+    chosen = hold if hold != "auto" else "zoh"
+
+    def problem(name: str, h: str | None = None) -> _Problem:
+        """The record's problem for a prior and a hold of P_ext (the chosen one)."""
+        model = augmented_model(muscle, dt, basis, name, chosen if h is None else h)
+        return _Problem(muscle, model, Y, P, noise)
+
+    def at(pr: _Problem, q: np.ndarray, r: float) -> float:
+        """Log-likelihood of the samples the intensities are fitted on, at ``q``, ``r``."""
+        pr.correct_start(q, r, [])
+        return float(pr.run(q, r, [], mode="likelihood", n=n_ml)[0].loglik)
+
+    def choose_hold(name: str, q: np.ndarray, r: float, ll: float | None) -> tuple:
+        """The hold of P_ext, chosen at the first prior: held, or linear when that is
+        more likely by :data:`HOLD_MARGIN` nats, each with its intensities fitted again
+        from ``q``, ``r`` (the held fit, of log-likelihood ``ll``; compared at ``q``,
+        ``r`` themselves when those are given, ``ll`` None). A linear hold that is
+        :data:`HOLD_GATE` nats less likely at ``q``, ``r`` is not fitted. Returns the
+        hold's problem, intensities, noise variance and log-likelihood."""
+        nonlocal chosen
+        held, linear = problem(name, "zoh"), problem(name, "foh")
+        holds["zoh"], holds["foh"] = at(held, q, r), at(linear, q, r)
+        out = (held, q, r, ll)
+        if ll is None:  # given intensities: compared at them
+            if holds["foh"] > holds["zoh"] + HOLD_MARGIN:
+                chosen, out = "foh", (linear, q, r, None)
+            return out
+        if holds["foh"] < holds["zoh"] - HOLD_GATE:
+            return out
+        # both refitted from the same point, so that the fit's own tolerance favours
+        # neither (with a constant load the two are the same model)
+        ll_h = held.fit(q, [], r_fixed, n_ml, step=0.7)[2]
+        q_f, r_f, ll_f = linear.fit(q, [], r_fixed, n_ml, step=0.7)
+        holds["zoh"], holds["foh"] = ll_h, ll_f
+        if ll_f > ll_h + HOLD_MARGIN:
+            chosen, out = "foh", (linear, q_f, r_f, ll_f)
+        return out  # held: its first fit, as without the choice
+
     for name in priors:
-        prob = _Problem(muscle, augmented_model(muscle, dt, basis, name), Y, P, noise)
+        prob = problem(name)
         found: list[Step] = []
         if q_given is not None:
             q = q_given
             r = r_fixed if r_fixed is not None else prob.r_guess
+            if hold == "auto" and not holds:
+                prob = choose_hold(name, q, r, None)[0]
             prob.correct_start(q, r, [])
             if jumps:
                 found = detect(prob, q, r)
@@ -1531,6 +1601,8 @@ def joint_estimate(
         # the steps of the prior fitted before are where the rounds of this one start
         found = seed
         q, r, ll = prob.fit(np.full(N_F, _Q0[name]), as_jumps(found), r_fixed, n_ml)
+        if hold == "auto" and not holds:  # decided at the first prior, kept for the other
+            prob, q, r, ll = choose_hold(name, q, r, ll)
         prob.correct_start(q, r, as_jumps(found))
         if not jumps:  # the intensities again from the corrected start
             q, r, ll = prob.fit(q, [], r_fixed, n_ml, step=0.7)
@@ -1637,6 +1709,8 @@ def joint_estimate(
         jumps=[(float(t[s.sample]), s.size) for s in found],
         steps=found,
         route="steady-state, exact at gaps" if prob.gaps else "steady-state",
+        hold=model.hold,
+        hold_loglik=holds,
         prior_scores={k: float(v[6]) for k, v in fits.items() if q_given is None},
         innovations=light.innovations,
         innovation_cov=S_steady,
@@ -1671,7 +1745,7 @@ def resmooth(
         Smoothed nodal forces (N).
     """
     t, dt, Y, P = _check_record(t, markers, P_ext)
-    model = augmented_model(muscle, dt, est.basis, est.prior)
+    model = augmented_model(muscle, dt, est.basis, est.prior, est.hold)
     prob = _Problem(muscle, model, Y, P)
     jumps = [(s.sample, s.size) for s in est.steps]
     r = est.noise_sd**2
