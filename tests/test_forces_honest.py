@@ -73,6 +73,36 @@ def test_spectral_peaks_finds_sinusoids_not_steps():
     assert peaks.size == 1 and abs(peaks[0] - 20.0) <= 2.0
 
 
+def _activation_steps(params, seed, rate=500, T=1.8):
+    """Balanced activation steps between the samples (on at 0.2033 s, off at 1.2051 s;
+    5, 10 and 5 N) under a load of 10 N that steps up by 10 N at 0.7037 s, simulated
+    on a 10 us grid and recorded at ``rate`` Hz with 0.02 mm noise."""
+    tf = np.arange(int(round(T / 1e-5)) + 1) * 1e-5
+    inputs = {"P_ext": 10.0 + 10.0 * (tf >= 0.7037)}
+    for k, a in ((1, 5.0), (2, 10.0), (3, 5.0)):
+        inputs[f"P{k}1"] = inputs[f"P{k}2"] = a * ((tf >= 0.2033) & (tf < 1.2051))
+    res = simulate(Muscle(params), tf, inputs)
+    n = int(round(1 / rate / 1e-5))
+    rng = np.random.default_rng(seed)
+    cols = {
+        f"x{k}": res[f"x{k}"][::n] + NOISE * rng.standard_normal(tf[::n].size) for k in range(5)
+    }
+    cols["P_ext"] = inputs["P_ext"][::n]
+    return Recording(tf[::n], cols)
+
+
+@pytest.mark.parametrize(("params", "seed"), [(None, 15), (None, 17), (OWN, 16), (OWN, 18)])
+def test_steps_leave_no_spectral_line(params, seed):
+    # The smooth part of a steps record (the forces less their steps) keeps a ripple where
+    # a step's time is uncertain. Taken as a share of that smooth part it had passed for a
+    # line (21.5 and 15.6 Hz on the paper's muscle, seeds 15 and 17: 2.2 % of it) and f4
+    # was called "not determined" there on a clean record; of the forces it is 0.002 %.
+    params = Muscle().params if params is None else params
+    res = invert(Muscle(params), _activation_steps(params, seed), kernel_residual=False)
+    assert res.joint.observability.undetermined == {}
+    assert not [w for w in res.warnings if w.startswith("not determined by the markers")]
+
+
 def test_innovation_checks():
     rng = np.random.default_rng(11)
     S = np.diag([1.0, 2.0, 1.0, 0.5, 1.0]) * 1e-10

@@ -77,7 +77,7 @@ def force_response(muscle: Muscle, frequencies: np.ndarray) -> np.ndarray:
     return out
 
 
-def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
+def spectral_peaks(signals: np.ndarray, dt: float, variance: float | None = None) -> np.ndarray:
     """Frequencies of narrow-band content common to a set of signals.
 
     Parameters
@@ -86,6 +86,11 @@ def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
         The signals (any unit), uniformly sampled.
     dt : float
         Sampling interval in s.
+    variance : float, optional
+        The variance (unit^2) a peak's share is taken of: by default the signals' own,
+        summed. The forces' when ``signals`` are what is left of them after their steps:
+        the few-percent ripple that a step's uncertain time leaves there is no content
+        of the forces.
 
     Returns
     -------
@@ -94,7 +99,7 @@ def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
         (segments of an eighth of the record, at least 512 and at most
         :data:`MAX_SEGMENT` samples) stands
         :data:`PEAK_PROMINENCE` times above its median over [f/2, 2f] (the peak left out) and carries
-        :data:`PEAK_SHARE` of the signals' variance, at :data:`MIN_BIN` frequency bins
+        :data:`PEAK_SHARE` of ``variance``, at :data:`MIN_BIN` frequency bins
         or more, in increasing order. Steps and ramps have smooth spectra and give none.
     """
     X = np.asarray(signals, dtype=float)
@@ -105,7 +110,7 @@ def spectral_peaks(signals: np.ndarray, dt: float) -> np.ndarray:
     f, P = _welch_linear(X, 1.0 / dt, nper)
     S = P.sum(axis=0)
     df = float(f[1] - f[0])
-    total = float(np.sum(np.var(X, axis=1)))
+    total = float(np.sum(np.var(X, axis=1))) if variance is None else float(variance)
     out = []
     for k in scipy.signal.find_peaks(S)[0]:
         if k < MIN_BIN:  # the low-frequency bulk of steps and pulses, not a line
@@ -319,7 +324,14 @@ def observability(
     snr = scale[:, None] * gain / noise_sd
     cutoff = np.array([_cutoff(freq, s) for s in snr])
     post = sd(nodal_cov)
-    content = spectral_peaks(forces if smooth_part is None else smooth_part, dt)
+    # a peak counts by its share of the forces, also when it is sought in their smooth
+    # part (on a record of activation steps at 500 Hz the ripple a step's uncertain time
+    # leaves at 21.5 Hz held 2.2 % of the smooth part and 0.002 % of the forces)
+    content = spectral_peaks(
+        forces if smooth_part is None else smooth_part,
+        dt,
+        variance=float(np.sum(np.var(forces, axis=1))),
+    )
     undetermined: dict[str, float] = {}
     floor: dict[str, float] = {}
     for i, n in enumerate(names):
