@@ -93,20 +93,19 @@ def test_a_smooth_load_is_taken_as_linear(params, rate, seed):
 def test_a_load_that_steps_or_stays_is_held(load, why):
     # A load that steps at the samples is a staircase: held is exact, linear smears
     # each step over an interval (measured 270 nats less likely; bound 50). A constant
-    # load is the same either way (measured 4e-12 nats, both fitted again from the same
-    # point): it stays held, and invert says nothing about the hold.
+    # load is the same model either way (4e-12 nats apart when both were fitted): it
+    # stays held, and invert says nothing about the hold.
     muscle = Muscle()
     t, Y, P, f = _record(muscle, 500, load, 7)
     est = joint_estimate(muscle, t, Y, P)
     assert est.hold == "zoh", why
-    gain = est.hold_loglik["foh"] - est.hold_loglik["zoh"]
     rec = {"t": t, "P_ext": P, **{f"x{k}": Y[k] for k in range(5)}}
     notes = invert(muscle, rec, "joint").notes
     held = [n for n in notes if n.startswith("P_ext held")]
-    if why == "constant":
-        assert abs(gain) <= 1e-6 and not held
+    if why == "constant":  # nothing to choose: not even compared
+        assert est.hold_loglik == {} and not held
     else:
-        assert gain <= -50.0 and len(held) == 1
+        assert est.hold_loglik["foh"] - est.hold_loglik["zoh"] <= -50.0 and len(held) == 1
 
 
 def test_a_hold_can_be_given():

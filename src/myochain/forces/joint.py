@@ -228,8 +228,8 @@ class JointEstimate:
     hold_loglik : dict of str to float
         Log-likelihood of each hold with the first prior's intensities fitted for it (at
         the held fit's intensities when linear was not fitted, or when the intensities
-        are given), on the samples the intensities are fitted on (``hold="auto"``; empty
-        otherwise).
+        are given), on the samples the intensities are fitted on (``hold="auto"`` and a
+        load that is not constant; empty otherwise).
     innovations : numpy.ndarray, shape (5, N)
         Innovations of the filter (m; NaN where a marker is missing).
     innovation_cov : numpy.ndarray, shape (5, 5)
@@ -1548,6 +1548,8 @@ def joint_estimate(
     noise = (_noise_guess(Y), _noise_floor(Y))
     holds: dict[str, float] = {}  # log-likelihood of each hold of P_ext (hold="auto")
     chosen = hold if hold != "auto" else "zoh"
+    # a constant load is the same held or linear: nothing to choose
+    auto = hold == "auto" and not np.all(P == P[0])
 
     def problem(name: str, h: str | None = None) -> _Problem:
         """The record's problem for a prior and a hold of P_ext (the chosen one)."""
@@ -1591,7 +1593,7 @@ def joint_estimate(
         if q_given is not None:
             q = q_given
             r = r_fixed if r_fixed is not None else prob.r_guess
-            if hold == "auto" and not holds:
+            if auto and not holds:
                 prob = choose_hold(name, q, r, None)[0]
             prob.correct_start(q, r, [])
             if jumps:
@@ -1601,7 +1603,7 @@ def joint_estimate(
         # the steps of the prior fitted before are where the rounds of this one start
         found = seed
         q, r, ll = prob.fit(np.full(N_F, _Q0[name]), as_jumps(found), r_fixed, n_ml)
-        if hold == "auto" and not holds:  # decided at the first prior, kept for the other
+        if auto and not holds:  # decided at the first prior, kept for the other
             prob, q, r, ll = choose_hold(name, q, r, ll)
         prob.correct_start(q, r, as_jumps(found))
         if not jumps:  # the intensities again from the corrected start
