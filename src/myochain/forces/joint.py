@@ -1561,15 +1561,16 @@ def joint_estimate(
         pr.correct_start(q, r, [])
         return float(pr.run(q, r, [], mode="likelihood", n=n_ml)[0].loglik)
 
-    def choose_hold(name: str, q: np.ndarray, r: float, ll: float | None) -> tuple:
-        """The hold of P_ext, chosen at the first prior: held, or linear when that is
+    def choose_hold(held: _Problem, name: str, q: np.ndarray, r: float, ll: float | None) -> tuple:
+        """The hold of P_ext, chosen at the first prior: held (``held``, the prior's
+        problem with P_ext held, its start not yet corrected), or linear when that is
         more likely by :data:`HOLD_MARGIN` nats, each with its intensities fitted again
         from ``q``, ``r`` (the held fit, of log-likelihood ``ll``; compared at ``q``,
         ``r`` themselves when those are given, ``ll`` None). A linear hold that is
         :data:`HOLD_GATE` nats less likely at ``q``, ``r`` is not fitted. Returns the
         hold's problem, intensities, noise variance and log-likelihood."""
         nonlocal chosen
-        held, linear = problem(name, "zoh"), problem(name, "foh")
+        linear = problem(name, "foh")
         holds["zoh"], holds["foh"] = at(held, q, r), at(linear, q, r)
         out = (held, q, r, ll)
         if ll is None:  # given intensities: compared at them
@@ -1594,7 +1595,7 @@ def joint_estimate(
             q = q_given
             r = r_fixed if r_fixed is not None else prob.r_guess
             if auto and not holds:
-                prob = choose_hold(name, q, r, None)[0]
+                prob = choose_hold(prob, name, q, r, None)[0]
             prob.correct_start(q, r, [])
             if jumps:
                 found = detect(prob, q, r)
@@ -1604,7 +1605,7 @@ def joint_estimate(
         found = seed
         q, r, ll = prob.fit(np.full(N_F, _Q0[name]), as_jumps(found), r_fixed, n_ml)
         if auto and not holds:  # decided at the first prior, kept for the other
-            prob, q, r, ll = choose_hold(name, q, r, ll)
+            prob, q, r, ll = choose_hold(prob, name, q, r, ll)
         prob.correct_start(q, r, as_jumps(found))
         if not jumps:  # the intensities again from the corrected start
             q, r, ll = prob.fit(q, [], r_fixed, n_ml, step=0.7)
