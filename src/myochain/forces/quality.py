@@ -190,12 +190,15 @@ def parameter_variance(
     sd = np.sqrt(np.clip(np.diag(C), 0.0, None))
     N = est.forces.shape[1]
     Jac = np.zeros((10, 4, N))
+    # the reference: the same smoother with the muscle as given (not est.forces, which
+    # add the mean over the steps' times and, where two priors are averaged, the other's)
+    base = resmooth(muscle, t, markers, P_ext, est)
     for j in np.flatnonzero(sd > 0):
         lp = logp.copy()
         lp[j] += sd[j]
         v = np.exp(lp)
         moved = Muscle(MuscleParameters(K=v[:5], L=v[5:], m=m))
-        Jac[j] = (resmooth(moved, t, markers, P_ext, est) - est.forces) / sd[j]
+        Jac[j] = (resmooth(moved, t, markers, P_ext, est) - base) / sd[j]
     return Jac, C
 
 
