@@ -51,7 +51,7 @@ from .augmented import INTENSITY_UNITS
 from .balance import MIN_STRETCH, balance_test, complete_stretch
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
 from .innovations import check_innovations
-from .joint import HOLD_MARGIN, JointOptions
+from .joint import HOLD_MARGIN, PRIOR_WEIGHT_CUTOFF, JointOptions
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
 from .quality import balance_contradiction, parameter_quality, parameter_variance
 from .result import InternalForces
@@ -316,6 +316,23 @@ def _hold_note(est: Any) -> str:
     return f"P_ext held between samples: {-gain:.1f} nats more likely than linear"
 
 
+def _prior_note(est: Any) -> str:
+    """Which priors the joint estimate averaged, and why (empty when one alone is used)."""
+    mixed = {
+        k: w for k, w in est.prior_weights.items() if k != est.prior and w >= PRIOR_WEIGHT_CUTOFF
+    }
+    if not mixed:
+        return ""
+    gaps = ", ".join(
+        f"{k} weight {w:.2g}, {est.prior_scores[est.prior] - est.prior_scores[k]:.1f} nats behind"
+        for k, w in mixed.items()
+    )
+    return (
+        f"averaged with the prior the data cannot rule out ({gaps}; penalised likelihood): "
+        "the forces are the weighted mean, the bands include the spread between the priors"
+    )
+
+
 def invert(
     muscle: Muscle | MuscleParameters | Any,
     recording: Recording | Mapping[str, Any],
@@ -450,9 +467,9 @@ def invert(
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} "
             f"step{'' if len(est.jumps) == 1 else 's'} detected" + _steps_by_kind(est)
         )
-        hold_note = _hold_note(est)
-        if hold_note:
-            notes.append(hold_note)
+        for note in (_prior_note(est), _hold_note(est)):
+            if note:
+                notes.append(note)
         exact_kin = False
         from .joint import _noise_guess
 

@@ -11,7 +11,11 @@ likelihood. What the estimator does, in order:
    step), is kept. The random walk is fitted first, with its rounds of steps (2.); the
    integrated random walk is fitted with those steps, and has rounds of its own only when
    it leads with them. A random walk given a smooth force reports bands far wider than
-   its errors; an integrated random walk given steps, far narrower.
+   its errors; an integrated random walk given steps, far narrower. Where the two come
+   close (the weight ``exp(score - best score)``, normalised, of the other at least
+   :data:`PRIOR_WEIGHT_CUTOFF`), both are finished and averaged with those weights, the
+   bands including the spread between them: on records of force steps where the two
+   tied, the integrated random walk's bands alone covered 62 % of the truth.
 2. **Steps** (``jumps=True``): a random walk with one intensity must trade the noise of
    the flat parts against the lag at steps. Steps are detected by a generalised
    likelihood ratio (:mod:`myochain.forces.steps`), each along one element force or one
@@ -118,6 +122,7 @@ __all__ = [
     "PRIOR_CHOICES",
     "HOLD_MARGIN",
     "HOLD_GATE",
+    "PRIOR_WEIGHT_CUTOFF",
     "basis_matrix",
     "AugmentedModel",
     "augmented_model",
@@ -128,6 +133,11 @@ __all__ = [
     "resmooth",
 ]
 
+#: Smallest weight (:attr:`JointEstimate.prior_weights`) with which a prior that does not
+#: lead is averaged with the leader: one left out shifts no mean by more than this share
+#: of the two means' difference d, and leaves out at most this share of d^2 from the
+#: variance (a few per cent of it for d of 5 sd).
+PRIOR_WEIGHT_CUTOFF = 1e-3
 #: Values of the ``prior`` option: the two priors, or ``"auto"`` (chosen by likelihood).
 PRIOR_CHOICES = ("auto", *PRIORS)
 #: Most rounds of step detection and refit.
@@ -223,6 +233,13 @@ class JointEstimate:
         missing markers (the time-varying recursion in windows around them).
     prior_scores : dict of str to float
         Penalised log-likelihood (BIC) of each prior fitted (``prior="auto"``).
+    prior_weights : dict of str to float
+        Weight of each prior fitted, ``exp(score - max score)`` normalised
+        (``prior="auto"`` with fitted intensities; empty otherwise). Those of at least
+        :data:`PRIOR_WEIGHT_CUTOFF` are averaged: :attr:`forces`, :attr:`theta`,
+        :attr:`states` are their weighted means and :attr:`var` includes the spread
+        between them; :attr:`prior`, its intensities, steps and innovations are the
+        leading prior's.
     hold : {"zoh", "foh"}
         How ``P_ext`` was taken between samples: held, or linear.
     hold_loglik : dict of str to float
@@ -256,6 +273,7 @@ class JointEstimate:
     steps: list[Step] = field(default_factory=list)
     route: str = "steady-state"
     prior_scores: dict[str, float] = field(default_factory=dict)
+    prior_weights: dict[str, float] = field(default_factory=dict)
     hold: str = "zoh"
     hold_loglik: dict[str, float] = field(default_factory=dict)
     innovations: np.ndarray | None = None
@@ -265,6 +283,7 @@ class JointEstimate:
     t0: float = 0.0
     _bands: object = field(default=None, repr=False)
     _parameters: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    _mixture: tuple = field(default=(), repr=False)
 
     def add_parameter_uncertainty(self, jacobian: np.ndarray, cov: np.ndarray) -> None:
         """Include the uncertainty of the parameters in :attr:`var` and :meth:`variance`.
@@ -453,14 +472,19 @@ class JointEstimate:
         C = np.atleast_2d(np.asarray(coefficients, dtype=float))
         if C.ndim != 2 or C.shape[1] != N_F:
             raise ParameterError(f"coefficients must have shape (m, 4), got {C.shape}")
-        var = self._bands.variances(C @ basis_matrix(self.basis))
+        if self._mixture:  # each prior's own variance, and the spread of their means
+            var = sum(
+                w * (e.variance(C) + (C @ (e.forces - self.forces)) ** 2) for w, e in self._mixture
+            )
+        else:
+            var = self._bands.variances(C @ basis_matrix(self.basis))
+            D = self._floor()
+            if D is not None:
+                var = var + np.einsum("ij,jk,ik->i", C, D, C)[:, None]
         if self._parameters is not None:  # sensitivities to the parameters, their covariance
             Jac, Cp = self._parameters
             CJ = np.einsum("mi,jin->jmn", C, Jac)
             var = var + np.einsum("jmn,jk,kmn->mn", CJ, Cp, CJ)
-        D = self._floor()
-        if D is not None:
-            var = var + np.einsum("ij,jk,ik->i", C, D, C)[:, None]
         return var
 
     def _floor(self) -> np.ndarray | None:
@@ -1633,94 +1657,134 @@ def joint_estimate(
         sc, q, r, q_det, r_det, found = best
         fits[name] = (prob, q, r, q_det, r_det, found, sc)
         seed = found
+
+    def finish(name: str) -> JointEstimate:
+        """The estimate with prior ``name`` as fitted: its steps over the whole record,
+        the start, the sizes at the final intensities, the smoother and the bands."""
+        prob, q, r, q_det, r_det, found, _ = fits[name]
+        model = prob.model
+        if jumps and q_given is None and N > n_ml:  # the whole record, with the same detector
+            found = detect(prob, q_det, r_det)
+        if found and prob.gaps:  # the times of the steps next to a gap, from the exact filter
+            found = _gap_step_times(prob, q_det, r_det, found)
+            if not np.array_equal(q, q_det):  # their sizes, if the final intensities reject them
+                found = _refine_near_gaps(prob, q, r, found, alpha, test=True)
+
+        def smoothed(q: np.ndarray, r: float, found: list[Step]) -> tuple:
+            """The start, the steps' sizes at the final intensities, the smoother and the
+            bands' parts, with the likely steps the detector left out taken."""
+            start_cov = prob.correct_start(q, r, as_jumps(found))
+            groups: list[tuple[list[int], np.ndarray]] = []
+            if found:  # sizes the final intensities reject are fitted again, before the smoother
+                test, ss = prob.run(q, r, as_jumps(found), mode="detect")
+                found, groups = _final_sizes(prob, ss, found)
+                refit = _refit_rejected_sizes(ss, test.whitened, found, groups, alpha, model)
+                del test
+                if refit is not None:
+                    found = refit
+                    start_cov = prob.correct_start(q, r, as_jumps(found))
+            out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
+            untaken = _untaken(prob, out, found, alpha)
+            bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups, untaken)
+            taken = None
+            if jumps and q_given is None:
+                taken = _take_likely(prob, out, bands, found, untaken)
+                if taken is not None:  # the likely steps the detector left out, in the estimate
+                    found, groups = _final_sizes(prob, ss, taken)
+                    bands.steps, bands.groups = found, [g for g in groups if len(g[0]) > 1]
+                    bands.untaken = untaken.without_groups_of([s.sample for s in taken])
+            return out, bands, found, taken
+
+        out, bands, found, taken = smoothed(q, r, found)
+        if taken is not None and any(s.sample < n_ml for s in taken):
+            # a step left out of the samples the intensities were fitted on inflated them
+            # (f1's 9-fold on a protocol whose first step came 20 ms after its start): fitted
+            # again with it, and the estimate with them
+            q, r, _ = prob.fit(q, as_jumps(taken), r_fixed, n_ml, step=0.7)
+            del out, bands
+            out, bands, found, _ = smoothed(q, r, taken)
+        lev = slice(N_MUSCLE, N_MUSCLE + N_F)
+        theta = out.smoothed[lev] + bands.time_shift()
+        Tz = model.forces
+        # keep the covariance windows and the innovations only (the means are copied out)
+        light = dataclasses.replace(out, predicted=None, filtered=None, smoothed=None, _context={})
+        bands.est = light
+        forces = model.T @ theta
+        cov = Tz @ out.steady.Ps @ Tz.T
+        # the smoothed states stay; the filtered means and the run's context go before the
+        # bands are summed (on a record of 1e6 samples, some 150 MB fewer at the peak)
+        states, loglik, S_steady = out.smoothed[:N_MUSCLE], out.loglik, np.asarray(out.steady.S)
+        del out
+        rest = np.zeros((N_F, N))  # the components less the detected steps (their staircase)
+        for st in found:
+            rest[:, st.sample] -= st.size
+        np.cumsum(rest, axis=1, out=rest)
+        rest += theta
+        obs = observability(muscle, dt, float(np.sqrt(r)), forces, cov, model.T @ rest)
+        del rest
+        var = bands.variances(model.T)
+        for i, n in enumerate(NODAL_FORCES):
+            var[i] += obs.floor_sd.get(n, 0.0) ** 2
+        return JointEstimate(
+            forces=forces,
+            var=var,
+            cov=cov,
+            states=states,
+            theta=theta,
+            basis=basis,
+            prior=name,
+            intensity=np.asarray(q, dtype=float),
+            noise_sd=float(np.sqrt(r)),
+            loglik=loglik,
+            jumps=[(float(t[s.sample]), s.size) for s in found],
+            steps=found,
+            route="steady-state, exact at gaps" if prob.gaps else "steady-state",
+            hold=model.hold,
+            hold_loglik=holds,
+            prior_scores={k: float(v[6]) for k, v in fits.items() if q_given is None},
+            innovations=light.innovations,
+            innovation_cov=S_steady,
+            observability=obs,
+            dt=dt,
+            t0=float(t[0]),
+            _bands=bands,
+        )
+
+    # the priors' weights: exp(score), normalised (the penalised likelihood approximates
+    # the log evidence); a prior within reach of the leader is averaged with it
+    top = max(v[6] for v in fits.values())
+    raw = {k: float(np.exp(v[6] - top)) for k, v in fits.items()} if len(fits) > 1 else {}
+    weights = {k: w / sum(raw.values()) for k, w in raw.items()}
     name = max(fits, key=lambda k: fits[k][6])
-    prob, q, r, q_det, r_det, found, _ = fits[name]
-    model = prob.model
-    if jumps and q_given is None and N > n_ml:  # the whole record, with the same detector
-        found = detect(prob, q_det, r_det)
-    if found and prob.gaps:  # the times of the steps next to a gap, from the exact filter
-        found = _gap_step_times(prob, q_det, r_det, found)
-        if not np.array_equal(q, q_det):  # their sizes, if the final intensities reject them
-            found = _refine_near_gaps(prob, q, r, found, alpha, test=True)
+    used = [k for k in fits if k != name and weights.get(k, 0.0) >= PRIOR_WEIGHT_CUTOFF]
+    est = finish(name)
+    est.prior_weights = weights
+    if not used:
+        return est
+    return _averaged([(weights[k], est if k == name else finish(k)) for k in (name, *used)])
 
-    def smoothed(q: np.ndarray, r: float, found: list[Step]) -> tuple:
-        """The start, the steps' sizes at the final intensities, the smoother and the
-        bands' parts, with the likely steps the detector left out taken."""
-        start_cov = prob.correct_start(q, r, as_jumps(found))
-        groups: list[tuple[list[int], np.ndarray]] = []
-        if found:  # sizes the final intensities reject are fitted again, before the smoother
-            test, ss = prob.run(q, r, as_jumps(found), mode="detect")
-            found, groups = _final_sizes(prob, ss, found)
-            refit = _refit_rejected_sizes(ss, test.whitened, found, groups, alpha, model)
-            del test
-            if refit is not None:
-                found = refit
-                start_cov = prob.correct_start(q, r, as_jumps(found))
-        out, ss = prob.run(q, r, as_jumps(found), mode="smooth")
-        untaken = _untaken(prob, out, found, alpha)
-        bands = _Bands(model, model.state_space(q, r), out, found, start_cov, groups, untaken)
-        taken = None
-        if jumps and q_given is None:
-            taken = _take_likely(prob, out, bands, found, untaken)
-            if taken is not None:  # the likely steps the detector left out, in the estimate
-                found, groups = _final_sizes(prob, ss, taken)
-                bands.steps, bands.groups = found, [g for g in groups if len(g[0]) > 1]
-                bands.untaken = untaken.without_groups_of([s.sample for s in taken])
-        return out, bands, found, taken
 
-    out, bands, found, taken = smoothed(q, r, found)
-    if taken is not None and any(s.sample < n_ml for s in taken):
-        # a step left out of the samples the intensities were fitted on inflated them
-        # (f1's 9-fold on a protocol whose first step came 20 ms after its start): fitted
-        # again with it, and the estimate with them
-        q, r, _ = prob.fit(q, as_jumps(taken), r_fixed, n_ml, step=0.7)
-        del out, bands
-        out, bands, found, _ = smoothed(q, r, taken)
-    lev = slice(N_MUSCLE, N_MUSCLE + N_F)
-    theta = out.smoothed[lev] + bands.time_shift()
-    Tz = model.forces
-    # keep the covariance windows and the innovations only (the means are copied out)
-    light = dataclasses.replace(out, predicted=None, filtered=None, smoothed=None, _context={})
-    bands.est = light
-    forces = model.T @ theta
-    cov = Tz @ out.steady.Ps @ Tz.T
-    # the smoothed states stay; the filtered means and the run's context go before the
-    # bands are summed (on a record of 1e6 samples, some 150 MB fewer at the peak)
-    states, loglik, S_steady = out.smoothed[:N_MUSCLE], out.loglik, np.asarray(out.steady.S)
-    del out
-    rest = np.zeros((N_F, N))  # the components less the detected steps (their staircase)
-    for st in found:
-        rest[:, st.sample] -= st.size
-    np.cumsum(rest, axis=1, out=rest)
-    rest += theta
-    obs = observability(muscle, dt, float(np.sqrt(r)), forces, cov, model.T @ rest)
-    del rest
-    var = bands.variances(model.T)
-    for i, n in enumerate(NODAL_FORCES):
-        var[i] += obs.floor_sd.get(n, 0.0) ** 2
-    return JointEstimate(
+def _averaged(parts: list[tuple[float, JointEstimate]]) -> JointEstimate:
+    """The average of the estimates of several priors, ``parts`` (weight, estimate) with
+    the leader first: means weighted, variances by the law of total variance (each
+    prior's own plus the spread of the means); the rest (steps, intensities,
+    innovations, observability) is the leader's."""
+    total = sum(w for w, _ in parts)
+    w = [x / total for x, _ in parts]
+    ests = [e for _, e in parts]
+
+    def mean(attr: str) -> np.ndarray:
+        return sum(wi * getattr(e, attr) for wi, e in zip(w, ests, strict=True))
+
+    forces = mean("forces")
+    var = sum(wi * (e.var + (e.forces - forces) ** 2) for wi, e in zip(w, ests, strict=True))
+    return dataclasses.replace(
+        ests[0],
         forces=forces,
         var=var,
-        cov=cov,
-        states=states,
-        theta=theta,
-        basis=basis,
-        prior=name,
-        intensity=np.asarray(q, dtype=float),
-        noise_sd=float(np.sqrt(r)),
-        loglik=loglik,
-        jumps=[(float(t[s.sample]), s.size) for s in found],
-        steps=found,
-        route="steady-state, exact at gaps" if prob.gaps else "steady-state",
-        hold=model.hold,
-        hold_loglik=holds,
-        prior_scores={k: float(v[6]) for k, v in fits.items() if q_given is None},
-        innovations=light.innovations,
-        innovation_cov=S_steady,
-        observability=obs,
-        dt=dt,
-        t0=float(t[0]),
-        _bands=bands,
+        theta=mean("theta"),
+        states=mean("states"),
+        _mixture=tuple(zip(w, ests, strict=True)),
     )
 
 
@@ -1729,9 +1793,10 @@ def resmooth(
 ) -> np.ndarray:
     """Nodal forces of the smoother for another muscle, everything else as in ``est``.
 
-    The prior, its intensities, the marker noise and the steps (times and sizes) of
-    ``est`` are kept; the start offset is fitted again. Used to propagate the
-    uncertainty of the parameters into the forces.
+    The prior (the leading one where two are averaged), its intensities, the marker
+    noise and the steps (times and sizes) of ``est`` are kept; the start offset is
+    fitted again. Used to propagate the uncertainty of the parameters into the forces,
+    as the difference of two such smoothers.
 
     Parameters
     ----------
