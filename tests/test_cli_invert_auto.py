@@ -74,3 +74,23 @@ def test_the_sidecar_lists_the_detected_steps(files, capsys):
         assert row["stepped"] == ref["stepped"]
         for key in ("time_s", "time_sd_samples", "f1", "f4", "sd_f1"):
             assert row[key] == pytest.approx(ref[key], rel=1e-12, abs=1e-15)
+
+
+def test_the_sidecar_keeps_the_notes_the_prior_and_the_hold(files, capsys):
+    # A user's trial: the CSV's sidecar kept the warnings but not the notes, so a reader
+    # of the file alone could not see which prior (or average of priors) and which hold
+    # of P_ext the forces came from. The truth: the same invert run from Python, with the
+    # model the command line chose (it says why on its own line).
+    import json
+
+    from myochain import Muscle, read_recording
+    from myochain.forces import invert
+
+    out = files["dir"] / "notes.csv"
+    _run(["invert", files["markers"], "--out", str(out)], capsys)
+    side = json.loads((files["dir"] / "notes.csv.json").read_text())["metadata"]
+    res = invert(Muscle(), read_recording(files["markers"]), "joint")
+    assert side["notes"] == list(res.notes) and side["notes"]
+    assert side["model_reason"].startswith("auto: ")
+    assert side["prior"] == res.joint.prior and side["hold"] == res.joint.hold
+    assert side["prior_weights"] == pytest.approx(res.joint.prior_weights, rel=1e-12)

@@ -118,5 +118,5 @@ def test_invert_names_the_prior_averaged_in() -> None:
     t, Y, P, _ = _steps(*TIES[0])
     rec = Recording(t, {**{f"x{k}": Y[k] for k in range(5)}, "P_ext": P})
     res = invert(Muscle(OWN), rec, kernel_residual=False)
-    line = next(n for n in res.notes if n.startswith("averaged with the prior"))
-    assert "random-walk weight 0.18" in line and "1.5 nats behind" in line
+    line = next(n for n in res.notes if n.startswith("averaged with the random-walk prior"))
+    assert "weight 0.18" in line and "log-likelihood 1.5 below" in line

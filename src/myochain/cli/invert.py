@@ -102,18 +102,25 @@ def run(args: argparse.Namespace) -> int:
             "model": model,
             "kinematics": result.kinematics,
         }
+        if why:
+            meta["model_reason"] = why
         if result.closure:
             meta["closure"] = result.closure
         if result.balance is not None:
             meta["balanced test p"] = float(result.balance.p_value)
         if result.initial_state is not None:  # verify starts its simulation there
             meta["initial_state"] = [float(v) for v in result.initial_state]
-        if result.joint is not None:  # the detected steps, one record each
+        if result.joint is not None:  # the prior(s), the hold and the detected steps
+            meta["prior"] = result.joint.prior
+            if result.joint.prior_weights:
+                meta["prior_weights"] = {k: float(v) for k, v in result.joint.prior_weights.items()}
+            meta["hold"] = result.joint.hold
             meta["steps"] = [
                 {k: v if isinstance(v, str) else float(v) for k, v in row.items()}
                 for row in result.joint.steps_frame().to_dict(orient="records")
             ]
-        meta["warnings"] = list(result.warnings)  # (they travel with the file)
+        meta["notes"] = list(result.notes)  # (they travel with the file, as the warnings)
+        meta["warnings"] = list(result.warnings)
         write_csv(args.out, result.to_pandas(), metadata=meta)
     if why:
         print(f"model: {model} ({why})")

@@ -324,12 +324,13 @@ def _prior_note(est: Any) -> str:
     if not mixed:
         return ""
     gaps = ", ".join(
-        f"{k} weight {w:.2g}, {est.prior_scores[est.prior] - est.prior_scores[k]:.1f} nats behind"
+        f"the {k} prior (weight {w:.2g}: its penalised log-likelihood "
+        f"{est.prior_scores[est.prior] - est.prior_scores[k]:.1f} below)"
         for k, w in mixed.items()
     )
     return (
-        f"averaged with the prior the data cannot rule out ({gaps}; penalised likelihood): "
-        "the forces are the weighted mean, the bands include the spread between the priors"
+        f"averaged with {gaps}: the forces are the weighted mean of the two estimates, "
+        "the bands include the spread between them; the line above is the leading prior's"
     )
 
 
