@@ -202,9 +202,11 @@ class JointEstimate:
     Attributes
     ----------
     forces : numpy.ndarray, shape (4, N)
-        Smoothed nodal forces ``f1..f4`` in N (the mean over the step-time posteriors).
+        Smoothed nodal forces ``f1..f4`` in N (the mean over the step-time posteriors,
+        and over the priors averaged: :attr:`prior_weights`).
     var : numpy.ndarray, shape (4, N)
-        Their variances per sample (N^2), steps' sizes and times included.
+        Their variances per sample (N^2), steps' sizes and times included (and the
+        spread between the priors averaged).
     cov : numpy.ndarray, shape (4, 4)
         Steady-state smoothed covariance of the nodal forces (N^2), interior of the record
         away from steps.
