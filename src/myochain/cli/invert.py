@@ -21,8 +21,9 @@ DESCRIPTION = (
     "columns without sd_ columns are taken as exact (a simulation); with them (the "
     "output of 'myochain smooth') as estimates with their uncertainty. Writes t, f1..f4, "
     "the element forces and sd_ columns where known (N); the file's JSON sidecar keeps the "
-    "warnings and, for the joint model, the detected steps (time, its sd, what stepped, "
-    "each nodal force's step and its sd)."
+    "notes, the warnings, why the model was chosen and, for the joint model, the prior "
+    "(and the weights of the priors averaged), the hold of P_ext and the detected steps "
+    "(time, its sd, what stepped, each nodal force's step and its sd)."
 )
 
 
