@@ -269,11 +269,15 @@ def augmented_model(
         Aa[N_MUSCLE : N_MUSCLE + N_F, N_MUSCLE + N_F :] = np.eye(N_F)
     Ba = np.zeros((nz, 1))
     Ba[:N_MUSCLE, 0] = B[:, 0]
-    # the force components are held over an interval either way (their own prior); only
-    # P_ext's input matrix depends on the hold
-    Ad = discretize(Aa, Ba, dt, "zoh").Ad
-    d = discretize(Aa, Ba, dt, hold)
-    G = d.Bd0 if hold == "zoh" else np.hstack([d.Bd0, d.Bd1])
+    # the force components are states (their own prior), so only P_ext's input matrix
+    # depends on the hold; the transition is the held discretisation's for both holds
+    held = discretize(Aa, Ba, dt, "zoh")
+    if hold == "zoh":
+        G = held.Bd0
+    else:
+        d = discretize(Aa, Ba, dt, hold)
+        G = np.hstack([d.Bd0, d.Bd1])
+    Ad = held.Ad
     H = np.zeros((5, nz))
     H[:, :5] = np.eye(5)
     Ej = np.zeros((nz, N_F))

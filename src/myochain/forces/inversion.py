@@ -51,7 +51,7 @@ from .augmented import INTENSITY_UNITS
 from .balance import MIN_STRETCH, balance_test, complete_stretch
 from .closures import element_map, emg_closure, emg_envelope, least_imbalance
 from .innovations import check_innovations
-from .joint import HOLD_MARGIN, PRIOR_WEIGHT_CUTOFF, JointOptions
+from .joint import HOLD_MARGIN, JointOptions
 from .nodal import balanced_least_squares, nodal_forces_from_kinematics, unbalanced_rank
 from .quality import balance_contradiction, parameter_quality, parameter_variance
 from .result import InternalForces
@@ -318,9 +318,7 @@ def _hold_note(est: Any) -> str:
 
 def _prior_note(est: Any) -> str:
     """Which priors the joint estimate averaged, and why (empty when one alone is used)."""
-    mixed = {
-        k: w for k, w in est.prior_weights.items() if k != est.prior and w >= PRIOR_WEIGHT_CUTOFF
-    }
+    mixed = est.averaged
     if not mixed:
         return ""
     gaps = ", ".join(

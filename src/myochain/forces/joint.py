@@ -454,6 +454,12 @@ class JointEstimate:
         )
 
     @property
+    def averaged(self) -> dict[str, float]:
+        """The priors averaged with the leading one and their weights
+        (:attr:`prior_weights`); empty when the leader is used alone."""
+        return {e.prior: self.prior_weights[e.prior] for _, e in self._mixture[1:]}
+
+    @property
     def sd(self) -> np.ndarray:
         """Standard deviations of ``f1..f4`` per sample, shape (4, N), N."""
         return np.sqrt(np.clip(self.var, 0.0, None))
