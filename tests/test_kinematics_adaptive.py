@@ -21,8 +21,12 @@ from myochain.kinematics.selection import (
 )
 
 STATIONARY = ("white-jerk", "constant-acceleration", "white-snap", "auto")
-LOW, HIGH = 1e-3, 1e-2  # noise sd as a fraction of the displacement range
-GRID = [(k, fs, noise) for k in KINDS for fs in (200, 500) for noise in (LOW, HIGH)]
+# Noise sd as a fraction of the displacement range: the test set is LOW and MID, where the
+# transients show in the markers; at HIGH the load step is buried (every model, adaptive or
+# stationary, is 65-80 % off in acceleration) and the records are a check that the default
+# does not lose much where nothing can be gained.
+LOW, MID, HIGH = 1e-3, 3e-3, 1e-2
+GRID = [(k, fs, noise) for k in KINDS for fs in (200, 500) for noise in (LOW, MID, HIGH)]
 FAST = {("impact", 200, LOW), ("release", 200, LOW)}
 
 
@@ -187,15 +191,21 @@ def test_selected_inverse_is_the_inverse() -> None:
 
 
 #: Measured margins of the default over the best stationary model (points of %RMSE,
-#: stationary minus default) at 200 and 500 Hz, low noise: impact 12.3 and 17.6, load
-#: step 3.7 and 4.4, release 1.8 and 1.9. At the high noise the burst is buried in the
-#: noise: impact 3.3 and 5.1, load step 1.5 and -0.06, release 0.1 and 0.8 (the default
-#: keeps the adaptive model on all twelve records: no stationary model predicts the
-#: held-out samples better by more than two standard errors).
-MARGIN_LOW = {"impact": 6.0, "force step": 1.8, "release": 0.9}
-#: How much worse than the best stationary model the default may be at the high noise:
-#: the margin there has the sign of the seed (over the same kinds, seeds 1-7 at 200, 300
-#: and 500 Hz, the default lost on 4 of 30 such records, by 0.23-0.93 points).
+#: stationary minus default) at 200 and 500 Hz. LOW: impact 12.3 and 17.6, load step 3.7
+#: and 4.4, release 1.8 and 1.9. MID: impact 11.0 and 9.1, load step 2.1 and 0.73,
+#: release 1.5 and 2.8. Asserted: half the smaller of the two per kind and level. On
+#: seeds 1-7 and at 300 Hz too (144 records at LOW and MID, kept out of the test) the
+#: default was better on every one, by at least 0.90 (LOW) and 0.55 points (MID).
+MARGIN = {
+    LOW: {"impact": 6.0, "force step": 1.8, "release": 0.9},
+    MID: {"impact": 4.5, "force step": 0.36, "release": 0.75},
+}
+#: How much worse than the best stationary model the default may be at HIGH: there the
+#: margin has the sign of the seed (measured here: impact 3.3 and 5.1 better, load step 1.5
+#: better and 0.06 worse, release 0.1 and 0.8 better; over seeds 0-7 at 200, 300 and
+#: 500 Hz the default lost on 9 of 72 such records, 7 of them load steps, by 0.06-4.1
+#: points, the worst a load step at 300 Hz where white jerk, which the held-out scores
+#: cannot tell from white snap at that noise, is the better smoother).
 BOUND_HIGH = 1.5
 
 
@@ -204,24 +214,28 @@ def test_default_follows_transients(case: tuple[str, int, float]) -> None:
     # Truth from an independent route per kind (tests/_transients.py). Reference: the
     # best stationary model for that record (white-jerk, constant-acceleration,
     # white-snap or their likelihood average, whichever is best in hindsight). Asserted:
-    # at the low noise the default beats it by half the smallest margin measured for
-    # that kind (MARGIN_LOW); at the high noise it is never worse by more than
-    # BOUND_HIGH (measured at most 0.06 here, 0.93 on other seeds).
+    # on the test set (LOW, MID) the default beats it by MARGIN; at HIGH it is never
+    # worse by more than BOUND_HIGH.
     c = _case(*case)
-    if case[2] == LOW:
-        assert c["default"] <= c["stationary"] - MARGIN_LOW[case[0]]
+    if case[2] in MARGIN:
+        assert c["default"] <= c["stationary"] - MARGIN[case[2]][case[0]]
     else:
         assert c["default"] <= c["stationary"] + BOUND_HIGH
 
 
 @pytest.mark.slow
 def test_acceleration_band_covers_at_its_rate_on_the_test_set() -> None:
-    # +-2 sd is a 95 % band; pooled over the twelve records (several thousand samples,
-    # strongly correlated) the share inside must lie in 90-99 %; measured 95.1 %.
-    inside = np.concatenate([_case(*c)["inside"] for c in GRID])
-    assert 0.90 <= inside.mean() <= 0.99
-    # No record far off: the worst measured 0.81 (the load step at 200 Hz in the high
-    # noise, where every model rounds the step over tens of milliseconds).
+    # +-2 sd is a 95 % band; pooled over the test set's twelve records (LOW, MID: several
+    # thousand samples, strongly correlated) the share inside must lie in 90-99 %;
+    # measured 97.5 %. With the six HIGH records too: measured 95.7 %.
+    test_set = [c for c in GRID if c[2] in MARGIN]
+    for cases in (test_set, GRID):
+        inside = np.concatenate([_case(*c)["inside"] for c in cases])
+        assert 0.90 <= inside.mean() <= 0.99
+    # No record far off: the worst measured 0.93 on the test set (the load step at 500 Hz,
+    # MID) and 0.81 at HIGH (the load step at 200 Hz, where every model rounds the buried
+    # step over tens of milliseconds and the band does not cover that bias).
+    assert min(_case(*c)["inside"].mean() for c in test_set) >= 0.90
     assert min(_case(*c)["inside"].mean() for c in GRID) >= 0.80
 
 
