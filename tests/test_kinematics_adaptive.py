@@ -288,7 +288,11 @@ def test_selection_weighs_the_models_when_a_stationary_one_predicts_better() -> 
     for k, v in raw.items():
         assert c.model_weights[k] == pytest.approx(v / sum(raw.values()), rel=1e-12, abs=1e-300)
     assert c.choice().startswith(f"chose {c.best_model} (weight")
-    assert "predicts better than the adaptive one by more than 2 standard errors" in c.choice()
+    # The line names the models ahead by more than two standard errors, and only them.
+    ahead = [k for k, (d, se) in c.preference.items() if d > PREFERENCE_SE * se]
+    verb = "predicts" if len(ahead) == 1 else "predict"
+    phrase = f"; {' and '.join(ahead)} {verb} better than the adaptive one by more than 2"
+    assert ahead and phrase in c.choice()
 
 
 def test_adaptive_is_kept_unless_clearly_out_predicted() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -108,6 +110,10 @@ def test_smooth_takes_a_record_of_one_displacement(tmp_path, name) -> None:  # n
     err = rec[a] - a_true
     assert np.sqrt(np.mean(err**2)) <= 0.02 * np.sqrt(np.mean(a_true**2))
     assert np.mean(np.abs(err) <= 2 * rec[f"sd_{a}"]) >= 0.9
+    # The sidecar gives every column its SI unit, whatever the marker's name.
+    units = json.loads((tmp_path / "one_kin.csv.json").read_text(encoding="utf-8"))["units"]
+    expected = {"t": "s", name: "m", xs: "m", v: "m/s", a: "m/s^2"}
+    assert units == expected | {f"sd_{k}": u for k, u in expected.items() if k not in ("t", name)}
 
 
 def test_default_takes_any_spacing_and_an_intensity_means_white_jerk(recording, tmp_path) -> None:  # noqa: ANN001

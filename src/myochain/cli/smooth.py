@@ -69,7 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     check_figure_path(args.plot)
     from ..io import write_csv
-    from ..io.kinematic_columns import smoothed_recording
+    from ..io.kinematic_columns import kinematic_units, smoothed_recording
     from ..io.readers import recording_format
     from ..kinematics import estimate_kinematics
     from ..signals import POSITIONS
@@ -93,7 +93,12 @@ def run(args: argparse.Namespace) -> int:
         out = smoothed_recording(
             rec, res, {"myochain": "smooth", "source": args.recording, **res.metadata()}
         )
-        write_csv(args.out, {"t": out.t, **out.columns}, metadata=out.metadata)
+        write_csv(
+            args.out,
+            {"t": out.t, **out.columns},
+            metadata=out.metadata,
+            units=kinematic_units(res.names),
+        )
     print(res.summary())  # with model="select", its second line is what was chosen and why
     print(f"wrote {args.out}: {out.t.size} samples x {len(out.columns) + 1} columns")
     if args.plot:

@@ -16,6 +16,7 @@ name of one of these (e.g. the exact ``v0`` of a simulation) is kept as ``input_
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -29,6 +30,7 @@ __all__ = [
     "EstimatedKinematics",
     "derivatives_kind",
     "estimated_kinematics",
+    "kinematic_units",
     "smoothed_recording",
 ]
 
@@ -115,6 +117,28 @@ def estimated_kinematics(rec: Recording) -> EstimatedKinematics | None:
         _stack(rec, tuple(f"sd_{n}" for n in VELOCITIES)),
         _stack(rec, tuple(f"sd_{n}" for n in ACCELERATIONS)),
     )
+
+
+def kinematic_units(markers: Sequence[str]) -> dict[str, str]:
+    """SI units of the columns :func:`smoothed_recording` writes for markers of any name.
+
+    Parameters
+    ----------
+    markers : sequence of str
+        The markers' names (positions in m).
+
+    Returns
+    -------
+    dict of str to str
+        The unit of each marker, of its smoothed position, velocity and acceleration
+        and of their ``sd_`` columns, e.g. ``{"disp": "m", "a_disp": "m/s^2", ...}``.
+    """
+    out: dict[str, str] = {}
+    for m in markers:
+        v, a = derivative_names(m)
+        for name, unit in ((m, "m"), (smoothed_name(m), "m"), (v, "m/s"), (a, "m/s^2")):
+            out[name] = out[f"sd_{name}"] = unit
+    return out
 
 
 def smoothed_recording(

@@ -386,6 +386,7 @@ def write_csv(
     table: Mapping[str, Any],
     *,
     metadata: Mapping[str, Any] | None = None,
+    units: Mapping[str, str] | None = None,
 ) -> None:
     """Write columns to a plain CSV file at full precision, completely or not at all.
 
@@ -401,6 +402,9 @@ def write_csv(
         Written to the sidecar ``<path>.json`` with the columns, their units and the row
         count (:mod:`myochain.io.sidecar`). Without it no sidecar is written, and an
         earlier sidecar of ``path`` is removed so that it cannot describe the new file.
+    units : mapping of str to str, optional
+        Units, for the sidecar, of columns the signal naming does not know
+        (:func:`myochain.io.sidecar.sidecar_document`).
     """
     names = [str(k) for k in table.keys()]
     broken = [n for n in names if "\n" in n or "\r" in n]
@@ -429,4 +433,4 @@ def write_csv(
         with contextlib.suppress(FileNotFoundError):
             os.unlink(side)
     else:
-        atomic_write_text(side, sidecar_document(path, names, rows, metadata))
+        atomic_write_text(side, sidecar_document(path, names, rows, metadata, units))

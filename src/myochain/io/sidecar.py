@@ -65,7 +65,11 @@ def sidecar_path(path: str | os.PathLike[str]) -> str:
 
 
 def sidecar_document(
-    path: str | os.PathLike[str], columns: Sequence[str], rows: int, metadata: Mapping[str, Any]
+    path: str | os.PathLike[str],
+    columns: Sequence[str],
+    rows: int,
+    metadata: Mapping[str, Any],
+    units: Mapping[str, str] | None = None,
 ) -> str:
     """The JSON text of the sidecar of a CSV file.
 
@@ -79,6 +83,9 @@ def sidecar_document(
         Its number of data rows.
     metadata : mapping
         Free-form metadata (anything :func:`myochain.io.to_jsonable` accepts).
+    units : mapping of str to str, optional
+        Units of columns the signal naming does not know (e.g. a marker ``disp`` and its
+        derivatives); a known signal keeps its own unit.
 
     Returns
     -------
@@ -86,7 +93,9 @@ def sidecar_document(
     """
     from .jsonio import to_jsonable
 
-    units = {c: unit_of(c) for c in columns if unit_of(c)}
+    given = dict(units or {})
+    units = {c: unit_of(c) or given.get(c, "") for c in columns}
+    units = {c: u for c, u in units.items() if u}
     doc = {
         "format": SIDECAR_FORMAT,
         "version": 1,

@@ -219,10 +219,11 @@ class KinematicsResult:
         str
             E.g. ``"chose adaptive by held-out prediction: no stationary model predicts
             every other sample from the rest better by more than 2 standard errors
-            (...)"``, or ``"chose white-snap (weight 1) by held-out prediction (...; a
-            stationary model predicts better than the adaptive one by more than 2
-            standard errors (...))"`` with the weights of the others above 5e-4; for
-            another model just the model's name.
+            (...)"``, or ``"chose white-snap (weight 1) by held-out prediction (...;
+            white-snap predicts better than the adaptive one by more than 2 standard
+            errors (...))"`` with the weights of the others above 5e-4 and the names of
+            the models ahead by more than 2 standard errors; for another model just the
+            model's name.
         """
         if not self.selection:
             if self.reason:
@@ -246,11 +247,12 @@ class KinematicsResult:
                 f"errors (its log density minus the adaptive model's, nats: {margins})"
                 f"{dropped}"
             )
+        ahead = [k for k, (d, se) in self.preference.items() if d > PREFERENCE_SE * se]
         against = (
-            f"; a stationary model predicts better than the adaptive one by more than "
-            f"{PREFERENCE_SE:g} standard errors (log density minus the adaptive model's: "
-            f"{margins})"
-            if margins
+            f"; {' and '.join(ahead)} {'predicts' if len(ahead) == 1 else 'predict'} better "
+            f"than the adaptive one by more than {PREFERENCE_SE:g} standard errors (log "
+            f"density minus the adaptive model's: {margins})"
+            if ahead
             else ""
         )
         return (
@@ -273,7 +275,7 @@ class KinematicsResult:
                 )
             )
         if len(self.model_weights) > 1:
-            lines.append(f"noise levels below: the best model, {self.best_model}")
+            lines.append(f"per marker, the fit of the model of largest weight ({self.best_model}):")
         what = "median interval intensity" if self.best_model == "adaptive" else "intensity"
         for i, name in enumerate(self.names):
             lines.append(
