@@ -193,9 +193,10 @@ def test_selected_inverse_is_the_inverse() -> None:
 #: Measured margins of the default over the best stationary model (points of %RMSE,
 #: stationary minus default) at 200 and 500 Hz. LOW: impact 12.3 and 17.6, load step 3.7
 #: and 4.4, release 1.8 and 1.9. MID: impact 11.0 and 9.1, load step 2.1 and 0.73,
-#: release 1.5 and 2.8. Asserted: half the smaller of the two per kind and level. On
-#: seeds 1-7 and at 300 Hz too (144 records at LOW and MID, kept out of the test) the
-#: default was better on every one, by at least 0.90 (LOW) and 0.55 points (MID).
+#: release 1.5 and 2.8. Asserted: half the smaller of the two per kind and level. Over
+#: seeds 0-7 at 200, 300 and 500 Hz (144 records at LOW and MID, 132 of them kept out of
+#: the test) the default was better on every one, by at least 0.90 (LOW) and 0.55 points
+#: (MID).
 MARGIN = {
     LOW: {"impact": 6.0, "force step": 1.8, "release": 0.9},
     MID: {"impact": 4.5, "force step": 0.36, "release": 0.75},
