@@ -93,16 +93,15 @@ def sidecar_document(
     """
     from .jsonio import to_jsonable
 
-    given = dict(units or {})
-    units = {c: unit_of(c) or given.get(c, "") for c in columns}
-    units = {c: u for c, u in units.items() if u}
+    given = units or {}
+    known = {c: u for c in columns if (u := unit_of(c) or given.get(c, ""))}
     doc = {
         "format": SIDECAR_FORMAT,
         "version": 1,
         "csv": os.path.basename(os.fspath(path)),
         "rows": int(rows),
         "columns": list(columns),
-        "units": units,
+        "units": known,
         "metadata": to_jsonable(dict(metadata)),
     }
     return json.dumps(doc, indent=2, allow_nan=True) + "\n"

@@ -10,7 +10,7 @@ import numpy as np
 from .._plotting import plot_doc
 from ..errors import ParameterError, ParameterTypeError, SignalNameError
 from ..signals import derivative_names
-from .selection import PREFERENCE_SE
+from .selection import PREFERENCE_SE, ahead_of_adaptive
 
 __all__ = ["KinematicsResult", "derivative_names", "kinematics_arrays"]
 
@@ -247,7 +247,7 @@ class KinematicsResult:
                 f"errors (its log density minus the adaptive model's, nats: {margins})"
                 f"{dropped}"
             )
-        ahead = [k for k, (d, se) in self.preference.items() if d > PREFERENCE_SE * se]
+        ahead = ahead_of_adaptive(self.preference)
         against = (
             f"; {' and '.join(ahead)} {'predicts' if len(ahead) == 1 else 'predict'} better "
             f"than the adaptive one by more than {PREFERENCE_SE:g} standard errors (log "

@@ -58,6 +58,7 @@ from .pool import map_threads
 __all__ = [
     "held_out_log_densities",
     "prefer_adaptive",
+    "ahead_of_adaptive",
     "PREFERENCE_SE",
     "held_out_predictions",
     "prediction_groups",
@@ -168,8 +169,24 @@ def prefer_adaptive(
         d = d[~np.isnan(d)]
         se = float(np.sqrt(d.size) * np.std(d)) if d.size > 1 else float("inf")
         margins[name] = (float(np.sum(d)), se)
-    keep = all(diff <= PREFERENCE_SE * se for diff, se in margins.values())
-    return keep, margins
+    return not ahead_of_adaptive(margins), margins
+
+
+def ahead_of_adaptive(margins: Mapping[str, tuple[float, float]]) -> list[str]:
+    """The candidates that predict better than the adaptive model by more than
+    :data:`PREFERENCE_SE` standard errors.
+
+    Parameters
+    ----------
+    margins : mapping of str to (float, float)
+        The margins of :func:`prefer_adaptive` (nats).
+
+    Returns
+    -------
+    list of str
+        Their names, in the order of ``margins``; empty when the adaptive model is kept.
+    """
+    return [name for name, (diff, se) in margins.items() if diff > PREFERENCE_SE * se]
 
 
 def _jeffreys(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:
