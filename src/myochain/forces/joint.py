@@ -1238,6 +1238,7 @@ class _Bands:
         self.Tz[:, lev] = np.eye(N_F)
         self._moments: tuple[np.ndarray, np.ndarray] | None = None
         self._positions: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.intp), np.zeros(0, bool))
+        self._end_responses: dict[int, tuple[int, np.ndarray]] = {}
 
     def time_shift(self) -> np.ndarray:
         """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""
@@ -1332,6 +1333,33 @@ class _Bands:
             var[:, lo : lo + R.shape[0]] += w * (R * R).T
         return var
 
+    def step_response(self, k: int) -> tuple[int, np.ndarray]:
+        """The smoothed components' response to a unit size error in each component of a
+        step at sample ``k``: ``(lo, X)``, ``X`` of shape (samples from ``lo``, 4, 4)
+        (component, size's component).
+
+        Away from the record's end it is the two-sided :attr:`A`. Within two signatures
+        of the end, from the step on, it is the smoother's own (:meth:`response`): with
+        no data after the end a size error stays in the estimate to the last sample, and
+        :attr:`A` credits the step with data that are not there (on records of 0.5 s at
+        1 kHz, f4 kept 0.8-1.1 of a unit error of its step at the end, against 0.7-0.77
+        from :attr:`A`; 0.4 of an error in P3, against 0.07). Before the step it stays
+        :attr:`A`: the smoother's own response there, run from a fixed start, leaves out
+        the start's refit with the sizes, and with it the bands of f4 on records of
+        unbalanced steps covered 84-87 % of the samples, against 93-98 % with :attr:`A`.
+        """
+        L, N = self.L, self.N
+        lo = max(0, k - L)
+        if k + 2 * L < N:
+            return lo, self.A[lo - k + L : min(N, k + L + 1) - k + L]
+        if k not in self._end_responses:
+            lev = slice(N_MUSCLE, N_MUSCLE + N_F)
+            dz = np.zeros(self.model.n_states)
+            X = np.stack([self.response(k, e, dz)[1][:, lev] for e in np.eye(N_F)], axis=2)
+            X[: k - lo] = self.A[lo - k + L : L]
+            self._end_responses[k] = lo, X
+        return self._end_responses[k]
+
     def variances(self, M: np.ndarray) -> np.ndarray:
         """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""
         var = self.est.variances("smoothed", M @ self.Tz)
@@ -1342,6 +1370,11 @@ class _Bands:
         kernels: dict[int, np.ndarray] = {}  # per size covariance (steps may share one)
         for s in self.steps:
             k = s.sample
+            if k + 2 * L >= N:  # near the end: the smoother's own response
+                lo, X = self.step_response(k)
+                MX = M @ X
+                var[:, lo : lo + X.shape[0]] += np.einsum("tmc,cd,tmd->mt", MX, s.cov, MX)
+                continue
             lo, hi = max(0, k - L), min(N, k + L + 1)
             key = id(s.cov)
             if key not in kernels:  # the size's covariance over the whole response
@@ -1351,15 +1384,15 @@ class _Bands:
         var += self.untaken_variances(M)
         for members, cov in self.groups:  # the covariances between the sizes of two steps
             for a, i in enumerate(members):
-                ki = self.steps[i].sample
+                lo_i, Xi = self.step_response(self.steps[i].sample)
                 for b in range(a + 1, len(members)):
-                    kj = self.steps[members[b]].sample
-                    lo, hi = max(0, kj - L), min(N, ki + L + 1)
-                    if lo >= hi:
+                    lo_j, Xj = self.step_response(self.steps[members[b]].sample)
+                    lo, hi = max(lo_i, lo_j), min(lo_i + Xi.shape[0], lo_j + Xj.shape[0])
+                    if lo >= hi:  # (the members in time order: the later ones are further)
                         break
                     cij = cov[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)]
-                    si = MA[lo - ki + L : hi - ki + L]
-                    sj = MA[lo - kj + L : hi - kj + L]
+                    si = M @ Xi[lo - lo_i : hi - lo_i]
+                    sj = M @ Xj[lo - lo_j : hi - lo_j]
                     var[:, lo:hi] += 2.0 * np.einsum("tmc,cd,tmd->mt", si, cij, sj)
         n0 = self.A0.shape[0]
         MA0 = M @ self.A0[:n0]
