@@ -1333,10 +1333,11 @@ class _Bands:
             var[:, lo : lo + R.shape[0]] += w * (R * R).T
         return var
 
-    def step_response(self, k: int) -> tuple[int, np.ndarray]:
-        """The smoothed components' response to a unit size error in each component of a
-        step at sample ``k``: ``(lo, X)``, ``X`` of shape (samples from ``lo``, 4, 4)
-        (component, size's component).
+    def step_response(self, k: int, B: np.ndarray) -> tuple[int, np.ndarray]:
+        """The smoothed components' response to a size error of a step at sample ``k``
+        along its directions ``B`` (4, m): ``(lo, X)``, ``X`` of shape (samples from
+        ``lo``, 4, 4) (component, size's component), exact for size errors in the span
+        of ``B`` (the sizes' covariances lie in it).
 
         Away from the record's end it is the two-sided :attr:`A`. Within two signatures
         of the end, from the step on, it is the smoother's own (:meth:`response`): with
@@ -1352,10 +1353,11 @@ class _Bands:
         lo = max(0, k - L)
         if k + 2 * L < N:
             return lo, self.A[lo - k + L : min(N, k + L + 1) - k + L]
-        if k not in self._end_responses:
+        if k not in self._end_responses:  # one smoother run per direction
             lev = slice(N_MUSCLE, N_MUSCLE + N_F)
             dz = np.zeros(self.model.n_states)
-            X = np.stack([self.response(k, e, dz)[1][:, lev] for e in np.eye(N_F)], axis=2)
+            XB = np.stack([self.response(k, u, dz)[1][:, lev] for u in B.T], axis=2)
+            X = XB @ np.linalg.pinv(B)
             X[: k - lo] = self.A[lo - k + L : L]
             self._end_responses[k] = lo, X
         return self._end_responses[k]
@@ -1368,12 +1370,25 @@ class _Bands:
         flat = MA.reshape(-1, MA.shape[2])
         ones = np.ones(MA.shape[2])
         kernels: dict[int, np.ndarray] = {}  # per size covariance (steps may share one)
+        ends: dict[int, tuple[int, np.ndarray]] = {}
+
+        def of(s: Step) -> tuple[int, np.ndarray]:
+            """The response of ``M theta`` to the size of step ``s``: from its first
+            sample, (samples, m, 4)."""
+            k = s.sample
+            if k + 2 * L < N:
+                lo = max(0, k - L)
+                return lo, MA[lo - k + L : min(N, k + L + 1) - k + L]
+            if k not in ends:
+                lo, X = self.step_response(k, s.directions)
+                ends[k] = lo, M @ X
+            return ends[k]
+
         for s in self.steps:
             k = s.sample
             if k + 2 * L >= N:  # near the end: the smoother's own response
-                lo, X = self.step_response(k)
-                MX = M @ X
-                var[:, lo : lo + X.shape[0]] += np.einsum("tmc,cd,tmd->mt", MX, s.cov, MX)
+                lo, MX = of(s)
+                var[:, lo : lo + MX.shape[0]] += np.einsum("tmc,cd,tmd->mt", MX, s.cov, MX)
                 continue
             lo, hi = max(0, k - L), min(N, k + L + 1)
             key = id(s.cov)
@@ -1384,16 +1399,16 @@ class _Bands:
         var += self.untaken_variances(M)
         for members, cov in self.groups:  # the covariances between the sizes of two steps
             for a, i in enumerate(members):
-                lo_i, Xi = self.step_response(self.steps[i].sample)
+                lo_i, si = of(self.steps[i])
                 for b in range(a + 1, len(members)):
-                    lo_j, Xj = self.step_response(self.steps[members[b]].sample)
-                    lo, hi = max(lo_i, lo_j), min(lo_i + Xi.shape[0], lo_j + Xj.shape[0])
+                    lo_j, sj = of(self.steps[members[b]])
+                    lo, hi = max(lo_i, lo_j), min(lo_i + si.shape[0], lo_j + sj.shape[0])
                     if lo >= hi:  # (the members in time order: the later ones are further)
                         break
                     cij = cov[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)]
-                    si = M @ Xi[lo - lo_i : hi - lo_i]
-                    sj = M @ Xj[lo - lo_j : hi - lo_j]
-                    var[:, lo:hi] += 2.0 * np.einsum("tmc,cd,tmd->mt", si, cij, sj)
+                    var[:, lo:hi] += 2.0 * np.einsum(
+                        "tmc,cd,tmd->mt", si[lo - lo_i : hi - lo_i], cij, sj[lo - lo_j : hi - lo_j]
+                    )
         n0 = self.A0.shape[0]
         MA0 = M @ self.A0[:n0]
         var[:, :n0] += np.sum((MA0 @ self.start_cov) * MA0, axis=2).T
