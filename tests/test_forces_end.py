@@ -60,3 +60,72 @@ def test_band_after_a_late_step_covers_f4(tails):
     # 95 % band, 0.90.
     pooled = tails.mean(axis=0)
     assert np.all(pooled >= 0.90), pooled
+
+
+def _f4_late_step(params, seed: int, back: int | None):
+    """Markers of a record with a box of P1 and P_ext and, ``back`` samples before its end,
+    P32 switched on (a step of f4 alone, 6 N); none when ``back`` is None."""
+    t = np.arange(round(0.3 / DT)) * DT
+    k = None if back is None else t.size - back
+    inputs = {
+        "P_ext": lambda t: 15.0 * ((t >= 0.04) & (t < 0.2)),
+        "P11": lambda t: 5.0 * ((t >= 0.06) & (t < 0.22)),
+        "P12": lambda t: 5.0 * ((t >= 0.06) & (t < 0.22)),
+        "P32": lambda t: 6.0 * (np.arange(t.size) >= k) if k is not None else 0.0 * t,
+    }
+    res = simulate(Muscle(params), t, {n: f(t) for n, f in inputs.items()})
+    X = np.vstack([res[f"x{k}"] for k in range(5)])
+    noise = np.random.default_rng([seed, 2]).standard_normal(X.shape)
+    return t, X + NOISE_SD * noise, res["P_ext"]
+
+
+@pytest.mark.parametrize("params", [OWN, MuscleParameters.paper()], ids=["own", "paper"])
+def test_end_reach_is_what_the_detector_misses(params):
+    t, Y, P = _f4_late_step(params, 41, None)
+    est = joint_estimate(Muscle(params), t, Y, P)
+    reach = est.end_reach()
+    # f1-f3 show a step within a few samples; f4, next to the stiff tendon, does not
+    # (measured 2-4 and 12-27 samples on three muscles): a note names it alone
+    assert (reach["blind_samples"][["f1", "f2", "f3"]] <= 5).all(), reach
+    blind = int(reach.loc["f4", "blind_samples"])
+    assert 8 <= blind <= 60, reach
+    note = est.end_note()
+    assert note is not None and "f4" in note and "f1" not in note
+    # The independent route, the detector itself: a step of f4 of about the reference
+    # size placed at half the blind span goes undetected at least half the time, one at
+    # twice the span is found. Four noise draws each; measured 0 and 4 of 4 on both
+    # muscles (2 and 3 of 4 at the span itself, where the claim is one half).
+    step = float(reach.loc["f4", "step"])
+    assert 4.0 <= step <= 8.0, step  # the P1 box's 5 N, or the record's range
+
+    def found(back: int, seed: int) -> bool:
+        t, Y, P = _f4_late_step(params, seed, back)
+        e = joint_estimate(Muscle(params), t, Y, P)
+        k = t.size - back
+        return any(
+            abs(s.sample - k) <= 5 and abs((e.steps_frame()["f4"])[i]) >= 3.0
+            for i, s in enumerate(e.steps)
+        )
+
+    inside = sum(found(max(1, blind // 2), seed) for seed in (51, 52, 53, 54))
+    beyond = sum(found(2 * blind, seed) for seed in (51, 52, 53, 54))
+    assert inside <= 2, inside
+    assert beyond >= 3, beyond
+
+
+def test_untaken_advice_is_for_the_nearer_end(monkeypatch):
+    import pandas as pd
+
+    t, Y, P = _f4_late_step(OWN, 41, None)
+    est = joint_estimate(Muscle(OWN), t, Y, P)
+
+    def frame(time):
+        row = {"time_s": time, "probability": 0.8, "stepped": "f3", "f1": 0.0, "f2": 0.0}
+        return lambda: pd.DataFrame([{**row, "f3": 2.5, "f4": 0.0}])
+
+    monkeypatch.setattr(est, "untaken_frame", frame(t[-14]))  # 14 ms before the end
+    late = est.untaken_warning()
+    assert "record longer past the last change" in late and "start the record" not in late
+    monkeypatch.setattr(est, "untaken_frame", frame(t[10]))
+    early = est.untaken_warning()
+    assert "start the record earlier" in early and "record longer" not in early

@@ -312,3 +312,18 @@ def test_spectral_density_is_scipys_welch():
         f, P = _welch_linear(X, 1e3, nper)
         assert np.array_equal(f, f_ref)
         assert np.abs(P - P_ref).max() <= 2e-14 * np.abs(P_ref).max()
+
+
+def test_observability_table_names_a_force_without_size():
+    # f2 and f4 zero in the record (their estimates vary by their noise only): no SNR
+    # limit to give them, and the table says so instead of "0 Hz"
+    from myochain.forces.observability import observability
+
+    rng = np.random.default_rng(3)
+    t = np.arange(2000) * DT
+    f = np.vstack([5 * np.sin(2 * np.pi * t), 0.01 * rng.standard_normal(t.size)] * 2)
+    f[2] = 3 * np.cos(2 * np.pi * t)
+    obs = observability(Muscle(OWN), DT, NOISE, f, np.diag([0.01, 0.01, 0.01, 0.01]) ** 2)
+    rows = {line.split()[0]: line for line in obs.table()[1:]}
+    assert "size within 2 sd" in rows["f2"] and "size within 2 sd" in rows["f4"]
+    assert "size within 2 sd" not in rows["f1"] and "size within 2 sd" not in rows["f3"]

@@ -466,7 +466,7 @@ def invert(
             f"marker noise {est.noise_sd:.3g} m (maximum likelihood); {len(est.jumps)} "
             f"step{'' if len(est.jumps) == 1 else 's'} detected" + _steps_by_kind(est)
         )
-        for note in (_prior_note(est), _hold_note(est)):
+        for note in (_prior_note(est), _hold_note(est), est.end_note()):
             if note:
                 notes.append(note)
         exact_kin = False

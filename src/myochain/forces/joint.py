@@ -185,6 +185,11 @@ TIME_SD_LOOSE = 2.0
 #: Steps smaller than this share of a force's largest step are not counted as its steps
 #: in :meth:`JointEstimate.step_timing` (a step along other forces moves it by rounding).
 STEP_SHARE = 0.05
+#: :meth:`JointEstimate.end_note` names the forces blind to a step in more than this
+#: many samples at the record's end (f1-f3 are blind in the last 2-4 samples on records
+#: of three muscles at 1 kHz with 0.02 mm noise, f4 in the last 12-27, for a step of the
+#: record's size).
+END_BLIND_SAMPLES = 5
 #: Factor on the random walk's intensity for the first step detection.
 _FIRST_QUIET = 0.1
 #: Near steps within this span (samples) share one pass of the exact filter's response
@@ -259,6 +264,12 @@ class JointEstimate:
         :attr:`var` and :meth:`variance`.
     dt : float or None
         Sampling interval of the record (s).
+    end_blind : numpy.ndarray, shape (4,)
+        Per nodal force, the samples at the record's end in which a step as large as
+        :attr:`end_step` would go undetected at least half the time (:meth:`end_reach`).
+    end_step : numpy.ndarray, shape (4,)
+        The step size those spans are for (N): the larger of the force's range and the
+        largest detected step.
     """
 
     forces: np.ndarray
@@ -283,6 +294,8 @@ class JointEstimate:
     observability: Observability | None = None
     dt: float | None = None
     t0: float = 0.0
+    end_blind: np.ndarray = field(default_factory=lambda: np.zeros(N_F, dtype=np.intp))
+    end_step: np.ndarray = field(default_factory=lambda: np.zeros(N_F))
     _bands: object = field(default=None, repr=False)
     _parameters: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
     _mixture: tuple = field(default=(), repr=False)
@@ -376,10 +389,22 @@ class JointEstimate:
             return f"{r.stepped} near {r.time_s:.4g} s ({big} {r[big]:+.2g} N, p = {r.probability:.2f})"
 
         rows = [r for _, r in frame.iterrows()]
+        # the advice for the end of the record each named step lies nearer to
+        middle = self.t0 + 0.5 * (self.forces.shape[1] - 1) * (self.dt or 0.0)
+        hints = []
+        if any(r.time_s <= middle for r in rows):
+            hints.append(
+                "near the start of a record a step is hard to tell from a start in motion: "
+                "start the record earlier"
+            )
+        if any(r.time_s > middle for r in rows):
+            hints.append(
+                "near its end the markers have not yet shown a step in full: record longer "
+                "past the last change"
+            )
         return (
             f"likely steps the detector did not take: {'; '.join(map(one, rows))}; the bands "
-            "include them, the estimate keeps the detected steps only. Near the start of a "
-            "record a step is hard to tell from a start in motion: start the record earlier"
+            f"include them, the estimate keeps the detected steps only. {'; '.join(hints)}"
         )
 
     def step_timing(self) -> pd.DataFrame:
@@ -451,6 +476,61 @@ class JointEstimate:
             f"step times not determined to a sample: {what}; the band includes this spread "
             "(given the steps as detected). Such a force moves the markers slowly after a "
             "step: lower marker noise or a higher sampling rate times its steps better"
+        )
+
+    def end_reach(self) -> pd.DataFrame:
+        """What the end of the record cannot show: per nodal force, how long before the
+        end a step goes undetected at least half the time.
+
+        A step ``s`` along a force at ``d`` samples from the end is detected with its
+        statistic ``s^2 c(d)`` (``c(d)`` the information of its signature, cut by the end)
+        above the detector's threshold; half the time when the two are equal. A force
+        next to a stiff tendon moves the markers slowly after a step, so its last
+        milliseconds are blind to steps the rest of the record shows at once. The band
+        there does not include such a step.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per nodal force: ``blind_samples``, ``blind_s`` (s, when the sampling
+            interval is known) and ``step`` (N, :attr:`end_step`).
+        """
+        dt = self.dt or float("nan")
+        return pd.DataFrame(
+            {
+                "blind_samples": self.end_blind.astype(int),
+                "blind_s": self.end_blind * dt,
+                "step": self.end_step,
+            },
+            index=pd.Index(NODAL_FORCES, name="force"),
+        )
+
+    def end_note(self) -> str | None:
+        """One plain line naming the forces whose blind span at the record's end
+        (:meth:`end_reach`) exceeds :data:`END_BLIND_SAMPLES` samples, or None.
+
+        Returns
+        -------
+        str or None
+        """
+        frame = self.end_reach()
+        blind = frame[frame["blind_samples"] > END_BLIND_SAMPLES]
+        if blind.empty:
+            return None
+        dt = self.dt
+
+        def span(n: int) -> str:
+            return f"{1e3 * n * dt:.3g} ms" if dt else f"{n} samples"
+
+        what = "; ".join(
+            f"one of {n} of {r.step:.2g} N in the last {span(int(r.blind_samples))}"
+            for n, r in blind.iterrows()
+        )
+        longest = span(int(blind["blind_samples"].max()))
+        return (
+            f"the end of the record hides steps: {what} (undetected at least half the time; "
+            f"the band there does not include one). Record at least {longest} past the last "
+            "change"
         )
 
     @property
@@ -1482,6 +1562,26 @@ def _take_likely(
     return [steps[k] for k in sorted(steps)]
 
 
+def _end_blind(
+    model: AugmentedModel, ss: SteadyState, N: int, alpha: float, step: np.ndarray
+) -> np.ndarray:
+    """Per nodal force, the samples at the record's end in which a step of ``step`` (N,
+    per force) along that force alone goes undetected at least half the time: where
+    ``step^2 c(d) < threshold``, ``c(d)`` the information of its signature cut ``d``
+    samples after the step (:meth:`JointEstimate.end_reach`)."""
+    Gam = signatures(model, ss, N)
+    Si = np.linalg.inv(ss.S)
+    U = np.linalg.inv(model.T)  # f_i alone, in the components
+    g = np.einsum("im,jci,cd,jdk,km->jm", U, Gam, Si, Gam, U)  # (lags, forces)
+    c = np.cumsum(g, axis=0)
+    threshold = detection_threshold(alpha, N, STEP_DIRECTIONS.shape[1])
+    seen = c * np.asarray(step, dtype=float) ** 2 >= threshold
+    # a step with d lags inside the record is seen from the first d where it is (the
+    # steps in the samples before that one are not); the whole signature if never
+    blind = np.where(seen.any(axis=0), np.argmax(seen, axis=0), min(N, c.shape[0]))
+    return blind.astype(np.intp)
+
+
 def _untaken(prob: _Problem, out: StateEstimate, found: list[Step], alpha: float) -> UntakenSteps:
     """The steps the detector did not take that the smoothed record leaves possible
     (:func:`~.untaken.untaken_steps`), their prior scale the mean square of the detected
@@ -1781,6 +1881,10 @@ def joint_estimate(
         var = bands.variances(model.T)
         for i, n in enumerate(NODAL_FORCES):
             var[i] += obs.floor_sd.get(n, 0.0) ** 2
+        end_step = np.ptp(forces, axis=1)
+        for st in found:
+            end_step = np.maximum(end_step, np.abs(model.T @ st.size).max())
+        end_blind = _end_blind(model, light.steady, N, alpha, end_step)
         return JointEstimate(
             forces=forces,
             var=var,
@@ -1803,6 +1907,8 @@ def joint_estimate(
             observability=obs,
             dt=dt,
             t0=float(t[0]),
+            end_blind=end_blind,
+            end_step=end_step,
             _bands=bands,
         )
 

@@ -204,7 +204,10 @@ class Observability:
         )
 
     def table(self) -> list[str]:
-        """The table as plain lines (for a summary).
+        """The table as plain lines (for a summary). A force whose estimate varies by no
+        more than twice its posterior sd (a force that is zero, or constant, in the
+        record) has no size to measure an SNR by: its limit reads "size within 2 sd", not
+        the 0 Hz that would read as not determined.
 
         Returns
         -------
@@ -215,6 +218,8 @@ class Observability:
         for i, n in enumerate(self.names):
             c = self.cutoff[i]
             cs = f">= {nyq:.0f}" if c >= nyq else f"{c:.3g}"
+            if self.scale[i] <= 2.0 * self.posterior_sd[i]:  # (no size to measure it by)
+                cs = "size within 2 sd"
             flag = (
                 f"   not determined at {self.undetermined[n]:.3g} Hz"
                 if n in self.undetermined
