@@ -18,6 +18,9 @@ T = 0.5
 #: Samples at the record's end whose coverage is measured: the last step of the
 #: pattern (P31 off, near 0.47 s) lies 20-40 samples before the end.
 TAIL = 40
+#: Samples at the record's start whose coverage is measured (the first force steps of
+#: the pattern come at 70-110 ms).
+HEAD = 100
 
 
 def _jittered(seed: int) -> dict:
@@ -35,8 +38,8 @@ def _jittered(seed: int) -> dict:
 
 
 @pytest.fixture(scope="module")
-def tails():
-    """Per record, the share of the last TAIL samples inside each nodal force's band."""
+def covered():
+    """Per record, whether each nodal force's band holds the truth, (4, N) per record."""
     out = []
     for params in (OWN, MuscleParameters.paper()):
         for seed in (31, 32, 33, 34):
@@ -46,12 +49,12 @@ def tails():
             noise = np.random.default_rng([seed, 1]).standard_normal(X.shape)
             F = res.muscle.nodal_force_matrix @ res.u
             est = joint_estimate(Muscle(params), t, X + NOISE_SD * noise, res["P_ext"])
-            inside = np.abs(est.forces - F) <= 1.96 * est.sd
-            out.append(inside[:, -TAIL:].mean(axis=1))
-    return np.array(out)
+            out.append(np.abs(est.forces - F) <= 1.96 * est.sd)
+    return out
 
 
-def test_band_after_a_late_step_covers_f4(tails):
+def test_band_after_a_late_step_covers_f4(covered):
+    tails = np.array([c[:, -TAIL:].mean(axis=1) for c in covered])
     # f4's share of the last step is not determined by the samples left after it, and
     # the band must say so. Pooled over the eight records, measured 1.0, 1.0, 0.94,
     # 0.94 for f1..f4; 1.0, 1.0, 0.91, 0.69 when the band took a size error's response
@@ -129,3 +132,15 @@ def test_untaken_advice_is_for_the_nearer_end(monkeypatch):
     monkeypatch.setattr(est, "untaken_frame", frame(t[10]))
     early = est.untaken_warning()
     assert "start the record earlier" in early and "record longer" not in early
+
+
+def test_band_before_the_first_steps_covers_f4(covered):
+    # The start value and the sizes of the steps in its window are fitted together: the
+    # level before the first steps (70-110 ms in) is what the samples before them say.
+    # Pooled share of the first HEAD samples inside the band, f1..f4: measured 0.90,
+    # 0.93, 1.0, 0.99 with the joint covariance; 0.89, 0.92, 1.0, 0.88 with each taken
+    # given the other. f4, the weakly observable force, is held to the nominal 0.95; f1
+    # and f2 stay under it (a start level pulled by steps a few samples apart), bound 0.85.
+    heads = np.array([c[:, :HEAD].mean(axis=1) for c in covered]).mean(axis=0)
+    assert heads[3] >= 0.95, heads
+    assert np.all(heads[:3] >= 0.85), heads

@@ -1319,6 +1319,7 @@ class _Bands:
         self._moments: tuple[np.ndarray, np.ndarray] | None = None
         self._positions: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.intp), np.zeros(0, bool))
         self._end_responses: dict[int, tuple[int, np.ndarray]] = {}
+        self._joint: tuple | None = None
 
     def time_shift(self) -> np.ndarray:
         """Mean of the components over the step-time posteriors minus the smoother's (4, N)."""
@@ -1442,6 +1443,46 @@ class _Bands:
             self._end_responses[k] = lo, X
         return self._end_responses[k]
 
+    def joint_start(self) -> tuple[np.ndarray, list[int], np.ndarray] | None:
+        """The covariance of the start offset and of the sizes of the steps within the
+        start's window, fitted jointly: ``(Sigma, early, edges)``, the steps ``early`` (their
+        indices) and the columns of each in ``Sigma`` (the start's first, then
+        ``edges[i]:edges[i + 1]`` along the directions of ``early[i]``); None without such
+        steps, or with a marker missing there (the steady signatures do not hold).
+
+        The start's covariance alone is the one given the sizes, and each size's the one
+        given the start. Within the start's window the two are correlated: the level
+        before a step is determined by the samples before it, not by the level after it
+        less the size (on records of unbalanced steps 80-110 ms after their start, f1 and
+        f2 were 0.06-0.11 N off there with an sd of 0.014-0.017 N)."""
+        if self._joint is not None:
+            return self._joint[0]
+        n0 = self.A0.shape[0]
+        early = [i for i, st in enumerate(self.steps) if st.sample < n0]
+        out = None
+        ss = self.est.steady
+        if early and ss is not None:
+            L, N = self.L, self.N
+            top = min(N, max(n0, max(self.steps[i].sample for i in early) + L))
+            inn = self.est.innovations
+            if inn is None or not np.isnan(inn[:, :top]).any():
+                nz = self.model.n_states
+                G0 = signatures(self.model, ss, n0, np.eye(nz))[:n0]
+                Gam = signatures(self.model, ss, N)[:L]
+                blocks = [self.steps[i].directions for i in early]
+                edges = np.cumsum([nz] + [B.shape[1] for B in blocks])
+                Phi = np.zeros((top, Gam.shape[1], int(edges[-1])))
+                Phi[: G0.shape[0], :, :nz] = G0
+                for j, (i, B) in enumerate(zip(early, blocks, strict=True)):
+                    k = self.steps[i].sample
+                    n = min(Gam.shape[0], top - k)
+                    Phi[k : k + n, :, edges[j] : edges[j + 1]] = Gam[:n] @ B
+                SPhi = np.einsum("cd,tdj->tcj", np.linalg.inv(ss.S), Phi)
+                info = np.tensordot(Phi, SPhi, axes=([0, 1], [0, 1]))
+                out = np.linalg.pinv(info, hermitian=True), early, edges
+        self._joint = (out,)
+        return out
+
     def variances(self, M: np.ndarray) -> np.ndarray:
         """Variances of ``M theta`` (M: m x 4 on the components), shape (m, N)."""
         var = self.est.variances("smoothed", M @ self.Tz)
@@ -1464,11 +1505,20 @@ class _Bands:
                 ends[k] = lo, M @ X
             return ends[k]
 
-        for s in self.steps:
+        joint = self.joint_start()
+        early: dict[int, np.ndarray] = {}  # step index -> its directions' columns in Sigma
+        if joint is not None:
+            Sigma, idx, edges = joint
+            early = {i: np.arange(edges[j], edges[j + 1]) for j, i in enumerate(idx)}
+        for n, s in enumerate(self.steps):
             k = s.sample
-            if k + 2 * L >= N:  # near the end: the smoother's own response
+            cov_s = s.cov
+            if n in early:  # its size's covariance with the start free
+                B, c = s.directions, early[n]
+                cov_s = B @ Sigma[np.ix_(c, c)] @ B.T
+            if k + 2 * L >= N or n in early:  # (one covariance of its own)
                 lo, MX = of(s)
-                var[:, lo : lo + MX.shape[0]] += np.einsum("tmc,cd,tmd->mt", MX, s.cov, MX)
+                var[:, lo : lo + MX.shape[0]] += np.sum((MX @ cov_s) * MX, axis=2).T
                 continue
             lo, hi = max(0, k - L), min(N, k + L + 1)
             key = id(s.cov)
@@ -1477,21 +1527,43 @@ class _Bands:
             var[:, lo:hi] += kernels[key][:, lo - k + L : hi - k + L]
         var += self.timing_variances(M)
         var += self.untaken_variances(M)
+
+        def cross(i: int, j: int, cij: np.ndarray) -> None:
+            """Twice the covariance term of the sizes of steps i and j (cij, 4 x 4)."""
+            lo_i, si = of(self.steps[i])
+            lo_j, sj = of(self.steps[j])
+            lo, hi = max(lo_i, lo_j), min(lo_i + si.shape[0], lo_j + sj.shape[0])
+            if lo < hi:  # (one product, then the sum over the components)
+                a, b = si[lo - lo_i : hi - lo_i], sj[lo - lo_j : hi - lo_j]
+                var[:, lo:hi] += 2.0 * np.sum((a @ cij) * b, axis=2).T
+
         for members, cov in self.groups:  # the covariances between the sizes of two steps
             for a, i in enumerate(members):
                 lo_i, si = of(self.steps[i])
                 for b in range(a + 1, len(members)):
-                    lo_j, sj = of(self.steps[members[b]])
-                    lo, hi = max(lo_i, lo_j), min(lo_i + si.shape[0], lo_j + sj.shape[0])
-                    if lo >= hi:  # (the members in time order: the later ones are further)
+                    j = members[b]
+                    if i in early and j in early:  # (from the joint fit with the start)
+                        continue
+                    lo_j, sj = of(self.steps[j])
+                    if lo_j >= lo_i + si.shape[0]:  # (in time order: the later ones further)
                         break
-                    cij = cov[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)]
-                    var[:, lo:hi] += 2.0 * np.einsum(
-                        "tmc,cd,tmd->mt", si[lo - lo_i : hi - lo_i], cij, sj[lo - lo_j : hi - lo_j]
-                    )
+                    cross(i, j, cov[N_F * a : N_F * (a + 1), N_F * b : N_F * (b + 1)])
         n0 = self.A0.shape[0]
         MA0 = M @ self.A0[:n0]
-        var[:, :n0] += np.sum((MA0 @ self.start_cov) * MA0, axis=2).T
+        start_cov = self.start_cov if joint is None else Sigma[: MA0.shape[2], : MA0.shape[2]]
+        var[:, :n0] += np.sum((MA0 @ start_cov) * MA0, axis=2).T
+        if joint is not None:  # the early steps with each other and with the start
+            order = sorted(early)
+            for a, i in enumerate(order):
+                Bi, ci = self.steps[i].directions, early[i]
+                for j in order[a + 1 :]:
+                    Bj, cj = self.steps[j].directions, early[j]
+                    cross(i, j, Bi @ Sigma[np.ix_(ci, cj)] @ Bj.T)
+                lo_i, si = of(self.steps[i])
+                hi = min(n0, lo_i + si.shape[0])
+                if lo_i < hi:
+                    C = Sigma[: MA0.shape[2], ci] @ Bi.T  # start (states) x size (4)
+                    var[:, lo_i:hi] += 2.0 * np.sum((MA0[lo_i:hi] @ C) * si[: hi - lo_i], axis=2).T
         return var
 
 
