@@ -1283,7 +1283,10 @@ class _Bands:
         N = est.n_samples
         self.N = N
         ss = est.steady
-        L = min(int(signatures(model, ss, N).shape[0]), N)
+        # the steady filter's step signatures (the end's blind spans and the start's
+        # joint fit read them too)
+        self.signatures = signatures(model, ss, N)
+        L = min(int(self.signatures.shape[0]), N)
         self.L = L
         lev = slice(N_MUSCLE, N_MUSCLE + N_F)
         # response of the smoothed components to a unit size error of a step at sample L
@@ -1416,12 +1419,12 @@ class _Bands:
 
     def step_response(self, k: int, B: np.ndarray) -> tuple[int, np.ndarray]:
         """The smoothed components' response to a size error of a step at sample ``k``
-        along its directions ``B`` (4, m): ``(lo, X)``, ``X`` of shape (samples from
-        ``lo``, 4, 4) (component, size's component), exact for size errors in the span
-        of ``B`` (the sizes' covariances lie in it).
+        within two signatures of the record's end, along its directions ``B`` (4, m):
+        ``(lo, X)``, ``X`` of shape (samples from ``lo``, 4, 4) (component, size's
+        component), exact for size errors in the span of ``B`` (the sizes' covariances
+        lie in it). Away from the end the response is the two-sided :attr:`A`.
 
-        Away from the record's end it is the two-sided :attr:`A`. Within two signatures
-        of the end, from the step on, it is the smoother's own (:meth:`response`): with
+        From the step on it is the smoother's own (:meth:`response`): with
         no data after the end a size error stays in the estimate to the last sample, and
         :attr:`A` credits the step with data that are not there (on records of 0.5 s at
         1 kHz, f4 kept 0.8-1.1 of a unit error of its step at the end, against 0.7-0.77
@@ -1430,10 +1433,8 @@ class _Bands:
         the start's refit with the sizes, and with it the bands of f4 on records of
         unbalanced steps covered 84-87 % of the samples, against 93-98 % with :attr:`A`.
         """
-        L, N = self.L, self.N
+        L = self.L
         lo = max(0, k - L)
-        if k + 2 * L < N:
-            return lo, self.A[lo - k + L : min(N, k + L + 1) - k + L]
         if k not in self._end_responses:  # one smoother run per direction
             lev = slice(N_MUSCLE, N_MUSCLE + N_F)
             dz = np.zeros(self.model.n_states)
@@ -1468,7 +1469,7 @@ class _Bands:
             if inn is None or not np.isnan(inn[:, :top]).any():
                 nz = self.model.n_states
                 G0 = signatures(self.model, ss, n0, np.eye(nz))[:n0]
-                Gam = signatures(self.model, ss, N)[:L]
+                Gam = self.signatures[:L]
                 blocks = [self.steps[i].directions for i in early]
                 edges = np.cumsum([nz] + [B.shape[1] for B in blocks])
                 Phi = np.zeros((top, Gam.shape[1], int(edges[-1])))
@@ -1634,15 +1635,14 @@ def _take_likely(
     return [steps[k] for k in sorted(steps)]
 
 
-def _end_blind(
-    model: AugmentedModel, ss: SteadyState, N: int, alpha: float, step: np.ndarray
-) -> np.ndarray:
+def _end_blind(bands: _Bands, alpha: float, step: np.ndarray) -> np.ndarray:
     """Per nodal force, the samples at the record's end in which a step of ``step`` (N,
     per force) along that force alone goes undetected at least half the time: where
     ``step^2 c(d) < threshold``, ``c(d)`` the information of its signature cut ``d``
-    samples after the step (:meth:`JointEstimate.end_reach`)."""
-    Gam = signatures(model, ss, N)
-    Si = np.linalg.inv(ss.S)
+    samples after the step (:meth:`JointEstimate.end_reach`), from the bands' steady
+    filter and signatures."""
+    model, N, Gam = bands.model, bands.N, bands.signatures
+    Si = np.linalg.inv(bands.est.steady.S)
     U = np.linalg.inv(model.T)  # f_i alone, in the components
     g = np.einsum("im,jci,cd,jdk,km->jm", U, Gam, Si, Gam, U)  # (lags, forces)
     c = np.cumsum(g, axis=0)
@@ -1956,7 +1956,7 @@ def joint_estimate(
         end_step = np.ptp(forces, axis=1)
         for st in found:
             end_step = np.maximum(end_step, np.abs(model.T @ st.size).max())
-        end_blind = _end_blind(model, light.steady, N, alpha, end_step)
+        end_blind = _end_blind(bands, alpha, end_step)
         return JointEstimate(
             forces=forces,
             var=var,
